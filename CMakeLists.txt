@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(overstep VERSION 0.1.0 LANGUAGES C CXX)
+
+# RelWithDebInfo unless the caller chose otherwise.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(OVERSTEP_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# Which modules to build. The sanitizer tree builds a subset to stay inside the CI budget.
+set(OVERSTEP_MODULES "model;perception;control;planning;web;daemon" CACHE STRING "Modules to build")
+option(OVERSTEP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(OVERSTEP_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(OVERSTEP_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(OverstepDependencies)
+include(OverstepModule)
+
+if(OVERSTEP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(OVERSTEP_SANITIZED=1)
+endif()
+
+set(OVERSTEP_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/overstep/version.hpp @ONLY)
+
+foreach(mod IN ITEMS model perception control planning web daemon)
+  if(mod IN_LIST OVERSTEP_MODULES)
+    add_subdirectory(${mod})
+  endif()
+endforeach()
+
+if(OVERSTEP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(OVERSTEP_BUILD_BENCH AND NOT OVERSTEP_SANITIZE)
+  add_subdirectory(bench)
+endif()
+
+overstep_check_module_dependencies()

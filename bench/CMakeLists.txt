@@ -1,0 +1,13 @@
+# One benchmark program per bench/<module>_*.cpp file, linked to its module.
+foreach(mod IN ITEMS model perception control planning web daemon)
+  if(mod IN_LIST OVERSTEP_MODULES)
+    file(GLOB _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${mod}_*.cpp)
+    foreach(src IN LISTS _srcs)
+      get_filename_component(name ${src} NAME_WE)
+      add_executable(bench_${name} ${src})
+      target_link_libraries(bench_${name} PRIVATE overstep_${mod} benchmark::benchmark)
+      target_compile_definitions(bench_${name} PRIVATE OVERSTEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+      overstep_warnings(bench_${name})
+    endforeach()
+  endif()
+endforeach()

@@ -1,0 +1,1 @@
+overstep_module(NAME control DEPENDS model)

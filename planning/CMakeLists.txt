@@ -1,0 +1,1 @@
+overstep_module(NAME planning DEPENDS model control)
