@@ -37,6 +37,12 @@ foreach(mod IN ITEMS model perception control planning web daemon)
   endif()
 endforeach()
 
+# Data rendered at build time (the bundled recording).
+add_subdirectory(config)
+if(OVERSTEP_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
 if(OVERSTEP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

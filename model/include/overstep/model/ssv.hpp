@@ -3,6 +3,7 @@
 // They are the one geometric primitive of overstep: the robot's collision model, every obstacle
 // from perception and every obstacle of a scene's ground truth are made of them.
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <array>
 #include <cstdint>
@@ -49,5 +50,30 @@ void aabb(const Ssv& s, Vec3& lo, Vec3& hi);
 
 /// True when point x lies inside (or on, within tolerance) the SSV.
 bool contains(const Ssv& s, const Vec3& x, double tolerance = 0.0);
+
+// ---- extensions (closed-form kernels and helpers) ----------------------------------------------
+
+/// Distance from a to b without the type dispatch, for callers that know both are capsules
+/// (the robot's limbs). Same result as distance(Ssv::line(a0, a1, ra), Ssv::line(b0, b1, rb)).
+SsvDistance distanceLineLine(const Vec3& a0, const Vec3& a1, double ra, const Vec3& b0,
+                             const Vec3& b1, double rb);
+
+/// Unsigned distance between the skeletons of a and b (the SSV distance plus both radii).
+double skeletonDistance(const Ssv& a, const Ssv& b);
+
+/// The SSV s expressed in another frame: every skeleton point mapped through T (radius kept).
+inline Ssv transformed(const Eigen::Isometry3d& T, const Ssv& s) {
+  Ssv out = s;
+  const int n = s.pointCount();
+  for (int i = 0; i < n; ++i) out.p[static_cast<std::size_t>(i)] = T * s.p[static_cast<std::size_t>(i)];
+  for (int i = n; i < 3; ++i) out.p[static_cast<std::size_t>(i)] = out.p[static_cast<std::size_t>(n - 1)];
+  return out;
+}
+
+/// True when every used point is finite and the radius is finite and >= 0.
+bool isValid(const Ssv& s);
+
+/// Human-readable type name: "point", "line", "triangle".
+const char* toString(SsvType t);
 
 }  // namespace overstep::model

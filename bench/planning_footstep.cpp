@@ -1,0 +1,117 @@
+// Footstep planner on the shipped cluttered course (ground truth of config/scenes/cluttered_course.yaml):
+// a 10-step plan (goal 3.6 m ahead), first solution (one weighted-A* pass, w = 1.5) and the anytime
+// planner with its 50 ms budget; replanning from 3 committed steps against a changed world; the
+// whole 6.3 m course.
+#include <benchmark/benchmark.h>
+
+#include <string>
+
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/robot.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/planning/footstep_planner.hpp"
+
+using namespace overstep;
+using namespace overstep::planning;
+
+namespace {
+
+struct Setup {
+  model::Scene scene = model::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/cluttered_course.yaml");
+  WalkingConfig config = loadWalkingConfig(std::string(OVERSTEP_SOURCE_DIR) + "/config/robots/lola/walking.yaml");
+  model::Model robot = model::loadRobot("lola");
+  std::vector<model::Ssv> foot = footSsvsFromCollisionModel(robot, model::CollisionModel::load(robot), "l_sole",
+                                                            {"l_foot", "l_toe_link"}, robot.qComfort());
+  FootstepRequest request(double gx) const {
+    FootstepRequest r;
+    r.start = standingStance(config, scene.start.x, scene.start.y, scene.start.yaw);
+    r.goal = FootstepGoal::pose(gx, 0.0, 0.0);
+    return r;
+  }
+};
+
+const Setup& setup() {
+  static const Setup s;
+  return s;
+}
+
+void report(benchmark::State& state, const FootstepPlan& p) {
+  state.counters["steps"] = static_cast<double>(p.steps.size());
+  state.counters["expansions"] = p.stats.expansions;
+  state.counters["passes"] = p.stats.passes;
+  state.counters["ok"] = p.ok() ? 1 : 0;
+  state.counters["first_ms"] = p.stats.first_solution_time * 1e3;
+}
+
+void BM_Cluttered10Steps_FirstSolution(benchmark::State& state) {
+  WalkingConfig c = setup().config;
+  c.planner.weight_decrement = 0.0;  // one pass
+  c.planner.time_budget = 10.0;
+  FootstepPlanner planner(c, setup().foot);
+  planner.setWorld(setup().scene.stepSurfaces(), setup().scene.obstacles());
+  FootstepPlan p;
+  for (auto _ : state) {
+    p = planner.plan(setup().request(3.6));
+    benchmark::DoNotOptimize(p.steps.data());
+  }
+  report(state, p);
+}
+BENCHMARK(BM_Cluttered10Steps_FirstSolution)->Unit(benchmark::kMillisecond);
+
+void BM_Cluttered10Steps_AnytimeToWeight1(benchmark::State& state) {
+  WalkingConfig c = setup().config;
+  c.planner.time_budget = 10.0;  // let every pass finish: the time of the full anytime search
+  FootstepPlanner planner(c, setup().foot);
+  planner.setWorld(setup().scene.stepSurfaces(), setup().scene.obstacles());
+  FootstepPlan p;
+  for (auto _ : state) {
+    p = planner.plan(setup().request(3.6));
+    benchmark::DoNotOptimize(p.steps.data());
+  }
+  report(state, p);
+}
+BENCHMARK(BM_Cluttered10Steps_AnytimeToWeight1)->Unit(benchmark::kMillisecond);
+
+void BM_Cluttered10Steps_Replan(benchmark::State& state) {
+  FootstepPlanner planner(setup().config, setup().foot);
+  planner.setWorld(setup().scene.stepSurfaces(), setup().scene.obstacles());
+  WalkingConfig c = setup().config;
+  auto req = setup().request(4.8);
+  const auto first = planner.plan(req);
+  if (first.steps.size() < 4) {
+    state.SkipWithError("no first plan");
+    return;
+  }
+  req.committed.assign(first.steps.begin(), first.steps.begin() + 3);
+  auto obstacles = setup().scene.obstacles();
+  model::Obstacle extra;
+  extra.id = 1000;
+  const auto& t = first.steps[6 < first.steps.size() ? 6 : first.steps.size() - 1].target;
+  extra.parts = {model::Ssv::point(t.position + Eigen::Vector3d(0, 0, 0.1), 0.12)};
+  obstacles.push_back(extra);
+  req.time_budget = 10.0;
+  FootstepPlan p;
+  for (auto _ : state) {
+    planner.setWorld(setup().scene.stepSurfaces(), obstacles);  // the new world arrives
+    p = planner.plan(req);
+    benchmark::DoNotOptimize(p.steps.data());
+  }
+  report(state, p);
+}
+BENCHMARK(BM_Cluttered10Steps_Replan)->Unit(benchmark::kMillisecond);
+
+void BM_ClutteredWholeCourse_Budget50ms(benchmark::State& state) {
+  FootstepPlanner planner(setup().config, setup().foot);
+  planner.setWorld(setup().scene.stepSurfaces(), setup().scene.obstacles());
+  FootstepPlan p;
+  for (auto _ : state) {
+    p = planner.plan(setup().request(setup().scene.goal.x));
+    benchmark::DoNotOptimize(p.steps.data());
+  }
+  report(state, p);
+}
+BENCHMARK(BM_ClutteredWholeCourse_Budget50ms)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

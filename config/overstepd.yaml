@@ -1,0 +1,32 @@
+# overstepd — default configuration.
+# Every key, its type, range and default: `overstepd --print-defaults`.
+# Validate a file: `overstep check-config FILE`. Keys marked reloadable apply on SIGHUP
+# (systemctl reload overstepd); the others need a restart.
+
+log:
+  level: info          # trace, debug, info, warn, error, critical, off (reloadable)
+  format: auto         # journal prefixes under systemd, text otherwise
+
+http:
+  address: 127.0.0.1   # local only; use 0.0.0.0 to expose /metrics to a Prometheus elsewhere
+  port: 8080
+  limits:
+    header_bytes: 16384
+    body_bytes: 65536
+    idle_timeout: 5.0    # s
+    max_connections: 64
+
+realtime:
+  mlockall: true
+  control_priority: 80   # SCHED_FIFO, when permitted (LimitRTPRIO in the unit)
+  control_cpu: -1
+
+systemd:
+  notify: true
+  watchdog: true
+
+perception:
+  enabled: true
+  source: recordings/cluttered_course   # the bundled synthetic recording (rendered at build time)
+  rate: 30.0             # Hz replay rate
+  loop: true

@@ -1,0 +1,159 @@
+#pragma once
+// The control stage of overstepd: the 1 kHz loop that reads the hardware, runs the feedback
+// controller on the current reference, passes the targets through the safety filter and writes
+// them — read → update → write, as ros2_control does it. API for the daemon:
+//
+//   ControlStage stage(model, tasks, costs, std::make_unique<SimRobot>(...), config);
+//   stage.configure();                 // hardware configure (exceptions only from constructors)
+//   stage.setReferenceSource(&src);    // any time; latest value wins (lock-free)
+//   stage.activate();                  // hardware activate, controller at the measured posture,
+//                                      // loop thread started (SCHED_FIFO when permitted)
+//   stage.stats();                     // any thread, lock-free snapshot (for /metrics)
+//   stage.loopStats();                 // the histograms themselves (cycle time, jitter, latency)
+//   stage.estop(); stage.resetEStop(); // latched e-stop; reset only in a safe state
+//   stage.deactivate();                // loop stopped and joined, hardware deactivated
+//
+// Timing: the controller's model time follows the loop's deadline grid. After skipped deadlines
+// (overruns) the model first catches up over the missed interval, so the reference never jumps
+// ahead of the integrated state. Without a reference (or when the source returns false) the
+// stage keeps commanding the current model posture at rest; the safety filter's watchdog holds
+// the robot if the loop itself stops producing targets.
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "overstep/control/feedback_controller.hpp"
+#include "overstep/control/hardware.hpp"
+#include "overstep/control/rt_loop.hpp"
+#include "overstep/control/safety.hpp"
+
+namespace overstep::control {
+
+/// Supplies w_id(t), ẇ_id(t) (and optionally u_opt(t)) to the control loop. Called on the control
+/// thread: must not block, allocate or throw. t in seconds of the source's own clock, which starts
+/// at 0 when the source is set.
+class ReferenceSource {
+ public:
+  virtual ~ReferenceSource() = default;
+  /// Fills `ref` for time t. Returns false when there is nothing to track (the stage holds).
+  virtual bool reference(double t, ControlReference& ref) noexcept = 0;
+  /// True once the source has nothing more to say (e.g. the end of a walking pattern).
+  virtual bool finished(double /*t*/) const noexcept { return false; }
+};
+
+/// Called on the control thread after every cycle (must not block, allocate or throw). For
+/// recorders such as `overstep walk`; set before activate().
+class CycleObserver {
+ public:
+  virtual ~CycleObserver() = default;
+  /// t: reference time (s, source clock); has_reference false while holding.
+  virtual void onCycle(double t, bool has_reference, const ControlDiagnostics& diagnostics,
+                       const Eigen::VectorXd& q_model, const Eigen::VectorXd& qdot_model,
+                       const JointState& measured, const JointCommand& sent) noexcept = 0;
+};
+
+struct ControlStageConfig {
+  FeedbackConfig feedback;
+  SafetyParams safety;
+  RtParams rt;
+};
+
+inline constexpr int kMaxReportedTerms = 16;
+
+/// A lock-free snapshot of what the stage did (plain values; copy it out with stats()).
+struct ControlStageStats {
+  LifecycleState hardware = LifecycleState::Unconfigured;
+  SafetyMode safety_mode = SafetyMode::Inactive;
+  bool estop_latched = false;
+  bool running = false;
+  std::uint64_t cycles = 0, missed_cycles = 0, overruns = 0, task_errors = 0;
+  std::uint64_t hardware_read_errors = 0, hardware_write_errors = 0, controller_failures = 0;
+  std::uint64_t watchdog_trips = 0, position_clamps = 0, velocity_clamps = 0, rate_limits = 0;
+  std::uint64_t reference_cycles = 0;  ///< cycles that had a reference
+  double reference_time = 0.0;         ///< s, time of the source's clock at the last cycle
+  double L_y = 0.0;
+  int term_count = 0;
+  std::array<double, kMaxReportedTerms> terms{};
+  double min_self_distance = INFINITY, min_obstacle_distance = INFINITY;
+  double task_error = 0.0, task_error_max = 0.0;  ///< m, last and max since activation
+  double joint_margin = INFINITY;
+  double rca_offset = 0.0;  ///< |x_RCA| m
+};
+
+class ControlStage final : public CycleTask {
+ public:
+  /// Throws std::invalid_argument on inconsistent sizes (hardware joints vs model).
+  ControlStage(const model::Model& model, const model::TaskSpace& tasks, const CostSet& costs,
+               std::unique_ptr<HardwareComponent> hardware, const ControlStageConfig& config);
+  ~ControlStage() override;
+
+  HardwareStatus configure();
+  /// Model state q_M (floating base included) to start from, e.g. a posture consistent with the
+  /// first reference; only while not running (the actuated part is then re-read from the hardware).
+  void setInitialState(const Eigen::VectorXd& q);
+  void setObserver(CycleObserver* observer) noexcept { observer_ = observer; }
+  /// Activates the hardware and starts the loop on its own thread (start_thread = false: drive
+  /// the cycles yourself with stepOnce(), e.g. faster than real time). Returns Error (nothing
+  /// started) when the hardware cannot be activated or read. `report` receives the real-time
+  /// setup result (warnings).
+  HardwareStatus activate(RtSetupReport* report = nullptr, bool start_thread = true);
+  HardwareStatus deactivate();
+
+  /// Sets the reference (latest value wins). The source must stay alive until it was replaced and
+  /// one further cycle ran, or the stage was deactivated. nullptr = hold.
+  void setReferenceSource(ReferenceSource* source) noexcept;
+  void estop() noexcept { safety_.triggerEStop(); }
+  /// Requests an e-stop reset; performed by the control thread at its next cycle in a safe state.
+  /// Returns the result of the last attempt (NotLatched when nothing to do).
+  EStopResetResult resetEStop() noexcept;
+
+  ControlStageStats stats() const noexcept;
+  const LoopStats& loopStats() const noexcept { return loop_.stats(); }
+  const std::vector<std::string>& termNames() const noexcept { return fc_.termNames(); }
+  /// Diagnostics of the last cycle (read it on the thread that runs the cycles).
+  const ControlDiagnostics& diagnostics() const noexcept { return fc_.diagnostics(); }
+  const SafetyFilter& safety() const noexcept { return safety_; }
+  const FeedbackController& controller() const noexcept { return fc_; }
+  HardwareComponent& hardware() noexcept { return *hw_; }
+  /// Runs cycles on the calling thread instead of the loop thread (tests, --no-realtime runs
+  /// faster than real time): one update() per call with the given simulated time.
+  bool stepOnce(std::int64_t now_ns) noexcept;
+
+  bool update(std::int64_t now_ns, std::int64_t deadline_ns, std::int64_t period_ns) noexcept override;
+
+ private:
+  bool cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept;
+
+  const model::Model* model_;
+  const model::TaskSpace* tasks_;
+  ControlStageConfig cfg_;
+  std::unique_ptr<HardwareComponent> hw_;
+  FeedbackController fc_;
+  SafetyFilter safety_;
+  RtLoop loop_;
+  ControlReference ref_;
+  JointState meas_;
+  JointCommand cmd_, out_;
+  std::atomic<ReferenceSource*> pending_source_{nullptr};
+  std::atomic<bool> source_changed_{false};
+  ReferenceSource* source_ = nullptr;
+  std::int64_t source_t0_ = 0;
+  std::int64_t model_time_ = 0;  ///< ns, time the controller state corresponds to
+  bool first_cycle_ = true;
+  bool have_reference_ = false;
+  CycleObserver* observer_ = nullptr;
+  std::atomic<bool> reset_request_{false};
+  std::atomic<int> reset_result_{static_cast<int>(EStopResetResult::NotLatched)};
+
+  // published (relaxed atomics)
+  std::atomic<std::uint64_t> read_errors_{0}, write_errors_{0}, ctrl_failures_{0}, ref_cycles_{0};
+  std::atomic<double> ref_time_{0.0}, L_y_{0.0}, min_self_{INFINITY}, min_obs_{INFINITY}, task_err_{0.0},
+      task_err_max_{0.0}, joint_margin_{INFINITY}, rca_{0.0};
+  std::array<std::atomic<double>, kMaxReportedTerms> terms_{};
+  std::atomic<int> safety_mode_{0};
+  std::atomic<std::uint64_t> sc_watchdog_{0}, sc_pos_{0}, sc_vel_{0}, sc_rate_{0};
+};
+
+}  // namespace overstep::control

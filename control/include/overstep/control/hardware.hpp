@@ -1,0 +1,111 @@
+#pragma once
+// Hardware components with an explicit lifecycle, in the manner of ros2_control:
+//
+//   Unconfigured --configure()--> Inactive --activate()--> Active
+//        ^                          |  ^                      |
+//        +-------cleanup()----------+  +----deactivate()------+
+//
+// Each control cycle the loop calls read() (measured joints) -> update (controller) -> write()
+// (targets q_d, qd_d). Lifecycle calls and read/write return a status, never throw; a call in the
+// wrong state returns Error and leaves the component unchanged. Only the constructor of a backend
+// may throw (bad configuration). read/write allocate nothing.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace overstep::control {
+
+/// Result of a lifecycle transition or a read/write (ros2_control's return_type OK / ERROR).
+enum class HardwareStatus : std::uint8_t { Ok = 0, Error = 1 };
+
+enum class LifecycleState : std::uint8_t { Unconfigured = 0, Inactive = 1, Active = 2 };
+
+const char* toString(LifecycleState s);
+
+/// One actuated joint as the hardware sees it: name and the limits the safety layer enforces.
+struct JointSpec {
+  std::string name;
+  double q_min = -1.0;   ///< rad (or m for prismatic joints)
+  double q_max = 1.0;    ///< rad
+  double qd_max = 1.0;   ///< rad/s, symmetric
+};
+
+/// Validates a joint list (non-empty, unique names, q_min < q_max, qd_max > 0, all finite).
+/// Throws std::invalid_argument naming the joint. Configuration time only.
+void validateJoints(const std::vector<JointSpec>& joints);
+
+/// Targets for one cycle. stamp_ns is the steady-clock time the targets were produced for.
+struct JointCommand {
+  Eigen::VectorXd q_d;
+  Eigen::VectorXd qd_d;
+  std::int64_t stamp_ns = 0;
+
+  void resize(int n) {
+    q_d.setZero(n);
+    qd_d.setZero(n);
+  }
+  int size() const { return static_cast<int>(q_d.size()); }
+};
+
+/// Measured joint state. `fresh` is false when the backend has nothing newer than last cycle.
+struct JointState {
+  Eigen::VectorXd q;
+  Eigen::VectorXd qd;
+  std::int64_t stamp_ns = 0;  ///< time of the measurement (steady clock of the reader)
+  bool fresh = false;
+
+  void resize(int n) {
+    q.setZero(n);
+    qd.setZero(n);
+  }
+  int size() const { return static_cast<int>(q.size()); }
+};
+
+/// Base class of every hardware backend. The public methods enforce the lifecycle and the
+/// sizes; backends implement the protected on*() hooks.
+class HardwareComponent {
+ public:
+  explicit HardwareComponent(std::vector<JointSpec> joints);  // throws on invalid joints
+  virtual ~HardwareComponent() = default;
+  HardwareComponent(const HardwareComponent&) = delete;
+  HardwareComponent& operator=(const HardwareComponent&) = delete;
+
+  HardwareStatus configure();   ///< Unconfigured -> Inactive
+  HardwareStatus activate();    ///< Inactive -> Active
+  HardwareStatus deactivate();  ///< Active -> Inactive
+  HardwareStatus cleanup();     ///< Inactive -> Unconfigured
+
+  /// Measured joints into `out` (must be sized to numJoints()). Active only.
+  HardwareStatus read(std::int64_t now_ns, std::int64_t period_ns, JointState& out) noexcept;
+  /// Sends targets (sized to numJoints(), finite). Active only. Targets are expected to have
+  /// passed the SafetyFilter already; backends do not clamp again.
+  HardwareStatus write(std::int64_t now_ns, const JointCommand& cmd) noexcept;
+
+  LifecycleState state() const { return state_; }
+  int numJoints() const { return static_cast<int>(joints_.size()); }
+  const std::vector<JointSpec>& joints() const { return joints_; }
+  /// Human-readable reason of the last Error (static storage or owned; never allocated in loop).
+  const char* lastError() const { return last_error_; }
+  virtual const char* backendName() const = 0;
+
+ protected:
+  virtual HardwareStatus onConfigure() { return HardwareStatus::Ok; }
+  virtual HardwareStatus onActivate() { return HardwareStatus::Ok; }
+  virtual HardwareStatus onDeactivate() { return HardwareStatus::Ok; }
+  virtual HardwareStatus onCleanup() { return HardwareStatus::Ok; }
+  virtual HardwareStatus onRead(std::int64_t now_ns, std::int64_t period_ns, JointState& out) noexcept = 0;
+  virtual HardwareStatus onWrite(std::int64_t now_ns, const JointCommand& cmd) noexcept = 0;
+  HardwareStatus fail(const char* why) noexcept {
+    last_error_ = why;
+    return HardwareStatus::Error;
+  }
+
+ private:
+  std::vector<JointSpec> joints_;
+  LifecycleState state_ = LifecycleState::Unconfigured;
+  const char* last_error_ = "";
+};
+
+}  // namespace overstep::control

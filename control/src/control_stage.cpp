@@ -1,0 +1,195 @@
+#include "overstep/control/control_stage.hpp"
+
+#include <stdexcept>
+
+namespace overstep::control {
+
+ControlStage::ControlStage(const model::Model& model, const model::TaskSpace& tasks, const CostSet& costs,
+                           std::unique_ptr<HardwareComponent> hardware, const ControlStageConfig& config)
+    : model_(&model),
+      tasks_(&tasks),
+      cfg_(config),
+      hw_(std::move(hardware)),
+      fc_(model, tasks, costs, config.feedback),
+      safety_(hw_ ? hw_->joints() : std::vector<JointSpec>{}, config.safety),
+      loop_(config.rt) {
+  if (!hw_) throw std::invalid_argument("control stage: no hardware");
+  if (hw_->numJoints() != fc_.numActuated())
+    throw std::invalid_argument("control stage: hardware has " + std::to_string(hw_->numJoints()) +
+                                " joints, the model " + std::to_string(fc_.numActuated()) + " actuated joints");
+  ref_ = fc_.makeReference();
+  meas_.resize(hw_->numJoints());
+  cmd_.resize(hw_->numJoints());
+  out_.resize(hw_->numJoints());
+}
+
+ControlStage::~ControlStage() {
+  loop_.requestStop();
+  loop_.join();
+  if (hw_ && hw_->state() == LifecycleState::Active) hw_->deactivate();
+}
+
+HardwareStatus ControlStage::configure() { return hw_->configure(); }
+
+void ControlStage::setInitialState(const Eigen::VectorXd& q) {
+  if (loop_.running()) return;
+  fc_.reset(q);
+}
+
+HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) {
+  if (loop_.running()) return HardwareStatus::Error;
+  if (hw_->activate() != HardwareStatus::Ok) return HardwareStatus::Error;
+  const std::int64_t now = monotonicNowNs();
+  if (hw_->read(now, cfg_.rt.period_ns, meas_) != HardwareStatus::Ok) {
+    hw_->deactivate();
+    return HardwareStatus::Error;
+  }
+  fc_.setActuatedFromMeasurement(meas_);
+  safety_.start(meas_.q, now);
+  first_cycle_ = true;
+  loop_.join();
+  if (start_thread) {
+    const RtSetupReport r = loop_.start(*this);
+    if (report) *report = r;
+  }
+  return HardwareStatus::Ok;
+}
+
+HardwareStatus ControlStage::deactivate() {
+  loop_.requestStop();
+  loop_.join();
+  if (hw_->state() != LifecycleState::Active) return HardwareStatus::Error;
+  return hw_->deactivate();
+}
+
+void ControlStage::setReferenceSource(ReferenceSource* source) noexcept {
+  pending_source_.store(source, std::memory_order_release);
+  source_changed_.store(true, std::memory_order_release);
+}
+
+EStopResetResult ControlStage::resetEStop() noexcept {
+  reset_request_.store(true, std::memory_order_release);
+  return static_cast<EStopResetResult>(reset_result_.load(std::memory_order_acquire));
+}
+
+bool ControlStage::stepOnce(std::int64_t now_ns) noexcept { return cycle(now_ns, now_ns); }
+
+bool ControlStage::update(std::int64_t now_ns, std::int64_t deadline_ns, std::int64_t) noexcept {
+  return cycle(now_ns, deadline_ns);
+}
+
+bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept {
+  const std::int64_t period = cfg_.rt.period_ns;
+  const double dt = static_cast<double>(period) * 1e-9;
+  if (first_cycle_) {
+    model_time_ = deadline_ns;
+    first_cycle_ = false;
+  }
+  if (source_changed_.exchange(false, std::memory_order_acq_rel)) {
+    source_ = pending_source_.load(std::memory_order_acquire);
+    source_t0_ = deadline_ns;
+  }
+  // 1. read
+  bool ok = true;
+  const std::int64_t elapsed = std::max<std::int64_t>(deadline_ns - (model_time_ - period), period);
+  if (hw_->read(now_ns, elapsed, meas_) != HardwareStatus::Ok) {
+    read_errors_.fetch_add(1, std::memory_order_relaxed);
+    ok = false;
+  }
+  if (reset_request_.exchange(false, std::memory_order_acq_rel))
+    reset_result_.store(static_cast<int>(safety_.resetEStop(meas_)), std::memory_order_release);
+
+  // 2. update: catch up over skipped deadlines, then the step that produces the next target.
+  auto run = [&](std::int64_t t_ns, double step_dt) {
+    const double t = static_cast<double>(t_ns - source_t0_) * 1e-9;
+    bool have = source_ != nullptr && source_->reference(t, ref_);
+    have_reference_ = have;
+    if (!have) {
+      // Hold: track the current task value at rest.
+      fc_.law().update(fc_.q());
+      ref_.w = fc_.law().taskValue();
+      ref_.wdot.setZero();
+      ref_.swing_task = -1;
+      ref_.has_u_opt = false;
+    } else {
+      ref_cycles_.fetch_add(1, std::memory_order_relaxed);
+      ref_time_.store(t, std::memory_order_relaxed);
+    }
+    return fc_.step(ref_, meas_.fresh || meas_.stamp_ns != 0 ? &meas_ : nullptr, step_dt);
+  };
+  if (deadline_ns - model_time_ > period) {
+    const double gap = static_cast<double>(deadline_ns - model_time_ - period) * 1e-9;
+    if (!run(model_time_, gap)) ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+  }
+  if (!run(deadline_ns, dt)) {
+    ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+    ok = false;
+  }
+  model_time_ = deadline_ns + period;
+  fc_.actuatedTargets(cmd_, now_ns);
+  if (!fc_.diagnostics().ok) cmd_.stamp_ns = 0;  // a failed step is stale: the watchdog holds
+
+  // 3. safety + write
+  const SafetyMode mode = safety_.filter(now_ns, dt, cmd_, out_);
+  if (hw_->write(now_ns, out_) != HardwareStatus::Ok) {
+    write_errors_.fetch_add(1, std::memory_order_relaxed);
+    ok = false;
+  }
+
+  // publish
+  const ControlDiagnostics& d = fc_.diagnostics();
+  if (observer_ != nullptr)
+    observer_->onCycle(static_cast<double>(deadline_ns - source_t0_) * 1e-9, have_reference_, d, fc_.q(), fc_.qdot(),
+                       meas_, out_);
+  L_y_.store(d.L_y, std::memory_order_relaxed);
+  const int nt = std::min<int>(static_cast<int>(d.terms.size()), kMaxReportedTerms);
+  for (int i = 0; i < nt; ++i) terms_[static_cast<std::size_t>(i)].store(d.terms[i], std::memory_order_relaxed);
+  min_self_.store(d.min_self_distance, std::memory_order_relaxed);
+  min_obs_.store(d.min_obstacle_distance, std::memory_order_relaxed);
+  task_err_.store(d.task_error_position, std::memory_order_relaxed);
+  if (d.task_error_position > task_err_max_.load(std::memory_order_relaxed))
+    task_err_max_.store(d.task_error_position, std::memory_order_relaxed);
+  joint_margin_.store(d.joint_margin, std::memory_order_relaxed);
+  rca_.store(d.x_rca.norm(), std::memory_order_relaxed);
+  safety_mode_.store(static_cast<int>(mode), std::memory_order_relaxed);
+  const SafetyCounters& sc = safety_.counters();
+  sc_watchdog_.store(sc.watchdog_trips, std::memory_order_relaxed);
+  sc_pos_.store(sc.position_clamps, std::memory_order_relaxed);
+  sc_vel_.store(sc.velocity_clamps, std::memory_order_relaxed);
+  sc_rate_.store(sc.rate_limits, std::memory_order_relaxed);
+  return ok;
+}
+
+ControlStageStats ControlStage::stats() const noexcept {
+  ControlStageStats s;
+  s.hardware = hw_->state();
+  s.safety_mode = static_cast<SafetyMode>(safety_mode_.load(std::memory_order_relaxed));
+  s.estop_latched = safety_.estopLatched();
+  s.running = loop_.running();
+  const LoopStats& l = loop_.stats();
+  s.cycles = l.cycles.load(std::memory_order_relaxed);
+  s.missed_cycles = l.missed_cycles.load(std::memory_order_relaxed);
+  s.overruns = l.overruns.load(std::memory_order_relaxed);
+  s.task_errors = l.task_errors.load(std::memory_order_relaxed);
+  s.hardware_read_errors = read_errors_.load(std::memory_order_relaxed);
+  s.hardware_write_errors = write_errors_.load(std::memory_order_relaxed);
+  s.controller_failures = ctrl_failures_.load(std::memory_order_relaxed);
+  s.watchdog_trips = sc_watchdog_.load(std::memory_order_relaxed);
+  s.position_clamps = sc_pos_.load(std::memory_order_relaxed);
+  s.velocity_clamps = sc_vel_.load(std::memory_order_relaxed);
+  s.rate_limits = sc_rate_.load(std::memory_order_relaxed);
+  s.reference_cycles = ref_cycles_.load(std::memory_order_relaxed);
+  s.reference_time = ref_time_.load(std::memory_order_relaxed);
+  s.L_y = L_y_.load(std::memory_order_relaxed);
+  s.term_count = std::min<int>(static_cast<int>(fc_.termNames().size()), kMaxReportedTerms);
+  for (int i = 0; i < s.term_count; ++i) s.terms[static_cast<std::size_t>(i)] = terms_[static_cast<std::size_t>(i)].load(std::memory_order_relaxed);
+  s.min_self_distance = min_self_.load(std::memory_order_relaxed);
+  s.min_obstacle_distance = min_obs_.load(std::memory_order_relaxed);
+  s.task_error = task_err_.load(std::memory_order_relaxed);
+  s.task_error_max = task_err_max_.load(std::memory_order_relaxed);
+  s.joint_margin = joint_margin_.load(std::memory_order_relaxed);
+  s.rca_offset = rca_.load(std::memory_order_relaxed);
+  return s;
+}
+
+}  // namespace overstep::control

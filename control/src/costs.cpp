@@ -1,0 +1,413 @@
+#include "overstep/control/costs.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace overstep::control {
+
+// ---------------------------------------------------------------------------------------------
+CostTerm::CostTerm(std::string name, int nq, double weight)
+    : name_(std::move(name)), nq_(nq), weight_(0.0), hq_(nq), hg1_(nq), hg2_(nq), hgv_(nq) {
+  if (nq <= 0) throw std::invalid_argument("cost term '" + name_ + "': nq must be positive");
+  setWeight(weight);
+}
+
+void CostTerm::setWeight(double w) {
+  if (!std::isfinite(w) || w < 0.0) {
+    throw std::invalid_argument("cost term '" + name_ + "': weight must be finite and >= 0");
+  }
+  weight_ = w;
+}
+
+void CostTerm::hessianTimes(const CVecRef& q, const CVecRef& qdot, const CVecRef& v, VecRef out) {
+  const double nv = v.norm();
+  if (nv == 0.0) {
+    out.setZero();
+    return;
+  }
+  // Central difference of the analytic gradient along v: (g(q + h v̂) − g(q − h v̂)) / 2h · ‖v‖.
+  const double h = 1e-6;
+  hq_.noalias() = q + (h / nv) * v;
+  gradient(hq_, qdot, hg1_, hgv_);
+  hq_.noalias() = q - (h / nv) * v;
+  gradient(hq_, qdot, hg2_, hgv_);
+  out.noalias() = (nv / (2.0 * h)) * (hg1_ - hg2_);
+}
+
+// ---------------------------------------------------------------------------------------------
+JointLimitCost::JointLimitCost(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                               double activation, double weight)
+    : CostTerm(std::string(kJointLimitsCost), static_cast<int>(lower.size()), weight),
+      lo_(lower),
+      hi_(upper),
+      margin_(lower.size()) {
+  if (upper.size() != lower.size()) {
+    throw std::invalid_argument("joint_limits: lower and upper limits differ in size");
+  }
+  if (!(activation > 0.0 && activation <= 0.5)) {
+    throw std::invalid_argument("joint_limits: activation must be in (0, 0.5]");
+  }
+  for (Eigen::Index j = 0; j < lo_.size(); ++j) {
+    if (!(hi_(j) > lo_(j)) || !std::isfinite(hi_(j) - lo_(j))) {
+      throw std::invalid_argument("joint_limits: joint " + std::to_string(j) +
+                                  " needs finite limits with upper > lower");
+    }
+    margin_(j) = activation * (hi_(j) - lo_(j));
+  }
+}
+
+double JointLimitCost::value(const CVecRef& q, const CVecRef&) {
+  double v = 0.0;
+  for (Eigen::Index j = 0; j < q.size(); ++j) {
+    v += ActivationPenalty::value(q(j) - lo_(j), margin_(j)) +
+         ActivationPenalty::value(hi_(j) - q(j), margin_(j));
+  }
+  return v;
+}
+
+double JointLimitCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, VecRef dqdot) {
+  double v = 0.0;
+  for (Eigen::Index j = 0; j < q.size(); ++j) {
+    const double a = q(j) - lo_(j), b = hi_(j) - q(j), m = margin_(j);
+    v += ActivationPenalty::value(a, m) + ActivationPenalty::value(b, m);
+    dq(j) = ActivationPenalty::derivative(a, m) - ActivationPenalty::derivative(b, m);
+  }
+  dqdot.setZero();
+  return v;
+}
+
+void JointLimitCost::hessianTimes(const CVecRef& q, const CVecRef&, const CVecRef& v, VecRef out) {
+  for (Eigen::Index j = 0; j < q.size(); ++j) {
+    const double m = margin_(j);
+    out(j) = (ActivationPenalty::second(q(j) - lo_(j), m) +
+              ActivationPenalty::second(hi_(j) - q(j), m)) *
+             v(j);
+  }
+}
+
+std::unique_ptr<CostTerm> JointLimitCost::clone() const {
+  return std::make_unique<JointLimitCost>(*this);
+}
+
+// ---------------------------------------------------------------------------------------------
+ComfortCost::ComfortCost(const Eigen::VectorXd& comfort_pose, const Eigen::VectorXd& joint_weights,
+                         double weight)
+    : CostTerm(std::string(kComfortCost), static_cast<int>(comfort_pose.size()), weight),
+      q_cmf_(comfort_pose),
+      w_(joint_weights) {
+  if (w_.size() != q_cmf_.size()) {
+    throw std::invalid_argument("comfort: " + std::to_string(w_.size()) + " joint weights for " +
+                                std::to_string(q_cmf_.size()) + " joints");
+  }
+  if (!q_cmf_.allFinite() || !w_.allFinite() || (w_.array() < 0.0).any()) {
+    throw std::invalid_argument("comfort: pose and joint weights must be finite, weights >= 0");
+  }
+}
+
+double ComfortCost::value(const CVecRef& q, const CVecRef&) {
+  return (w_.array() * (q - q_cmf_).array().square()).sum();
+}
+
+double ComfortCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, VecRef dqdot) {
+  dq.array() = 2.0 * w_.array() * (q - q_cmf_).array();
+  dqdot.setZero();
+  return (w_.array() * (q - q_cmf_).array().square()).sum();
+}
+
+void ComfortCost::hessianTimes(const CVecRef&, const CVecRef&, const CVecRef& v, VecRef out) {
+  out.array() = 2.0 * w_.array() * v.array();
+}
+
+std::unique_ptr<CostTerm> ComfortCost::clone() const { return std::make_unique<ComfortCost>(*this); }
+
+// ---------------------------------------------------------------------------------------------
+VelocityCost::VelocityCost(const Eigen::VectorXd& joint_weights, double weight)
+    : CostTerm(std::string(kVelocityCost), static_cast<int>(joint_weights.size()), weight),
+      w_(joint_weights) {
+  if (!w_.allFinite() || (w_.array() < 0.0).any()) {
+    throw std::invalid_argument("velocity: joint weights must be finite and >= 0");
+  }
+}
+
+double VelocityCost::value(const CVecRef&, const CVecRef& qdot) {
+  return (w_.array() * qdot.array().square()).sum();
+}
+
+double VelocityCost::gradient(const CVecRef&, const CVecRef& qdot, VecRef dq, VecRef dqdot) {
+  dq.setZero();
+  dqdot.array() = 2.0 * w_.array() * qdot.array();
+  return (w_.array() * qdot.array().square()).sum();
+}
+
+void VelocityCost::hessianTimes(const CVecRef&, const CVecRef&, const CVecRef&, VecRef out) {
+  out.setZero();
+}
+
+std::unique_ptr<CostTerm> VelocityCost::clone() const {
+  return std::make_unique<VelocityCost>(*this);
+}
+
+// ---------------------------------------------------------------------------------------------
+CollisionCost::CollisionCost(std::string name, std::unique_ptr<DistanceSet> distances,
+                             double activation_distance, double weight)
+    : CostTerm(std::move(name), distances ? distances->nq() : 1, weight),
+      set_(std::move(distances)),
+      d_act_(activation_distance),
+      last_min_(std::numeric_limits<double>::infinity()) {
+  if (!set_) throw std::invalid_argument("collision cost '" + this->name() + "': no distance set");
+  if (!(d_act_ > 0.0) || !std::isfinite(d_act_)) {
+    throw std::invalid_argument("collision cost '" + this->name() +
+                                "': activation distance must be finite and > 0");
+  }
+  d_.resize(set_->capacity());
+  grad_.resize(set_->capacity(), set_->nq());
+}
+
+CollisionCost::CollisionCost(const CollisionCost& other)
+    : CostTerm(other),
+      set_(other.set_->clone()),
+      d_act_(other.d_act_),
+      last_min_(other.last_min_),
+      d_(other.d_),
+      grad_(other.grad_) {}
+
+double CollisionCost::value(const CVecRef& q, const CVecRef&) {
+  const int n = set_->evaluate(q, d_act_, d_, grad_);
+  double v = 0.0;
+  last_min_ = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < n; ++k) {
+    v += ActivationPenalty::value(d_(k), d_act_);
+    last_min_ = std::min(last_min_, d_(k));
+  }
+  return v;
+}
+
+double CollisionCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, VecRef dqdot) {
+  const int n = set_->evaluate(q, d_act_, d_, grad_);
+  double v = 0.0;
+  dq.setZero();
+  last_min_ = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < n; ++k) {
+    last_min_ = std::min(last_min_, d_(k));
+    if (d_(k) >= d_act_) continue;
+    v += ActivationPenalty::value(d_(k), d_act_);
+    dq.noalias() += ActivationPenalty::derivative(d_(k), d_act_) * grad_.row(k).transpose();
+  }
+  dqdot.setZero();
+  return v;
+}
+
+std::unique_ptr<CostTerm> CollisionCost::clone() const {
+  return std::make_unique<CollisionCost>(*this);
+}
+
+// ---------------------------------------------------------------------------------------------
+CostSet::CostSet(int nq) : nq_(nq), zero_qdot_(Eigen::VectorXd::Zero(nq)), tq_(nq), tqd_(nq), tmp_(nq) {
+  if (nq <= 0) throw std::invalid_argument("CostSet: nq must be positive");
+}
+
+CostSet::CostSet(const CostSet& other)
+    : nq_(other.nq_), zero_qdot_(other.zero_qdot_), tq_(other.tq_), tqd_(other.tqd_), tmp_(other.tmp_) {
+  terms_.reserve(other.terms_.size());
+  for (const auto& t : other.terms_) terms_.push_back(t->clone());
+}
+
+int CostSet::add(std::unique_ptr<CostTerm> term) {
+  if (!term) throw std::invalid_argument("CostSet::add: null term");
+  if (term->nq() != nq_) {
+    throw std::invalid_argument("CostSet::add: term '" + term->name() + "' has nq " +
+                                std::to_string(term->nq()) + ", the set " + std::to_string(nq_));
+  }
+  if (find(term->name()) >= 0) {
+    throw std::invalid_argument("CostSet::add: duplicate term '" + term->name() + "'");
+  }
+  terms_.push_back(std::move(term));
+  return size() - 1;
+}
+
+int CostSet::find(std::string_view name) const noexcept {
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    if (terms_[i]->name() == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+bool CostSet::usesVelocity() const noexcept {
+  return std::any_of(terms_.begin(), terms_.end(), [](const auto& t) { return t->usesVelocity(); });
+}
+
+double CostSet::value(const CVecRef& q, const CVecRef& qdot, VecRef terms) {
+  double total = 0.0;
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    const double v = terms_[i]->weight() * terms_[i]->value(q, qdot);
+    terms(static_cast<Eigen::Index>(i)) = v;
+    total += v;
+  }
+  return total;
+}
+
+double CostSet::gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot,
+                         VecRef terms) {
+  double total = 0.0;
+  dq.setZero();
+  dqdot.setZero();
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    const double c = terms_[i]->weight();
+    const double v = c * terms_[i]->gradient(q, qdot, tq_, tqd_);
+    dq.noalias() += c * tq_;
+    dqdot.noalias() += c * tqd_;
+    terms(static_cast<Eigen::Index>(i)) = v;
+    total += v;
+  }
+  return total;
+}
+
+double CostSet::positionGradient(const CVecRef& q, VecRef dq) {
+  double total = 0.0;
+  dq.setZero();
+  for (const auto& t : terms_) {
+    if (t->usesVelocity()) continue;
+    const double c = t->weight();
+    total += c * t->gradient(q, zero_qdot_, tq_, tqd_);
+    dq.noalias() += c * tq_;
+  }
+  return total;
+}
+
+void CostSet::positionHessianTimes(const CVecRef& q, const CVecRef& v, VecRef out) {
+  out.setZero();
+  for (const auto& t : terms_) {
+    if (t->usesVelocity()) continue;
+    t->hessianTimes(q, zero_qdot_, v, tmp_);
+    out.noalias() += t->weight() * tmp_;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+
+std::size_t editDistance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    }
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+[[noreturn]] void fail(const std::string& source, const YAML::Node& n, const std::string& key,
+                       const std::string& what) {
+  std::ostringstream os;
+  os << source;
+  if (n.Mark().line >= 0) os << ':' << n.Mark().line + 1 << ':' << n.Mark().column + 1;
+  os << ": " << key << ": " << what;
+  throw std::runtime_error(os.str());
+}
+
+double readDouble(const std::string& source, const YAML::Node& n, const std::string& key, double lo,
+                  double hi) {
+  double v = 0.0;
+  try {
+    v = n.as<double>();
+  } catch (const YAML::Exception&) {
+    fail(source, n, key, "expected a number");
+  }
+  if (!std::isfinite(v) || v < lo || v > hi) {
+    std::ostringstream os;
+    os << "value " << v << " out of range [" << lo << ", " << hi << "]";
+    fail(source, n, key, os.str());
+  }
+  return v;
+}
+
+std::vector<double> readList(const std::string& source, const YAML::Node& n, const std::string& key,
+                             double lo, double hi) {
+  if (!n.IsSequence()) fail(source, n, key, "expected a list of numbers");
+  std::vector<double> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    out.push_back(readDouble(source, n[i], key + "[" + std::to_string(i) + "]", lo, hi));
+  }
+  return out;
+}
+
+}  // namespace
+
+CostConfig parseCostConfig(const YAML::Node& node, const std::string& source) {
+  CostConfig c;
+  if (!node || node.IsNull()) return c;
+  if (!node.IsMap()) fail(source, node, "costs", "expected a mapping");
+  static const char* const kKeys[] = {"joint_limits",
+                                      "joint_limit_activation",
+                                      "comfort",
+                                      "comfort_pose",
+                                      "comfort_joint_weights",
+                                      "velocity",
+                                      "velocity_joint_weights",
+                                      "self_collision",
+                                      "self_activation_distance",
+                                      "obstacle_collision",
+                                      "obstacle_activation_distance"};
+  constexpr double kInf = std::numeric_limits<double>::max();
+  for (const auto& kv : node) {
+    const std::string key = kv.first.as<std::string>();
+    const YAML::Node& v = kv.second;
+    if (key == "joint_limits") c.joint_limits = readDouble(source, v, key, 0.0, kInf);
+    else if (key == "joint_limit_activation") c.joint_limit_activation = readDouble(source, v, key, 1e-6, 0.5);
+    else if (key == "comfort") c.comfort = readDouble(source, v, key, 0.0, kInf);
+    else if (key == "comfort_pose") c.comfort_pose = readList(source, v, key, -kInf, kInf);
+    else if (key == "comfort_joint_weights") c.comfort_joint_weights = readList(source, v, key, 0.0, kInf);
+    else if (key == "velocity") c.velocity = readDouble(source, v, key, 0.0, kInf);
+    else if (key == "velocity_joint_weights") c.velocity_joint_weights = readList(source, v, key, 0.0, kInf);
+    else if (key == "self_collision") c.self_collision = readDouble(source, v, key, 0.0, kInf);
+    else if (key == "self_activation_distance") c.self_activation_distance = readDouble(source, v, key, 1e-6, 10.0);
+    else if (key == "obstacle_collision") c.obstacle_collision = readDouble(source, v, key, 0.0, kInf);
+    else if (key == "obstacle_activation_distance") c.obstacle_activation_distance = readDouble(source, v, key, 1e-6, 10.0);
+    else {
+      std::string best;
+      std::size_t bd = std::numeric_limits<std::size_t>::max();
+      for (const char* k : kKeys) {
+        const std::size_t d = editDistance(key, k);
+        if (d < bd) bd = d, best = k;
+      }
+      fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
+    }
+  }
+  return c;
+}
+
+void addBasicCosts(CostSet& set, const CostConfig& cfg, const Eigen::VectorXd& lower,
+                   const Eigen::VectorXd& upper, const Eigen::VectorXd& default_comfort) {
+  const int n = set.nq();
+  auto vec = [n](const std::vector<double>& v, const char* what) {
+    if (v.empty()) return Eigen::VectorXd(Eigen::VectorXd::Ones(n));
+    if (static_cast<int>(v.size()) != n) {
+      throw std::invalid_argument(std::string("costs: ") + what + " has " + std::to_string(v.size()) +
+                                  " entries, the robot " + std::to_string(n) + " joints");
+    }
+    return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(v.data(), n));
+  };
+  if (cfg.joint_limits > 0.0) {
+    set.add(std::make_unique<JointLimitCost>(lower, upper, cfg.joint_limit_activation, cfg.joint_limits));
+  }
+  if (cfg.comfort > 0.0) {
+    Eigen::VectorXd pose = cfg.comfort_pose.empty() ? default_comfort : vec(cfg.comfort_pose, "comfort_pose");
+    if (pose.size() != n) throw std::invalid_argument("costs: default comfort pose has the wrong size");
+    set.add(std::make_unique<ComfortCost>(pose, vec(cfg.comfort_joint_weights, "comfort_joint_weights"),
+                                          cfg.comfort));
+  }
+  if (cfg.velocity > 0.0) {
+    set.add(std::make_unique<VelocityCost>(vec(cfg.velocity_joint_weights, "velocity_joint_weights"),
+                                           cfg.velocity));
+  }
+}
+
+}  // namespace overstep::control

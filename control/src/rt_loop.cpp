@@ -1,0 +1,232 @@
+#include "overstep/control/rt_loop.hpp"
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
+#include <time.h>
+
+#include <alloca.h>
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+
+namespace overstep::control {
+
+std::int64_t monotonicNowNs() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// ---------------------------------------------------------------------------------------------
+int LatencyHistogram::bucketOf(std::int64_t v) noexcept {
+  if (v < 0) v = 0;
+  const auto u = static_cast<std::uint64_t>(v);
+  if (u < 2 * kSub) return static_cast<int>(u);
+  const int msb = 63 - std::countl_zero(u);
+  if (msb > kMaxExp) return kBuckets - 1;
+  const int shift = msb - kSubBits;
+  return (shift + 1) * kSub + static_cast<int>((u >> shift) - kSub);
+}
+
+std::int64_t LatencyHistogram::lowerBound(int i) noexcept {
+  if (i < 2 * kSub) return i;
+  const int shift = i / kSub - 1;
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(i % kSub + kSub) << shift);
+}
+
+void LatencyHistogram::record(std::int64_t v) noexcept {
+  if (v < 0) v = 0;
+  buckets_[bucketOf(v)].fetch_add(1, std::memory_order_relaxed);
+  sum_.fetch_add(v, std::memory_order_relaxed);
+  if (v < min_.load(std::memory_order_relaxed)) min_.store(v, std::memory_order_relaxed);
+  if (v > max_.load(std::memory_order_relaxed)) max_.store(v, std::memory_order_relaxed);
+  count_.fetch_add(1, std::memory_order_release);
+}
+
+void LatencyHistogram::reset() noexcept {
+  for (auto& b : buckets_) b.store(0, std::memory_order_relaxed);
+  count_.store(0);
+  sum_.store(0);
+  min_.store(INT64_MAX);
+  max_.store(0);
+}
+
+std::int64_t LatencyHistogram::min() const noexcept {
+  const std::int64_t m = min_.load(std::memory_order_relaxed);
+  return m == INT64_MAX ? 0 : m;
+}
+
+double LatencyHistogram::mean() const noexcept {
+  const std::uint64_t c = count();
+  return c == 0 ? 0.0 : static_cast<double>(sum()) / static_cast<double>(c);
+}
+
+std::int64_t LatencyHistogram::quantile(double q) const noexcept {
+  const std::uint64_t c = count();
+  if (c == 0) return 0;
+  if (q >= 1.0) return max();
+  q = std::max(q, 0.0);
+  const auto rank = static_cast<std::uint64_t>(q * static_cast<double>(c - 1)) + 1;  // 1-based
+  std::uint64_t acc = 0;
+  for (int i = 0; i < kBuckets; ++i) {
+    acc += buckets_[i].load(std::memory_order_relaxed);
+    if (acc >= rank) {
+      const std::int64_t hi = i + 1 < kBuckets ? lowerBound(i + 1) - 1 : max();
+      return std::min(hi, max());
+    }
+  }
+  return max();
+}
+
+std::uint64_t LatencyHistogram::countBelow(std::int64_t v) const noexcept {
+  if (v <= 0) return 0;
+  const int b = bucketOf(v);
+  std::uint64_t acc = 0;
+  for (int i = 0; i < b; ++i) acc += buckets_[i].load(std::memory_order_relaxed);
+  return acc;
+}
+
+void LoopStats::reset() noexcept {
+  wake_latency_ns.reset();
+  period_jitter_ns.reset();
+  cycle_time_ns.reset();
+  cycles = 0;
+  missed_cycles = 0;
+  overruns = 0;
+  task_errors = 0;
+}
+
+// ---------------------------------------------------------------------------------------------
+RtSetupReport applyRealtime(const RtParams& p) {
+  RtSetupReport r;
+  if (p.lock_memory) {
+    rlimit lim{};
+    getrlimit(RLIMIT_MEMLOCK, &lim);
+    // With a finite memlock limit, MCL_FUTURE would make later allocations fail once the limit
+    // is reached; only lock when the limit is unlimited (or we may raise it: CAP_IPC_LOCK).
+    if (lim.rlim_cur != RLIM_INFINITY) {
+      rlimit want{RLIM_INFINITY, RLIM_INFINITY};
+      if (setrlimit(RLIMIT_MEMLOCK, &want) == 0) lim = want;
+    }
+    if (lim.rlim_cur == RLIM_INFINITY) {
+      if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+        r.memory_locked = true;
+      } else {
+        r.warnings.push_back(std::string("mlockall refused: ") + std::strerror(errno) +
+                             "; page faults may add latency");
+      }
+    } else {
+      r.warnings.push_back("memory not locked: RLIMIT_MEMLOCK is " + std::to_string(lim.rlim_cur / 1024) +
+                           " KiB (raise it or grant CAP_IPC_LOCK)");
+    }
+  }
+  if (p.prefault_stack_bytes > 0) {
+    // Touch the stack once so that the first cycles do not fault it in.
+    volatile unsigned char* buf = static_cast<volatile unsigned char*>(alloca(p.prefault_stack_bytes));
+    for (std::size_t i = 0; i < p.prefault_stack_bytes; i += 4096) buf[i] = 0;
+  }
+  if (p.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(p.cpu, &set);
+    const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    if (rc == 0) r.pinned = true;
+    else r.warnings.push_back("cannot pin to CPU " + std::to_string(p.cpu) + ": " + std::strerror(rc));
+  }
+  if (p.try_realtime) {
+    sched_param sp{};
+    sp.sched_priority = p.fifo_priority;
+    const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    if (rc == 0) r.sched_fifo = true;
+    else r.warnings.push_back(std::string("SCHED_FIFO refused (") + std::strerror(rc) +
+                              "): running with the default scheduler, expect more jitter");
+  }
+  return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+RtLoop::RtLoop(const RtParams& p) : params_(p) {
+  if (p.period_ns <= 0) throw std::invalid_argument("rt loop: period_ns must be > 0");
+  if (p.try_realtime && (p.fifo_priority < 1 || p.fifo_priority > 99))
+    throw std::invalid_argument("rt loop: fifo_priority must be in 1..99");
+}
+
+RtLoop::~RtLoop() {
+  requestStop();
+  join();
+}
+
+namespace {
+timespec toTimespec(std::int64_t ns) {
+  timespec ts{};
+  ts.tv_sec = ns / 1'000'000'000;
+  ts.tv_nsec = ns % 1'000'000'000;
+  return ts;
+}
+}  // namespace
+
+RtSetupReport RtLoop::run(CycleTask& task, std::uint64_t max_cycles) {
+  RtSetupReport report = applyRealtime(params_);
+  running_.store(true, std::memory_order_release);
+  loop(task, max_cycles);
+  return report;
+}
+
+void RtLoop::loop(CycleTask& task, std::uint64_t max_cycles) noexcept {
+  const std::int64_t period = params_.period_ns;
+  std::int64_t deadline = monotonicNowNs() + period;
+  std::int64_t prev_wake = 0;
+  std::uint64_t done = 0;
+  while (!stop_.load(std::memory_order_acquire) && (max_cycles == 0 || done < max_cycles)) {
+    const timespec ts = toTimespec(deadline);
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+    const std::int64_t wake = monotonicNowNs();
+    stats_.wake_latency_ns.record(wake - deadline);
+    if (prev_wake != 0) {
+      const std::int64_t d = (wake - prev_wake) - period;
+      stats_.period_jitter_ns.record(d < 0 ? -d : d);
+    }
+    prev_wake = wake;
+    if (!task.update(wake, deadline, period)) stats_.task_errors.fetch_add(1, std::memory_order_relaxed);
+    const std::int64_t end = monotonicNowNs();
+    stats_.cycle_time_ns.record(end - wake);
+    stats_.cycles.fetch_add(1, std::memory_order_relaxed);
+    ++done;
+    deadline += period;
+    if (end > deadline) {
+      // Overran into the next period(s): skip the deadlines already past, stay on the grid.
+      stats_.overruns.fetch_add(1, std::memory_order_relaxed);
+      const std::int64_t behind = (end - deadline) / period + 1;
+      stats_.missed_cycles.fetch_add(static_cast<std::uint64_t>(behind), std::memory_order_relaxed);
+      deadline += behind * period;
+    }
+  }
+  running_.store(false, std::memory_order_release);
+}
+
+RtSetupReport RtLoop::start(CycleTask& task, std::uint64_t max_cycles) {
+  if (thread_.joinable()) throw std::logic_error("rt loop: already started");
+  stop_.store(false);
+  std::atomic<bool> ready{false};
+  RtSetupReport report;
+  running_.store(true, std::memory_order_release);
+  thread_ = std::thread([this, &task, max_cycles, &report, &ready] {
+    report = applyRealtime(params_);
+    ready.store(true, std::memory_order_release);
+    loop(task, max_cycles);
+  });
+  while (!ready.load(std::memory_order_acquire)) std::this_thread::yield();
+  return report;
+}
+
+void RtLoop::join() {
+  if (thread_.joinable()) thread_.join();
+}
+
+}  // namespace overstep::control

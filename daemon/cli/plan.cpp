@@ -1,0 +1,288 @@
+// `overstep plan`: footstep plan + walking pattern + multi-body ZMP check on a scene.
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "command.hpp"
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/robot.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/model/task_space.hpp"
+#include "overstep/planning/footstep_planner.hpp"
+#include "overstep/planning/gait_svg.hpp"
+#include "overstep/planning/walking_config.hpp"
+#include "overstep/planning/walking_pattern.hpp"
+#include "overstep/planning/zmp.hpp"
+
+namespace {
+
+using namespace overstep;
+using namespace overstep::planning;
+
+void usage(std::FILE* out) {
+  std::fprintf(out,
+               "usage: overstep plan --scene SCENE.yaml [--goal x,y,yaw] [--robot NAME|PATH] [--walking FILE]\n"
+               "                     [--budget SECONDS] [--no-zmp] [--json FILE] [--svg FILE]\n\n"
+               "Plans footsteps from the scene's start to the goal (default: the scene's goal) on the scene's\n"
+               "ground truth, generates the walking pattern, runs the robot's IK along it and checks the\n"
+               "multi-body ZMP. Prints every step's p_wp, the planning time and expansions.\n"
+               "--svg FILE writes the top view to FILE and the CoM/CoP/ZMP curves to FILE minus .svg plus\n"
+               "_x.svg and _y.svg. Exit codes: 0 plan found and dynamically feasible, 1 no plan or infeasible,\n"
+               "2 bad usage or input.\n");
+}
+
+bool parseGoal(const std::string& s, double& x, double& y, double& yaw) {
+  double v[3];
+  std::size_t pos = 0;
+  for (int i = 0; i < 3; ++i) {
+    const std::size_t end = s.find(',', pos);
+    const std::string tok = s.substr(pos, end == std::string::npos ? std::string::npos : end - pos);
+    if (tok.empty()) return false;
+    char* e = nullptr;
+    v[i] = std::strtod(tok.c_str(), &e);
+    if (!e || *e != '\0' || !std::isfinite(v[i])) return false;
+    if (i < 2 && end == std::string::npos) return false;
+    if (i == 2 && end != std::string::npos) return false;
+    pos = end + 1;
+  }
+  x = v[0];
+  y = v[1];
+  yaw = v[2];
+  return true;
+}
+
+nlohmann::json footholdJson(const Foothold& f) {
+  return {{"foot", toString(f.foot)},
+          {"position", {f.position.x(), f.position.y(), f.position.z()}},
+          {"yaw", f.yaw},
+          {"surface_id", f.surface_id}};
+}
+
+int runPlan(int argc, char** argv) {
+  std::string scene_path, robot = "lola", walking_path, json_path, svg_path, goal_str;
+  double budget = 0.0;
+  bool zmp_check = true;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](std::string& dst) {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "overstep plan: %s needs a value\n", a.c_str());
+        return false;
+      }
+      dst = argv[++i];
+      return true;
+    };
+    if (a == "-h" || a == "--help") {
+      usage(stdout);
+      return 0;
+    } else if (a == "--scene") {
+      if (!value(scene_path)) return 2;
+    } else if (a == "--goal") {
+      if (!value(goal_str)) return 2;
+    } else if (a == "--robot") {
+      if (!value(robot)) return 2;
+    } else if (a == "--walking") {
+      if (!value(walking_path)) return 2;
+    } else if (a == "--json") {
+      if (!value(json_path)) return 2;
+    } else if (a == "--svg") {
+      if (!value(svg_path)) return 2;
+    } else if (a == "--budget") {
+      std::string b;
+      if (!value(b)) return 2;
+      char* e = nullptr;
+      budget = std::strtod(b.c_str(), &e);
+      if (!e || *e != '\0' || !(budget > 0.0)) {
+        std::fprintf(stderr, "overstep plan: --budget must be a positive number of seconds\n");
+        return 2;
+      }
+    } else if (a == "--no-zmp") {
+      zmp_check = false;
+    } else {
+      std::fprintf(stderr, "overstep plan: unknown option '%s'\n\n", a.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  if (scene_path.empty()) {
+    std::fprintf(stderr, "overstep plan: --scene is required\n\n");
+    usage(stderr);
+    return 2;
+  }
+  model::Scene scene;
+  std::unique_ptr<model::Model> model;
+  std::unique_ptr<model::TaskSpace> tasks;
+  std::vector<model::Ssv> foot;
+  WalkingConfig config;
+  double gx = 0, gy = 0, gyaw = 0;
+  try {
+    scene = model::loadScene(scene_path);
+    gx = scene.goal.x;
+    gy = scene.goal.y;
+    gyaw = scene.goal.yaw;
+    if (!goal_str.empty() && !parseGoal(goal_str, gx, gy, gyaw)) {
+      std::fprintf(stderr, "overstep plan: --goal must be x,y,yaw (three numbers), got '%s'\n", goal_str.c_str());
+      return 2;
+    }
+    model = std::make_unique<model::Model>(model::loadRobot(robot));
+    tasks = std::make_unique<model::TaskSpace>(*model);
+    if (walking_path.empty()) walking_path = model->robotDirectory() + "/walking.yaml";
+    config = loadWalkingConfig(walking_path);
+    const auto cm = model::CollisionModel::load(*model);
+    const bool lola_like = model->findFrame("l_sole") >= 0 && model->findLink("l_foot") >= 0;
+    if (lola_like) {
+      std::vector<std::string> links = {"l_foot"};
+      if (model->findLink("l_toe_link") >= 0) links.push_back("l_toe_link");
+      foot = footSsvsFromCollisionModel(*model, cm, "l_sole", links, model->qComfort());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "overstep plan: %s\n", e.what());
+    return 2;
+  }
+
+  FootstepPlanner planner(config, foot);
+  const auto surfaces = scene.stepSurfaces();
+  const auto obstacles = scene.obstacles();
+  planner.setWorld(surfaces, obstacles);
+  FootstepRequest req;
+  req.start = standingStance(config, scene.start.x, scene.start.y, scene.start.yaw,
+                             scene.heightAt(scene.start.x, scene.start.y));
+  req.goal = FootstepGoal::pose(gx, gy, gyaw);
+  req.time_budget = budget;
+  const FootstepPlan plan = planner.plan(req);
+
+  std::printf("scene %s: goal (%.3f, %.3f, %.3f)\n", scene.name.c_str(), gx, gy, gyaw);
+  std::printf("plan: %s (%s)\n", toString(plan.status), plan.message.c_str());
+  std::printf("planning time %.2f ms (first solution %.2f ms), expansions %d, successors %d, foothold checks %d, "
+              "passes %d, final weight %.2f, cost %.3f\n",
+              plan.stats.time * 1e3, plan.stats.first_solution_time * 1e3, plan.stats.expansions, plan.stats.generated,
+              plan.stats.foothold_checks, plan.stats.passes, plan.stats.final_weight, plan.stats.cost);
+  std::printf("%4s %-5s %8s %8s %8s %7s %6s %7s %6s %6s %-10s %s\n", "#", "foot", "x", "y", "z", "yaw", "T", "dz", "dy",
+              "H_cog", "kind", "p_SF (phase:progress,lateral,height)");
+  for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+    const auto& s = plan.steps[i];
+    std::string psf;
+    for (const auto& p : s.p_sf) {
+      char b[64];
+      std::snprintf(b, sizeof b, " %.2f:%.2f,%.2f,%.2f", p.phase, p.progress, p.lateral, p.height);
+      psf += b;
+    }
+    std::printf("%4zu %-5s %8.3f %8.3f %8.3f %7.3f %6.2f %7.3f %6.3f %6.3f %-10s%s\n", i + 1, toString(s.target.foot),
+                s.target.position.x(), s.target.position.y(), s.target.position.z(), s.target.yaw, s.t_step, s.dz_step,
+                s.dy, s.h_cog, toString(s.kind), psf.c_str());
+  }
+  const bool have_plan = !plan.steps.empty() && (plan.status == PlanStatus::Success || plan.status == PlanStatus::Partial);
+  std::unique_ptr<WalkingPattern> pattern;
+  ZmpReport zmp;
+  bool zmp_ran = false;
+  if (have_plan) {
+    try {
+      WalkingPatternGenerator gen(config);
+      PatternRequest pr;
+      pr.start = plan.start;
+      pr.steps = plan.steps;
+      pattern = std::make_unique<WalkingPattern>(gen.generate(pr));
+      std::printf("walking pattern: %.2f s, %zu samples at %.0f Hz, generated in %.2f ms; three-mass ZMP - CoP max "
+                  "%.4f m rms %.4f m\n",
+                  pattern->duration(), pattern->samples().size(), config.pattern.control_rate,
+                  pattern->stats().generation_time * 1e3, pattern->stats().model_zmp_error_max,
+                  pattern->stats().model_zmp_error_rms);
+      if (zmp_check) {
+        zmp = checkZmp(*pattern, *model, *tasks);
+        zmp_ran = true;
+        std::printf("multi-body ZMP: %s; min margin %.4f m at t = %.2f s (required %.3f m); ZMP - CoP max %.4f m rms "
+                    "%.4f m; ZMP - three-mass max %.4f m; IK task error max %.2e m\n",
+                    zmp.feasible ? "feasible" : "NOT feasible", zmp.min_margin, zmp.t_min_margin, zmp.required_margin,
+                    zmp.max_error, zmp.rms_error, zmp.max_error_model, zmp.max_task_error);
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "overstep plan: walking pattern: %s\n", e.what());
+      return 1;
+    }
+  }
+  try {
+    if (!json_path.empty()) {
+      nlohmann::json j;
+      j["scene"] = scene.name;
+      j["goal"] = {gx, gy, gyaw};
+      j["status"] = toString(plan.status);
+      j["message"] = plan.message;
+      j["stats"] = {{"time_s", plan.stats.time},
+                    {"first_solution_time_s", plan.stats.first_solution_time},
+                    {"expansions", plan.stats.expansions},
+                    {"generated", plan.stats.generated},
+                    {"foothold_checks", plan.stats.foothold_checks},
+                    {"passes", plan.stats.passes},
+                    {"final_weight", plan.stats.final_weight},
+                    {"cost", plan.stats.cost}};
+      j["start"] = {footholdJson(plan.start.left), footholdJson(plan.start.right)};
+      nlohmann::json steps = nlohmann::json::array();
+      for (const auto& s : plan.steps) {
+        nlohmann::json psf = nlohmann::json::array();
+        for (const auto& p : s.p_sf)
+          psf.push_back({{"phase", p.phase}, {"progress", p.progress}, {"lateral", p.lateral}, {"height", p.height}});
+        steps.push_back({{"foothold", footholdJson(s.target)},
+                         {"t_step", s.t_step},
+                         {"dz_step", s.dz_step},
+                         {"dy", s.dy},
+                         {"h_cog", s.h_cog},
+                         {"p_sf", psf},
+                         {"kind", toString(s.kind)},
+                         {"obstacle_id", s.obstacle_id}});
+      }
+      j["steps"] = steps;
+      if (pattern) {
+        j["pattern"] = {{"duration_s", pattern->duration()},
+                        {"generation_time_s", pattern->stats().generation_time},
+                        {"model_zmp_error_max", pattern->stats().model_zmp_error_max},
+                        {"model_zmp_error_rms", pattern->stats().model_zmp_error_rms}};
+      }
+      if (zmp_ran) {
+        j["zmp"] = {{"feasible", zmp.feasible},        {"min_margin", zmp.min_margin},
+                    {"t_min_margin", zmp.t_min_margin}, {"required_margin", zmp.required_margin},
+                    {"max_error", zmp.max_error},       {"rms_error", zmp.rms_error},
+                    {"max_error_model", zmp.max_error_model}, {"max_task_error", zmp.max_task_error}};
+      }
+      std::ofstream out(json_path);
+      out << j.dump(2) << "\n";
+      if (!out) throw std::runtime_error("cannot write " + json_path);
+      std::printf("wrote %s\n", json_path.c_str());
+    }
+    if (!svg_path.empty()) {
+      drawPlanTopView(surfaces, obstacles, plan, config, pattern.get(), zmp_ran ? &zmp : nullptr,
+                      "overstep plan: " + scene.name + " (" + toString(plan.status) + ")")
+          .save(svg_path);
+      std::printf("wrote %s\n", svg_path.c_str());
+      if (pattern) {
+        std::string base = svg_path;
+        if (base.size() > 4 && base.substr(base.size() - 4) == ".svg") base.resize(base.size() - 4);
+        for (int axis = 0; axis < 2; ++axis) {
+          const std::string p = base + (axis == 0 ? "_x.svg" : "_y.svg");
+          plotCopZmp(*pattern, zmp_ran ? &zmp : nullptr, axis).save(p);
+          std::printf("wrote %s\n", p.c_str());
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "overstep plan: %s\n", e.what());
+    return 1;
+  }
+  switch (plan.status) {
+    case PlanStatus::Success: break;
+    case PlanStatus::Partial:
+    case PlanStatus::Unreachable: return 1;
+    default: return 2;  // bad start, goal or world
+  }
+  if (zmp_ran && !zmp.feasible) return 1;
+  return 0;
+}
+
+}  // namespace
+
+OVERSTEP_COMMAND("plan", "plan footsteps and the walking pattern on a scene, check the multi-body ZMP", runPlan);

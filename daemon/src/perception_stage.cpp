@@ -1,0 +1,228 @@
+// The perception stage of overstepd: replays an RGB-D recording (or reads a camera) at a fixed
+// rate, runs the perception pipeline on its own thread (perception::PerceptionRunner) and publishes
+// world snapshots (latest value wins) for the planner. Built only with perception/
+// (OVERSTEP_HAVE_PERCEPTION); the sanitizer tree leaves it out.
+#include "overstep/daemon/perception_stage.hpp"
+
+#include <spdlog/spdlog.h>
+
+#ifdef OVERSTEP_HAVE_PERCEPTION
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+#include "overstep/perception/pipeline.hpp"
+#include "overstep/perception/source.hpp"
+#include "overstep/perception/tum.hpp"
+#include "overstep/version.hpp"
+#include "overstep/web/metrics.hpp"
+#endif
+
+namespace overstep::daemon {
+
+namespace fs = std::filesystem;
+
+void addPerceptionSchema(Schema& s) {
+  s.section("perception", "RGB-D perception: frames -> world snapshots (obstacles, step surfaces).");
+  s.add(Key::boolean("perception.enabled", true).describe("Run the perception stage."));
+  s.add(Key::string("perception.source", "recordings/cluttered_course")
+            .describe("Frame source: a TUM RGB-D folder (tum:DIR or DIR), oni:FILE.oni or openni2.\n"
+                      "A relative folder is looked up next to this file, in the build tree of the\n"
+                      "running binary (where the bundled recording is rendered), in the source tree\n"
+                      "and in /var/lib/overstep."));
+  s.add(Key::number("perception.rate", 30.0)
+            .range(0.5, 240.0)
+            .inUnit("Hz")
+            .describe("Replay rate of a recording (a camera delivers at its own rate)."));
+  s.add(Key::boolean("perception.loop", true)
+            .describe("Start a recording again from its first frame when it ends."));
+  s.add(Key::string("perception.params", "")
+            .describe("Pipeline parameters (YAML, see perception/pipeline.hpp); empty: defaults."));
+}
+
+#ifdef OVERSTEP_HAVE_PERCEPTION
+namespace {
+
+fs::path exeBuildDir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) return {};
+  return exe.parent_path().parent_path();  // <build>/daemon/overstepd -> <build>
+}
+
+// Resolves a recording folder named relative; returns the spec to open and the places tried.
+std::string resolveSource(const Config& cfg, const std::string& spec, std::string& tried) {
+  std::string kind, rest = spec;
+  if (const auto colon = spec.find(':'); colon != std::string::npos) {
+    kind = spec.substr(0, colon);
+    rest = spec.substr(colon + 1);
+  }
+  if (kind == "openni2" || rest.empty() || fs::path(rest).is_absolute()) return spec;
+  std::vector<fs::path> bases;
+  if (!cfg.file().empty()) bases.push_back(cfg.file().parent_path());
+  if (auto b = exeBuildDir(); !b.empty()) bases.push_back(b);
+  bases.push_back(fs::path(kSourceDir));
+  bases.push_back("/var/lib/overstep");
+  std::error_code ec;
+  for (const auto& b : bases) {
+    const fs::path p = b / rest;
+    tried += (tried.empty() ? "" : ", ") + p.string();
+    if (fs::exists(p, ec)) return (kind.empty() ? std::string() : kind + ":") + p.string();
+  }
+  return {};
+}
+
+class PerceptionStage final : public Stage {
+ public:
+  std::string_view name() const override { return "perception"; }
+
+  void configure(const StageContext& ctx) override {
+    const Config& c = ctx.config;
+    const std::string spec = c.getString("perception.source");
+    std::string tried;
+    const std::string resolved = resolveSource(c, spec, tried);
+    if (resolved.empty()) {
+      throw std::runtime_error("perception.source '" + spec + "' not found (looked in " + tried +
+                               "); build the bundled recording (cmake --build build --target "
+                               "overstep_recordings) or set perception.source");
+    }
+    period_ = std::chrono::nanoseconds(
+        static_cast<std::int64_t>(1e9 / c.getDouble("perception.rate")));
+    loop_ = c.getBool("perception.loop");
+    perception::PipelineParams params;
+    if (const auto& pf = c.getString("perception.params"); !pf.empty()) {
+      fs::path p = pf;
+      if (p.is_relative() && !c.file().empty()) p = c.file().parent_path() / p;
+      params = perception::loadPipelineParams(p);  // throws "file:line:col: key: message"
+    }
+    source_ = perception::makeSource(resolved);
+    source_->open();  // throws with the reason (missing index, unreadable folder)
+    pipeline_ = std::make_unique<perception::Pipeline>(params);
+    spdlog::info("perception: source {} ({} frames), replay at {:.1f} Hz", source_->describe(),
+                 source_->size(), c.getDouble("perception.rate"));
+
+    auto& m = ctx.metrics;
+    frames_ = &m.counter("overstep_perception_frames_total", "Frames delivered by the source");
+    skipped_ = &m.counter("overstep_perception_frames_skipped_total",
+                          "Frames the source skipped (malformed, missing, no pose)");
+    snapshots_ = &m.counter("overstep_perception_snapshots_total", "World snapshots published");
+    rewinds_ = &m.counter("overstep_perception_rewinds_total", "Times the recording restarted");
+    obstacles_ = &m.gauge("overstep_perception_obstacles", "Obstacles in the latest snapshot");
+    surfaces_ = &m.gauge("overstep_perception_surfaces", "Step surfaces in the latest snapshot");
+    processing_ = &m.histogram("overstep_perception_frame_seconds",
+                               "Pipeline time per frame (frame to world snapshot)",
+                               web::exponentialBuckets(0.001, 1.6, 14));
+  }
+
+  void activate() override {
+    runner_ = std::make_unique<perception::PerceptionRunner>(*pipeline_, channel_);
+    runner_->start();
+    stop_ = false;
+    thread_ = std::thread([this] { run(); });
+  }
+
+  void deactivate() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    if (runner_) runner_->stop();
+    runner_.reset();
+  }
+
+  void shutdown() override {
+    source_.reset();
+    pipeline_.reset();
+  }
+
+  bool ready() const override { return channel_.published() > 0; }
+
+  std::string status() const override {
+    return "frames " + std::to_string(delivered_.load()) + ", snapshots " +
+           std::to_string(channel_.published()) + (ended_.load() ? ", recording ended" : "");
+  }
+
+  /// The snapshots, for the planner stage.
+  perception::SnapshotChannel& channel() { return channel_; }
+
+ private:
+  void run() {
+    using Clock = std::chrono::steady_clock;
+    perception::RgbdFrame frame;
+    auto next = Clock::now();
+    std::uint64_t seen_version = 0, last_skipped = 0;
+    while (!stop_.load(std::memory_order_acquire)) {
+      const auto status = ended_ ? perception::SourceStatus::EndOfStream : source_->next(frame);
+      const auto sk = source_->stats().skippedTotal();
+      if (sk > last_skipped) skipped_->inc(sk - last_skipped), last_skipped = sk;
+      if (status == perception::SourceStatus::Ok) {
+        delivered_.fetch_add(1, std::memory_order_relaxed);
+        frames_->inc();
+        runner_->input().push(frame);
+      } else if (status == perception::SourceStatus::EndOfStream) {
+        auto* tum = dynamic_cast<perception::TumSource*>(source_.get());
+        if (loop_ && tum) {
+          tum->rewind();
+          rewinds_->inc();
+          continue;
+        }
+        if (!ended_.exchange(true)) spdlog::info("perception: {} ended", source_->describe());
+      } else {
+        spdlog::error("perception: source failed: {}", source_->stats().last_error);
+        ended_ = true;
+      }
+      if (auto snap = channel_.latest(); snap && snap->version != seen_version) {
+        seen_version = snap->version;
+        snapshots_->inc();
+        obstacles_->set(static_cast<double>(snap->obstacles.size()));
+        surfaces_->set(static_cast<double>(snap->surfaces.size()));
+        processing_->observe(snap->timing.total / 1000.0);
+      }
+      next += period_;
+      const auto now = Clock::now();
+      if (next < now) next = now;  // behind (slow pipeline or load): do not burst
+      // Sleep in short slices so that deactivate() is prompt at any rate.
+      while (!stop_.load(std::memory_order_acquire) && Clock::now() < next) {
+        std::this_thread::sleep_for(std::min<Clock::duration>(next - Clock::now(),
+                                                              std::chrono::milliseconds(20)));
+      }
+    }
+  }
+
+  std::unique_ptr<perception::FrameSource> source_;
+  std::unique_ptr<perception::Pipeline> pipeline_;
+  std::unique_ptr<perception::PerceptionRunner> runner_;
+  perception::SnapshotChannel channel_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false}, ended_{false};
+  std::atomic<std::uint64_t> delivered_{0};
+  std::chrono::nanoseconds period_{33'333'333};
+  bool loop_ = true;
+  web::Counter *frames_ = nullptr, *skipped_ = nullptr, *snapshots_ = nullptr, *rewinds_ = nullptr;
+  web::Gauge *obstacles_ = nullptr, *surfaces_ = nullptr;
+  web::Histogram* processing_ = nullptr;
+};
+
+}  // namespace
+
+StageFactory perceptionStageFactory() {
+  return {"perception", addPerceptionSchema,
+          [](const Config& c) { return c.getBool("perception.enabled"); },
+          [](const Config&) -> std::unique_ptr<Stage> { return std::make_unique<PerceptionStage>(); }};
+}
+
+#else  // built without perception/ (the sanitizer tree): the section is accepted, the stage skipped
+
+StageFactory perceptionStageFactory() {
+  return {"perception", addPerceptionSchema,
+          [](const Config& c) {
+            if (c.getBool("perception.enabled")) {
+              spdlog::warn("perception: this overstepd was built without perception/; the stage "
+                           "does not run");
+            }
+            return false;
+          },
+          nullptr};
+}
+
+#endif  // OVERSTEP_HAVE_PERCEPTION
+
+}  // namespace overstep::daemon

@@ -1,0 +1,37 @@
+# libFuzzer targets for the input parsers (built with -DOVERSTEP_BUILD_FUZZ=ON and clang++).
+# They compile the parser sources directly (no PCL, OpenCV, urdfdom or FCL), so this tree builds
+# in seconds; scripts/fuzz configures it (build-fuzz/) and runs each target for a bounded time.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "overstep: OVERSTEP_BUILD_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++), "
+                      "got ${CMAKE_CXX_COMPILER_ID}. Install the Debian packages 'clang libclang-rt-14-dev'.")
+endif()
+set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
+
+function(overstep_fuzzer name)
+  cmake_parse_arguments(F "" "" "SOURCES;INCLUDES;LIBS" ${ARGN})
+  add_executable(${name} ${F_SOURCES})
+  target_include_directories(${name} PRIVATE ${F_INCLUDES})
+  target_link_libraries(${name} PRIVATE ${F_LIBS})
+  target_compile_options(${name} PRIVATE ${_fuzz_flags} ${OVERSTEP_WARNINGS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+endfunction()
+
+# TUM RGB-D rgb.txt / depth.txt / groundtruth.txt parsers.
+overstep_fuzzer(fuzz_tum_index
+  SOURCES fuzz_tum_index.cpp ${PROJECT_SOURCE_DIR}/perception/src/tum_index.cpp
+  INCLUDES ${PROJECT_SOURCE_DIR}/perception/include
+  LIBS Eigen3::Eigen)
+
+# Scene files (YAML) and the OBJ meshes they reference.
+file(GLOB _scene_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/model/src/scene*.cpp)
+overstep_fuzzer(fuzz_scene
+  SOURCES fuzz_scene.cpp ${_scene_srcs}
+  INCLUDES ${PROJECT_SOURCE_DIR}/model/include
+  LIBS Eigen3::Eigen yaml-cpp)
+target_compile_definitions(fuzz_scene PRIVATE OVERSTEP_SCENES_DIR="${PROJECT_SOURCE_DIR}/config/scenes")
+
+# OBJ meshes on their own.
+overstep_fuzzer(fuzz_obj
+  SOURCES fuzz_obj.cpp ${_scene_srcs}
+  INCLUDES ${PROJECT_SOURCE_DIR}/model/include
+  LIBS Eigen3::Eigen yaml-cpp)

@@ -1,0 +1,26 @@
+// libFuzzer target: scene files. Any input either parses into a scene whose geometry can be built,
+// or raises std::runtime_error; nothing else (crash, hang, other exception) is acceptable.
+#include <cstdint>
+#include <cstdlib>
+#include <stdexcept>
+#include <string_view>
+
+#include "overstep/model/scene.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  try {
+    overstep::model::Scene s = overstep::model::parseScene(text, "fuzz.yaml", OVERSTEP_SCENES_DIR);
+    auto mesh = s.triangleMesh();
+    for (const auto& t : mesh.triangles)
+      for (auto i : t)
+        if (i >= mesh.vertices.size()) std::abort();
+    auto obstacles = s.obstacles();
+    if (obstacles.size() != s.objects.size()) std::abort();
+    auto surfaces = s.stepSurfaces();
+    (void)surfaces;
+    for (std::size_t i = 0; i < s.objects.size(); ++i) (void)s.insideObject(i, s.objects[i].pose.translation());
+  } catch (const std::runtime_error&) {
+  }
+  return 0;
+}

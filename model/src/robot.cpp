@@ -1,0 +1,675 @@
+// URDF (urdfdom) + robot.yaml -> immutable Model; Data allocation.
+#include "overstep/model/robot.hpp"
+
+#include <console_bridge/console.h>
+#include <urdf_parser/urdf_parser.h>
+#include <yaml-cpp/yaml.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <cctype>
+#include <sstream>
+#include <stdexcept>
+
+#include "overstep/version.hpp"
+
+namespace overstep::model {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+[[noreturn]] void fail(const std::string& source, const std::string& what) {
+  throw std::runtime_error(source + ": " + what);
+}
+
+/// Collects urdfdom's console_bridge messages while parsing, so errors name the element.
+class CaptureHandler : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) {
+      if (!messages.empty()) messages += "; ";
+      messages += text;
+    }
+  }
+  std::string messages;
+};
+
+std::mutex& parseMutex() {
+  static std::mutex m;
+  return m;
+}
+
+Transform toTransform(const urdf::Pose& p) {
+  Transform t;
+  Eigen::Quaterniond q(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z);
+  if (q.norm() < 1e-12) q = Eigen::Quaterniond::Identity();
+  t.R = q.normalized().toRotationMatrix();
+  t.p = Vec3(p.position.x, p.position.y, p.position.z);
+  return t;
+}
+
+bool finite3(const Vec3& v) { return v.allFinite(); }
+
+/// Joint names in the order of their first `<joint ... name="...">` tag in the document (urdfdom
+/// keeps joints in a name-sorted map, so the file order is recovered from the text).
+std::vector<std::string> jointOrderInText(const std::string& xml) {
+  std::vector<std::string> names;
+  std::size_t pos = 0;
+  while ((pos = xml.find("<joint", pos)) != std::string::npos) {
+    pos += 6;
+    if (pos >= xml.size() || !(std::isspace(static_cast<unsigned char>(xml[pos])) || xml[pos] == '>')) continue;
+    const std::size_t end = xml.find('>', pos);
+    if (end == std::string::npos) break;
+    const std::string tag = xml.substr(pos, end - pos);
+    std::size_t n = 0;
+    while ((n = tag.find("name", n)) != std::string::npos) {
+      const bool word_start = n == 0 || std::isspace(static_cast<unsigned char>(tag[n - 1]));
+      std::size_t k = n + 4;
+      while (k < tag.size() && std::isspace(static_cast<unsigned char>(tag[k]))) ++k;
+      if (!word_start || k >= tag.size() || tag[k] != '=') {
+        n += 4;
+        continue;
+      }
+      ++k;
+      while (k < tag.size() && std::isspace(static_cast<unsigned char>(tag[k]))) ++k;
+      if (k >= tag.size() || (tag[k] != '"' && tag[k] != '\'')) break;
+      const char quote = tag[k];
+      const std::size_t close = tag.find(quote, k + 1);
+      if (close == std::string::npos) break;
+      std::string name = tag.substr(k + 1, close - k - 1);
+      if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(std::move(name));
+      break;
+    }
+    pos = end;
+  }
+  return names;
+}
+
+// Edit distance for "did you mean" suggestions.
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+std::string suggest(const std::string& key, const std::vector<std::string>& valid) {
+  std::string best;
+  std::size_t bd = 1000;
+  for (const auto& v : valid) {
+    std::size_t d = editDistance(key, v);
+    if (d < bd) { bd = d; best = v; }
+  }
+  if (!best.empty() && bd <= std::max<std::size_t>(2, key.size() / 3)) return " (did you mean '" + best + "'?)";
+  return "";
+}
+
+std::string where(const std::string& file, const YAML::Node& n) {
+  std::ostringstream os;
+  os << file;
+  if (n.IsDefined() && n.Mark().line >= 0) os << ":" << n.Mark().line + 1 << ":" << n.Mark().column + 1;
+  return os.str();
+}
+
+}  // namespace
+
+// Builds a Model; a friend of Model.
+struct ModelBuilder {
+  static void addInertia(std::vector<std::vector<Inertia>>& parts, int body,
+                         const urdf::InertialSharedPtr& in, const Transform& link_in_body,
+                         const std::string& source, const std::string& link_name) {
+    if (!in) return;
+    if (!(in->mass >= 0.0) || !std::isfinite(in->mass))
+      fail(source, "link '" + link_name + "': <inertial><mass> must be finite and >= 0");
+    Transform io = link_in_body * toTransform(in->origin);
+    Mat3 I;
+    I << in->ixx, in->ixy, in->ixz, in->ixy, in->iyy, in->iyz, in->ixz, in->iyz, in->izz;
+    if (!I.allFinite()) fail(source, "link '" + link_name + "': <inertial><inertia> is not finite");
+    Inertia part;
+    part.mass = in->mass;
+    part.com = io.p;
+    part.rotational = io.R * I * io.R.transpose();
+    parts[static_cast<std::size_t>(body)].push_back(part);
+  }
+
+  static Inertia combine(const std::vector<Inertia>& parts) {
+    Inertia out;
+    for (const auto& p : parts) out.mass += p.mass;
+    if (out.mass <= 0.0) return out;
+    Vec3 c = Vec3::Zero();
+    for (const auto& p : parts) c += p.mass * p.com;
+    out.com = c / out.mass;
+    Mat3 I = Mat3::Zero();
+    for (const auto& p : parts) {
+      Vec3 d = p.com - out.com;
+      I += p.rotational + p.mass * (d.squaredNorm() * Mat3::Identity() - d * d.transpose());
+    }
+    out.rotational = 0.5 * (I + I.transpose());
+    return out;
+  }
+
+  static Model build(const std::string& xml, const ModelOptions& options, const std::string& source) {
+    urdf::ModelInterfaceSharedPtr urdf;
+    std::string messages;
+    {
+      std::lock_guard<std::mutex> lock(parseMutex());
+      CaptureHandler handler;
+      console_bridge::useOutputHandler(&handler);
+      try {
+        urdf = urdf::parseURDF(xml);
+      } catch (const std::exception& e) {
+        console_bridge::restorePreviousOutputHandler();
+        fail(source, std::string("malformed URDF: ") + e.what());
+      }
+      console_bridge::restorePreviousOutputHandler();
+      messages = handler.messages;
+    }
+    if (!urdf) fail(source, "malformed URDF: " + (messages.empty() ? std::string("parse failed") : messages));
+    auto root = urdf->getRoot();
+    if (!root) fail(source, "URDF has no root link");
+
+    Model m;
+    m.name_ = options.name.empty() ? urdf->getName() : options.name;
+    m.floating_base_ = options.floating_base;
+
+    // Order of joints in the file (children visited in this order).
+    const auto order = jointOrderInText(xml);
+    auto rank = [&](const std::string& joint_name) {
+      auto it = std::find(order.begin(), order.end(), joint_name);
+      return it == order.end() ? order.size() : static_cast<std::size_t>(it - order.begin());
+    };
+
+    std::vector<std::vector<Inertia>> parts;
+    auto newLink = [&](const std::string& name, int parent) {
+      m.link_names_.push_back(name);
+      m.parents_.push_back(parent);
+      parts.emplace_back();
+      return static_cast<int>(m.link_names_.size()) - 1;
+    };
+    auto newJoint = [&](const std::string& name, JointType type, const Vec3& axis, const Transform& placement,
+                        double lo, double hi, double vel, double eff) {
+      m.joint_names_.push_back(name);
+      m.joint_types_.push_back(type);
+      m.joint_axes_.push_back(axis);
+      m.joint_placements_.push_back(placement);
+      return std::array<double, 4>{lo, hi, vel, eff};
+    };
+    std::vector<std::array<double, 4>> lims;
+
+    int root_body = 0;
+    if (m.floating_base_) {
+      newLink("world", -1);
+      const char* names[6] = {"base_x", "base_y", "base_z", "base_yaw", "base_pitch", "base_roll"};
+      const Vec3 axes[6] = {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ(), Vec3::UnitZ(), Vec3::UnitY(), Vec3::UnitX()};
+      for (int i = 0; i < 6; ++i) {
+        lims.push_back(newJoint(names[i], i < 3 ? JointType::Prismatic : JointType::Revolute, axes[i],
+                                Transform{}, -kInf, kInf, kInf, kInf));
+        if (i < 5) newLink(std::string(names[i]) + "_link", i);
+      }
+      root_body = newLink(root->name, 5);
+    } else {
+      root_body = newLink(root->name, -1);
+    }
+    // Frames for the kinematic links created so far.
+    for (int l = 0; l < static_cast<int>(m.link_names_.size()); ++l)
+      m.frames_.push_back(Frame{m.link_names_[static_cast<std::size_t>(l)], l, Transform{}});
+    addInertia(parts, root_body, root->inertial, Transform{}, source, root->name);
+
+    // Depth-first over the URDF tree; every subtree is numbered completely before the next sibling.
+    descend(m, urdf, root, root_body, Transform{}, rank, parts, lims, newLink, newJoint, source);
+    finish(m, parts, lims, source);
+    return m;
+  }
+
+  template <class Rank, class NewLink, class NewJoint>
+  static void descend(Model& m, const urdf::ModelInterfaceSharedPtr& urdf, const urdf::LinkConstSharedPtr& link,
+                      int body, const Transform& in_body, const Rank& rank, std::vector<std::vector<Inertia>>& parts,
+                      std::vector<std::array<double, 4>>& lims, const NewLink& newLink, const NewJoint& newJoint,
+                      const std::string& source) {
+    std::vector<urdf::JointSharedPtr> children = link->child_joints;
+    std::sort(children.begin(), children.end(),
+              [&](const urdf::JointSharedPtr& a, const urdf::JointSharedPtr& b) { return rank(a->name) < rank(b->name); });
+    for (const auto& j : children) {
+      auto child = urdf->getLink(j->child_link_name);
+      if (!child) fail(source, "joint '" + j->name + "': child link '" + j->child_link_name + "' not found");
+      Transform origin = toTransform(j->parent_to_joint_origin_transform);
+      if (!finite3(origin.p) || !origin.R.allFinite()) fail(source, "joint '" + j->name + "': <origin> not finite");
+      if (j->type == urdf::Joint::FIXED) {
+        Transform tb = in_body * origin;
+        m.frames_.push_back(Frame{child->name, body, tb});
+        addInertia(parts, body, child->inertial, tb, source, child->name);
+        descend(m, urdf, child, body, tb, rank, parts, lims, newLink, newJoint, source);
+        continue;
+      }
+      JointType type = JointType::Revolute;
+      double lo = -kInf, hi = kInf, vel = kInf, eff = kInf;
+      switch (j->type) {
+        case urdf::Joint::REVOLUTE: type = JointType::Revolute; break;
+        case urdf::Joint::CONTINUOUS: type = JointType::Revolute; break;
+        case urdf::Joint::PRISMATIC: type = JointType::Prismatic; break;
+        case urdf::Joint::FLOATING:
+          fail(source, "joint '" + j->name + "': type 'floating' is not supported (set floating_base: true in robot.yaml)");
+        case urdf::Joint::PLANAR:
+          fail(source, "joint '" + j->name + "': type 'planar' is not supported (only revolute, continuous, prismatic, fixed)");
+        default:
+          fail(source, "joint '" + j->name + "': unknown joint type");
+      }
+      Vec3 axis(j->axis.x, j->axis.y, j->axis.z);
+      if (!finite3(axis) || axis.norm() < 1e-9) fail(source, "joint '" + j->name + "': <axis> must be a non-zero vector");
+      axis.normalize();
+      if (j->limits && j->type != urdf::Joint::CONTINUOUS) {
+        lo = j->limits->lower;
+        hi = j->limits->upper;
+        if (!(lo <= hi)) fail(source, "joint '" + j->name + "': <limit> lower > upper");
+      }
+      if (j->limits) {
+        if (j->limits->velocity > 0.0) vel = j->limits->velocity;
+        if (j->limits->effort > 0.0) eff = j->limits->effort;
+      }
+      lims.push_back(newJoint(j->name, type, axis, in_body * origin, lo, hi, vel, eff));
+      int child_body = newLink(child->name, body);
+      m.frames_.push_back(Frame{child->name, child_body, Transform{}});
+      addInertia(parts, child_body, child->inertial, Transform{}, source, child->name);
+      descend(m, urdf, child, child_body, Transform{}, rank, parts, lims, newLink, newJoint, source);
+    }
+  }
+
+  static void finish(Model& m, std::vector<std::vector<Inertia>>& parts, const std::vector<std::array<double, 4>>& lims,
+                     const std::string& source) {
+    m.nq_ = static_cast<int>(m.joint_names_.size());
+    const int nl = static_cast<int>(m.link_names_.size());
+    if (nl != m.nq_ + 1) fail(source, "internal: nlinks != nq + 1");
+    m.q_lower_.resize(m.nq_);
+    m.q_upper_.resize(m.nq_);
+    m.v_max_.resize(m.nq_);
+    m.effort_max_.resize(m.nq_);
+    for (int j = 0; j < m.nq_; ++j) {
+      m.q_lower_[j] = lims[static_cast<std::size_t>(j)][0];
+      m.q_upper_[j] = lims[static_cast<std::size_t>(j)][1];
+      m.v_max_[j] = lims[static_cast<std::size_t>(j)][2];
+      m.effort_max_[j] = lims[static_cast<std::size_t>(j)][3];
+    }
+    m.inertias_.resize(static_cast<std::size_t>(nl));
+    m.total_mass_ = 0.0;
+    for (int l = 0; l < nl; ++l) {
+      m.inertias_[static_cast<std::size_t>(l)] = combine(parts[static_cast<std::size_t>(l)]);
+      m.total_mass_ += m.inertias_[static_cast<std::size_t>(l)].mass;
+    }
+    // Supports and subtree sizes (parents come first).
+    m.supports_.assign(static_cast<std::size_t>(nl), {});
+    m.subtree_size_.assign(static_cast<std::size_t>(nl), 1);
+    for (int l = 1; l < nl; ++l) {
+      int p = m.parents_[static_cast<std::size_t>(l)];
+      if (p < 0 || p >= l) fail(source, "internal: link order");
+      m.supports_[static_cast<std::size_t>(l)] = m.supports_[static_cast<std::size_t>(p)];
+      m.supports_[static_cast<std::size_t>(l)].push_back(Model::jointOfLink(l));
+    }
+    for (int l = nl - 1; l > 0; --l) m.subtree_size_[static_cast<std::size_t>(m.parents_[static_cast<std::size_t>(l)])] += m.subtree_size_[static_cast<std::size_t>(l)];
+    // Unique frame names.
+    for (std::size_t a = 0; a < m.frames_.size(); ++a)
+      for (std::size_t b = a + 1; b < m.frames_.size(); ++b)
+        if (m.frames_[a].name == m.frames_[b].name) fail(source, "duplicate link/frame name '" + m.frames_[a].name + "'");
+    m.q_comfort_ = VecX::Zero(m.nq_);
+    // Fast paths of forwardKinematics.
+    m.axis_kind_.assign(static_cast<std::size_t>(m.nq_), -1);
+    m.axis_sign_.assign(static_cast<std::size_t>(m.nq_), 1.0);
+    m.placement_translation_only_.assign(static_cast<std::size_t>(m.nq_), 0);
+    for (int j = 0; j < m.nq_; ++j) {
+      const auto sj = static_cast<std::size_t>(j);
+      const Vec3& a = m.joint_axes_[sj];
+      for (int k = 0; k < 3; ++k) {
+        if (std::abs(std::abs(a[k]) - 1.0) < 1e-15 && std::abs(a[(k + 1) % 3]) < 1e-15 && std::abs(a[(k + 2) % 3]) < 1e-15) {
+          m.axis_kind_[sj] = k;
+          m.axis_sign_[sj] = a[k] > 0 ? 1.0 : -1.0;
+          m.joint_axes_[sj] = Vec3::Zero();
+          m.joint_axes_[sj][k] = m.axis_sign_[sj];
+        }
+      }
+      m.placement_translation_only_[sj] = m.joint_placements_[sj].R == Mat3::Identity() ? 1 : 0;
+    }
+  }
+};
+
+Model Model::fromUrdfString(const std::string& urdf_xml, const ModelOptions& options, const std::string& source) {
+  return ModelBuilder::build(urdf_xml, options, source);
+}
+
+Model Model::fromUrdfFile(const std::string& path, const ModelOptions& options) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open URDF file");
+  std::ostringstream os;
+  os << in.rdbuf();
+  Model m = ModelBuilder::build(os.str(), options, path);
+  m.urdf_path_ = path;
+  return m;
+}
+
+int Model::findJoint(std::string_view name) const {
+  for (std::size_t i = 0; i < joint_names_.size(); ++i)
+    if (joint_names_[i] == name) return static_cast<int>(i);
+  return -1;
+}
+int Model::jointIndex(std::string_view name) const {
+  int i = findJoint(name);
+  if (i < 0) throw std::out_of_range("robot '" + name_ + "': unknown joint '" + std::string(name) + "'" + suggest(std::string(name), joint_names_));
+  return i;
+}
+int Model::findLink(std::string_view name) const {
+  for (std::size_t i = 0; i < link_names_.size(); ++i)
+    if (link_names_[i] == name) return static_cast<int>(i);
+  return -1;
+}
+int Model::linkId(std::string_view name) const {
+  int i = findLink(name);
+  if (i < 0) throw std::out_of_range("robot '" + name_ + "': unknown link '" + std::string(name) + "'" + suggest(std::string(name), link_names_));
+  return i;
+}
+int Model::findFrame(std::string_view name) const {
+  for (std::size_t i = 0; i < frames_.size(); ++i)
+    if (frames_[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+int Model::frameId(std::string_view name) const {
+  int i = findFrame(name);
+  if (i < 0) {
+    std::vector<std::string> names;
+    for (const auto& f : frames_) names.push_back(f.name);
+    throw std::out_of_range("robot '" + name_ + "': unknown frame '" + std::string(name) + "'" + suggest(std::string(name), names));
+  }
+  return i;
+}
+
+void Model::clampToLimits(Eigen::Ref<VecX> q) const { q = q.cwiseMax(q_lower_).cwiseMin(q_upper_); }
+
+bool Model::withinLimits(const Eigen::Ref<const VecX>& q, double tolerance) const {
+  for (int j = 0; j < nq_; ++j)
+    if (q[j] < q_lower_[j] - tolerance || q[j] > q_upper_[j] + tolerance) return false;
+  return true;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Robot lookup and robot.yaml.
+
+std::string findRobotYaml(const std::string& name_or_path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path p(name_or_path);
+  if (fs::is_directory(p, ec)) {
+    if (fs::is_regular_file(p / "robot.yaml", ec)) return (p / "robot.yaml").string();
+    throw std::runtime_error(name_or_path + ": directory has no robot.yaml");
+  }
+  if (fs::is_regular_file(p, ec)) return p.string();
+  const bool looks_like_path = name_or_path.find('/') != std::string::npos || p.has_extension();
+  if (looks_like_path) throw std::runtime_error(name_or_path + ": no such file");
+  std::vector<std::string> dirs;
+  if (const char* env = std::getenv("OVERSTEP_ROBOT_PATH")) {
+    std::string s(env);
+    std::size_t start = 0;
+    while (start <= s.size()) {
+      std::size_t end = s.find(':', start);
+      if (end == std::string::npos) end = s.size();
+      if (end > start) dirs.push_back(s.substr(start, end - start));
+      start = end + 1;
+    }
+  }
+  dirs.push_back(std::string(overstep::kSourceDir) + "/config/robots");
+  dirs.push_back("/usr/share/overstep/robots");
+  std::string searched;
+  for (const auto& d : dirs) {
+    fs::path cand = fs::path(d) / name_or_path / "robot.yaml";
+    if (fs::is_regular_file(cand, ec)) return cand.string();
+    searched += (searched.empty() ? "" : ", ") + d;
+  }
+  throw std::runtime_error("robot '" + name_or_path + "' not found (searched " + searched + " for <name>/robot.yaml)");
+}
+
+namespace {
+
+double asDouble(const YAML::Node& n, const std::string& file, const std::string& key) {
+  try {
+    double v = n.as<double>();
+    if (!std::isfinite(v)) throw YAML::Exception(n.Mark(), "not finite");
+    return v;
+  } catch (const YAML::Exception&) {
+    throw std::runtime_error(where(file, n) + ": key '" + key + "' must be a finite number");
+  }
+}
+bool asBool(const YAML::Node& n, const std::string& file, const std::string& key) {
+  try {
+    return n.as<bool>();
+  } catch (const YAML::Exception&) {
+    throw std::runtime_error(where(file, n) + ": key '" + key + "' must be true or false");
+  }
+}
+std::string asString(const YAML::Node& n, const std::string& file, const std::string& key) {
+  if (!n.IsScalar()) throw std::runtime_error(where(file, n) + ": key '" + key + "' must be a string");
+  return n.as<std::string>();
+}
+void checkKeys(const YAML::Node& map, const std::vector<std::string>& valid, const std::string& file,
+               const std::string& context) {
+  if (!map.IsMap()) throw std::runtime_error(where(file, map) + ": " + context + " must be a map");
+  for (const auto& kv : map) {
+    std::string k = kv.first.as<std::string>();
+    if (std::find(valid.begin(), valid.end(), k) == valid.end())
+      throw std::runtime_error(where(file, kv.first) + ": unknown key '" + k + "' in " + context + suggest(k, valid));
+  }
+}
+
+}  // namespace
+
+Model loadRobot(const std::string& name_or_path) {
+  namespace fs = std::filesystem;
+  const std::string file = findRobotYaml(name_or_path);
+  if (fs::path(file).extension() == ".urdf") return Model::fromUrdfFile(file);
+
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(file);
+  } catch (const YAML::ParserException& e) {
+    throw std::runtime_error(file + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                             ": malformed YAML: " + e.msg);
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(file + ": cannot read robot.yaml: " + e.what());
+  }
+  if (!root.IsMap()) throw std::runtime_error(file + ": robot.yaml must be a map");
+  static const std::vector<std::string> kKeys = {"name", "urdf", "floating_base", "gravity", "ground_frames",
+                                                 "comfort_pose", "camera", "tasks", "frames",
+                                                 // sections owned by other modules, not read here:
+                                                 "collision", "control", "planning", "perception", "walking", "costs"};
+  checkKeys(root, kKeys, file, "robot.yaml");
+  if (!root["urdf"]) throw std::runtime_error(file + ": missing key 'urdf'");
+  ModelOptions opt;
+  if (root["name"]) opt.name = asString(root["name"], file, "name");
+  if (root["floating_base"]) opt.floating_base = asBool(root["floating_base"], file, "floating_base");
+  fs::path dir = fs::path(file).parent_path();
+  fs::path urdf_path = fs::path(asString(root["urdf"], file, "urdf"));
+  if (urdf_path.is_relative()) urdf_path = dir / urdf_path;
+  Model m = Model::fromUrdfFile(urdf_path.string(), opt);
+  m.robot_dir_ = dir.string();
+
+  if (const auto g = root["gravity"]) {
+    if (!g.IsSequence() || g.size() != 3) throw std::runtime_error(where(file, g) + ": 'gravity' must be [x, y, z]");
+    for (int i = 0; i < 3; ++i) m.gravity_[i] = asDouble(g[i], file, "gravity");
+  }
+
+  // Extra frames.
+  if (const auto fr = root["frames"]) {
+    if (!fr.IsSequence()) throw std::runtime_error(where(file, fr) + ": 'frames' must be a list");
+    for (const auto& e : fr) {
+      checkKeys(e, {"name", "link", "parent", "xyz", "rpy"}, file, "frames entry");
+      if (!e["name"] || !(e["link"] || e["parent"]))
+        throw std::runtime_error(where(file, e) + ": a frames entry needs 'name' and 'parent' (a frame) or 'link'");
+      Frame f;
+      f.name = asString(e["name"], file, "name");
+      if (m.findFrame(f.name) >= 0) throw std::runtime_error(where(file, e["name"]) + ": frame '" + f.name + "' exists already");
+      Transform base;
+      if (e["parent"]) {
+        std::string pn = asString(e["parent"], file, "parent");
+        int pf = m.findFrame(pn);
+        if (pf < 0) throw std::runtime_error(where(file, e["parent"]) + ": unknown frame '" + pn + "'");
+        f.link = m.frames_[static_cast<std::size_t>(pf)].link;
+        base = m.frames_[static_cast<std::size_t>(pf)].placement;
+      } else {
+        std::string ln = asString(e["link"], file, "link");
+        int l = m.findLink(ln);
+        if (l < 0) throw std::runtime_error(where(file, e["link"]) + ": unknown link '" + ln + "'");
+        f.link = l;
+      }
+      Vec3 xyz = Vec3::Zero(), rpy = Vec3::Zero();
+      for (auto [key, vec] : {std::pair<const char*, Vec3*>{"xyz", &xyz}, {"rpy", &rpy}}) {
+        if (const auto v = e[key]) {
+          if (!v.IsSequence() || v.size() != 3) throw std::runtime_error(where(file, v) + ": '" + key + "' must be a list of 3 numbers");
+          for (int i = 0; i < 3; ++i) (*vec)[i] = asDouble(v[i], file, key);
+        }
+      }
+      Transform local;
+      local.R = (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
+                 Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
+      local.p = xyz;
+      f.placement = base * local;
+      m.frames_.push_back(f);
+    }
+  }
+
+  // Comfort pose.
+  if (const auto cp = root["comfort_pose"]) {
+    if (!cp.IsMap()) throw std::runtime_error(where(file, cp) + ": 'comfort_pose' must be a map joint -> value");
+    for (const auto& kv : cp) {
+      std::string jn = kv.first.as<std::string>();
+      int j = m.findJoint(jn);
+      if (j < 0) throw std::runtime_error(where(file, kv.first) + ": comfort_pose: unknown joint '" + jn + "'" + suggest(jn, m.joint_names_));
+      double v = asDouble(kv.second, file, jn);
+      if (v < m.q_lower_[j] || v > m.q_upper_[j])
+        throw std::runtime_error(where(file, kv.second) + ": comfort_pose: '" + jn + "' = " + std::to_string(v) + " outside the joint limits");
+      m.q_comfort_[j] = v;
+    }
+  }
+  if (const auto gf = root["ground_frames"]) {
+    if (!m.floating_base_) throw std::runtime_error(where(file, gf) + ": 'ground_frames' needs floating_base: true");
+    if (!gf.IsSequence() || gf.size() == 0) throw std::runtime_error(where(file, gf) + ": 'ground_frames' must be a non-empty list");
+    // Lowest ground frame at z = 0 in the comfort pose (the root pose is q[0..5]).
+    double zmin = kInf;
+    for (const auto& n : gf) {
+      std::string fn = asString(n, file, "ground_frames");
+      int f = m.findFrame(fn);
+      if (f < 0) throw std::runtime_error(where(file, n) + ": ground_frames: unknown frame '" + fn + "'");
+      // Forward kinematics by hand along the chain (no Data needed here).
+      const Frame& fr = m.frames_[static_cast<std::size_t>(f)];
+      Transform T = fr.placement;
+      for (int l = fr.link; l > 0; l = m.parents_[static_cast<std::size_t>(l)]) {
+        int j = Model::jointOfLink(l);
+        Transform Tj = m.joint_placements_[static_cast<std::size_t>(j)];
+        const double qj = m.q_comfort_[j];
+        Transform motion;
+        if (m.joint_types_[static_cast<std::size_t>(j)] == JointType::Revolute)
+          motion.R = Eigen::AngleAxisd(qj, m.joint_axes_[static_cast<std::size_t>(j)]).toRotationMatrix();
+        else
+          motion.p = qj * m.joint_axes_[static_cast<std::size_t>(j)];
+        T = Tj * motion * T;
+      }
+      zmin = std::min(zmin, T.p.z());
+    }
+    m.q_comfort_[2] -= zmin;
+  }
+
+  // Camera.
+  if (const auto c = root["camera"]) {
+    checkKeys(c, {"frame", "width", "height", "hfov_deg", "vfov_deg", "min_range", "max_range"}, file, "camera");
+    if (!c["frame"]) throw std::runtime_error(where(file, c) + ": camera: missing key 'frame'");
+    m.camera_.frame = asString(c["frame"], file, "frame");
+    if (m.findFrame(m.camera_.frame) < 0) throw std::runtime_error(where(file, c["frame"]) + ": camera: unknown frame '" + m.camera_.frame + "'");
+    if (c["width"]) m.camera_.width = static_cast<int>(asDouble(c["width"], file, "width"));
+    if (c["height"]) m.camera_.height = static_cast<int>(asDouble(c["height"], file, "height"));
+    constexpr double kDeg = 3.14159265358979323846 / 180.0;
+    if (c["hfov_deg"]) m.camera_.hfov = asDouble(c["hfov_deg"], file, "hfov_deg") * kDeg;
+    if (c["vfov_deg"]) m.camera_.vfov = asDouble(c["vfov_deg"], file, "vfov_deg") * kDeg;
+    if (c["min_range"]) m.camera_.min_range = asDouble(c["min_range"], file, "min_range");
+    if (c["max_range"]) m.camera_.max_range = asDouble(c["max_range"], file, "max_range");
+    if (m.camera_.width <= 0 || m.camera_.height <= 0 || m.camera_.hfov <= 0 || m.camera_.vfov <= 0)
+      throw std::runtime_error(where(file, c) + ": camera: width, height, hfov_deg, vfov_deg must be > 0");
+  }
+
+  // Tasks (resolved and validated again by TaskSpace).
+  if (const auto t = root["tasks"]) {
+    if (!t.IsSequence()) throw std::runtime_error(where(file, t) + ": 'tasks' must be a list");
+    for (const auto& e : t) {
+      checkKeys(e, {"name", "type", "frame", "joint", "mask"}, file, "tasks entry");
+      if (!e["name"] || !e["type"]) throw std::runtime_error(where(file, e) + ": a tasks entry needs 'name' and 'type'");
+      TaskSpec s;
+      s.name = asString(e["name"], file, "name");
+      for (const auto& o : m.task_specs_)
+        if (o.name == s.name) throw std::runtime_error(where(file, e["name"]) + ": duplicate task '" + s.name + "'");
+      std::string type = asString(e["type"], file, "type");
+      static const std::vector<std::string> kTypes = {"frame_pose", "frame_position", "frame_orientation", "com", "joint"};
+      auto ti = std::find(kTypes.begin(), kTypes.end(), type);
+      if (ti == kTypes.end())
+        throw std::runtime_error(where(file, e["type"]) + ": task '" + s.name + "': unknown type '" + type + "'" + suggest(type, kTypes));
+      s.kind = static_cast<TaskSpec::Kind>(ti - kTypes.begin());
+      const bool frame_task = s.kind == TaskSpec::Kind::FramePose || s.kind == TaskSpec::Kind::FramePosition ||
+                              s.kind == TaskSpec::Kind::FrameOrientation;
+      if (frame_task) {
+        if (!e["frame"]) throw std::runtime_error(where(file, e) + ": task '" + s.name + "': missing key 'frame'");
+        s.target = asString(e["frame"], file, "frame");
+        if (m.findFrame(s.target) < 0) throw std::runtime_error(where(file, e["frame"]) + ": task '" + s.name + "': unknown frame '" + s.target + "'");
+      } else if (s.kind == TaskSpec::Kind::JointCoordinate) {
+        if (!e["joint"]) throw std::runtime_error(where(file, e) + ": task '" + s.name + "': missing key 'joint'");
+        s.target = asString(e["joint"], file, "joint");
+        if (m.findJoint(s.target) < 0) throw std::runtime_error(where(file, e["joint"]) + ": task '" + s.name + "': unknown joint '" + s.target + "'");
+      }
+      if (const auto mk = e["mask"]) {
+        if (s.kind != TaskSpec::Kind::FramePosition && s.kind != TaskSpec::Kind::CenterOfMass)
+          throw std::runtime_error(where(file, mk) + ": task '" + s.name + "': 'mask' only for frame_position and com");
+        if (!mk.IsSequence() || mk.size() == 0) throw std::runtime_error(where(file, mk) + ": 'mask' must be a non-empty list of x, y, z");
+        s.mask = {false, false, false};
+        for (const auto& a : mk) {
+          std::string ax = asString(a, file, "mask");
+          if (ax == "x") s.mask[0] = true;
+          else if (ax == "y") s.mask[1] = true;
+          else if (ax == "z") s.mask[2] = true;
+          else throw std::runtime_error(where(file, a) + ": 'mask' entries must be x, y or z");
+        }
+      }
+      m.task_specs_.push_back(s);
+    }
+  }
+  return m;
+}
+
+// ------------------------------------------------------------------------------------------------
+
+Data::Data(const Model& model) {
+  const auto nl = static_cast<std::size_t>(model.nlinks());
+  const int nq = model.nq();
+  q = VecX::Zero(nq);
+  link_pose.assign(nl, Transform{});
+  joint_axis.assign(static_cast<std::size_t>(nq), Vec3::UnitZ());
+  joint_origin.assign(static_cast<std::size_t>(nq), Vec3::Zero());
+  frame_pose.assign(static_cast<std::size_t>(model.nframes()), Transform{});
+  link_com.assign(nl, Vec3::Zero());
+  subtree_com.assign(nl, Vec3::Zero());
+  subtree_mass.assign(nl, 0.0);
+  subtree_inertia.assign(nl, Mat3::Zero());
+  v.assign(nl, Eigen::Matrix<double, 6, 1>::Zero());
+  a.assign(nl, Eigen::Matrix<double, 6, 1>::Zero());
+  f.assign(nl, Eigen::Matrix<double, 6, 1>::Zero());
+  tau = VecX::Zero(nq);
+  J = Matrix6X::Zero(6, nq);
+  tmp3 = Matrix3X::Zero(3, nq);
+  tmp3b = Matrix3X::Zero(3, nq);
+  tmpNN = MatX::Zero(nq, nq);
+}
+
+}  // namespace overstep::model

@@ -1,2 +1,0 @@
-// Temporary: keeps the library non-empty until the module has sources. Delete once it has.
-namespace overstep { int model_module_anchor = 0; }

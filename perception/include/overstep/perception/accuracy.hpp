@@ -1,0 +1,89 @@
+#pragma once
+// Accuracy of a perception result against a scene's ground truth, accumulated over frames.
+// Used by the accuracy tests, `overstep perceive --truth` and the benchmark (for both overstep's
+// pipeline and the lepp3-style baseline, with the same definitions):
+//  - detection: an object at least min_height tall, observed (>= min_observed points) within
+//    max_distance of the camera, counts as detected when the union of the frame's obstacle SSVs
+//    encloses at least half of its observed points;
+//  - enclosure: of all observed object points at least min_point_height above the floor, the
+//    fraction inside the union of the frame's obstacle SSVs;
+//  - phantoms: obstacles that do not come within phantom_tolerance of any object;
+//  - surfaces: for each true step surface, the detected surface at its height: height error at
+//    the true polygon's centroid, normal error, and polygon IoU when the true polygon is in view;
+//  - id stability: per object, the fraction of consecutive frame pairs (both detected) in which
+//    the obstacle covering most of its points kept its id;
+//  - volume ratio: sum of the matched obstacle's SSV volumes over the object's true volume.
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "overstep/model/scene.hpp"
+#include "overstep/model/world.hpp"
+#include "overstep/perception/frame.hpp"
+
+namespace overstep::perception {
+
+struct AccuracyParams {
+  double max_distance = 3.0;       ///< m, camera to the object's nearest observed point
+  double min_height = 0.05;        ///< m, objects lower than this are not required
+  double min_point_height = 0.05;  ///< m above the floor for the enclosure figure
+  int min_observed = 30;           ///< observed points (evaluation grid) to count as in view
+  int stride = 2;                  ///< evaluation grid of the depth image
+  double attribution_tolerance = 0.015;  ///< m (+ 3σ depth noise) to attribute a point to an object
+  double phantom_tolerance = 0.10; ///< m
+};
+
+struct ObjectStats {
+  std::string name;
+  model::ObjectKind kind = model::ObjectKind::Box;
+  double true_volume = 0;
+  int frames_required = 0, frames_detected = 0;
+  int id_pairs = 0, id_kept = 0;
+  double volume_ratio_sum = 0;
+  int volume_samples = 0;
+  std::uint32_t last_id = 0;
+  bool last_detected = false;
+};
+
+struct AccuracyReport {
+  int frames = 0;
+  int required = 0, detected = 0;          ///< object-frames
+  std::uint64_t points = 0, enclosed = 0;  ///< observed object points
+  int phantoms = 0;                        ///< obstacle-frames
+  int id_pairs = 0, id_kept = 0;
+  double max_height_error = 0, mean_height_error = 0;  ///< m
+  double max_normal_error_deg = 0;
+  int surface_samples = 0;
+  double min_iou = 1.0, mean_iou = 0;
+  int iou_samples = 0;
+  std::map<std::string, std::pair<double, int>> volume_ratio_by_kind;  ///< sum, count
+  std::vector<ObjectStats> objects;
+
+  double detectionRate() const { return required ? static_cast<double>(detected) / required : 1.0; }
+  double enclosureRate() const { return points ? static_cast<double>(enclosed) / static_cast<double>(points) : 1.0; }
+  double idStability() const { return id_pairs ? static_cast<double>(id_kept) / id_pairs : 1.0; }
+  double volumeRatio(const std::string& kind) const;
+  std::string summary(const std::string& label) const;
+};
+
+class AccuracyEvaluator {
+ public:
+  explicit AccuracyEvaluator(const model::Scene& scene, AccuracyParams p = {});
+  /// One frame's result: its obstacles (ids and SSVs) and step surfaces.
+  void addFrame(const RgbdFrame& frame, const std::vector<model::Obstacle>& obstacles,
+                const std::vector<model::StepSurface>& surfaces);
+  const AccuracyReport& report() const { return report_; }
+
+ private:
+  const model::Scene& scene_;
+  AccuracyParams p_;
+  std::vector<model::ObjectTruth> truth_;
+  std::vector<model::StepSurface> true_surfaces_;
+  std::vector<std::array<Eigen::Vector3d, 2>> boxes_;
+  AccuracyReport report_;
+  double height_error_sum_ = 0, iou_sum_ = 0;
+};
+
+}  // namespace overstep::perception

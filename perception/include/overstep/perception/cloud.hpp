@@ -1,0 +1,78 @@
+#pragma once
+// Organised processing: the depth image becomes a grid of world-frame points (optionally
+// decimated), then normals from grid neighbours. No kd-tree: the image grid is the neighbourhood.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <vector>
+
+#include "overstep/perception/frame.hpp"
+
+namespace overstep::perception {
+
+/// Axial depth noise of a Kinect/Xtion-class camera: sigma(z) = a + b (z - z0)^2 (Nguyen 2012).
+struct DepthNoiseModel {
+  double a = 0.0012;  ///< m
+  double b = 0.0019;  ///< m per m^2
+  double z0 = 0.4;    ///< m
+  double sigma(double z) const { return a + b * (z - z0) * (z - z0); }
+};
+
+/// Parameters of DepthProjector.
+struct ProjectionParams {
+  int stride = 2;            ///< decimation of the grid used for segmentation (1 = every pixel)
+  double min_range = 0.3;    ///< m; nearer depth is ignored
+  double max_range = 4.2;    ///< m; background cut (lepp3: 4.2 m)
+};
+
+/// Parameters of NormalEstimator.
+struct NormalParams {
+  int smoothing_radius = 2;      ///< grid cells; edge-aware box filter of depth before differencing
+  int step = 2;                  ///< grid cells between the neighbours that span the tangent plane
+  double edge_threshold = 0.02;  ///< m at 1 m depth, grows with z^2: larger jumps are depth edges
+};
+
+/// A world-frame cloud on the (decimated) depth grid. Row-major, width*height cells.
+struct OrganizedCloud {
+  int width = 0, height = 0;
+  int stride = 1;                          ///< decimation relative to the depth image
+  float fx = 0, fy = 0, cx = 0, cy = 0;    ///< intrinsics of the decimated grid
+  Eigen::Matrix3f R = Eigen::Matrix3f::Identity();  ///< world_R_camera
+  Eigen::Vector3f origin = Eigen::Vector3f::Zero(); ///< camera centre in the world
+  std::vector<float> depth;                ///< camera z (m), 0 = no data
+  std::vector<Eigen::Vector3f> points;     ///< world frame (valid where depth > 0)
+  std::vector<Eigen::Vector3f> normals;    ///< world frame, unit, towards the camera; zero = none
+
+  std::size_t size() const { return depth.size(); }
+  std::size_t index(int u, int v) const { return static_cast<std::size_t>(v) * width + u; }
+  bool valid(std::size_t i) const { return depth[i] > 0.0f; }
+  bool hasNormal(std::size_t i) const { return normals[i].squaredNorm() > 0.5f; }
+  /// Projects a world point into grid coordinates; false when behind the camera.
+  bool project(const Eigen::Vector3f& x, float& u, float& v, float& z) const;
+};
+
+/// Depth image → organised world cloud (decimation, range limits, camera pose).
+class DepthProjector {
+ public:
+  explicit DepthProjector(ProjectionParams p = {});
+  /// Returns false (and leaves `out` empty) when the frame has no pose or inconsistent sizes.
+  bool compute(const RgbdFrame& frame, OrganizedCloud& out) const;
+  const ProjectionParams& params() const { return p_; }
+
+ private:
+  ProjectionParams p_;
+};
+
+/// Normals from grid neighbours of an edge-aware smoothed depth (average 3D gradient).
+class NormalEstimator {
+ public:
+  explicit NormalEstimator(NormalParams p = {});
+  void compute(OrganizedCloud& cloud);
+  const NormalParams& params() const { return p_; }
+
+ private:
+  NormalParams p_;
+  std::vector<float> tmp_, smooth_;
+};
+
+}  // namespace overstep::perception

@@ -1,0 +1,62 @@
+#pragma once
+// Cluster → SSVs that never under-approximate: sphere, capsule or rectangle (two triangle-SSVs),
+// whichever has the least volume; radii are the maximum residual of the points (plus a margin),
+// so every point is enclosed by construction, and a final pass verifies it. Clusters whose best
+// single SSV is much larger than their oriented box are split in two along the major axis,
+// recursively, while that reduces the volume.
+#include <Eigen/Core>
+
+#include <vector>
+
+#include "overstep/model/ssv.hpp"
+#include "overstep/perception/surfaces.hpp"
+
+namespace overstep::perception {
+
+struct SsvFitParams {
+  double margin = 0.002;            ///< m added to every radius (numerical safety)
+  double split_ratio = 1.6;         ///< split when best volume > this × oriented-box volume
+  double split_fill = 0.6;          ///< or when the points fill less than this of its major plane
+  double split_gain = 0.85;         ///< keep a split when the parts' volume < this × the whole's
+  int max_depth = 3;                ///< at most 2^max_depth SSVs per cluster
+  double min_split_extent = 0.10;   ///< m; pieces shorter than this along the major axis stay whole
+  bool extend_to_support = true;    ///< obstacles standing on a surface extend down to it
+  double support_gap = 0.10;        ///< m; "standing" = lowest point at most this above the surface
+  double footprint_cell = 0.02;     ///< m; grid of the projected footprint points
+  int max_pca_points = 2000;        ///< points sampled for the axes (radii always use all points)
+};
+
+/// Volume of one SSV (Steiner formula for the triangle).
+double ssvVolume(const model::Ssv& s);
+/// Distance from x to the skeleton of s (point, segment or triangle).
+double skeletonDistance(const model::Ssv& s, const Eigen::Vector3d& x);
+/// True when x lies inside at least one of the SSVs (within tolerance).
+bool enclosed(const std::vector<model::Ssv>& parts, const Eigen::Vector3d& x, double tolerance = 1e-9);
+
+/// Statistics of the last fit (for tests and telemetry).
+struct SsvFitStats {
+  std::size_t points = 0;        ///< observed points
+  std::size_t footprint = 0;     ///< projected support points added
+  std::size_t grown = 0;         ///< radii grown by the verification pass (0 when all is well)
+  double volume = 0.0;           ///< sum of part volumes
+};
+
+class SsvFitter {
+ public:
+  explicit SsvFitter(SsvFitParams p = {});
+  /// Fits `pts` (observed points of one cluster). `support` may be null. Appends to `out`.
+  void fit(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion* support,
+           std::vector<model::Ssv>& out);
+  const SsvFitStats& stats() const { return stats_; }
+  const SsvFitParams& params() const { return p_; }
+
+ private:
+  double fitPiece(const std::vector<Eigen::Vector3d>& pts, std::vector<model::Ssv>& out) const;
+  double fitRecursive(std::vector<Eigen::Vector3d>& pts, int depth, std::vector<model::Ssv>& out) const;
+
+  SsvFitParams p_;
+  SsvFitStats stats_;
+  std::vector<Eigen::Vector3d> work_;
+};
+
+}  // namespace overstep::perception

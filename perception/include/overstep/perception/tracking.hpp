@@ -1,0 +1,99 @@
+#pragma once
+// Stable ids across frames for obstacles and step surfaces. Obstacles associate by box overlap and
+// nearest centroid (greedy on distance), are published after `confirm_hits` detections and
+// removed after `max_misses` frames in which the camera looked at them and did not see them, or
+// when the OctoMap reports their space free. Surfaces associate by plane and polygon overlap.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <vector>
+
+#include "overstep/model/ssv.hpp"
+#include "overstep/model/world.hpp"
+#include "overstep/perception/cloud.hpp"
+#include "overstep/perception/surfaces.hpp"
+
+namespace overstep::perception {
+
+struct TrackingParams {
+  double gate = 0.15;            ///< m; detection and track associate when their boxes grown by this overlap
+  double max_centroid_distance = 0.6;  ///< m; and their centroids are at most this far apart
+  int confirm_hits = 3;          ///< detections before an obstacle is published (lepp3: 8)
+  int max_misses = 10;           ///< frames looked at but not detected before removal (lepp3: 12)
+  int tentative_max_misses = 2;  ///< same, for tracks not yet confirmed
+  double max_age_s = 60.0;       ///< s unseen (out of view) before a track is forgotten
+  double surface_angle_deg = 6.0;   ///< surfaces associate when normals are this close
+  double surface_offset = 0.04;     ///< m; and heights this close
+  double surface_gap = 0.10;        ///< m; and polygons this close (or overlapping)
+  int surface_confirm_hits = 2;     ///< detections before a surface is published
+  double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
+};
+
+/// An obstacle found in one frame.
+struct Detection {
+  std::vector<model::Ssv> parts;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();  ///< of the points
+  std::int32_t support = -1;          ///< index of the supporting SurfaceRegion in this frame
+  std::size_t points = 0;             ///< observed (full-resolution) points
+  std::uint32_t track_id = 0;         ///< filled by the tracker
+};
+
+struct ObstacleTrack {
+  std::uint32_t id = 0;
+  std::vector<model::Ssv> parts;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
+  std::uint32_t hits = 0;
+  std::uint32_t misses = 0;
+  bool confirmed = false;
+  bool seen_now = false;
+  bool map_confirmed = false;
+  std::int64_t first_seen_ns = 0, last_seen_ns = 0;
+  std::int32_t support_surface = -1;  ///< stable id of the supporting surface
+};
+
+class ObstacleTracker {
+ public:
+  explicit ObstacleTracker(TrackingParams p = {});
+  /// Associates this frame's detections (their track_id is set), updates, creates and removes
+  /// tracks. `view` (may be null) is the frame's cloud, used to tell a miss from "not looked at".
+  void update(std::vector<Detection>& detections, std::int64_t stamp_ns, const OrganizedCloud* view,
+              const std::vector<std::uint32_t>& support_ids);
+  /// OctoMap verdicts: tracks whose space was seen free are removed (unless seen now);
+  /// `occupied` marks map confirmation.
+  /// `map_stamp_ns` is the capture time of the last cloud in the map: "seen free" only counts
+  /// when that cloud is newer than the track's last detection.
+  void applyMap(std::uint32_t id, bool occupied, bool seen_free, std::int64_t map_stamp_ns);
+  const std::vector<ObstacleTrack>& tracks() const { return tracks_; }
+  void clear() { tracks_.clear(); }
+
+ private:
+  bool lookedAt(const ObstacleTrack& t, const OrganizedCloud& view) const;
+  TrackingParams p_;
+  std::vector<ObstacleTrack> tracks_;
+  std::uint32_t next_id_ = 1;
+};
+
+struct SurfaceTrack {
+  model::StepSurface surface;   ///< id, plane, polygon (latest observation)
+  std::uint32_t hits = 0;
+  bool seen_now = false;
+  std::int64_t last_seen_ns = 0;
+};
+
+class SurfaceTracker {
+ public:
+  explicit SurfaceTracker(TrackingParams p = {});
+  /// Assigns stable ids to `regions` (SurfaceRegion::id) and updates the tracks.
+  void update(std::vector<SurfaceRegion>& regions, std::int64_t stamp_ns);
+  const std::vector<SurfaceTrack>& tracks() const { return tracks_; }
+  bool confirmed(const SurfaceTrack& t) const { return static_cast<int>(t.hits) >= p_.surface_confirm_hits; }
+
+ private:
+  TrackingParams p_;
+  std::vector<SurfaceTrack> tracks_;
+  std::uint32_t next_id_ = 1;
+};
+
+}  // namespace overstep::perception

@@ -1,0 +1,194 @@
+#pragma once
+// Footstep planner: weighted anytime A* (restarting weighted A*: a first solution with the
+// heuristic weight of IHMC's planner, 1.5, then passes with lower weights while the time budget
+// lasts) over a lattice of step primitives relative to the stance foot (forward, backward,
+// sideways, turning; the foothold height is snapped onto the step surfaces, so steps up and down
+// onto them come out of the same primitives).
+//
+// A foothold is valid when the sole polygon lies on one step surface (min. area fraction, the
+// surface near horizontal, no higher surface cutting into the foot), the foot's SSVs clear every
+// obstacle, and the step respects the leg's reach. A step whose swing corridor crosses an
+// obstacle is allowed when the obstacle is low and short enough to be stepped over; dz_step then
+// comes from the obstacle height plus a margin, and p_SF keeps the foot high above it.
+//
+// Configuration errors throw; plan() never throws for a bad world or goal, it returns a status.
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/collision_world.hpp"
+#include "overstep/model/robot.hpp"
+#include "overstep/model/ssv.hpp"
+#include "overstep/model/world.hpp"
+#include "overstep/planning/step.hpp"
+#include "overstep/planning/walking_config.hpp"
+
+namespace overstep::planning {
+
+enum class PlanStatus : std::uint8_t {
+  Success = 0,       ///< goal reached, complete plan
+  Partial,           ///< budget or expansion cap hit before the goal: best plan towards it
+  Unreachable,       ///< search space exhausted: no step sequence reaches the goal
+  NoSurfaces,        ///< the world has no step surface at all
+  StartInCollision,  ///< a start foot intersects an obstacle
+  StartUnsupported,  ///< a start foot is not on a step surface
+  GoalInCollision,   ///< both goal footholds intersect an obstacle
+  GoalUnsupported,   ///< the goal footholds are not on any step surface
+  InvalidRequest,    ///< non-finite numbers, bad step counts
+};
+const char* toString(PlanStatus s);
+
+/// A goal: a target pose of the robot (the midpoint between the feet, heading), or a walking
+/// velocity held for `velocity_steps` steps.
+struct FootstepGoal {
+  enum class Type : std::uint8_t { Pose, Velocity } type = Type::Pose;
+  double x = 0.0, y = 0.0, yaw = 0.0;     ///< Pose
+  double vx = 0.0, vy = 0.0, wz = 0.0;    ///< Velocity [m/s, m/s, rad/s]
+  int velocity_steps = 10;                ///< Velocity: horizon in steps
+
+  static FootstepGoal pose(double x, double y, double yaw) {
+    FootstepGoal g;
+    g.x = x; g.y = y; g.yaw = yaw;
+    return g;
+  }
+  static FootstepGoal velocity(double vx, double vy, double wz, int steps) {
+    FootstepGoal g;
+    g.type = Type::Velocity;
+    g.vx = vx; g.vy = vy; g.wz = wz; g.velocity_steps = steps;
+    return g;
+  }
+};
+
+struct FootstepRequest {
+  Stance start;                            ///< feet before the committed steps
+  std::vector<StepParameters> committed;   ///< steps already committed (replanning starts after them)
+  FootstepGoal goal;
+  double time_budget = 0.0;                ///< [s]; <= 0: the configured budget
+  int max_expansions = 0;                  ///< <= 0: the configured cap
+};
+
+struct PlannerStats {
+  int expansions = 0;
+  int generated = 0;          ///< successor steps evaluated
+  int foothold_checks = 0;    ///< footholds evaluated (not from the cache)
+  int passes = 0;             ///< anytime passes started
+  int solutions = 0;          ///< improving solutions found
+  double final_weight = 0.0;  ///< heuristic weight of the pass that produced the plan
+  double time = 0.0;          ///< wall-clock planning time [s]
+  double first_solution_time = -1.0;  ///< [s], -1 when none
+  double cost = 0.0;          ///< cost of the returned plan
+};
+
+struct FootstepPlan {
+  PlanStatus status = PlanStatus::InvalidRequest;
+  std::string message;               ///< human-readable reason for the status
+  Stance start;                      ///< feet after the committed steps (where `steps` start)
+  std::vector<StepParameters> steps; ///< the new steps (committed ones not repeated)
+  Stance goal_stance;                ///< the goal footholds the planner aimed at
+  PlannerStats stats;
+  bool ok() const { return status == PlanStatus::Success; }
+};
+
+/// Why a foothold is or is not valid.
+enum class FootholdVerdict : std::uint8_t { Valid = 0, Unsupported, TooTilted, SurfaceAbove, Collision };
+const char* toString(FootholdVerdict v);
+
+struct FootholdCheck {
+  FootholdVerdict verdict = FootholdVerdict::Unsupported;
+  Foothold foothold;              ///< snapped (height, normal, surface id)
+  double support_fraction = 0.0;  ///< of the best surface
+  double clearance = 0.0;         ///< min distance of the foot volume to obstacles (inf if none)
+  std::int64_t obstacle_id = -1;  ///< closest obstacle, -1 when none
+  bool valid() const { return verdict == FootholdVerdict::Valid; }
+};
+
+/// The swing corridor of one step and what it implies.
+struct SwingCheck {
+  bool feasible = true;           ///< false: an obstacle too high or too deep lies in the way
+  bool step_over = false;         ///< an obstacle must be stepped over
+  double dz_step = 0.0;           ///< required swing height above the higher foothold [m]
+  double obstacle_top = 0.0;      ///< highest obstacle point in the corridor (world z) [m]
+  double depth = 0.0;             ///< extent of the stepped-over obstacle along the step [m]
+  double s_begin = 0.0, s_end = 0.0;  ///< obstacle interval along the step (m from lift-off)
+  std::int64_t obstacle_id = -1;
+};
+
+/// The foot's collision volume as SSVs in the sole frame. default: the sole box of `geometry`
+/// (two triangle-swept spheres whose radius is half the foot height).
+std::vector<model::Ssv> defaultFootSsvs(const FootGeometry& geometry);
+
+/// Lola's foot SSVs from the robot's collision model, in the sole frame: the parts of the links
+/// `links` (e.g. l_foot, l_toe_link) at the configuration q (toe joints as in q), expressed in
+/// frame `sole_frame`. Throws std::runtime_error for unknown names or a foot without parts.
+std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
+                                                   const std::string& sole_frame, const std::vector<std::string>& links,
+                                                   const Eigen::VectorXd& q);
+
+/// The four corners of a sole (counter-clockwise from above, world xy) at a foothold.
+std::vector<Eigen::Vector2d> solePolygon(const FootGeometry& geometry, const Foothold& f);
+
+/// Area of the intersection of two convex polygons (counter-clockwise).
+double convexIntersectionArea(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
+
+/// Nominal standing stance at a pose (midpoint x, y, heading yaw) at height z.
+Stance standingStance(const WalkingConfig& config, double x, double y, double yaw, double z = 0.0,
+                      Foot first_swing = Foot::Left);
+
+class FootstepPlanner {
+ public:
+  /// foot_ssvs: the foot's collision model in the sole frame (robot collision model, or
+  /// defaultFootSsvs). Throws std::invalid_argument for an inconsistent configuration.
+  explicit FootstepPlanner(WalkingConfig config, std::vector<model::Ssv> foot_ssvs = {});
+
+  /// Replaces the world (copies it into the planner's CollisionWorld, whose FCL broadphase
+  /// answers every obstacle query).
+  void setWorld(const std::vector<model::StepSurface>& surfaces, const std::vector<model::Obstacle>& obstacles);
+  /// Same from a collision world (perception's snapshot).
+  void setWorld(const model::CollisionWorld& world);
+
+  /// Plans from the request's start (after its committed steps) to its goal. Never throws for
+  /// bad input; the status says what went wrong.
+  FootstepPlan plan(const FootstepRequest& request);
+
+  /// Validity of a foothold at (x, y, yaw) for `foot`; the height is snapped onto the surfaces
+  /// reachable from `reference_z` (within the step-up / step-down limits).
+  FootholdCheck checkFoothold(Foot foot, double x, double y, double yaw, double reference_z) const;
+  /// The swing corridor from `from` to `to` (same foot).
+  SwingCheck checkSwing(const Foothold& from, const Foothold& to) const;
+  /// Step-reach test of a swing-foot target relative to the stance foot.
+  bool withinReach(const Foothold& stance, const Foothold& target) const;
+  /// Fills a step's p_wp (T_step, dz_step, dy, H_cog, p_SF, kind) for a swing from `from` to
+  /// `target` while `stance` stands.
+  StepParameters makeStep(const Foothold& stance, const Foothold& from, const Foothold& target,
+                          const SwingCheck& swing) const;
+
+  const WalkingConfig& config() const { return config_; }
+  const std::vector<model::Ssv>& footSsvs() const { return foot_ssvs_; }
+  const std::vector<model::StepSurface>& surfaces() const { return surfaces_; }
+  const std::vector<model::Obstacle>& obstacles() const { return obstacles_; }
+
+ private:
+  struct SurfaceInfo {
+    std::vector<Eigen::Vector2d> poly;
+    Eigen::Vector2d lo, hi;
+    double tilt = 0.0;
+  };
+  double surfaceZ(std::size_t s, double x, double y) const;
+  const std::vector<int>& supportOf(std::uint32_t obstacle_id) const;
+
+  WalkingConfig config_;
+  std::vector<model::Ssv> foot_ssvs_;
+  std::vector<model::StepSurface> surfaces_;
+  std::vector<SurfaceInfo> surface_info_;
+  std::vector<model::Obstacle> obstacles_;
+  model::CollisionWorld world_;
+  std::unordered_map<std::uint32_t, std::vector<int>> support_of_;  ///< obstacle id -> surfaces it carries
+  std::unordered_map<std::uint64_t, FootholdCheck> foothold_cache_;
+  mutable std::vector<model::WorldHit> hits_;
+  mutable std::vector<model::WorldPartRef> refs_;
+};
+
+}  // namespace overstep::planning

@@ -1,0 +1,80 @@
+#pragma once
+// Anytime optimisers over a Shooting problem: projected nonlinear conjugate gradients with
+// Fletcher–Reeves factors (paper Algorithm 1), for the parameters p, the nullspace input u(t), or
+// both, with a backtracking Armijo line search.
+//
+// Algorithm 1 as implemented (i = iteration):
+//   g_u^i(t_k) = ∂H/∂u at node k = (∂J/∂u_k)/dt        (function-space gradient, eq. 16)
+//   g_p^i      = ∂J/∂p  (adjoint, forward sensitivity or finite differences)
+//   β^i = Σ_k dt |g_u^i|² / Σ_k dt |g_u^{i-1}|²,  γ^i = |g_p^i|² / |g_p^{i-1}|²
+//   s^i = −g_u^i + β^i s^{i-1},   c^i = −P g_p^i + γ^i c^{i-1}   (P: diagonal parameter scaling)
+//   (u, p)^{i+1} = (u^i + α^i s^i, Π(p^i + α^i c^i))            (Π: projection onto the bounds)
+// α^i from backtracking: the largest α = α_0 ρ^j with J(α) ≤ J^i + σ·δ(α), where δ(α) is the
+// first-order change along the projected path; α_0 is the previous accepted step, and when α_0
+// itself is accepted the step is expanded (× step_growth) while J keeps decreasing. When the conjugate direction is not a descent
+// direction or its line search fails, the iteration restarts from the steepest descent; if that
+// fails too the optimiser stops (stationary to line-search accuracy). Accepted steps therefore
+// decrease J strictly. Converged when |J^{i+1} − J^i| / |J^i| < tol.
+//
+// Anytime: the deadline is checked before each iteration and before every trial rollout of the
+// line search; when it has passed, or the iteration cap is reached, the best solution so far (the
+// last accepted iterate) is returned. The optimiser never exceeds the deadline by more than one
+// rollout + one gradient.
+#include <Eigen/Core>
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "overstep/planning/shooting.hpp"
+
+namespace overstep::planning {
+
+using SteadyTime = std::chrono::steady_clock::time_point;
+using ClockFn = SteadyTime (*)();
+
+enum class ParamGradient { Adjoint, Sensitivity, FiniteDifference };
+
+struct CgOptions {
+  bool optimise_u = true;
+  bool optimise_p = true;
+  int max_iterations = 100;
+  SteadyTime deadline = SteadyTime::max();
+  double tol = 1e-3;                   ///< on |ΔJ/J|
+  ParamGradient p_gradient = ParamGradient::Adjoint;
+  double fd_step = 1e-6;               ///< for ParamGradient::FiniteDifference
+  double initial_step = 1.0;           ///< α_0 of the first line search
+  double step_growth = 2.0;            ///< expansion factor when the first trial step is accepted
+  int max_expansions = 8;              ///< at most this many expansions per line search
+  double armijo = 1e-4;                ///< σ
+  double backtrack = 0.5;              ///< ρ
+  int max_backtracks = 40;
+  Eigen::VectorXd p_scale;             ///< diagonal P (np); empty: identity
+  ClockFn clock = &std::chrono::steady_clock::now;  ///< injectable for tests
+};
+
+enum class StopReason { Converged, IterationCap, Deadline, LineSearchFailed, NonFinite };
+const char* toString(StopReason r);
+
+struct CgReport {
+  StopReason reason = StopReason::IterationCap;
+  int iterations = 0;                  ///< accepted iterations
+  int rollouts = 0;                    ///< forward integrations (line search included)
+  int gradients = 0;
+  std::vector<double> cost_history;    ///< J^0, J^1, … of the accepted iterates
+  std::vector<double> step_history;    ///< accepted α^i
+  std::vector<double> gradient_norm_history;  ///< ∫|g_u|² dt + |g_p|² at each iterate
+  std::vector<SteadyTime> iteration_start;  ///< clock() at the start of each iteration attempt
+  SteadyTime start{}, finish{};
+  double mean_rollout_seconds = 0.0;   ///< time per forward integration
+  double mean_gradient_seconds = 0.0;  ///< time per gradient (forward states given)
+  double seconds() const { return std::chrono::duration<double>(finish - start).count(); }
+};
+
+/// Runs Algorithm 1 from (U, p) (in: initial guess, out: best solution). `best` receives the
+/// rollout of the returned solution. U is ignored (kept) when !optimise_u, p when !optimise_p.
+/// Allocates its working copies once per call (setup), not per iteration.
+CgReport conjugateGradient(Shooting& shooting, Eigen::MatrixXd& U, Eigen::VectorXd& p,
+                           const CgOptions& options, Trajectory& best);
+
+}  // namespace overstep::planning

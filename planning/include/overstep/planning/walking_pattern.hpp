@@ -1,0 +1,202 @@
+#pragma once
+// Walking-pattern generation (paper §4.1.2, §4.2.2): from the start stance and a list of steps
+// with their p_wp, the ideal workspace trajectories w_id(t), w_id_dot(t):
+//  - swing feet: natural cubic splines through the supporting points p_SF, composed with a
+//    quintic time scaling sigma(t) so that lift-off and touch-down are smooth to acceleration
+//    level; the swing height follows dz_step, the lateral swing dy; foot yaw interpolated along
+//    sigma, roll/pitch following the surface normals; toes kept flat (toe rotation 0);
+//  - vertical CoM: piecewise 5th-order polynomials from each step's start height to its end
+//    height H_cog above the footholds;
+//  - horizontal CoM: LIPM preview control (Kajita et al. 2003) over a horizon of three steps on
+//    the CoP reference (heel-to-toe travel on the stance sole in single support, a linear shift
+//    between the soles in double support), corrected for the legs by the three-mass model
+//    (trunk + two legs moving with the feet, after Buschmann): a dynamics filter re-runs the
+//    preview on the reference minus the three-mass ZMP error until the model's ZMP follows it;
+//  - upright torso, heading the mean of the feet.
+// Generation allocates (once per plan); evaluation at a time t does not.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "overstep/model/task_space.hpp"
+#include "overstep/planning/step.hpp"
+#include "overstep/planning/walking_config.hpp"
+
+namespace overstep::planning {
+
+enum class ContactPhase : std::uint8_t { DoubleSupport = 0, LeftSupport, RightSupport };
+const char* toString(ContactPhase p);
+
+/// Pose and twist of one foot (sole frame) at a time.
+struct FootState {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();
+  double yaw = 0.0;
+  double toe = 0.0;      ///< toe joint angle [rad]
+  double toe_rate = 0.0;
+  bool in_contact = true;
+};
+
+/// Everything of the pattern at one time.
+struct PatternSample {
+  double t = 0.0;
+  FootState left, right;
+  Eigen::Vector3d com = Eigen::Vector3d::Zero();
+  Eigen::Vector3d com_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d com_acceleration = Eigen::Vector3d::Zero();
+  double torso_yaw = 0.0, torso_yaw_rate = 0.0;
+  ContactPhase phase = ContactPhase::DoubleSupport;
+  Eigen::Vector2d cop_ref = Eigen::Vector2d::Zero();    ///< CoP reference (xy)
+  Eigen::Vector2d zmp_model = Eigen::Vector2d::Zero();  ///< ZMP of the three-mass model (xy)
+  double ground_z = 0.0;                                ///< height of the support plane
+  int step = -1;                                        ///< step index, -1 before the first
+};
+
+/// Timing of one step inside the pattern.
+struct StepTiming {
+  double t_begin = 0.0;    ///< start of its double support
+  double t_liftoff = 0.0;  ///< start of single support
+  double t_end = 0.0;      ///< touch-down
+  Foot swing = Foot::Left;
+};
+
+struct PatternRequest {
+  Stance start;
+  std::vector<StepParameters> steps;
+  /// Initial CoM; NaN (default): above the feet midpoint at the first step's H_cog.
+  Eigen::Vector3d initial_com = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+};
+
+/// Statistics of a generated pattern.
+struct PatternStats {
+  double duration = 0.0;
+  double generation_time = 0.0;  ///< [s]
+  int filter_iterations = 0;
+  double model_zmp_error_max = 0.0;  ///< max |three-mass ZMP - CoP reference| [m]
+  double model_zmp_error_rms = 0.0;
+  double max_swing_height = 0.0;     ///< max swing height above the higher foothold [m]
+};
+
+/// Which tasks of a TaskSpace the pattern fills (names from robot.yaml `tasks:`).
+struct PatternTaskNames {
+  std::string left_foot = "left_foot";
+  std::string right_foot = "right_foot";
+  std::string left_toe = "left_toe";
+  std::string right_toe = "right_toe";
+  std::string com = "com";
+  std::string torso = "torso";
+};
+
+/// Task indices of the pattern's trajectories in one TaskSpace (-1: the robot has no such task).
+struct PatternTaskMap {
+  int left_foot = -1, right_foot = -1, left_toe = -1, right_toe = -1, com = -1, torso = -1;
+  /// Throws std::runtime_error when a foot or the com task is missing.
+  static PatternTaskMap resolve(const model::TaskSpace& tasks, const PatternTaskNames& names = {});
+};
+
+class WalkingPattern {
+ public:
+  WalkingPattern() = default;
+
+  double duration() const { return duration_; }
+  double controlDt() const { return control_dt_; }
+  const std::vector<PatternSample>& samples() const { return samples_; }
+  const std::vector<StepTiming>& timing() const { return timing_; }
+  const std::vector<StepParameters>& steps() const { return steps_; }
+  const Stance& start() const { return start_; }
+  const PatternStats& stats() const { return stats_; }
+  const WalkingConfig& config() const { return config_; }
+
+  /// The sample at time t (nearest control-rate sample at or before t, clamped to the pattern).
+  const PatternSample& sampleAt(double t) const;
+  /// Exact evaluation at any t (clamped): feet, CoM (between the model nodes by exact constant-
+  /// jerk integration), torso, phase, CoP reference. Does not allocate.
+  void evaluate(double t, PatternSample& out) const;
+
+  /// w_id(t) and w_id_dot(t) in the layout of `tasks` (rows by task name, see PatternTaskMap).
+  /// `w` must have tasks.taskCount() entries and `wdot` tasks.rows() rows. Does not allocate.
+  void taskReference(double t, const model::TaskSpace& tasks, const PatternTaskMap& map, model::TaskValue& w,
+                     Eigen::Ref<Eigen::VectorXd> wdot) const;
+  /// Same from a sample.
+  static void taskReference(const PatternSample& s, const model::TaskSpace& tasks, const PatternTaskMap& map,
+                            model::TaskValue& w, Eigen::Ref<Eigen::VectorXd> wdot);
+
+  /// The support polygon (world xy, counter-clockwise) at a sample: the stance sole, or the convex
+  /// hull of both soles in double support.
+  std::vector<Eigen::Vector2d> supportPolygon(const PatternSample& s) const;
+
+ private:
+  friend class WalkingPatternGenerator;
+  void footAt(double t, Foot f, FootState& out) const;
+  WalkingConfig config_;
+  Stance start_;
+  std::vector<StepParameters> steps_;
+  std::vector<StepTiming> timing_;
+  std::vector<PatternSample> samples_;
+  // CoM model nodes (horizontal: state x, xd, xdd and jerk per interval; per axis).
+  double model_dt_ = 0.005;
+  double control_dt_ = 0.001;
+  double duration_ = 0.0;
+  double t_first_ = 0.0;  ///< start of the first step
+  std::vector<Eigen::Vector3d> cx_, cy_;  ///< [pos, vel, acc] at each model node
+  std::vector<double> jx_, jy_;           ///< jerk over each model interval
+  // Vertical CoM: quintic per segment.
+  struct Quintic {
+    double t0 = 0.0, T = 1.0;
+    double c[6] = {0, 0, 0, 0, 0, 0};
+  };
+  std::vector<Quintic> z_segments_;
+  // Swing splines per step: knots in sigma and values per coordinate (progress, lateral, z).
+  struct SwingSpline {
+    std::vector<double> s;              ///< knot parameters sigma
+    std::vector<double> v[3];           ///< values: progress, lateral, z
+    std::vector<double> m[3];           ///< second derivatives at knots
+    Eigen::Vector2d from = Eigen::Vector2d::Zero(), to = Eigen::Vector2d::Zero(), lateral_dir = Eigen::Vector2d::Zero();
+    double yaw_from = 0.0, yaw_to = 0.0;
+    Eigen::Vector3d n_from = Eigen::Vector3d::UnitZ(), n_to = Eigen::Vector3d::UnitZ();
+  };
+  std::vector<SwingSpline> swing_;
+  PatternStats stats_;
+  double leg_mass_ = 7.0, total_mass_ = 60.0;
+  std::vector<Stance> stance_before_;  ///< footholds before step k (k = steps: after the last), yaw unwrapped
+  Eigen::Vector2d cop_final_ = Eigen::Vector2d::Zero();
+  double z_ground_final_ = 0.0;
+  Eigen::Vector2d copRef(double t, double& ground_z, int& step, ContactPhase& phase) const;
+  void comAt(double t, Eigen::Vector3d& c, Eigen::Vector3d& v, Eigen::Vector3d& a) const;
+};
+
+/// Builds WalkingPatterns for one configuration (the preview gains are computed once).
+class WalkingPatternGenerator {
+ public:
+  /// Throws std::invalid_argument for an unusable configuration.
+  explicit WalkingPatternGenerator(const WalkingConfig& config);
+
+  /// Generates the pattern. Throws std::invalid_argument for invalid steps (non-finite values,
+  /// T_step <= 0, no supporting points). Not a loop-internal call: allocates.
+  WalkingPattern generate(const PatternRequest& request) const;
+
+  const WalkingConfig& config() const { return config_; }
+  /// Preview-control gains (state feedback K, preview gains f_j) of the LIPM cart-table model.
+  const Eigen::RowVector3d& feedbackGain() const { return K_; }
+  const std::vector<double>& previewGains() const { return f_; }
+  int previewLength() const { return static_cast<int>(f_.size()); }
+
+ private:
+  void runPreview(const std::vector<double>& ref, double x0, double v0, std::vector<Eigen::Vector3d>& state,
+                  std::vector<double>& jerk) const;
+  WalkingConfig config_;
+  double dt_ = 0.005;
+  Eigen::Matrix3d A_;
+  Eigen::Vector3d B_;
+  Eigen::RowVector3d C_;
+  Eigen::RowVector3d K_;
+  std::vector<double> f_;
+};
+
+}  // namespace overstep::planning

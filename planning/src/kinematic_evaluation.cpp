@@ -1,0 +1,351 @@
+#include "overstep/planning/kinematic_evaluation.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace overstep::planning {
+
+// ---------------------------------------------------------------------------------------------
+void patternReference(const WalkingPattern& pattern, double t, const model::TaskSpace& tasks,
+                      const PatternTaskMap& map, control::ControlReference& ref) noexcept {
+  PatternSample s;
+  pattern.evaluate(t, s);
+  WalkingPattern::taskReference(s, tasks, map, ref.w, ref.wdot);
+  ref.has_u_opt = false;
+  ref.swing_task = -1;
+  ref.swing_phase = 0.0;
+  if (s.phase == ContactPhase::LeftSupport) ref.swing_task = map.right_foot;
+  else if (s.phase == ContactPhase::RightSupport) ref.swing_task = map.left_foot;
+  const auto& timing = pattern.timing();
+  if (ref.swing_task >= 0 && s.step >= 0 && s.step < static_cast<int>(timing.size())) {
+    const StepTiming& st = timing[static_cast<std::size_t>(s.step)];
+    const double span = st.t_end - st.t_liftoff;
+    ref.swing_phase = span > 0.0 ? std::clamp((t - st.t_liftoff) / span, 0.0, 1.0) : 1.0;
+  }
+}
+
+PatternReferenceSource::PatternReferenceSource(std::shared_ptr<const WalkingPattern> pattern,
+                                               const model::TaskSpace& tasks)
+    : pattern_(std::move(pattern)), tasks_(&tasks), map_(PatternTaskMap::resolve(tasks)) {
+  if (!pattern_) throw std::invalid_argument("pattern reference: no pattern");
+}
+
+bool PatternReferenceSource::reference(double t, control::ControlReference& ref) noexcept {
+  patternReference(*pattern_, std::min(t, pattern_->duration()), *tasks_, map_, ref);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+[[noreturn]] void fail(const std::string& source, const YAML::Node& n, const std::string& key, const std::string& what) {
+  std::ostringstream os;
+  os << source;
+  if (n.Mark().line >= 0) os << ':' << n.Mark().line + 1 << ':' << n.Mark().column + 1;
+  os << ": " << key << ": " << what;
+  throw std::runtime_error(os.str());
+}
+double num(const std::string& source, const YAML::Node& n, const std::string& key, double lo, double hi) {
+  double v = 0.0;
+  try {
+    v = n.as<double>();
+  } catch (const YAML::Exception&) {
+    fail(source, n, key, "expected a number");
+  }
+  if (!std::isfinite(v) || v < lo || v > hi) {
+    std::ostringstream os;
+    os << "value " << v << " out of range [" << lo << ", " << hi << "]";
+    fail(source, n, key, os.str());
+  }
+  return v;
+}
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+}  // namespace
+
+EvaluationConfig parseEvaluationConfig(const YAML::Node& node, const std::string& source) {
+  EvaluationConfig c;
+  if (!node || node.IsNull()) return c;
+  if (!node.IsMap()) fail(source, node, "evaluation", "expected a mapping");
+  struct Key {
+    const char* name;
+    double* target;
+    double lo, hi;
+  };
+  double multiple = c.integration_multiple, attempts = c.max_attempts;
+  const Key keys[] = {{"integration_multiple", &multiple, 1, 100},
+                      {"control_dt", &c.control_dt, 1e-5, 0.1},
+                      {"min_joint_margin", &c.min_joint_margin, 0, 1},
+                      {"max_velocity_ratio", &c.max_velocity_ratio, 0, 10},
+                      {"min_self_distance", &c.min_self_distance, -1, 1},
+                      {"min_obstacle_distance", &c.min_obstacle_distance, -1, 1},
+                      {"max_task_error", &c.max_task_error, 0, 1},
+                      {"max_rca_offset", &c.max_rca_offset, 0, 1},
+                      {"max_attempts", &attempts, 1, 100},
+                      {"time_budget", &c.time_budget, -1, 100},
+                      {"dz_increment", &c.dz_increment, 0, 1},
+                      {"dz_max", &c.dz_max, 0, 1},
+                      {"dy_increment", &c.dy_increment, 0, 1},
+                      {"foothold_shift", &c.foothold_shift, 0, 1},
+                      {"shorten_factor", &c.shorten_factor, 0.1, 1},
+                      {"h_cog_decrement", &c.h_cog_decrement, 0, 0.2},
+                      {"h_cog_min", &c.h_cog_min, 0.3, 1.5},
+                      {"t_step_increment", &c.t_step_increment, 0, 2},
+                      {"t_step_max", &c.t_step_max, 0.1, 10}};
+  for (const auto& kv : node) {
+    const std::string key = kv.first.as<std::string>();
+    const Key* k = nullptr;
+    for (const Key& cand : keys)
+      if (key == cand.name) k = &cand;
+    if (!k) {
+      std::string best;
+      std::size_t bd = SIZE_MAX;
+      for (const Key& cand : keys) {
+        const std::size_t d = editDistance(key, cand.name);
+        if (d < bd) bd = d, best = cand.name;
+      }
+      fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
+    }
+    *k->target = num(source, kv.second, key, k->lo, k->hi);
+  }
+  c.integration_multiple = static_cast<int>(std::lround(multiple));
+  c.max_attempts = static_cast<int>(std::lround(attempts));
+  return c;
+}
+
+std::string reasonsToString(std::uint32_t r) {
+  if (r == 0) return "feasible";
+  static const std::pair<std::uint32_t, const char*> names[] = {
+      {kJointLimit, "joint_limit"},         {kVelocityLimit, "velocity_limit"},
+      {kSelfCollision, "self_collision"},   {kObstacleCollision, "obstacle_collision"},
+      {kTaskError, "task_error"},           {kRcaActivity, "rca_activity"},
+      {kControllerFailure, "controller_failure"}, {kPatternError, "pattern_error"}};
+  std::string s;
+  for (const auto& [bit, name] : names)
+    if (r & bit) s += (s.empty() ? "" : ",") + std::string(name);
+  return s;
+}
+
+void StepMetrics::reset(int terms) {
+  *this = StepMetrics{};
+  integrated_terms.setZero(terms);
+}
+
+void StepMetrics::add(const control::ControlDiagnostics& d, double dt) {
+  ++samples;
+  if (!d.ok) controller_ok = false;
+  if (d.joint_margin < min_joint_margin) {
+    min_joint_margin = d.joint_margin;
+    min_margin_joint = d.joint_margin_index;
+  }
+  max_velocity_ratio = std::max(max_velocity_ratio, d.max_velocity_ratio);
+  min_self_distance = std::min(min_self_distance, d.min_self_distance);
+  min_obstacle_distance = std::min(min_obstacle_distance, d.min_obstacle_distance);
+  max_task_error = std::max(max_task_error, d.task_error_position);
+  const double r = d.x_rca.norm();
+  if (r > max_rca_offset) {
+    max_rca_offset = r;
+    rca_at_max = d.x_rca;
+  }
+  integrated_L += d.L_y * dt;
+  max_L = std::max(max_L, d.L_y);
+  if (integrated_terms.size() == d.terms.size()) integrated_terms.noalias() += dt * d.terms;
+}
+
+// ---------------------------------------------------------------------------------------------
+KinematicEvaluator::KinematicEvaluator(const model::Model& model, const model::TaskSpace& tasks,
+                                       const control::CostSet& costs, const control::FeedbackConfig& feedback,
+                                       const WalkingPatternGenerator& generator, const EvaluationConfig& config)
+    : model_(&model),
+      tasks_(&tasks),
+      gen_(&generator),
+      cfg_(config),
+      fc_(model, tasks, costs, feedback),
+      map_(PatternTaskMap::resolve(tasks)),
+      ref_(fc_.makeReference()) {
+  if (cfg_.integration_multiple < 1 || !(cfg_.control_dt > 0.0) || cfg_.max_attempts < 1)
+    throw std::invalid_argument("kinematic evaluation: integration_multiple >= 1, control_dt > 0, max_attempts >= 1");
+}
+
+StepMetrics KinematicEvaluator::integrate(const WalkingPattern& pattern, double t0, double t1, Eigen::VectorXd& q) {
+  const auto w0 = std::chrono::steady_clock::now();
+  StepMetrics m;
+  m.reset(static_cast<int>(fc_.termNames().size()));
+  m.t_begin = t0;
+  m.t_end = t1;
+  fc_.reset(q);
+  const double h = cfg_.integration_multiple * cfg_.control_dt;
+  const double settle = t0 + 3.0 * h;  // a re-initialised pattern may start a few mm off: let K_w settle
+  double t = t0;
+  while (t < t1 - 1e-12) {
+    const double dt = std::min(h, t1 - t);
+    patternReference(pattern, t, *tasks_, map_, ref_);
+    const bool ok = fc_.step(ref_, nullptr, dt);
+    if (!ok) m.controller_ok = false;
+    const double err_before = m.max_task_error;
+    m.add(fc_.diagnostics(), dt);
+    if (t < settle) m.max_task_error = err_before;  // transient at the step's start
+    t += dt;
+  }
+  q = fc_.q();
+  m.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+  return m;
+}
+
+Eigen::VectorXd KinematicEvaluator::initialPosture(const WalkingPattern& pattern, double t,
+                                                   const Eigen::VectorXd& q_guess, double duration) {
+  fc_.reset(q_guess);
+  patternReference(pattern, t, *tasks_, map_, ref_);
+  ref_.wdot.setZero();
+  ref_.swing_task = -1;
+  const int n = static_cast<int>(std::ceil(duration / cfg_.control_dt));
+  for (int i = 0; i < n; ++i) fc_.step(ref_, nullptr, cfg_.control_dt);
+  return fc_.q();
+}
+
+std::uint32_t KinematicEvaluator::judge(const StepMetrics& m) const {
+  std::uint32_t r = 0;
+  if (!m.controller_ok) r |= kControllerFailure;
+  if (m.min_joint_margin < cfg_.min_joint_margin) r |= kJointLimit;
+  if (m.max_velocity_ratio > cfg_.max_velocity_ratio) r |= kVelocityLimit;
+  if (m.min_self_distance <= cfg_.min_self_distance) r |= kSelfCollision;
+  if (m.min_obstacle_distance <= cfg_.min_obstacle_distance) r |= kObstacleCollision;
+  if (m.max_task_error > cfg_.max_task_error) r |= kTaskError;
+  if (m.max_rca_offset > cfg_.max_rca_offset) r |= kRcaActivity;
+  return r;
+}
+
+std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& from, std::uint32_t reasons,
+                                             const StepMetrics& m) const {
+  std::ostringstream os;
+  os.precision(3);
+  Eigen::Vector2d dir = (p.target.position - from.position).head<2>();
+  if (dir.norm() < 1e-6) dir = Eigen::Vector2d(std::cos(p.target.yaw), std::sin(p.target.yaw));
+  dir.normalize();
+  const Eigen::Vector2d outward = side(p.target.foot) * Eigen::Vector2d(-dir.y(), dir.x());
+  if (reasons & (kObstacleCollision | kSelfCollision | kRcaActivity)) {
+    // The swing foot was displaced by -x_RCA from its ideal path: that direction says which
+    // parameter limits the motion (paper §4.3.1).
+    const Eigen::Vector3d disp = -m.rca_at_max;
+    const double d_sag = disp.head<2>().dot(dir), d_lat = disp.head<2>().dot(outward), d_z = disp.z();
+    const bool no_hint = disp.norm() < 1e-6;
+    if ((no_hint || d_z >= std::max(std::abs(d_sag), std::abs(d_lat))) && !(reasons & kSelfCollision) &&
+        p.dz_step + 1e-9 < cfg_.dz_max) {
+      const double old = p.dz_step;
+      p.dz_step = std::min(cfg_.dz_max, p.dz_step + cfg_.dz_increment);
+      os << "dz_step " << old << " -> " << p.dz_step << (no_hint ? " (collision)" : " (x_RCA upwards)");
+      return os.str();
+    }
+    if ((reasons & kSelfCollision) || std::abs(d_lat) >= std::abs(d_sag)) {
+      const double old = p.dy;
+      const double sign = (reasons & kSelfCollision) || d_lat > 0.0 ? 1.0 : -1.0;
+      p.dy = std::max(0.0, p.dy + sign * cfg_.dy_increment);
+      if (p.dy != old) {
+        os << "dy " << old << " -> " << p.dy << " (x_RCA lateral)";
+        return os.str();
+      }
+    }
+    const double s = d_sag >= 0.0 ? 1.0 : -1.0;
+    p.target.position.head<2>() += s * cfg_.foothold_shift * dir;
+    os << "foothold moved " << s * cfg_.foothold_shift << " m along the step (x_RCA sagittal)";
+    return os.str();
+  }
+  if ((reasons & (kJointLimit | kTaskError)) && p.h_cog - cfg_.h_cog_decrement >= cfg_.h_cog_min - 1e-9) {
+    // Out of reach (a stretched knee, a limit): a lower CoM gives the legs room.
+    const double old = p.h_cog;
+    p.h_cog -= cfg_.h_cog_decrement;
+    os << "h_cog " << old << " -> " << p.h_cog << " (" << reasonsToString(reasons) << ")";
+    return os.str();
+  }
+  if ((reasons & (kVelocityLimit | kJointLimit | kTaskError)) && p.t_step + 1e-9 < cfg_.t_step_max) {
+    const double old = p.t_step;
+    p.t_step = std::min(cfg_.t_step_max, p.t_step + cfg_.t_step_increment);
+    os << "t_step " << old << " -> " << p.t_step;
+    return os.str();
+  }
+  return "";
+}
+
+StepEvaluation KinematicEvaluator::evaluateStep(PatternRequest& request, WalkingPattern& pattern, int k,
+                                                const Eigen::VectorXd& q0) {
+  StepEvaluation out;
+  const auto w0 = std::chrono::steady_clock::now();
+  if (k < 0 || k >= static_cast<int>(request.steps.size()) || k >= static_cast<int>(pattern.timing().size())) {
+    EvaluationVerdict v;
+    v.step = k;
+    v.reasons = kPatternError;
+    out.verdicts.push_back(v);
+    out.q_end = q0;
+    return out;
+  }
+  const double budget = cfg_.time_budget > 0.0 ? cfg_.time_budget : request.steps[static_cast<std::size_t>(k)].t_step;
+  for (int attempt = 0; attempt < cfg_.max_attempts; ++attempt) {
+    const StepTiming& st = pattern.timing()[static_cast<std::size_t>(k)];
+    Eigen::VectorXd q = q0;
+    EvaluationVerdict v;
+    v.step = k;
+    v.attempt = attempt;
+    v.params = request.steps[static_cast<std::size_t>(k)];
+    v.metrics = integrate(pattern, st.t_begin, st.t_end, q);
+    v.reasons = judge(v.metrics);
+    v.feasible = v.reasons == 0;
+    if (v.feasible) {
+      out.feasible = true;
+      out.q_end = q;
+      out.verdicts.push_back(std::move(v));
+      break;
+    }
+    out.q_end = q;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+    if (attempt + 1 >= cfg_.max_attempts) {
+      out.verdicts.push_back(std::move(v));
+      break;
+    }
+    if (elapsed > budget) {
+      out.budget_exceeded = true;
+      out.verdicts.push_back(std::move(v));
+      break;
+    }
+    // The swing foot's previous foothold.
+    const Foot foot = request.steps[static_cast<std::size_t>(k)].target.foot;
+    Foothold from = request.start.of(foot);
+    for (int j = 0; j < k; ++j)
+      if (request.steps[static_cast<std::size_t>(j)].target.foot == foot) from = request.steps[static_cast<std::size_t>(j)].target;
+    StepParameters& p = request.steps[static_cast<std::size_t>(k)];
+    const StepParameters before = p;
+    v.reinit = reinitialise(p, from, v.reasons, v.metrics);
+    const bool changed = !v.reinit.empty();
+    out.verdicts.push_back(std::move(v));
+    if (!changed) break;
+    try {
+      pattern = gen_->generate(request);
+    } catch (const std::exception&) {
+      p = before;
+      pattern = gen_->generate(request);
+      EvaluationVerdict e;
+      e.step = k;
+      e.attempt = attempt + 1;
+      e.reasons = kPatternError;
+      e.params = p;
+      out.verdicts.push_back(e);
+      break;
+    }
+  }
+  out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+  return out;
+}
+
+}  // namespace overstep::planning

@@ -1,0 +1,33 @@
+#include "overstep/planning/predictive_model.hpp"
+
+#include <stdexcept>
+
+namespace overstep::planning {
+
+DifferentialData::DifferentialData(int nq, int nu, int np, int nterms)
+    : f(Eigen::VectorXd::Zero(nq)),
+      u_applied(Eigen::VectorXd::Zero(nu)),
+      terms(Eigen::VectorXd::Zero(nterms)),
+      Fq(Eigen::MatrixXd::Zero(nq, nq)),
+      Fu(Eigen::MatrixXd::Zero(nq, nu)),
+      Fp(Eigen::MatrixXd::Zero(nq, np)),
+      Lq(Eigen::VectorXd::Zero(nq)),
+      Lu(Eigen::VectorXd::Zero(nu)),
+      Lp(Eigen::VectorXd::Zero(np)) {}
+
+std::unique_ptr<DifferentialData> DifferentialModel::createData() const {
+  return std::make_unique<DifferentialData>(nq_, nu_, np_, static_cast<int>(termNames().size()));
+}
+
+void ParameterBounds::project(VecRef p) const {
+  if (lower.size() != 0) {
+    if (lower.size() != p.size()) throw std::invalid_argument("ParameterBounds: lower has the wrong size");
+    p = p.cwiseMax(lower);
+  }
+  if (upper.size() != 0) {
+    if (upper.size() != p.size()) throw std::invalid_argument("ParameterBounds: upper has the wrong size");
+    p = p.cwiseMin(upper);
+  }
+}
+
+}  // namespace overstep::planning

@@ -1,0 +1,148 @@
+#include "overstep/planning/zmp.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "overstep/control/control_law.hpp"
+#include "overstep/model/dynamics.hpp"
+#include "overstep/model/kinematics.hpp"
+
+namespace overstep::planning {
+
+double polygonMargin(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
+  if (poly.size() < 3) return -std::numeric_limits<double>::infinity();
+  double m = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
+    const Eigen::Vector2d a = poly[i], b = poly[(i + 1) % n];
+    const Eigen::Vector2d e = b - a;
+    const double len = e.norm();
+    if (len < 1e-12) continue;
+    const Eigen::Vector2d q = p - a;
+    m = std::min(m, (e.x() * q.y() - e.y() * q.x()) / len);
+  }
+  return m;
+}
+
+ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, const model::TaskSpace& tasks,
+                   const ZmpCheckOptions& opt, const Eigen::VectorXd& q0) {
+  ZmpReport rep;
+  const auto& cfg = pattern.config();
+  const double dt = opt.dt > 0.0 ? opt.dt : pattern.controlDt();
+  rep.required_margin = opt.margin >= 0.0 ? opt.margin : cfg.pattern.zmp_margin;
+  const double kw = opt.drift_gain >= 0.0 ? opt.drift_gain : cfg.pattern.ik_drift_gain;
+  if (tasks.nq() != model.nq()) throw std::invalid_argument("checkZmp: task space and model sizes differ");
+  const PatternTaskMap map = PatternTaskMap::resolve(tasks, opt.task_names);
+  const int nq = model.nq();
+  Eigen::VectorXd q = q0.size() == nq ? q0 : model.qComfort();
+  if (q.size() != nq) q = Eigen::VectorXd::Zero(nq);
+
+  model::TaskValue w(static_cast<std::size_t>(tasks.taskCount()));
+  Eigen::VectorXd wdot = Eigen::VectorXd::Zero(tasks.rows());
+  Eigen::VectorXd zero_w = Eigen::VectorXd::Zero(tasks.rows());
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(nq), qdot(nq), qdot_prev(nq), qdot_prev2(nq), q_prev(nq), a(nq);
+
+  // Place the robot on w_id(0): Newton iterations q += J# e.
+  {
+    control::ControlLawOptions lo;
+    lo.alpha = 0.0;
+    lo.drift_gain = 1.0;
+    control::ControlLaw newton(model, tasks, lo);
+    pattern.taskReference(0.0, tasks, map, w, wdot);
+    for (int it = 0; it < opt.initial_iterations; ++it) {
+      newton.update(q);
+      newton.setTaskReference(w, zero_w);
+      if (newton.taskError().lpNorm<Eigen::Infinity>() < 1e-10) break;
+      newton.velocity(u, qdot);
+      q += qdot;
+    }
+    newton.update(q);
+    newton.setTaskReference(w, zero_w);
+    rep.initial_task_error = newton.taskError().lpNorm<Eigen::Infinity>();
+  }
+
+  control::ControlLawOptions lo;
+  lo.alpha = 0.0;
+  lo.drift_gain = kw;
+  control::ControlLaw law(model, tasks, lo);
+  model::Data dyn(model);
+  const int n = static_cast<int>(std::floor(pattern.duration() / dt + 1e-9)) + 1;
+  if (opt.record_stride > 0) rep.trace.reserve(static_cast<std::size_t>(n / opt.record_stride + 2));
+  PatternSample s, s_prev;
+  double err_sum = 0.0;
+  rep.min_margin = std::numeric_limits<double>::infinity();
+  // Rows of position tasks (for the tracking error).
+  std::vector<int> pos_rows;
+  for (int i = 0; i < tasks.taskCount(); ++i) {
+    const auto r = tasks.range(i);
+    const auto k = tasks.spec(i).kind;
+    if (k == model::TaskSpec::Kind::FramePose) for (int j = 0; j < 3; ++j) pos_rows.push_back(r.start + j);
+    if (k == model::TaskSpec::Kind::FramePosition || k == model::TaskSpec::Kind::CenterOfMass)
+      for (int j = 0; j < r.size; ++j) pos_rows.push_back(r.start + j);
+  }
+  for (int k = 0; k < n; ++k) {
+    const double t = k * dt;
+    pattern.evaluate(t, s);
+    WalkingPattern::taskReference(s, tasks, map, w, wdot);
+    const auto& info = law.update(q);
+    if (info.damped) rep.ik_damped = true;
+    law.setTaskReference(w, wdot);
+    for (int r : pos_rows) rep.max_task_error = std::max(rep.max_task_error, std::abs(law.taskError()[r]));
+    law.velocity(u, qdot);
+    if (!qdot.allFinite()) {
+      rep.message = "IK diverged at t = " + std::to_string(t);
+      rep.feasible = false;
+      return rep;
+    }
+    // ZMP of the previous sample with a central-difference acceleration.
+    if (k >= 2) {
+      a = (qdot - qdot_prev2) / (2.0 * dt);
+      const model::Wrench wr = model::contactWrench(model, dyn, q_prev, qdot_prev, a);
+      Eigen::Vector3d zmp;
+      ++rep.samples;
+      if (!model::zmpFromWrench(wr, s_prev.ground_z, zmp)) {
+        ++rep.outside;
+        rep.min_margin = -std::numeric_limits<double>::infinity();
+        rep.t_min_margin = s_prev.t;
+      } else {
+        const auto poly = pattern.supportPolygon(s_prev);
+        const double m = polygonMargin(poly, zmp.head<2>());
+        if (m < rep.min_margin) {
+          rep.min_margin = m;
+          rep.t_min_margin = s_prev.t;
+        }
+        if (m < rep.required_margin) ++rep.outside;
+        const double e = (zmp.head<2>() - s_prev.cop_ref).norm();
+        rep.max_error = std::max(rep.max_error, e);
+        err_sum += e * e;
+        rep.max_error_model = std::max(rep.max_error_model, (zmp.head<2>() - s_prev.zmp_model).norm());
+        if (opt.record_stride > 0 && rep.samples % opt.record_stride == 0) {
+          ZmpSample zs;
+          zs.t = s_prev.t;
+          zs.zmp = zmp.head<2>();
+          zs.cop_ref = s_prev.cop_ref;
+          zs.zmp_model = s_prev.zmp_model;
+          zs.margin = m;
+          zs.phase = s_prev.phase;
+          zs.com = model::centerOfMass(model, dyn);
+          rep.trace.push_back(zs);
+        }
+      }
+    }
+    qdot_prev2 = qdot_prev;
+    qdot_prev = qdot;
+    q_prev = q;
+    s_prev = s;
+    q += qdot * dt;
+  }
+  rep.rms_error = rep.samples > 0 ? std::sqrt(err_sum / rep.samples) : 0.0;
+  rep.q_final = q;
+  rep.feasible = rep.samples > 0 && rep.outside == 0;
+  rep.message = rep.feasible ? "multi-body ZMP inside the support polygon" :
+                               std::to_string(rep.outside) + " of " + std::to_string(rep.samples) +
+                                   " samples with the ZMP closer than the margin to the support polygon edge";
+  return rep;
+}
+
+}  // namespace overstep::planning

@@ -1,0 +1,372 @@
+// Integration tests of the real overstepd binary: started as a child process on a free port of
+// 127.0.0.1 with a temporary configuration, driven over HTTP and with signals.
+#include <gtest/gtest.h>
+
+#include <regex>
+
+#include "daemon/daemon_process.hpp"
+#include "web/test_http.hpp"
+
+namespace t = overstep::testing;
+using namespace std::chrono_literals;
+using t::Millis;
+
+namespace {
+
+std::string config(std::uint16_t port, const std::string& level = "info",
+                   const std::string& extra = "") {
+  return "log:\n  level: " + level + "\n  format: text\nhttp:\n  port: " + std::to_string(port) +
+         "\n  limits:\n    idle_timeout: 0.5\nrealtime:\n  mlockall: false\nperception:\n"
+         "  enabled: false\n" + extra;
+}
+
+// Polls GET path until it answers `status` (bounded); returns the last reply.
+t::Reply waitForStatus(std::uint16_t port, const std::string& path, int status,
+                       t::Child& child, Millis timeout = Millis(20000)) {
+  const auto end = t::SteadyClock::now() + timeout;
+  t::Reply r;
+  while (t::SteadyClock::now() < end && child.running()) {
+    r = t::get(port, path, Millis(1000));
+    if (r.status == status) return r;
+    child.wait(Millis(20));
+  }
+  return r;
+}
+
+// Polls /metrics until the sample has the value (bounded).
+bool waitForMetric(std::uint16_t port, const std::string& name,
+                   const std::map<std::string, std::string>& labels, double value,
+                   Millis timeout = Millis(10000)) {
+  const auto end = t::SteadyClock::now() + timeout;
+  while (t::SteadyClock::now() < end) {
+    const auto r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200 && t::parseExposition(r.body).value(name, labels) == value) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST(Overstepd, VersionHelpAndBadUsage) {
+  auto r = t::run(t::binary("overstepd"), {"--version"});
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("overstepd 0."), std::string::npos) << r.out;
+  r = t::run(t::binary("overstepd"), {"--help"});
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("--check-config"), std::string::npos);
+  r = t::run(t::binary("overstepd"), {"--frobnicate"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown argument '--frobnicate'"), std::string::npos) << r.err;
+  r = t::run(t::binary("overstepd"), {"--config"});
+  EXPECT_EQ(r.code, 2);
+  r = t::run(t::binary("overstepd"), {"--print-defaults"});
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("port: 8080"), std::string::npos);
+}
+
+TEST(Overstepd, InvalidConfigurationDoesNotStart) {
+  t::TempDir dir;
+  const auto file = dir.write("bad.yaml", "http:\n  prot: 8080\n");
+  auto r = t::run(t::binary("overstepd"), {"--config", file.string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(file.string() + ":2:3: error: key 'http.prot': unknown key (did you mean "
+                                       "'http.port'?)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("not starting"), std::string::npos);
+  r = t::run(t::binary("overstepd"), {"--config", (dir.path() / "missing.yaml").string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("No such file"), std::string::npos) << r.err;
+}
+
+TEST(Overstepd, CheckConfig) {
+  t::TempDir dir;
+  const auto good = dir.write("good.yaml", config(8080));
+  const auto bad = dir.write("bad.yaml", "http:\n  port: 70000\n");
+  auto r = t::run(t::binary("overstepd"), {"--check-config", "--config", good.string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  r = t::run(t::binary("overstepd"), {"--check-config", "-c", bad.string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(bad.string() + ":2:9: error: key 'http.port': 70000 is out of range"),
+            std::string::npos)
+      << r.err;
+  // The same through the command-line tool.
+  r = t::run(t::binary("overstep"), {"check-config", good.string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find(": ok"), std::string::npos);
+  r = t::run(t::binary("overstep"), {"check-config", good.string(), bad.string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(":2:9:"), std::string::npos);
+  r = t::run(t::binary("overstep"), {"check-config"});
+  EXPECT_EQ(r.code, 2);
+  r = t::run(t::binary("overstep"), {"check-config", "--defaults"});
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("header_bytes: 16384"), std::string::npos);
+  r = t::run(t::binary("overstep"), {"check-config",
+                                     std::string(OVERSTEP_SOURCE_DIR) + "/config/overstepd.yaml"});
+  EXPECT_EQ(r.code, 0) << r.err;
+  r = t::run(t::binary("overstep"), {"version"});
+  EXPECT_EQ(r.code, 0);
+}
+
+// The whole lifecycle: start, ready, metrics, reload (changed, then invalid), robustness against a
+// misbehaving client, clean stop on SIGTERM within 2 s.
+TEST(Overstepd, LifecycleReloadAndCleanStop) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  ASSERT_NE(port, 0);
+  const auto file = dir.write("overstepd.yaml", config(port));
+  t::Child d(t::binary("overstepd"), {"--config", file.string()}, dir);
+
+  const auto ready = waitForStatus(port, "/readyz", 200, d);
+  ASSERT_EQ(ready.status, 200) << d.err();
+  EXPECT_NE(ready.body.find("\"ready\":true"), std::string::npos) << ready.body;
+  EXPECT_EQ(t::get(port, "/healthz").status, 200);
+
+  // /metrics in Prometheus text format 0.0.4, with real figures.
+  auto m = t::get(port, "/metrics");
+  ASSERT_EQ(m.status, 200);
+  EXPECT_EQ(m.headers["content-type"], "text/plain; version=0.0.4; charset=utf-8");
+  auto e = t::parseExposition(m.body);
+  ASSERT_TRUE(e.errors.empty()) << e.errors.front() << "\n" << m.body;
+  EXPECT_EQ(e.type["overstep_uptime_seconds"], "gauge");
+  EXPECT_GT(e.value("overstep_uptime_seconds"), 0.0);
+  EXPECT_EQ(e.value("overstep_lifecycle_state", {{"state", "active"}}), 1);
+  EXPECT_EQ(e.value("overstep_lifecycle_state", {{"state", "configuring"}}), 0);
+  EXPECT_EQ(e.value("overstep_ready"), 1);
+  EXPECT_EQ(e.type["overstep_config_reloads_total"], "counter");
+  EXPECT_EQ(e.value("overstep_config_reloads_total", {{"result", "success"}}), 0);
+  EXPECT_GE(e.value("overstep_http_requests_total", {{"code", "200"}}), 2);
+  EXPECT_GT(e.value("process_resident_memory_bytes"), 0);
+  EXPECT_EQ(t::get(port, "/nope").status, 404);
+  const auto wrong = t::request(port, "POST", "/metrics");
+  EXPECT_EQ(wrong.status, 405);
+  EXPECT_EQ(wrong.headers.at("allow"), "GET, HEAD");
+
+  // A client that connects and sends nothing is closed after http.limits.idle_timeout (0.5 s),
+  // while others are served.
+  {
+    t::Socket idle = t::connectLocal(port);
+    ASSERT_TRUE(idle.valid());
+    bool closed = false;
+    int served = 0;
+    const auto end = t::SteadyClock::now() + 10s;
+    while (!closed && t::SteadyClock::now() < end) {
+      served += t::get(port, "/healthz").status == 200;
+      closed = t::readToClose(idle, Millis(20)).closed;
+    }
+    EXPECT_TRUE(closed);
+    EXPECT_GT(served, 0);
+    const auto big = t::connectLocal(port);
+    t::sendAll(big, "GET /metrics HTTP/1.1\r\nX: " + std::string(17 * 1024, 'x') + "\r\n\r\n");
+    const auto r = t::parseReply(t::readToClose(big, Millis(3000)).data);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 431);
+    const auto garbage = t::connectLocal(port);
+    t::sendAll(garbage, "HELLO\r\n\r\n");
+    const auto g = t::parseReply(t::readToClose(garbage, Millis(3000)).data);
+    ASSERT_TRUE(g);
+    EXPECT_EQ(g->status, 400);
+  }
+
+  // SIGHUP with a changed log level: applied.
+  dir.write("overstepd.yaml", config(port, "debug"));
+  d.signal(SIGHUP);
+  EXPECT_TRUE(waitForMetric(port, "overstep_config_reloads_total", {{"result", "success"}}, 1))
+      << d.err();
+  EXPECT_NE(d.err().find("log.level: info -> debug"), std::string::npos) << d.err();
+
+  // SIGHUP with a non-reloadable change: kept until a restart, and said so.
+  dir.write("overstepd.yaml", config(port == 65535 ? port - 1 : port + 1, "debug"));
+  d.signal(SIGHUP);
+  EXPECT_TRUE(waitForMetric(port, "overstep_config_reloads_total", {{"result", "success"}}, 2));
+  EXPECT_NE(d.err().find("http.port: changed to"), std::string::npos) << d.err();
+  EXPECT_EQ(t::get(port, "/healthz").status, 200);  // still on the old port
+
+  // SIGHUP with an invalid file: rejected, the old configuration stays, still serving.
+  const std::string invalid = config(port, "debug") + "bogus_key: 1\n";
+  dir.write("overstepd.yaml", invalid);
+  d.signal(SIGHUP);
+  EXPECT_TRUE(waitForMetric(port, "overstep_config_reloads_total", {{"result", "failure"}}, 1));
+  const std::string log = d.err();
+  EXPECT_NE(log.find(file.string() + ":12:1: error: key 'bogus_key': unknown key"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("keeping the running configuration"), std::string::npos);
+  EXPECT_EQ(t::get(port, "/readyz").status, 200);
+  m = t::get(port, "/metrics");
+  e = t::parseExposition(m.body);
+  EXPECT_TRUE(e.errors.empty());
+  EXPECT_EQ(e.value("overstep_config_reloads_total", {{"result", "success"}}), 2);
+
+  // SIGTERM: clean stop, exit 0, within 2 s.
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value()) << "overstepd did not stop within 2 s after SIGTERM";
+  EXPECT_EQ(*code, 0) << d.err();
+  const std::string final_log = d.err();
+  EXPECT_NE(final_log.find("SIGTERM received"), std::string::npos);
+  EXPECT_NE(final_log.find("lifecycle: active -> deactivating"), std::string::npos);
+  EXPECT_NE(final_log.find("stopped cleanly"), std::string::npos) << final_log;
+  EXPECT_EQ(t::get(port, "/healthz", Millis(500)).status, 0);  // nothing listens any more
+}
+
+TEST(Overstepd, SigintStopsCleanly) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", config(port)).string()}, dir);
+  ASSERT_EQ(waitForStatus(port, "/readyz", 200, d).status, 200) << d.err();
+  d.signal(SIGINT);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0);
+}
+
+TEST(Overstepd, PortInUseIsAClearErrorWithExitCode1) {
+  t::TempDir dir;
+  // Hold a listening socket on a port.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(::listen(fd, 4), 0);
+  ASSERT_EQ(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len), 0);
+  const std::uint16_t port = ntohs(a.sin_port);
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", config(port)).string()}, dir);
+  const auto code = d.wait(Millis(20000));
+  ::close(fd);
+  ASSERT_TRUE(code.has_value()) << "overstepd kept running on a port in use";
+  EXPECT_EQ(*code, 1);
+  const std::string err = d.err();
+  EXPECT_NE(err.find("cannot listen on 127.0.0.1:" + std::to_string(port) +
+                     ": address already in use"),
+            std::string::npos)
+      << err;
+}
+
+// systemd integration: READY=1, WATCHDOG=1 at half of WATCHDOG_USEC, RELOADING=1, STOPPING=1.
+TEST(Overstepd, NotifiesSystemd) {
+  t::TempDir dir;
+  t::NotifySocket sock(dir.path() / "notify");
+  ASSERT_TRUE(sock.ok());
+  const std::uint16_t port = t::freePort();
+  const auto file = dir.write("c.yaml", config(port));
+  t::Child d(t::binary("overstepd"), {"--config", file.string()}, dir,
+             {{"NOTIFY_SOCKET", sock.path().string()}, {"WATCHDOG_USEC", "200000"}});
+  ASSERT_TRUE(sock.waitFor("READY=1", 20s)) << d.err();
+  EXPECT_TRUE(sock.waitFor("WATCHDOG=1", 5s));
+  EXPECT_TRUE(sock.waitFor("WATCHDOG=1", 5s));
+  EXPECT_NE(d.err().find("watchdog every 100 ms"), std::string::npos) << d.err();
+  d.signal(SIGHUP);
+  EXPECT_TRUE(sock.waitFor("RELOADING=1", 10s));
+  EXPECT_TRUE(sock.waitFor("READY=1", 10s));
+  EXPECT_TRUE(waitForMetric(port, "overstep_config_reloads_total", {{"result", "success"}}, 1));
+  const auto m = t::parseExposition(t::get(port, "/metrics").body);
+  EXPECT_GE(m.value("overstep_watchdog_notifications_total"), 2);
+  d.signal(SIGTERM);
+  EXPECT_TRUE(sock.waitFor("STOPPING=1", 5s));
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0);
+}
+
+// The shipped configuration starts and serves /healthz (only the port is changed here). With the
+// bundled recording built it becomes ready; without it the perception stage reports why on /readyz
+// and the daemon keeps serving.
+TEST(Overstepd, ShippedConfigurationStartsAndServes) {
+  t::TempDir dir;
+  std::string text = t::readFile(std::string(OVERSTEP_SOURCE_DIR) + "/config/overstepd.yaml");
+  const std::uint16_t port = t::freePort();
+  text = std::regex_replace(text, std::regex("port: 8080"), "port: " + std::to_string(port));
+  ASSERT_NE(text.find("port: " + std::to_string(port)), std::string::npos);
+  const auto file = dir.write("overstepd.yaml", text);
+  t::Child d(t::binary("overstepd"), {"--config", file.string()}, dir);
+  EXPECT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
+#ifdef OVERSTEP_HAVE_PERCEPTION
+  const bool have_recording = std::filesystem::exists(
+      std::string(OVERSTEP_BINARY_DIR) + "/recordings/cluttered_course/depth.txt");
+#else
+  const bool have_recording = true;  // the stage is not built here: nothing to wait for
+#endif
+  if (have_recording) {
+    const auto r = waitForStatus(port, "/readyz", 200, d);
+    EXPECT_EQ(r.status, 200) << r.body << d.err();
+  } else {
+    const auto r = t::get(port, "/readyz");
+    EXPECT_EQ(r.status, 503);
+    EXPECT_NE(r.body.find("not found"), std::string::npos) << r.body;
+  }
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+}
+
+#ifdef OVERSTEP_HAVE_PERCEPTION
+// A stage whose data is missing is a clear error on /readyz and in the log, not a crash: the daemon
+// keeps serving /healthz and /metrics and stops cleanly.
+TEST(Overstepd, StageWithMissingDataIsReportedNotFatal) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = config(port);
+  text = std::regex_replace(text, std::regex("perception:\n  enabled: false\n"),
+                            "perception:\n  enabled: true\n  source: no/such/recording\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  ASSERT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
+  t::Reply r;
+  const auto end = t::SteadyClock::now() + 20s;
+  while (t::SteadyClock::now() < end) {
+    r = t::get(port, "/readyz");
+    if (r.body.find("\"error\"") != std::string::npos) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(r.status, 503);
+  EXPECT_NE(r.body.find("perception.source 'no/such/recording' not found"), std::string::npos)
+      << r.body;
+  const auto m = t::parseExposition(t::get(port, "/metrics").body);
+  EXPECT_TRUE(m.errors.empty());
+  EXPECT_EQ(m.value("overstep_stage_state", {{"stage", "perception"}, {"state", "error"}}), 1);
+  EXPECT_EQ(m.value("overstep_ready"), 0);
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+}
+
+// The perception stage replays the bundled recording and publishes snapshots with live figures.
+TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
+  const std::string rec = std::string(OVERSTEP_BINARY_DIR) + "/recordings/cluttered_course";
+  if (!std::filesystem::exists(rec + "/depth.txt")) {
+    GTEST_SKIP() << "bundled recording not built (target overstep_recordings)";
+  }
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = config(port);
+  text = std::regex_replace(text, std::regex("perception:\n  enabled: false\n"),
+                            "perception:\n  enabled: true\n  source: " + rec + "\n  rate: 60\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  const auto ready = waitForStatus(port, "/readyz", 200, d, Millis(60000));
+  ASSERT_EQ(ready.status, 200) << ready.body << d.err();
+  EXPECT_NE(ready.body.find("\"name\":\"perception\""), std::string::npos) << ready.body;
+  EXPECT_TRUE(waitForMetric(port, "overstep_stage_state", {{"stage", "perception"}, {"state", "active"}}, 1));
+  // The stage's thread exports a snapshot's figures at its next frame: poll (bounded).
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 20s;
+  do {
+    m = t::parseExposition(t::get(port, "/metrics").body);
+    if (m.value("overstep_perception_snapshots_total") >= 1) break;
+    std::this_thread::sleep_for(20ms);
+  } while (t::SteadyClock::now() < end);
+  ASSERT_TRUE(m.errors.empty()) << m.errors.front();
+  EXPECT_GE(m.value("overstep_perception_snapshots_total"), 1);
+  EXPECT_GE(m.value("overstep_perception_frames_total"), 1);
+  EXPECT_GE(m.value("overstep_perception_frame_seconds_count"), 1);
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value()) << "did not stop within 2 s with perception running";
+  EXPECT_EQ(*code, 0) << d.err();
+}
+#endif

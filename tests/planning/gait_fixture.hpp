@@ -1,0 +1,61 @@
+#pragma once
+// Shared set-up of the footstep / walking-pattern / ZMP tests: lola's walking configuration, its
+// foot SSVs from the collision model, and the shipped scenes' ground truth.
+#include <memory>
+#include <string>
+
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/robot.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/model/task_space.hpp"
+#include "overstep/planning/footstep_planner.hpp"
+#include "overstep/planning/walking_config.hpp"
+#include "overstep/planning/walking_pattern.hpp"
+#include "overstep/planning/zmp.hpp"
+
+namespace gait_test {
+
+inline std::string sourcePath(const std::string& rel) { return std::string(OVERSTEP_SOURCE_DIR) + "/" + rel; }
+
+inline const overstep::planning::WalkingConfig& lolaConfig() {
+  static const auto c = overstep::planning::loadWalkingConfig(sourcePath("config/robots/lola/walking.yaml"));
+  return c;
+}
+
+struct Lola {
+  overstep::model::Model model;
+  overstep::model::TaskSpace tasks;
+  overstep::model::CollisionModel collision;
+  std::vector<overstep::model::Ssv> foot;
+  Lola()
+      : model(overstep::model::loadRobot("lola")),
+        tasks(model),
+        collision(overstep::model::CollisionModel::load(model)),
+        foot(overstep::planning::footSsvsFromCollisionModel(model, collision, "l_sole", {"l_foot", "l_toe_link"},
+                                                           model.qComfort())) {}
+};
+
+inline const Lola& lola() {
+  static const Lola l;
+  return l;
+}
+
+inline overstep::model::Scene scene(const std::string& name) {
+  return overstep::model::loadScene(sourcePath("config/scenes/" + name + ".yaml"));
+}
+
+inline overstep::planning::FootstepPlanner plannerFor(const overstep::model::Scene& s) {
+  overstep::planning::FootstepPlanner p(lolaConfig(), lola().foot);
+  p.setWorld(s.stepSurfaces(), s.obstacles());
+  return p;
+}
+
+inline overstep::planning::FootstepRequest requestFor(const overstep::model::Scene& s, double budget = 2.0) {
+  overstep::planning::FootstepRequest r;
+  r.start = overstep::planning::standingStance(lolaConfig(), s.start.x, s.start.y, s.start.yaw, s.heightAt(s.start.x, s.start.y));
+  r.goal = overstep::planning::FootstepGoal::pose(s.goal.x, s.goal.y, s.goal.yaw);
+  r.time_budget = budget;  // tests judge results, not speed (the benchmark measures that)
+  return r;
+}
+
+}  // namespace gait_test

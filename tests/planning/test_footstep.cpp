@@ -1,0 +1,416 @@
+// Footstep planner on the shipped scenes and on hand-built worlds: plans found, every foothold
+// supported, collision-free and within reach, stepping over with dz_step from the obstacle height,
+// bad input answered with a status, configuration errors with file:line:col and key.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "gait_fixture.hpp"
+
+using namespace overstep;
+using namespace overstep::planning;
+using gait_test::lola;
+using gait_test::lolaConfig;
+
+namespace {
+
+model::StepSurface rectSurface(std::uint32_t id, double x0, double x1, double y0, double y1, double z) {
+  model::StepSurface s;
+  s.id = id;
+  s.normal = Eigen::Vector3d::UnitZ();
+  s.offset = z;
+  s.polygon = {{x0, y0, z}, {x1, y0, z}, {x1, y1, z}, {x0, y1, z}};
+  return s;
+}
+
+model::Obstacle boxObstacle(std::uint32_t id, double x0, double x1, double y0, double y1, double z0, double z1) {
+  // A box covered by one rectangle slab (two triangles) swept by half its thickness.
+  const double r = 0.5 * (z1 - z0), zc = 0.5 * (z0 + z1);
+  const Eigen::Vector3d a(x0 + r, y0 + r, zc), b(x1 - r, y0 + r, zc), c(x1 - r, y1 - r, zc), d(x0 + r, y1 - r, zc);
+  model::Obstacle o;
+  o.id = id;
+  o.parts = {model::Ssv::triangle(a, b, c, r), model::Ssv::triangle(a, c, d, r)};
+  return o;
+}
+
+/// Re-checks every step of a plan with fresh queries (no cache): supported, collision-free,
+/// within reach of the stance foot; the swing corridor feasible.
+void expectValidPlan(const FootstepPlanner& planner, const FootstepPlan& plan) {
+  Stance st = plan.start;
+  for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+    const auto& s = plan.steps[i];
+    const Foothold& t = s.target;
+    const Foothold& stance = st.of(other(t.foot));
+    const auto c = planner.checkFoothold(t.foot, t.position.x(), t.position.y(), t.yaw, stance.position.z());
+    EXPECT_TRUE(c.valid()) << "step " << i << ": " << toString(c.verdict);
+    EXPECT_GE(c.support_fraction, lolaConfig().foothold.min_support_fraction - 1e-9) << "step " << i;
+    EXPECT_NEAR(c.foothold.position.z(), t.position.z(), 1e-9) << "step " << i;
+    EXPECT_TRUE(planner.withinReach(stance, t)) << "step " << i;
+    const auto sw = planner.checkSwing(st.of(t.foot), t);
+    EXPECT_TRUE(sw.feasible) << "step " << i;
+    EXPECT_GE(s.dz_step, sw.dz_step - 1e-9) << "step " << i;
+    EXPECT_GE(s.t_step, lolaConfig().timing.t_step_min - 1e-9);
+    EXPECT_LE(s.t_step, lolaConfig().timing.t_step_max + 1e-9);
+    EXPECT_FALSE(s.p_sf.empty());
+    st.of(t.foot) = t;
+  }
+}
+
+Eigen::Vector2d endMid(const FootstepPlan& p) {
+  Stance st = p.start;
+  for (const auto& s : p.steps) st.of(s.target.foot) = s.target;
+  return 0.5 * (st.left.position.head<2>() + st.right.position.head<2>());
+}
+
+}  // namespace
+
+TEST(WalkingConfig, ShippedFileLoads) {
+  const auto& c = lolaConfig();
+  EXPECT_DOUBLE_EQ(c.planner.heuristic_weight, 1.5);
+  EXPECT_DOUBLE_EQ(c.pattern.com_height, 0.85);
+  EXPECT_DOUBLE_EQ(c.timing.t_step_min, 0.7);
+  EXPECT_DOUBLE_EQ(c.timing.t_step_max, 1.2);
+}
+
+TEST(WalkingConfig, UnknownKeySuggestsNearest) {
+  try {
+    parseWalkingConfig("planner:\n  heuristic_wieght: 2.0\n", "w.yaml");
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("w.yaml:2:3"), std::string::npos) << m;
+    EXPECT_NE(m.find("planner.heuristic_wieght"), std::string::npos) << m;
+    EXPECT_NE(m.find("heuristic_weight"), std::string::npos) << m;
+  }
+}
+
+TEST(WalkingConfig, WrongTypeAndRangeAndCrossField) {
+  EXPECT_THROW(parseWalkingConfig("timing:\n  t_step_min: fast\n", "w.yaml"), std::runtime_error);
+  try {
+    parseWalkingConfig("foothold:\n  min_support_fraction: 1.5\n", "w.yaml");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("w.yaml:2:25: foothold.min_support_fraction"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parseWalkingConfig("timing: {t_step_min: 1.5, t_step_max: 1.0}\n", "w.yaml"), std::runtime_error);
+  EXPECT_THROW(parseWalkingConfig("planner: [1, 2]\n", "w.yaml"), std::runtime_error);
+  EXPECT_THROW(parseWalkingConfig("planner: {forward: []}\n", "w.yaml"), std::runtime_error);
+  EXPECT_THROW(parseWalkingConfig("a: [\n", "w.yaml"), std::runtime_error);
+  EXPECT_THROW(loadWalkingConfig("/nonexistent/walking.yaml"), std::runtime_error);
+}
+
+TEST(Footstep, SoleGeometry) {
+  Foothold f;
+  f.position = Eigen::Vector3d(1, 2, 0);
+  f.yaw = 0.3;
+  const auto p = solePolygon(lolaConfig().foot, f);
+  ASSERT_EQ(p.size(), 4u);
+  const std::vector<Eigen::Vector2d> big = {{-10, -10}, {10, -10}, {10, 10}, {-10, 10}};
+  EXPECT_NEAR(convexIntersectionArea(p, big), lolaConfig().foot.length() * lolaConfig().foot.width, 1e-12);
+  const std::vector<Eigen::Vector2d> half = {{1, -10}, {10, -10}, {10, 10}, {1, 10}};
+  const double a = convexIntersectionArea(p, half);
+  EXPECT_GT(a, 0.0);
+  EXPECT_LT(a, lolaConfig().foot.length() * lolaConfig().foot.width);
+  // The collision-model foot lies on the sole and inside its outline.
+  for (const auto& s : lola().foot) {
+    Eigen::Vector3d lo, hi;
+    model::aabb(s, lo, hi);
+    EXPECT_GT(lo.z(), -0.005);
+    EXPECT_GT(lo.x(), -lolaConfig().foot.heel_length - 0.01);
+    EXPECT_LT(hi.x(), lolaConfig().foot.toe_length + 0.01);
+  }
+}
+
+TEST(Footstep, StraightWalkFiveMetres) {
+  auto sc = gait_test::scene("flat_floor");
+  auto planner = gait_test::plannerFor(sc);
+  auto req = gait_test::requestFor(sc);
+  req.goal = FootstepGoal::pose(5.0, 0.0, 0.0);
+  const auto plan = planner.plan(req);
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  EXPECT_NEAR(endMid(plan).x(), 5.0, lolaConfig().planner.goal_tolerance + 1e-9);
+  // Steps of 0.3-0.4 m (paper §5.1.1): every full step (not the first and the closing one).
+  Stance st = plan.start;
+  int long_steps = 0;
+  for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+    const auto& t = plan.steps[i].target;
+    const auto& stance = st.of(other(t.foot));
+    // Step length: the target's advance in the stance foot's frame.
+    const double adv = std::cos(stance.yaw) * (t.position.x() - stance.position.x()) +
+                       std::sin(stance.yaw) * (t.position.y() - stance.position.y());
+    if (i > 0 && i + 1 < plan.steps.size()) {
+      EXPECT_GE(adv, 0.3 - 1e-9) << "step " << i;
+      EXPECT_LE(adv, 0.4 + 1e-9) << "step " << i;
+      ++long_steps;
+    }
+    st.of(t.foot) = t;
+  }
+  EXPECT_GE(long_steps, 10);
+  EXPECT_GT(plan.stats.expansions, 0);
+  EXPECT_GE(plan.stats.passes, 1);
+}
+
+TEST(Footstep, StepSequenceOverBoards) {
+  auto sc = gait_test::scene("step_sequence");
+  auto planner = gait_test::plannerFor(sc);
+  const auto plan = planner.plan(gait_test::requestFor(sc));
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  double zmax = 0.0;
+  for (const auto& s : plan.steps) zmax = std::max(zmax, s.target.position.z());
+  EXPECT_GT(zmax, 0.02);  // steps onto the boards and steps
+}
+
+TEST(Footstep, StepsOverComplexObstacle) {
+  auto sc = gait_test::scene("complex_obstacle");
+  auto planner = gait_test::plannerFor(sc);
+  const auto plan = planner.plan(gait_test::requestFor(sc));
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  const auto truth = sc.objectTruth();
+  ASSERT_EQ(truth.size(), 1u);
+  int over = 0;
+  for (const auto& s : plan.steps) {
+    if (s.kind != StepKind::StepOver) continue;
+    ++over;
+    // dz_step from the obstacle height plus the margin (cover >= true height).
+    EXPECT_GE(s.dz_step, truth[0].height + lolaConfig().foothold.step_over_margin - 1e-9);
+    EXPECT_LE(s.dz_step, truth[0].height + lolaConfig().foothold.step_over_margin + 0.08);
+    EXPECT_EQ(s.obstacle_id, truth[0].obstacle_id);
+    EXPECT_GE(s.p_sf.size(), 3u);
+  }
+  EXPECT_GE(over, 1);
+}
+
+TEST(Footstep, OntoPlatform) {
+  auto sc = gait_test::scene("platform");
+  auto planner = gait_test::plannerFor(sc);
+  const auto plan = planner.plan(gait_test::requestFor(sc));
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  int up = 0, down = 0, on = 0;
+  for (const auto& s : plan.steps) {
+    up += s.kind == StepKind::StepUp;
+    down += s.kind == StepKind::StepDown;
+    on += std::abs(s.target.position.z() - 0.12) < 1e-6;
+  }
+  EXPECT_GE(up, 1);
+  EXPECT_GE(down, 1);
+  EXPECT_GE(on, 2);
+}
+
+TEST(Footstep, AroundObstaclesInClutteredCourse) {
+  auto sc = gait_test::scene("cluttered_course");
+  auto planner = gait_test::plannerFor(sc);
+  const auto plan = planner.plan(gait_test::requestFor(sc));
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  // No sole overlaps the footprint of an obstacle it does not stand on.
+  for (const auto& s : plan.steps) {
+    const auto c = planner.checkFoothold(s.target.foot, s.target.position.x(), s.target.position.y(), s.target.yaw,
+                                         s.target.position.z());
+    EXPECT_GE(c.clearance, lolaConfig().foothold.collision_margin);
+  }
+  EXPECT_NEAR(endMid(plan).x(), sc.goal.x, lolaConfig().planner.goal_tolerance + 0.1);
+}
+
+TEST(Footstep, UpStairs) {
+  auto sc = gait_test::scene("stairs");
+  auto planner = gait_test::plannerFor(sc);
+  auto req = gait_test::requestFor(sc);
+  const auto plan = planner.plan(req);
+  ASSERT_EQ(plan.status, PlanStatus::Success) << plan.message;
+  expectValidPlan(planner, plan);
+  double zmax = 0.0;
+  for (const auto& s : plan.steps) zmax = std::max(zmax, s.target.position.z());
+  EXPECT_NEAR(zmax, 0.48, 1e-6);
+}
+
+TEST(Footstep, EmptyWorldIsNoSurfaces) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::NoSurfaces);
+}
+
+TEST(Footstep, StartInCollision) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {boxObstacle(7, -0.1, 0.2, 0.0, 0.2, 0.0, 0.3)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  const auto p = planner.plan(req);
+  EXPECT_EQ(p.status, PlanStatus::StartInCollision);
+  EXPECT_NE(p.message.find("7"), std::string::npos) << p.message;
+}
+
+TEST(Footstep, StartUnsupported) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, 1, 5, -2, 2, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::StartUnsupported);
+}
+
+TEST(Footstep, GoalInsideObstacle) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {boxObstacle(3, 1.8, 2.3, -0.3, 0.3, 0.0, 0.6)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::GoalInCollision);
+}
+
+TEST(Footstep, GoalOffTheSurfaces) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(9, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::GoalUnsupported);
+}
+
+TEST(Footstep, UnreachableGoalTerminates) {
+  // The goal lies on a second floor behind a 1.2 m wide gap: nothing reaches it.
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 1, -1, 1, 0), rectSurface(2, 2.2, 4, -1, 1, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(3, 0, 0);
+  req.time_budget = 30.0;  // the search space is exhausted long before
+  const auto p = planner.plan(req);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_TRUE(p.steps.empty());
+}
+
+TEST(Footstep, WallTooHighIsUnreachableAndCapIsPartial) {
+  // A 0.5 m wall across the whole floor.
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 4, -1, 1, 0)}, {boxObstacle(5, 1.5, 1.6, -1.2, 1.2, 0.0, 0.5)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(3, 0, 0);
+  req.time_budget = 30.0;
+  const auto p = planner.plan(req);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  req.max_expansions = 5;
+  const auto q = planner.plan(req);
+  EXPECT_EQ(q.status, PlanStatus::Partial) << q.message;
+  EXPECT_LE(q.stats.expansions, 5);
+  EXPECT_FALSE(q.steps.empty());
+  expectValidPlan(planner, q);
+}
+
+TEST(Footstep, LowNarrowObstacleIsSteppedOver) {
+  // A 0.08 m high, 0.10 m deep bar across the floor: only stepping over gets past it.
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 4, -1, 1, 0)}, {boxObstacle(9, 1.45, 1.55, -1.2, 1.2, 0.0, 0.08)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(3, 0, 0);
+  req.time_budget = 5.0;
+  const auto p = planner.plan(req);
+  ASSERT_EQ(p.status, PlanStatus::Success) << p.message;
+  expectValidPlan(planner, p);
+  int over = 0;
+  for (const auto& s : p.steps)
+    if (s.kind == StepKind::StepOver) {
+      ++over;
+      EXPECT_NEAR(s.dz_step, 0.08 + lolaConfig().foothold.step_over_margin, 1e-6);
+      EXPECT_EQ(s.obstacle_id, 9);
+    }
+  EXPECT_EQ(over, 2);
+}
+
+TEST(Footstep, NonFiniteRequestIsInvalid) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 4, -1, 1, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(std::numeric_limits<double>::quiet_NaN(), 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::InvalidRequest);
+  req.goal = FootstepGoal::velocity(0.3, 0, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::InvalidRequest);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  req.start.left.position.x() = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::InvalidRequest);
+}
+
+TEST(Footstep, AlreadyAtGoal) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 4, -1, 1, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 1, 0, 0);
+  req.goal = FootstepGoal::pose(1, 0, 0);
+  const auto p = planner.plan(req);
+  EXPECT_EQ(p.status, PlanStatus::Success);
+  EXPECT_TRUE(p.steps.empty());
+}
+
+TEST(Footstep, VelocityGoal) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -1, 8, -2, 2, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::velocity(0.3, 0.0, 0.1, 8);
+  req.time_budget = 5.0;
+  const auto p = planner.plan(req);
+  ASSERT_EQ(p.status, PlanStatus::Success) << p.message;
+  expectValidPlan(planner, p);
+  EXPECT_LE(p.steps.size(), 10u);
+  EXPECT_GT(endMid(p).x(), 0.8);
+  EXPECT_GT(endMid(p).y(), 0.0);  // turning left
+}
+
+TEST(Footstep, TurnInPlace) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -2, 2, -2, 2, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(0, 0, 1.5);
+  req.time_budget = 5.0;
+  const auto p = planner.plan(req);
+  ASSERT_EQ(p.status, PlanStatus::Success) << p.message;
+  expectValidPlan(planner, p);
+  EXPECT_NEAR(wrapAngle(p.steps.back().target.yaw - 1.5), 0.0, lolaConfig().planner.goal_yaw_tolerance + 1e-9);
+}
+
+TEST(Footstep, ReplanFromCommittedStepsAgainstNewWorld) {
+  auto sc = gait_test::scene("cluttered_course");
+  auto planner = gait_test::plannerFor(sc);
+  auto req = gait_test::requestFor(sc);
+  const auto first = planner.plan(req);
+  ASSERT_EQ(first.status, PlanStatus::Success) << first.message;
+  ASSERT_GT(first.steps.size(), 6u);
+  // Commit three steps; a new obstacle appears on the old path.
+  req.committed.assign(first.steps.begin(), first.steps.begin() + 3);
+  const auto& later = first.steps[6].target;
+  auto obstacles = sc.obstacles();
+  obstacles.push_back(boxObstacle(99, later.position.x() - 0.1, later.position.x() + 0.1, later.position.y() - 0.1,
+                                  later.position.y() + 0.1, 0.0, 0.4));
+  planner.setWorld(sc.stepSurfaces(), obstacles);
+  const auto second = planner.plan(req);
+  ASSERT_EQ(second.status, PlanStatus::Success) << second.message;
+  EXPECT_TRUE(second.start.of(first.steps[2].target.foot).position.isApprox(first.steps[2].target.position));
+  EXPECT_EQ(second.steps.front().target.foot, other(first.steps[2].target.foot));
+  expectValidPlan(planner, second);
+  for (const auto& s : second.steps) {
+    const auto c = planner.checkFoothold(s.target.foot, s.target.position.x(), s.target.position.y(), s.target.yaw,
+                                         s.target.position.z());
+    EXPECT_NE(c.verdict, FootholdVerdict::Collision);
+  }
+}
+
+TEST(Footstep, ConfigurationErrorsThrow) {
+  WalkingConfig c = lolaConfig();
+  c.planner.forward.clear();
+  EXPECT_THROW(FootstepPlanner p(c), std::invalid_argument);
+  model::Ssv bad = model::Ssv::point(Eigen::Vector3d::Zero(), -1.0);
+  EXPECT_THROW(FootstepPlanner p(lolaConfig(), {bad}), std::invalid_argument);
+}

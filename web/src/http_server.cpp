@@ -1,0 +1,432 @@
+#include "overstep/web/http_server.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <cctype>
+#include <future>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <unordered_set>
+
+#include "overstep/web/metrics.hpp"
+
+namespace overstep::web {
+
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+namespace http = boost::beast::http;
+using tcp = asio::ip::tcp;
+using boost::system::error_code;
+
+// ---- request / response helpers ------------------------------------------------------------------
+
+static bool iequals(std::string_view a, std::string_view b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (std::tolower(static_cast<unsigned char>(a[i])) !=
+        std::tolower(static_cast<unsigned char>(b[i]))) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::string_view HttpRequest::header(std::string_view name) const {
+  for (const auto& [k, v] : headers) {
+    if (iequals(k, name)) return v;
+  }
+  return {};
+}
+
+HttpResponse HttpResponse::text(unsigned status, std::string body) {
+  HttpResponse r;
+  r.status = status;
+  r.body = std::move(body);
+  return r;
+}
+
+HttpResponse HttpResponse::json(unsigned status, std::string body) {
+  HttpResponse r;
+  r.status = status;
+  r.content_type = "application/json";
+  r.body = std::move(body);
+  return r;
+}
+
+// ---- server internals ----------------------------------------------------------------------------
+
+namespace {
+struct Route {
+  std::vector<std::string> methods;
+  HttpHandler handler;
+};
+
+class Session;
+}  // namespace
+
+struct HttpServer::Impl {
+  HttpOptions options;
+  MetricsRegistry* metrics = nullptr;
+  std::map<std::string, Route, std::less<>> routes;
+  std::function<void(std::string_view)> error_sink;
+
+  // Limits are read by the server thread at every request and written by reload.
+  std::atomic<std::size_t> header_bytes{0}, body_bytes{0}, max_connections{0};
+  std::atomic<std::int64_t> idle_ms{0};
+
+  // Touched on the server thread only. Declared before the io_context so that handlers (which own
+  // sessions) are destroyed while the set still exists.
+  std::unordered_set<Session*> sessions;
+  std::map<unsigned, Counter*> status_counters;
+  Gauge* open_gauge = nullptr;
+  Counter* accepted = nullptr;
+  Counter* rejected = nullptr;
+  Counter* timeouts = nullptr;
+
+  asio::io_context ioc{1};
+  std::optional<tcp::acceptor> acceptor;
+  std::optional<asio::steady_timer> accept_retry;
+  std::thread thread;
+  std::promise<void> finished;
+  std::atomic<bool> is_running{false};
+  std::uint16_t bound_port = 0;
+
+  void report(std::string_view msg) {
+    if (error_sink) error_sink(msg);
+  }
+
+  void countStatus(unsigned code) {
+    if (!metrics) return;
+    auto it = status_counters.find(code);
+    if (it == status_counters.end()) {
+      Counter& c = metrics->counter("overstep_http_requests_total",
+                                    "HTTP requests answered, by status code",
+                                    {{"code", std::to_string(code)}});
+      it = status_counters.emplace(code, &c).first;
+    }
+    it->second->inc();
+  }
+
+  void doAccept();
+  void onAccept(error_code ec, tcp::socket socket);
+  void closeAll();
+};
+
+namespace {
+
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket socket, HttpServer::Impl& server)
+      : stream_(std::move(socket)), server_(server) {
+    server_.sessions.insert(this);
+    if (server_.open_gauge) server_.open_gauge->add(1);
+  }
+  ~Session() {
+    server_.sessions.erase(this);
+    if (server_.open_gauge) server_.open_gauge->add(-1);
+  }
+
+  void start() { doRead(); }
+
+  void close() {
+    error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+
+ private:
+  std::chrono::milliseconds idle() const {
+    return std::chrono::milliseconds(server_.idle_ms.load(std::memory_order_relaxed));
+  }
+
+  void doRead() {
+    parser_.emplace();
+    parser_->header_limit(static_cast<std::uint32_t>(
+        std::min<std::size_t>(server_.header_bytes.load(), UINT32_MAX)));
+    parser_->body_limit(server_.body_bytes.load());
+    // The deadline covers the whole request header: a client that connects and sends nothing, or
+    // trickles bytes, is closed when it passes.
+    stream_.expires_after(idle());
+    http::async_read(stream_, buffer_, *parser_,
+                     [self = shared_from_this()](error_code ec, std::size_t) { self->onRead(ec); });
+  }
+
+  void onRead(error_code ec) {
+    if (ec == asio::error::operation_aborted) return;
+    if (ec == http::error::end_of_stream || ec == asio::error::eof) return gracefulClose();
+    if (ec == beast::error::timeout) {
+      if (server_.timeouts) server_.timeouts->inc();
+      return close();
+    }
+    if (ec == http::error::header_limit) {
+      return sendError(431, "request header larger than " +
+                                std::to_string(server_.header_bytes.load()) + " bytes\n");
+    }
+    if (ec == http::error::body_limit) {
+      return sendError(413, "request body larger than " +
+                                std::to_string(server_.body_bytes.load()) + " bytes\n");
+    }
+    if (ec == http::error::partial_message) return close();  // peer went away mid-request
+    if (ec && ec.category() == http::make_error_code(http::error::bad_method).category()) {
+      return sendError(400, "malformed request: " + ec.message() + "\n");
+    }
+    if (ec) return close();  // connection reset and other transport errors
+    dispatch();
+  }
+
+  void dispatch() {
+    auto& req = parser_->get();
+    // (A WebSocket upgrade for the dashboard channel is handed over here, before routing.)
+    HttpRequest r;
+    r.method = std::string(req.method_string());
+    r.target = std::string(req.target());
+    const auto q = r.target.find('?');
+    r.path = r.target.substr(0, q);
+    if (q != std::string::npos) r.query = r.target.substr(q + 1);
+    for (const auto& f : req) r.headers.emplace_back(std::string(f.name_string()), std::string(f.value()));
+    r.body = std::move(req.body());
+    const bool keep_alive = req.keep_alive();
+    const unsigned version = req.version();
+
+    HttpResponse out;
+    bool head = false;
+    auto it = server_.routes.find(r.path);
+    if (it == server_.routes.end()) {
+      out = HttpResponse::text(404, "no such resource: " + r.path + "\n");
+    } else {
+      const auto& m = it->second.methods;
+      const bool has_get = std::find(m.begin(), m.end(), "GET") != m.end();
+      head = r.method == "HEAD" && has_get;
+      if (std::find(m.begin(), m.end(), r.method) == m.end() && !head) {
+        std::string allow;
+        for (const auto& x : m) allow += (allow.empty() ? "" : ", ") + x;
+        if (has_get && std::find(m.begin(), m.end(), "HEAD") == m.end()) allow += ", HEAD";
+        out = HttpResponse::text(405, "method " + r.method + " not allowed on " + r.path + "\n");
+        out.headers.emplace_back("Allow", allow);
+      } else {
+        try {
+          out = it->second.handler(r);
+        } catch (const std::exception& e) {
+          out = HttpResponse::text(500, std::string("internal error: ") + e.what() + "\n");
+        } catch (...) {
+          out = HttpResponse::text(500, "internal error\n");
+        }
+      }
+    }
+    send(std::move(out), version, keep_alive, head);
+  }
+
+  void send(HttpResponse out, unsigned version, bool keep_alive, bool head) {
+    auto res = std::make_shared<http::response<http::string_body>>(
+        static_cast<http::status>(out.status), version);
+    res->set(http::field::server, "overstep");
+    res->set(http::field::content_type, out.content_type);
+    res->set(http::field::cache_control, "no-store");
+    for (const auto& [k, v] : out.headers) res->set(k, v);
+    res->keep_alive(keep_alive);
+    const std::size_t n = out.body.size();
+    if (!head) res->body() = std::move(out.body);
+    res->prepare_payload();
+    if (head) res->content_length(n);
+    server_.countStatus(out.status);
+    stream_.expires_after(idle());
+    http::async_write(stream_, *res,
+                      [self = shared_from_this(), res, keep_alive](error_code ec, std::size_t) {
+                        if (ec) return self->close();
+                        if (!keep_alive) return self->gracefulClose();
+                        self->doRead();
+                      });
+  }
+
+  // Protocol errors: answer, then close without losing the answer.
+  void sendError(unsigned status, std::string body) {
+    auto res = std::make_shared<http::response<http::string_body>>(
+        static_cast<http::status>(status), 11);
+    res->set(http::field::server, "overstep");
+    res->set(http::field::content_type, "text/plain; charset=utf-8");
+    res->keep_alive(false);
+    res->body() = std::move(body);
+    res->prepare_payload();
+    server_.countStatus(status);
+    stream_.expires_after(idle());
+    http::async_write(stream_, *res, [self = shared_from_this(), res](error_code ec, std::size_t) {
+      if (ec) return self->close();
+      self->lingeringClose();
+    });
+  }
+
+  void gracefulClose() {
+    error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    stream_.close();
+  }
+
+  // Half-close, then read and discard what the client is still sending (bounded in bytes and
+  // time), so that closing does not reset the connection before the client has read the answer.
+  void lingeringClose() {
+    error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    stream_.expires_after(std::min(idle(), std::chrono::milliseconds(2000)));
+    drain();
+  }
+
+  void drain() {
+    stream_.async_read_some(asio::buffer(scratch_),
+                            [self = shared_from_this()](error_code ec, std::size_t n) {
+                              self->drained_ += n;
+                              if (ec || self->drained_ > (1u << 20)) return self->close();
+                              self->drain();
+                            });
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  HttpServer::Impl& server_;
+  std::array<char, 4096> scratch_{};
+  std::size_t drained_ = 0;
+};
+
+}  // namespace
+
+void HttpServer::Impl::doAccept() {
+  acceptor->async_accept([this](error_code ec, tcp::socket s) { onAccept(ec, std::move(s)); });
+}
+
+void HttpServer::Impl::onAccept(error_code ec, tcp::socket socket) {
+  if (ec == asio::error::operation_aborted || !acceptor->is_open()) return;
+  if (ec) {
+    // Typically EMFILE: back off briefly instead of spinning on the error.
+    report("http: accept failed: " + ec.message());
+    accept_retry.emplace(ioc, std::chrono::milliseconds(100));
+    accept_retry->async_wait([this](error_code e) {
+      if (!e && acceptor->is_open()) doAccept();
+    });
+    return;
+  }
+  if (sessions.size() >= max_connections.load()) {
+    if (rejected) rejected->inc();
+    error_code ignored;
+    socket.close(ignored);
+  } else {
+    if (accepted) accepted->inc();
+    std::make_shared<Session>(std::move(socket), *this)->start();
+  }
+  doAccept();
+}
+
+void HttpServer::Impl::closeAll() {
+  error_code ec;
+  if (acceptor) acceptor->close(ec);
+  if (accept_retry) accept_retry->cancel();
+  // Closing aborts the sessions' pending operations; they end (and leave the set) in their handlers.
+  std::vector<Session*> all(sessions.begin(), sessions.end());
+  for (Session* s : all) s->close();
+}
+
+// ---- HttpServer ----------------------------------------------------------------------------------
+
+HttpServer::HttpServer(HttpOptions options, MetricsRegistry* metrics)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->options = std::move(options);
+  impl_->metrics = metrics;
+  setLimits(impl_->options.limits);
+  if (metrics) {
+    impl_->open_gauge = &metrics->gauge("overstep_http_connections", "Open HTTP connections");
+    impl_->accepted =
+        &metrics->counter("overstep_http_connections_total", "HTTP connections accepted");
+    impl_->rejected = &metrics->counter("overstep_http_connections_rejected_total",
+                                        "HTTP connections closed at accept (max_connections)");
+    impl_->timeouts = &metrics->counter("overstep_http_timeouts_total",
+                                        "HTTP connections closed for not sending a request in time");
+  }
+}
+
+HttpServer::~HttpServer() { stop(); }
+
+void HttpServer::route(std::string path, std::vector<std::string> methods, HttpHandler handler) {
+  if (impl_->is_running) throw std::logic_error("HttpServer::route: server already started");
+  impl_->routes[std::move(path)] = Route{std::move(methods), std::move(handler)};
+}
+
+void HttpServer::start() {
+  if (impl_->is_running || impl_->thread.joinable()) {
+    throw std::logic_error("HttpServer::start: called twice");
+  }
+  const auto& o = impl_->options;
+  const std::string where = o.address + ":" + std::to_string(o.port);
+  error_code ec;
+  const auto addr = asio::ip::make_address(o.address, ec);
+  if (ec) throw HttpError("http: invalid listen address '" + o.address + "': " + ec.message());
+  const tcp::endpoint ep(addr, o.port);
+  auto& acc = impl_->acceptor.emplace(impl_->ioc);
+  acc.open(ep.protocol(), ec);
+  if (!ec) acc.set_option(asio::socket_base::reuse_address(true), ec);
+  if (!ec) acc.bind(ep, ec);
+  if (ec == asio::error::address_in_use) {
+    throw HttpError("http: cannot listen on " + where +
+                    ": address already in use (is another overstepd running? set http.port)");
+  }
+  if (!ec) acc.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) throw HttpError("http: cannot listen on " + where + ": " + ec.message());
+  impl_->bound_port = acc.local_endpoint().port();
+  impl_->doAccept();
+  impl_->is_running = true;
+  impl_->thread = std::thread([impl = impl_.get()] {
+    for (;;) {
+      try {
+        impl->ioc.run();
+        break;
+      } catch (const std::exception& e) {
+        impl->report(std::string("http: handler error: ") + e.what());
+      }
+    }
+    impl->finished.set_value();
+  });
+}
+
+void HttpServer::stop() {
+  if (!impl_->thread.joinable()) return;
+  auto done = impl_->finished.get_future();
+  asio::post(impl_->ioc, [impl = impl_.get()] { impl->closeAll(); });
+  if (done.wait_for(std::chrono::milliseconds(1000)) != std::future_status::ready) {
+    impl_->report("http: connections did not close within 1 s; stopping the io_context");
+    impl_->ioc.stop();
+  }
+  impl_->thread.join();
+  impl_->is_running = false;
+}
+
+bool HttpServer::running() const { return impl_->is_running; }
+std::uint16_t HttpServer::port() const { return impl_->bound_port; }
+const std::string& HttpServer::address() const { return impl_->options.address; }
+
+void HttpServer::setLimits(const HttpLimits& l) {
+  impl_->header_bytes = l.header_bytes;
+  impl_->body_bytes = l.body_bytes;
+  impl_->max_connections = l.max_connections;
+  impl_->idle_ms = l.idle_timeout.count();
+  impl_->options.limits = l;  // informational copy (limits())
+}
+
+HttpLimits HttpServer::limits() const {
+  HttpLimits l;
+  l.header_bytes = impl_->header_bytes;
+  l.body_bytes = impl_->body_bytes;
+  l.max_connections = impl_->max_connections;
+  l.idle_timeout = std::chrono::milliseconds(impl_->idle_ms.load());
+  return l;
+}
+
+void HttpServer::setErrorSink(std::function<void(std::string_view)> sink) {
+  impl_->error_sink = std::move(sink);
+}
+
+}  // namespace overstep::web
