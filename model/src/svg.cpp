@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -40,6 +41,7 @@ double niceStep(double range, int target_ticks) {
 }
 
 std::string tickLabel(double v) {
+  if (v == 0.0) v = 0.0;  // prints "0", not "-0"
   char buf[32];
   if (v != 0.0 && (std::fabs(v) >= 1e4 || std::fabs(v) < 1e-3)) {
     std::snprintf(buf, sizeof buf, "%.1e", v);
@@ -176,6 +178,10 @@ std::string SvgDocument::str() const {
 }
 
 static void writeFile(const std::string& path, const std::string& content) {
+  // Output folders named on a command line (`--svg DIR`) are created as needed.
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
   std::ofstream f(path);
   if (!f) throw std::runtime_error("svg: cannot open '" + path + "' for writing");
   f << content;

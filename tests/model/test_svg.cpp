@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "overstep/model/svg.hpp"
 
 namespace svg = overstep::model::svg;
@@ -40,4 +42,14 @@ TEST(Svg, LinePlotDrawsEverySeriesAndRejectsMismatchedData) {
   EXPECT_NE(s.find(">budget<"), std::string::npos);
   EXPECT_THROW(plot.add({"bad", {0, 1}, {1}, "", false}), std::invalid_argument);
   EXPECT_THROW(svg::SvgDocument(1, 0, 0, 1), std::invalid_argument);
+}
+
+TEST(Svg, SaveCreatesMissingFoldersAndReportsUnwritablePaths) {
+  const std::string dir = testing::TempDir() + "svg_test_dir/sub";
+  svg::LinePlot plot("p", "x", "y");
+  plot.add({"a", {0, 1}, {0, 1}, "", false});
+  plot.save(dir + "/plot.svg");
+  std::ifstream f(dir + "/plot.svg");
+  EXPECT_TRUE(f.good());
+  EXPECT_THROW(plot.save("/proc/overstep-no-such/plot.svg"), std::runtime_error);
 }
