@@ -24,6 +24,9 @@ include(OverstepModule)
 
 if(OVERSTEP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # GCC's -Wmaybe-uninitialized reports false positives inside libstdc++ (std::regex, std::function)
+  # once the sanitizers' instrumentation changes inlining; the release tree keeps the warning.
+  add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   add_link_options(-fsanitize=address,undefined)
   add_compile_definitions(OVERSTEP_SANITIZED=1)
 endif()

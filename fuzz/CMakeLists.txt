@@ -24,6 +24,7 @@ overstep_fuzzer(fuzz_tum_index
 
 # Scene files (YAML) and the OBJ meshes they reference.
 file(GLOB _scene_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/model/src/scene*.cpp)
+list(APPEND _scene_srcs ${PROJECT_SOURCE_DIR}/model/src/text.cpp)  # "did you mean" suggestions
 overstep_fuzzer(fuzz_scene
   SOURCES fuzz_scene.cpp ${_scene_srcs}
   INCLUDES ${PROJECT_SOURCE_DIR}/model/include

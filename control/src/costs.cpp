@@ -1,3 +1,4 @@
+#include "overstep/model/text.hpp"
 #include "overstep/control/costs.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -291,18 +292,7 @@ void CostSet::positionHessianTimes(const CVecRef& q, const CVecRef& v, VecRef ou
 // ---------------------------------------------------------------------------------------------
 namespace {
 
-std::size_t editDistance(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-    }
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
+using overstep::model::editDistance;
 
 [[noreturn]] void fail(const std::string& source, const YAML::Node& n, const std::string& key,
                        const std::string& what) {

@@ -1,3 +1,4 @@
+#include "overstep/model/text.hpp"
 #include "overstep/control/feedback_controller.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -37,17 +38,7 @@ double readDouble(const std::string& source, const YAML::Node& n, const std::str
   return v;
 }
 
-std::size_t editDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j)
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
+using overstep::model::editDistance;
 }  // namespace
 
 FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& source) {

@@ -1,5 +1,6 @@
 // Robot collision model: collision.yaml loading, world-frame SSV update, self and world distances
 // with joint-space gradients through the witness-point Jacobians.
+#include "overstep/model/text.hpp"
 #include "overstep/model/collision_model.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -31,15 +32,7 @@ struct CollisionModelBuilder {
   }
 
   static std::size_t editDistance(const std::string& a, const std::string& b) {
-    std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-    for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-    for (std::size_t i = 1; i <= a.size(); ++i) {
-      cur[0] = i;
-      for (std::size_t j = 1; j <= b.size(); ++j)
-        cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      std::swap(prev, cur);
-    }
-    return prev[b.size()];
+    return model::editDistance(a, b);
   }
 
   static std::string nearest(const std::string& key, const std::vector<std::string>& valid) {

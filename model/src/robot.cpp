@@ -1,4 +1,5 @@
 // URDF (urdfdom) + robot.yaml -> immutable Model; Data allocation.
+#include "overstep/model/text.hpp"
 #include "overstep/model/robot.hpp"
 
 #include <console_bridge/console.h>
@@ -94,17 +95,7 @@ std::vector<std::string> jointOrderInText(const std::string& xml) {
 }
 
 // Edit distance for "did you mean" suggestions.
-std::size_t editDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j)
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
+using overstep::model::editDistance;
 
 std::string suggest(const std::string& key, const std::vector<std::string>& valid) {
   std::string best;

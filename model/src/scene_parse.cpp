@@ -9,6 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "overstep/model/text.hpp"
 #include "overstep/model/scene.hpp"
 
 namespace overstep::model {
@@ -32,19 +33,7 @@ std::string where(const Ctx& c, const YAML::Mark& m) {
   throw std::runtime_error(where(c, m) + ": " + (path.empty() ? std::string("(root)") : path) + ": " + msg);
 }
 
-std::size_t editDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      std::size_t sub = prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1);
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
-    }
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
+using overstep::model::editDistance;
 
 std::string join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
