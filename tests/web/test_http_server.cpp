@@ -174,6 +174,13 @@ TEST_F(HttpServerTest, IdleAndSlowClientsAreClosedWhileOthersAreServed) {
   EXPECT_TRUE(slow_closed);
   EXPECT_GT(served, 0);
   EXPECT_EQ(failed, 0);
+  // Beast's timer closes the socket before the read handler runs and counts the timeout, so the
+  // client can see the close a moment before the counter moves: wait for it, bounded.
+  const auto count_deadline = t::SteadyClock::now() + std::chrono::seconds(2);
+  while (metrics_.counter("overstep_http_timeouts_total", "").value() < 2u &&
+         t::SteadyClock::now() < count_deadline) {
+    std::this_thread::sleep_for(Millis(5));
+  }
   EXPECT_GE(metrics_.counter("overstep_http_timeouts_total", "").value(), 2u);
 }
 
