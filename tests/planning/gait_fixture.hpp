@@ -50,7 +50,10 @@ inline overstep::planning::FootstepPlanner plannerFor(const overstep::model::Sce
   return p;
 }
 
-inline overstep::planning::FootstepRequest requestFor(const overstep::model::Scene& s, double budget = 2.0) {
+// The default budget is effectively unbounded so that every anytime pass runs to completion and
+// the plan does not depend on how fast the machine is (ASan tree, loaded CI); the configured
+// expansion cap bounds the work.
+inline overstep::planning::FootstepRequest requestFor(const overstep::model::Scene& s, double budget = 600.0) {
   overstep::planning::FootstepRequest r;
   r.start = overstep::planning::standingStance(lolaConfig(), s.start.x, s.start.y, s.start.yaw, s.heightAt(s.start.x, s.start.y));
   r.goal = overstep::planning::FootstepGoal::pose(s.goal.x, s.goal.y, s.goal.yaw);
