@@ -1,3 +1,4 @@
+#include "overstep/model/yaml_read.hpp"
 #include "overstep/model/text.hpp"
 #include "overstep/control/feedback_controller.hpp"
 
@@ -14,29 +15,9 @@
 namespace overstep::control {
 
 namespace {
-[[noreturn]] void fail(const std::string& source, const YAML::Node& n, const std::string& key,
-                       const std::string& what) {
-  std::ostringstream os;
-  os << source;
-  if (n.Mark().line >= 0) os << ':' << n.Mark().line + 1 << ':' << n.Mark().column + 1;
-  os << ": " << key << ": " << what;
-  throw std::runtime_error(os.str());
-}
+using overstep::model::yaml::fail;
 
-double readDouble(const std::string& source, const YAML::Node& n, const std::string& key, double lo, double hi) {
-  double v = 0.0;
-  try {
-    v = n.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(source, n, key, "expected a number");
-  }
-  if (!std::isfinite(v) || v < lo || v > hi) {
-    std::ostringstream os;
-    os << "value " << v << " out of range [" << lo << ", " << hi << "]";
-    fail(source, n, key, os.str());
-  }
-  return v;
-}
+using overstep::model::yaml::readDouble;
 
 using overstep::model::editDistance;
 }  // namespace

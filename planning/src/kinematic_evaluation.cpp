@@ -1,3 +1,4 @@
+#include "overstep/model/yaml_read.hpp"
 #include "overstep/model/text.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 
@@ -43,27 +44,8 @@ bool PatternReferenceSource::reference(double t, control::ControlReference& ref)
 
 // ---------------------------------------------------------------------------------------------
 namespace {
-[[noreturn]] void fail(const std::string& source, const YAML::Node& n, const std::string& key, const std::string& what) {
-  std::ostringstream os;
-  os << source;
-  if (n.Mark().line >= 0) os << ':' << n.Mark().line + 1 << ':' << n.Mark().column + 1;
-  os << ": " << key << ": " << what;
-  throw std::runtime_error(os.str());
-}
-double num(const std::string& source, const YAML::Node& n, const std::string& key, double lo, double hi) {
-  double v = 0.0;
-  try {
-    v = n.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(source, n, key, "expected a number");
-  }
-  if (!std::isfinite(v) || v < lo || v > hi) {
-    std::ostringstream os;
-    os << "value " << v << " out of range [" << lo << ", " << hi << "]";
-    fail(source, n, key, os.str());
-  }
-  return v;
-}
+using overstep::model::yaml::fail;
+using overstep::model::yaml::readDouble;
 using overstep::model::editDistance;
 }  // namespace
 
@@ -110,7 +92,7 @@ EvaluationConfig parseEvaluationConfig(const YAML::Node& node, const std::string
       }
       fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
     }
-    *k->target = num(source, kv.second, key, k->lo, k->hi);
+    *k->target = readDouble(source, kv.second, key, k->lo, k->hi);
   }
   c.integration_multiple = static_cast<int>(std::lround(multiple));
   c.max_attempts = static_cast<int>(std::lround(attempts));
