@@ -28,7 +28,7 @@ FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& so
   if (!node.IsMap()) fail(source, node, "feedback", "expected a mapping");
   static const std::vector<std::string> kKeys = {
       "alpha", "task_drift_gain", "input_drift_gain", "angular_momentum", "angular_momentum_axes",
-      "angular_momentum_leak", "rca_gain", "rca_decay", "rca_landing_decay", "rca_max_offset", "rca_max_speed", "rca_terms",
+      "angular_momentum_leak", "angular_momentum_joints", "rca_gain", "rca_decay", "rca_landing_decay", "rca_max_offset", "rca_max_speed", "rca_terms",
       "damping_threshold", "damping_lambda_max"};
   constexpr double kBig = 1e9;
   for (const auto& kv : node) {
@@ -43,6 +43,10 @@ FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& so
       c.angular_momentum_axes.clear();
       for (std::size_t i = 0; i < 3; ++i)
         c.angular_momentum_axes.push_back(readDouble(source, v[i], key, 0.0, kBig));
+    } else if (key == "angular_momentum_joints") {
+      if (!v.IsSequence()) fail(source, v, key, "expected a list of joint names");
+      c.angular_momentum_joints.clear();
+      for (const auto& t : v) c.angular_momentum_joints.push_back(t.as<std::string>());
     } else if (key == "angular_momentum_leak") c.angular_momentum_leak = readDouble(source, v, key, 0.0, kBig);
     else if (key == "rca_gain") c.rca_gain = readDouble(source, v, key, 0.0, kBig);
     else if (key == "rca_decay") c.rca_decay = readDouble(source, v, key, 0.0, kBig);
@@ -148,6 +152,18 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
   nd_.setZero(nq);
   u_ang_.setZero(nq);
   g_jl_.setZero(nq);
+  ang_mask_.setZero(nq);
+  if (cfg_.angular_momentum_joints.empty()) {
+    ang_mask_.tail(nq - model.nBaseJoints()).setOnes();
+  } else {
+    for (const auto& name : cfg_.angular_momentum_joints) {
+      const int j = model.findJoint(name);
+      if (j < model.nBaseJoints())
+        throw std::invalid_argument("feedback controller: angular_momentum_joints names '" + name +
+                                    "', which is not an actuated joint of the model");
+      ang_mask_[j] = 1.0;
+    }
+  }
   w_mod_.resize(static_cast<std::size_t>(tasks.taskCount()));
   SJ_.setZero(3, nq);
   A6_.setZero(6, nq);
@@ -278,6 +294,10 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     model::centroidalMomentumMatrix(*model_, law_.data(), A6_);
     A_ang_ = A6_.bottomRows<3>();
     ang_->velocityGradientFromMatrix(A_ang_, qdot0_, gang_);
+    // The input enters q̇ as α N u; restricted to the compensating joints (u = M z) the gradient
+    // with respect to z is M Nᵀ ∂L/∂q̇, so −that is a descent direction for any selection M.
+    nd_.noalias() = law_.N().transpose() * gang_;
+    gang_ = nd_.cwiseProduct(ang_mask_);
     // Never let the momentum compensation push a joint further into its joint-limit zone: drop
     // those components of the descent direction (−gang) and of the persistent input.
     if (joint_limit_term_ >= 0) {

@@ -24,12 +24,15 @@ using overstep::planning::WalkReport;
 
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
+       "                     [--control FILE]\n"
        "                     [--json FILE] [--svg DIR]\n"
        "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
        "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
        "  at 1 kHz (faster than real time unless --realtime). Prints per step L_y and each cost term,\n"
        "  min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
        "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
+       "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
+       "  control.yaml, config/robots/lola/control.yaml).\n"
        "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
 }
 
@@ -150,6 +153,10 @@ int runWalkCmd(int argc, char** argv) {
       opt.has_goal = true;
     } else if (a == "--realtime") {
       opt.realtime = true;
+    } else if (a == "--control") {
+      const char* v = value();
+      if (!v) return usage(std::cerr), 2;
+      opt.control_file = v;
     } else if (a == "--no-evaluate") {
       opt.evaluate = false;
     } else if (a == "--json") {
@@ -176,6 +183,7 @@ int runWalkCmd(int argc, char** argv) {
   }
   WalkReport r;
   try {
+    if (opt.control_file.empty()) opt.control_file = overstep::planning::defaultControlFile(opt.robot);
     r = overstep::planning::runWalk(opt);
   } catch (const std::exception& e) {
     std::cerr << "overstep walk: " << e.what() << "\n";
@@ -186,13 +194,16 @@ int runWalkCmd(int argc, char** argv) {
               r.evaluation_time * 1e3, r.duration, r.execution_wall_time, r.realtime ? " (realtime)" : "");
   std::printf("%5s %-6s %-13s %6s %6s %9s", "step", "foot", "kind", "dz0", "dz", "int L_y");
   for (const auto& n : r.term_names) std::printf(" %12.12s", n.c_str());
-  std::printf(" %8s %8s %8s %6s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "v/vmax", "task[mm]", "zmp[m]", "rca[m]");
+  std::printf(" %8s %8s %8s %-15s %6s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "joint", "v/vmax", "task[mm]", "zmp[m]", "rca[m]");
+  // (the joint with the smallest margin is printed after jmarg)
   for (const auto& s : r.steps) {
     std::printf("%5d %-6s %-13s %6.3f %6.3f %9.4f", s.index, s.foot.c_str(), s.kind.c_str(), s.initial.dz_step,
                 s.final_params.dz_step, s.exec.integrated_L);
     for (Eigen::Index i = 0; i < s.exec.integrated_terms.size(); ++i) std::printf(" %12.5f", s.exec.integrated_terms[i]);
-    std::printf(" %8.4f %8.4f %8.4f %6.3f %8.4f %8.4f %8.4f ", finiteOr(s.exec.min_self_distance, INFINITY),
-                finiteOr(s.exec.min_obstacle_distance, INFINITY), s.exec.min_joint_margin, s.exec.max_velocity_ratio,
+    const int mj = s.exec.min_margin_joint;
+    const std::string jn = mj >= 0 && mj < static_cast<int>(r.joint_names.size()) ? r.joint_names[static_cast<std::size_t>(mj)] : "-";
+    std::printf(" %8.4f %8.4f %8.4f %-15s %6.3f %8.4f %8.4f %8.4f ", finiteOr(s.exec.min_self_distance, INFINITY),
+                finiteOr(s.exec.min_obstacle_distance, INFINITY), s.exec.min_joint_margin, jn.c_str(), s.exec.max_velocity_ratio,
                 s.exec.max_task_error * 1e3, s.min_zmp_margin, s.exec.max_rca_offset);
     for (const auto& v : s.verdicts)
       std::printf(" [%d:%s%s%s]", v.attempt, overstep::planning::reasonsToString(v.reasons).c_str(),

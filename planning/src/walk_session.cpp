@@ -5,7 +5,10 @@
 #include <cmath>
 #include <memory>
 #include <stdexcept>
+#include <filesystem>
 #include <thread>
+
+#include <yaml-cpp/yaml.h>
 
 #include "overstep/control/robot_costs.hpp"
 #include "overstep/model/collision_model.hpp"
@@ -90,7 +93,40 @@ class Recorder final : public control::CycleObserver {
 
 }  // namespace
 
-WalkReport runWalk(const WalkOptions& o) {
+void loadControlFile(const std::string& path, WalkOptions& o) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::BadFile&) {
+    throw std::runtime_error(path + ": cannot read the control file");
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                             ": " + e.msg);
+  }
+  if (!root || root.IsNull()) return;
+  if (!root.IsMap()) throw std::runtime_error(path + ": expected a mapping with feedback, costs, evaluation");
+  for (const auto& kv : root) {
+    const std::string key = kv.first.as<std::string>();
+    if (key == "feedback") o.feedback = control::parseFeedbackConfig(kv.second, path);
+    else if (key == "costs") o.costs = control::parseCostConfig(kv.second, path);
+    else if (key == "evaluation") o.evaluation = parseEvaluationConfig(kv.second, path);
+    else {
+      const auto m = kv.first.Mark();
+      throw std::runtime_error(path + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) +
+                               ": unknown section '" + key + "' (expected feedback, costs or evaluation)");
+    }
+  }
+}
+
+std::string defaultControlFile(const std::string& robot) {
+  const std::filesystem::path dir = std::filesystem::path(model::findRobotYaml(robot)).parent_path();
+  const std::filesystem::path f = dir / "control.yaml";
+  return std::filesystem::exists(f) ? f.string() : std::string();
+}
+
+WalkReport runWalk(const WalkOptions& options) {
+  WalkOptions o = options;
+  if (!o.control_file.empty()) loadControlFile(o.control_file, o);
   WalkReport rep;
   rep.realtime = o.realtime;
   const model::Scene scene = model::loadScene(o.scene);
@@ -170,6 +206,7 @@ WalkReport runWalk(const WalkOptions& o) {
   scfg.rt.lock_memory = o.realtime;
   control::ControlStage stage(m, tasks, costs, std::make_unique<control::SimRobot>(joints, o.servo, q0.tail(na)), scfg);
   rep.term_names = stage.termNames();
+  for (int j = 0; j < m.nq(); ++j) rep.joint_names.push_back(m.jointName(j));
   const double settle = 0.3;
   Recorder rec(m, *shared, static_cast<int>(rep.term_names.size()), o.series_interval, rep.duration + settle + 0.1);
   PatternReferenceSource source(shared, tasks);

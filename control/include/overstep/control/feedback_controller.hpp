@@ -52,6 +52,8 @@ struct FeedbackConfig {
   double angular_momentum = 0.0;   ///< c_ang (0: term off)
   std::vector<double> angular_momentum_axes{0.1, 0.1, 1.0};  ///< w_x, w_y, w_z of L_ang
   double angular_momentum_leak = 1.0;  ///< [1/s] decay of the persistent angular-momentum input
+  /// Joints that compensate angular momentum (paper §4.2.4: the arms). Empty: every actuated joint.
+  std::vector<std::string> angular_momentum_joints;
   double rca_gain = 0.0;           ///< k_RCA [m²/s per unit gradient]; 0: RCA off
   double rca_decay = 2.0;          ///< [1/s] relaxation of x_RCA during swing
   double rca_landing_decay = 40.0; ///< [1/s] relaxation outside single support
@@ -143,7 +145,7 @@ class FeedbackController {
   int self_term_ = -1, obstacle_term_ = -1, joint_limit_term_ = -1;
   std::vector<int> position_rows_, orientation_rows_, joint_rows_;
 
-  Eigen::VectorXd q_, qdot_, u_, g_pos_, g_rca_, gi_, gv_, zero_nq_, wdot_, qdot0_, gang_, nd_, u_ang_, g_jl_;
+  Eigen::VectorXd q_, qdot_, u_, g_pos_, g_rca_, gi_, gv_, zero_nq_, wdot_, qdot0_, gang_, nd_, u_ang_, g_jl_, ang_mask_;
   model::TaskValue w_mod_;
   Eigen::Matrix<double, 3, Eigen::Dynamic> SJ_;
   Eigen::MatrixXd A6_, A_ang_;

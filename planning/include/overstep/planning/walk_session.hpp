@@ -30,11 +30,13 @@ struct WalkOptions {
   control::ServoParams servo;
   control::SafetyParams safety;
   double series_interval = 0.01;     ///< [s] sampling of the time series for plots
+  /// Non-empty: a control file (see loadControlFile) read by runWalk over the fields above.
+  std::string control_file;
 
   static control::FeedbackConfig defaultFeedback() {
     control::FeedbackConfig f;
     f.rca_gain = 0.02;
-    f.angular_momentum = 0.2;
+    f.angular_momentum = 0.0;
     f.input_drift_gain = 0.0;
     return f;
   }
@@ -61,6 +63,7 @@ struct WalkReport {
   double planning_time = 0.0, evaluation_time = 0.0, execution_wall_time = 0.0;
   double duration = 0.0;             ///< pattern duration [s]
   std::vector<std::string> term_names;
+  std::vector<std::string> joint_names;  ///< model joint names (index = StepMetrics::min_margin_joint)
   std::vector<WalkStepReport> steps; ///< initial shift, steps..., settling
   // overall
   double min_self_distance = INFINITY, min_obstacle_distance = INFINITY, min_joint_margin = INFINITY;
@@ -76,6 +79,13 @@ struct WalkReport {
   std::vector<double> t, L_y, min_self, min_obstacle, task_error;
   std::vector<std::vector<double>> terms;  ///< [term][sample]
 };
+
+/// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.
+/// config/robots/lola/control.yaml) into `o`; absent sections keep `o`'s values. Errors name the
+/// file, line, column and key; throws std::runtime_error.
+void loadControlFile(const std::string& path, WalkOptions& o);
+/// The robot's own control file (`<robot dir>/control.yaml`), or "" when the robot has none.
+std::string defaultControlFile(const std::string& robot);
 
 /// Runs the whole walk. Throws std::runtime_error on configuration errors (scene, robot files);
 /// planning / feasibility failures are reported in the result.

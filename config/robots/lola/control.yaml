@@ -1,0 +1,36 @@
+# Feedback control of the Lola-like humanoid (paper §4.1.2, eqs. 23–26, 28, 29), its cost weights
+# and the kinematic evaluation (§4.3.1). Read by `overstep walk` and overstepd's control stage
+# (planning::loadControlFile). Every key is optional; the defaults are documented in
+# control/include/overstep/control/feedback_controller.hpp (feedback), control/costs.hpp (costs)
+# and planning/kinematic_evaluation.hpp (evaluation).
+feedback:
+  alpha: 1.0                 # nullspace gain
+  task_drift_gain: 50.0      # K_w [1/s]
+  input_drift_gain: 0.0      # K_u [1/s] of eq. 29 (the sim robot tracks closely; 0 = off)
+  angular_momentum: 0.2      # c_ang
+  angular_momentum_axes: [0.1, 0.1, 1.0]
+  angular_momentum_leak: 1.0 # [1/s]
+  # Paper §4.2.4 (Schwienbacher et al. 2011): the arms compensate the legs' angular momentum.
+  angular_momentum_joints: [l_shoulder_pitch, l_shoulder_roll, l_elbow, r_shoulder_pitch, r_shoulder_roll, r_elbow]
+  rca_gain: 0.02             # k_RCA of eq. 24
+  rca_decay: 2.0             # [1/s]
+  rca_landing_decay: 40.0    # [1/s]
+  rca_max_offset: 0.10       # [m]
+  rca_max_speed: 1.0         # [m/s]
+  rca_terms: [joint_limits, self_collision, obstacle_collision]
+costs:
+  joint_limits: 1.0
+  joint_limit_activation: 0.1
+  comfort: 1.0
+  velocity: 0.1
+  self_collision: 1.0
+  self_activation_distance: 0.05
+  obstacle_collision: 1.0
+  obstacle_activation_distance: 0.10
+evaluation:
+  integration_multiple: 6    # paper: 6x the control cycle
+  min_joint_margin: 0.005
+  max_velocity_ratio: 1.0
+  max_task_error: 0.005
+  max_rca_offset: 0.02
+  max_attempts: 6
