@@ -135,15 +135,25 @@ static void BM_FeedbackStep_Lola(benchmark::State& state) {
 }
 BENCHMARK(BM_FeedbackStep_Lola)->Unit(benchmark::kMicrosecond);
 
-// Parts of the cycle: task kinematics (FK, J, J#, N) alone.
+// Parts of the cycle: task kinematics as the cycle uses them (FK, J, Cholesky factor of J Jᵀ;
+// every J# / N product is then an O(m nq) solve), and with J# and N formed explicitly (what the
+// planner's derivatives read).
 static void BM_TaskKinematics_Lola(benchmark::State& state) {
+  Fixture f;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(f.fc->law().update(f.fc->q()).min_pivot);
+  }
+}
+BENCHMARK(BM_TaskKinematics_Lola)->Unit(benchmark::kMicrosecond);
+
+static void BM_TaskKinematicsExplicitProjector_Lola(benchmark::State& state) {
   Fixture f;
   for (auto _ : state) {
     f.fc->law().update(f.fc->q());
     benchmark::DoNotOptimize(f.fc->law().N().data());
   }
 }
-BENCHMARK(BM_TaskKinematics_Lola)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TaskKinematicsExplicitProjector_Lola)->Unit(benchmark::kMicrosecond);
 
 static void BM_CostGradients_Lola(benchmark::State& state) {
   Fixture f;

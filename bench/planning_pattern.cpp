@@ -1,5 +1,5 @@
 // Walking-pattern generation per step (swing splines, CoM height quintics, LIPM preview control
-// over three steps with two three-mass dynamics-filter passes, 1 kHz samples) for the 5 m straight
+// over three steps with the three-mass dynamics-filter passes, 1 kHz samples) for the 5 m straight
 // walk on flat_floor, and the multi-body ZMP check (lola IK + RNEA at 1 kHz) of the same pattern.
 #include <benchmark/benchmark.h>
 
@@ -54,6 +54,27 @@ void BM_PatternGeneration(benchmark::State& state) {
   state.counters["per_step_ms"] = benchmark::Counter(n * 1e-3, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PatternGeneration)->Unit(benchmark::kMillisecond);
+
+// The same pattern corrected by the multi-body ZMP feedback (pattern.zmp_feedback_iterations passes
+// of IK + RNEA at pattern.zmp_feedback_dt, each followed by a regeneration) including the final
+// multi-body ZMP check at 1 kHz: what a step costs when its dynamic feasibility is measured.
+void BM_PatternGenerationZmpFeedback(benchmark::State& state) {
+  WalkingPatternGenerator gen(setup().config);
+  PatternRequest pr;
+  pr.start = setup().plan.start;
+  pr.steps = setup().plan.steps;
+  ZmpFeedbackResult r;
+  for (auto _ : state) {
+    r = generateWithZmpFeedback(gen, pr, setup().robot, setup().tasks);
+    benchmark::DoNotOptimize(r.report.min_margin);
+  }
+  const double n = static_cast<double>(pr.steps.size());
+  state.counters["steps"] = n;
+  state.counters["per_step_ms"] = benchmark::Counter(n * 1e-3, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["feasible"] = r.report.feasible ? 1 : 0;
+  state.counters["rms_mm"] = r.report.rms_error * 1e3;
+}
+BENCHMARK(BM_PatternGenerationZmpFeedback)->Unit(benchmark::kMillisecond);
 
 void BM_PatternEvaluate(benchmark::State& state) {
   WalkingPatternGenerator gen(setup().config);

@@ -18,6 +18,12 @@ set(OVERSTEP_ALLOWED_daemon "model;perception;control;planning;web")
 set_property(GLOBAL PROPERTY OVERSTEP_MODULE_LIST "")
 
 set(OVERSTEP_WARNINGS -Wall -Wextra -Werror -Wno-error=deprecated-declarations)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12's flow-based warnings give false positives inside libstdc++/Eigen at -O3 (Release):
+  # keep them visible, but not fatal.
+  list(APPEND OVERSTEP_WARNINGS -Wno-error=restrict -Wno-error=maybe-uninitialized
+       -Wno-error=array-bounds -Wno-error=stringop-overflow)
+endif()
 
 function(overstep_module)
   cmake_parse_arguments(M "" "NAME" "DEPENDS;LIBS" ${ARGN})

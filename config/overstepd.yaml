@@ -30,3 +30,16 @@ perception:
   source: recordings/cluttered_course   # the bundled synthetic recording (rendered at build time)
   rate: 30.0             # Hz replay rate
   loop: true
+
+walking:
+  enabled: true
+  scene: config/scenes/flat_floor.yaml   # start (0, 0) -> goal (4, 0) on an empty floor
+  goal: []               # [x, y, yaw] of the outbound legs; []: the scene's goal
+  course: out_and_back   # turn round at each end; back_and_forth: walk back backwards
+  robot: lola
+  control_file: ""       # "": the robot's control.yaml (gains, cost weights, evaluation)
+  evaluate: true
+  reject_infeasible: false
+  realtime: true         # SCHED_FIFO control thread when permitted
+  pause: 1.0             # s standing between legs
+  retry_delay: 2.0       # s after a leg failed to plan

@@ -4,24 +4,41 @@
 
 namespace overstep::control {
 
+namespace {
+/// Link poses and joint axes at q: the shared kinematics when they were computed at exactly this q,
+/// else our own forward kinematics.
+const model::Data& kinematicsAt(const model::Model& model, const model::Data* shared, model::Data& own,
+                                const CVecRef& q) {
+  if (shared != nullptr && shared->q.size() == q.size() && shared->q == q) return *shared;
+  model::forwardKinematics(model, own, q);
+  return own;
+}
+}  // namespace
+
 SelfCollisionDistances::SelfCollisionDistances(const model::Model& model,
                                                const model::CollisionModel& cmodel)
     : model_(&model), cmodel_(&cmodel), data_(model), cdata_(cmodel, 1) {
   if (cmodel.nq() != model.nq()) throw std::invalid_argument("self collision: collision model of another robot");
 }
 
-int SelfCollisionDistances::evaluate(const CVecRef& q, double, VecRef d, MatRef grad) {
-  model::forwardKinematics(*model_, data_, q);
-  model::updateCollisionGeometry(*cmodel_, *model_, data_, cdata_);
-  model::computeSelfDistances(*cmodel_, *model_, data_, cdata_, true);
+int SelfCollisionDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) {
+  const model::Data& kin = kinematicsAt(*model_, shared_, data_, q);
+  model::updateCollisionGeometry(*cmodel_, *model_, kin, cdata_);
+  // Every distance (the cost reports the smallest), but gradients only for the pairs closer than
+  // the cutoff: the others have zero cost and their rows are never read.
+  model::computeSelfDistances(*cmodel_, *model_, kin, cdata_, true, cutoff);
   const int n = cmodel_->npairs();
-  for (int k = 0; k < n; ++k) d(k) = cdata_.self[static_cast<std::size_t>(k)].distance;
-  grad.topRows(n) = cdata_.self_gradient;
+  for (int k = 0; k < n; ++k) {
+    d(k) = cdata_.self[static_cast<std::size_t>(k)].distance;
+    if (d(k) < cutoff) grad.row(k) = cdata_.self_gradient.row(k);
+  }
   return n;
 }
 
 std::unique_ptr<DistanceSet> SelfCollisionDistances::clone() const {
-  return std::make_unique<SelfCollisionDistances>(*this);
+  auto c = std::make_unique<SelfCollisionDistances>(*this);
+  c->shared_ = nullptr;
+  return c;
 }
 
 ObstacleDistances::ObstacleDistances(const model::Model& model, const model::CollisionModel& cmodel,
@@ -33,16 +50,23 @@ ObstacleDistances::ObstacleDistances(const model::Model& model, const model::Col
 
 int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) {
   if (!world_) return 0;
-  model::forwardKinematics(*model_, data_, q);
-  model::updateCollisionGeometry(*cmodel_, *model_, data_, cdata_);
-  const int n = model::computeWorldDistances(*cmodel_, *model_, data_, *world_, cutoff, cdata_, true);
-  for (int k = 0; k < n; ++k) d(k) = cdata_.world_hits[static_cast<std::size_t>(k)].distance.distance;
-  grad.topRows(n) = cdata_.world_gradient.topRows(n);
+  const model::Data& kin = kinematicsAt(*model_, shared_, data_, q);
+  model::updateCollisionGeometry(*cmodel_, *model_, kin, cdata_);
+  // Distances first, then the gradient rows straight into `grad` (no capacity x nq staging matrix
+  // and copy), only for the pairs whose cost is not zero.
+  const int n = model::computeWorldDistances(*cmodel_, *model_, kin, *world_, cutoff, cdata_, false);
+  for (int k = 0; k < n; ++k) {
+    const model::RobotWorldDistance& hit = cdata_.world_hits[static_cast<std::size_t>(k)];
+    d(k) = hit.distance.distance;
+    if (d(k) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(k));
+  }
   return n;
 }
 
 std::unique_ptr<DistanceSet> ObstacleDistances::clone() const {
-  return std::make_unique<ObstacleDistances>(*this);
+  auto c = std::make_unique<ObstacleDistances>(*this);
+  c->shared_ = nullptr;
+  return c;
 }
 
 void addCollisionCosts(CostSet& set, const CostConfig& cfg, const model::Model& model,

@@ -28,9 +28,18 @@ ControlLaw::ControlLaw(const model::Model& model, const model::TaskSpace& tasks,
 
 const model::PseudoinverseInfo& ControlLaw::update(const CVecRef& q) {
   model::forwardKinematics(*model_, data_, q);
-  const auto& info = model::computeTaskKinematics(*model_, data_, *tasks_, td_, opt_.damping);
-  model::taskValue(*model_, data_, *tasks_, value_);
+  // J and the Cholesky factor of J Jᵀ only: every product below works from the factor in O(m nq);
+  // J# and N (O(m nq²) to form) are completed on first use (ensureProjector).
+  const auto& info = model::computeTaskFactorization(*model_, data_, *tasks_, td_, opt_.damping);
+  projector_ready_ = false;
+  model::taskValue(*model_, data_, *tasks_, value_, /*com_current=*/true);  // taskJacobian ran centerOfMass
   return info;
+}
+
+void ControlLaw::ensureProjector() const noexcept {
+  if (projector_ready_) return;
+  model::completePseudoinverse(td_);
+  projector_ready_ = true;
 }
 
 const Eigen::VectorXd& ControlLaw::setTaskReference(const model::TaskValue& w_desired,
@@ -49,11 +58,14 @@ const Eigen::VectorXd& ControlLaw::setTaskVelocity(const CVecRef& wdot_cmd) {
 }
 
 void ControlLaw::velocity(const CVecRef& u, VecRef qdot) {
-  qdot.noalias() = td_.Jpinv * wdot_cmd_;
-  qdot.noalias() += opt_.alpha * (td_.N * u);
+  // J# ẇ + α N u = Jᵀ G⁻¹ (ẇ − α J u) + α u
+  model::velocityFieldFactored(td_, wdot_cmd_, u, opt_.alpha, qdot);
 }
 
+void ControlLaw::nullspace(const CVecRef& v, VecRef out) { model::nullspaceTimes(td_, v, out); }
+
 void ControlLaw::velocityDerivative(const CVecRef& u, VecRef qdot, MatRef df_dq) {
+  ensureProjector();
   model::velocityFieldDerivative(*model_, data_, *tasks_, td_, wdot_cmd_, u, opt_.alpha, qdot, df_dq);
   if (drift_active_ != 0.0) {
     // ∂(J# K e)/∂q with ∂e/∂q = −J
@@ -62,6 +74,7 @@ void ControlLaw::velocityDerivative(const CVecRef& u, VecRef qdot, MatRef df_dq)
 }
 
 void ControlLaw::velocityAdjoint(const CVecRef& u, const CVecRef& lambda, VecRef qdot, VecRef g) {
+  ensureProjector();
   model::velocityFieldAdjoint(*model_, data_, *tasks_, td_, wdot_cmd_, u, opt_.alpha, lambda, qdot, g);
   if (drift_active_ != 0.0) {
     tm_.noalias() = td_.Jpinv.transpose() * lambda;
@@ -69,7 +82,10 @@ void ControlLaw::velocityAdjoint(const CVecRef& u, const CVecRef& lambda, VecRef
   }
 }
 
-void ControlLaw::inputJacobian(MatRef df_du) const { df_du = opt_.alpha * td_.N; }
+void ControlLaw::inputJacobian(MatRef df_du) const {
+  ensureProjector();
+  df_du = opt_.alpha * td_.N;
+}
 
 double ControlLaw::localInput(CostSet& costs, const CVecRef& q, VecRef u) const {
   const double L = costs.positionGradient(q, u);

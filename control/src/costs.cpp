@@ -167,7 +167,10 @@ CollisionCost::CollisionCost(std::string name, std::unique_ptr<DistanceSet> dist
                                 "': activation distance must be finite and > 0");
   }
   d_.resize(set_->capacity());
-  grad_.resize(set_->capacity(), set_->nq());
+  // An odd leading dimension: with 256 rows (the obstacle capacity) every column would start 2 KiB
+  // after the previous one and a gradient row would fall into two L1 sets (conflict misses).
+  const int c = set_->capacity();
+  grad_.resize(c % 2 == 0 ? c + 1 : c, set_->nq());
 }
 
 CollisionCost::CollisionCost(const CollisionCost& other)
@@ -179,7 +182,7 @@ CollisionCost::CollisionCost(const CollisionCost& other)
       grad_(other.grad_) {}
 
 double CollisionCost::value(const CVecRef& q, const CVecRef&) {
-  const int n = set_->evaluate(q, d_act_, d_, grad_);
+  const int n = set_->evaluate(q, d_act_, d_, grad_.topRows(set_->capacity()));
   double v = 0.0;
   last_min_ = std::numeric_limits<double>::infinity();
   for (int k = 0; k < n; ++k) {
@@ -190,7 +193,7 @@ double CollisionCost::value(const CVecRef& q, const CVecRef&) {
 }
 
 double CollisionCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, VecRef dqdot) {
-  const int n = set_->evaluate(q, d_act_, d_, grad_);
+  const int n = set_->evaluate(q, d_act_, d_, grad_.topRows(set_->capacity()));
   double v = 0.0;
   dq.setZero();
   last_min_ = std::numeric_limits<double>::infinity();

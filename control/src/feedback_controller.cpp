@@ -116,6 +116,7 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
     if (t.name() == kJointLimitsCost) joint_limit_term_ = i;
     if (t.name() == kSelfCollisionCost && dynamic_cast<const CollisionCost*>(&t)) self_term_ = i;
     if (t.name() == kObstacleCollisionCost && dynamic_cast<const CollisionCost*>(&t)) obstacle_term_ = i;
+    if (auto* cc = dynamic_cast<CollisionCost*>(&costs_.term(i))) collision_terms_.push_back(cc);
   }
   for (const auto& name : cfg_.rca_terms)
     if (costs_.find(name) < 0 && cfg_.rca_gain > 0.0 && name != kSelfCollisionCost && name != kObstacleCollisionCost &&
@@ -213,7 +214,9 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     return false;
   diag_.pinv = law_.update(q_);
 
-  // 2. Position-term gradients (local control and RCA).
+  // 2. Position-term gradients (local control and RCA). The collision terms reuse law_'s forward
+  // kinematics at q_M (offered for this cycle only, so no pointer outlives step()).
+  for (CollisionCost* c : collision_terms_) c->shareKinematics(&law_.data());
   g_pos_.setZero();
   g_rca_.setZero();
   for (int i = 0; i < costs_.size(); ++i) {
@@ -226,6 +229,7 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     if (i == joint_limit_term_) g_jl_ = gi_;
     if (is_rca_term_[static_cast<std::size_t>(i)]) g_rca_.noalias() += c * gi_;
   }
+  for (CollisionCost* c : collision_terms_) c->shareKinematics(nullptr);
 
   // 3. Reactive collision avoidance on the swing foot's position rows.
   w_mod_ = ref.w;
@@ -284,6 +288,7 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   else u_ = -g_pos_;
   if (measured != nullptr && cfg_.input_drift_gain > 0.0 && measured->q.size() == na && measured->q.allFinite())
     u_.tail(na).noalias() += cfg_.input_drift_gain * (measured->q - q_.tail(na));
+  bool have_qdot = false;
   if (ang_) {
     // Gradient flow on a persistent angular-momentum input u_ang (warm-started every cycle, so
     // successive cycles keep descending instead of restarting from the nominal motion), one
@@ -291,12 +296,13 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     u_ang_ *= std::exp(-cfg_.angular_momentum_leak * dt);
     u_ += u_ang_;
     law_.velocity(u_, qdot0_);
-    model::centroidalMomentumMatrix(*model_, law_.data(), A6_);
+    // update() ran centerOfMass on law_.data() at q_M (taskJacobian always does).
+    model::centroidalMomentumMatrix(*model_, law_.data(), A6_, /*com_current=*/true);
     A_ang_ = A6_.bottomRows<3>();
     ang_->velocityGradientFromMatrix(A_ang_, qdot0_, gang_);
     // The input enters q̇ as α N u; restricted to the compensating joints (u = M z) the gradient
     // with respect to z is M Nᵀ ∂L/∂q̇, so −that is a descent direction for any selection M.
-    nd_.noalias() = law_.N().transpose() * gang_;
+    law_.nullspace(gang_, nd_);  // Nᵀ ∂L/∂q̇ (N is symmetric), without forming N
     gang_ = nd_.cwiseProduct(ang_mask_);
     // Never let the momentum compensation push a joint further into its joint-limit zone: drop
     // those components of the descent direction (−gang) and of the persistent input.
@@ -307,15 +313,16 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
       }
     }
     // Effect on q̇ of the direction d = −gang: α N d.
-    nd_.noalias() = law_.N() * gang_;
+    law_.nullspace(gang_, nd_);
     nd_ *= -cfg_.alpha;
     const Eigen::Vector3d& w = ang_->axisWeights();
     const Eigen::Vector3d h0 = A_ang_ * qdot0_;
     const Eigen::Vector3d hd = A_ang_ * nd_;
     const double den = hd.dot(w.cwiseProduct(hd));
+    double beta = 0.0;
     if (den > 1e-300) {
       const double s_star = -h0.dot(w.cwiseProduct(hd)) / den;
-      const double beta = std::min(cfg_.angular_momentum, std::max(0.0, s_star));
+      beta = std::min(cfg_.angular_momentum, std::max(0.0, s_star));
       u_.noalias() -= beta * gang_;
       u_ang_.noalias() -= beta * gang_;
       // Bound the persistent input by the joint speeds it may command.
@@ -324,10 +331,14 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
         u_ang_[j] = std::clamp(u_ang_[j], -cap, cap);
       }
     }
+    // q̇ is linear in u: q̇(u − β gang) = q̇₀ + β α N (−gang) = q̇₀ + β nd, no second solve.
+    qdot_ = qdot0_;
+    if (beta != 0.0) qdot_.noalias() += beta * nd_;
+    have_qdot = true;
   }
 
   // 6. Joint velocities and integration.
-  law_.velocity(u_, qdot_);
+  if (!have_qdot) law_.velocity(u_, qdot_);
   if (!qdot_.allFinite()) {
     qdot_.setZero();
     return false;

@@ -164,13 +164,13 @@ int runPlan(int argc, char** argv) {
               plan.stats.time * 1e3, plan.stats.first_solution_time * 1e3, plan.stats.expansions, plan.stats.generated,
               plan.stats.foothold_checks, plan.stats.passes, plan.stats.final_weight, plan.stats.cost);
   std::printf("%4s %-5s %8s %8s %8s %7s %6s %7s %6s %6s %-10s %s\n", "#", "foot", "x", "y", "z", "yaw", "T", "dz", "dy",
-              "H_cog", "kind", "p_SF (phase:progress,lateral,height)");
+              "H_cog", "kind", "p_SF (phase:progress,lateral,height,rise)");
   for (std::size_t i = 0; i < plan.steps.size(); ++i) {
     const auto& s = plan.steps[i];
     std::string psf;
     for (const auto& p : s.p_sf) {
-      char b[64];
-      std::snprintf(b, sizeof b, " %.2f:%.2f,%.2f,%.2f", p.phase, p.progress, p.lateral, p.height);
+      char b[96];
+      std::snprintf(b, sizeof b, " %.2f:%.2f,%.2f,%.2f,%.2f", p.phase, p.progress, p.lateral, p.height, p.rise);
       psf += b;
     }
     std::printf("%4zu %-5s %8.3f %8.3f %8.3f %7.3f %6.2f %7.3f %6.3f %6.3f %-10s%s\n", i + 1, toString(s.target.foot),
@@ -187,15 +187,26 @@ int runPlan(int argc, char** argv) {
       PatternRequest pr;
       pr.start = plan.start;
       pr.steps = plan.steps;
-      pattern = std::make_unique<WalkingPattern>(gen.generate(pr));
+      // With the ZMP check: the multi-body ZMP feedback (planning/zmp.hpp) corrects the pattern first.
+      ZmpFeedbackResult fb;
+      if (zmp_check) {
+        fb = generateWithZmpFeedback(gen, pr, *model, *tasks);
+        pattern = std::make_unique<WalkingPattern>(std::move(fb.pattern));
+      } else {
+        pattern = std::make_unique<WalkingPattern>(gen.generate(pr));
+      }
       std::printf("walking pattern: %.2f s, %zu samples at %.0f Hz, generated in %.2f ms; three-mass ZMP - CoP max "
                   "%.4f m rms %.4f m\n",
                   pattern->duration(), pattern->samples().size(), config.pattern.control_rate,
                   pattern->stats().generation_time * 1e3, pattern->stats().model_zmp_error_max,
                   pattern->stats().model_zmp_error_rms);
       if (zmp_check) {
-        zmp = checkZmp(*pattern, *model, *tasks);
+        zmp = std::move(fb.report);
         zmp_ran = true;
+        if (!fb.pass_rms.empty())
+          std::printf("multi-body ZMP feedback: %d passes in %.1f ms; before: min margin %.4f m, ZMP - CoP max %.4f m "
+                      "rms %.4f m\n",
+                      fb.iterations, fb.time * 1e3, fb.pass_margin.front(), fb.pass_max.front(), fb.pass_rms.front());
         std::printf("multi-body ZMP: %s; min margin %.4f m at t = %.2f s (required %.3f m); ZMP - CoP max %.4f m rms "
                     "%.4f m; ZMP - three-mass max %.4f m; IK task error max %.2e m\n",
                     zmp.feasible ? "feasible" : "NOT feasible", zmp.min_margin, zmp.t_min_margin, zmp.required_margin,
@@ -226,7 +237,7 @@ int runPlan(int argc, char** argv) {
       for (const auto& s : plan.steps) {
         nlohmann::json psf = nlohmann::json::array();
         for (const auto& p : s.p_sf)
-          psf.push_back({{"phase", p.phase}, {"progress", p.progress}, {"lateral", p.lateral}, {"height", p.height}});
+          psf.push_back({{"phase", p.phase}, {"progress", p.progress}, {"lateral", p.lateral}, {"height", p.height}, {"rise", p.rise}});
         steps.push_back({{"foothold", footholdJson(s.target)},
                          {"t_step", s.t_step},
                          {"dz_step", s.dz_step},

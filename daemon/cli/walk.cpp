@@ -61,6 +61,8 @@ nlohmann::json toJson(const WalkReport& r) {
                   {"collision", r.collision},
                   {"limit_exceeded", r.limit_exceeded},
                   {"reinitialised_steps", r.reinitialised_steps},
+                  {"zmp_feedback_time", r.zmp_feedback_time},
+                  {"pattern_min_zmp_margin", num(r.pattern_min_zmp_margin)},
                   {"infeasible_steps", r.infeasible_steps},
                   {"safety_position_clamps", r.safety.position_clamps},
                   {"safety_velocity_clamps", r.safety.velocity_clamps},
@@ -189,9 +191,12 @@ int runWalkCmd(int argc, char** argv) {
     std::cerr << "overstep walk: " << e.what() << "\n";
     return 2;
   }
-  std::printf("plan: %s, %zu steps, planning %.1f ms, evaluation %.1f ms, pattern %.2f s, execution %.2f s wall%s\n",
+  std::printf("plan: %s, %zu steps, planning %.1f ms, evaluation %.1f ms, ZMP feedback %.1f ms, pattern %.2f s, "
+              "execution %.2f s wall%s\n",
               r.plan_status.c_str(), r.steps.size() >= 2 ? r.steps.size() - 2 : 0, r.planning_time * 1e3,
-              r.evaluation_time * 1e3, r.duration, r.execution_wall_time, r.realtime ? " (realtime)" : "");
+              r.evaluation_time * 1e3, r.zmp_feedback_time * 1e3, r.duration, r.execution_wall_time,
+              r.realtime ? " (realtime)" : "");
+  std::printf("pattern: multi-body ZMP margin %.4f m along the IK model of the evaluated pattern\n", r.pattern_min_zmp_margin);
   std::printf("%5s %-6s %-13s %6s %6s %9s", "step", "foot", "kind", "dz0", "dz", "int L_y");
   for (const auto& n : r.term_names) std::printf(" %12.12s", n.c_str());
   std::printf(" %8s %8s %8s %-15s %6s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "joint", "v/vmax", "task[mm]", "zmp[m]", "rca[m]");

@@ -1,14 +1,16 @@
 #include "overstep/daemon/stages.hpp"
 
 #include "overstep/daemon/perception_stage.hpp"
+#include "overstep/daemon/walk_stage.hpp"
 
 namespace overstep::daemon {
 
 const std::vector<StageFactory>& builtinStages() {
-  // In start-up order; the planning and control stages follow perception as they land (issue 7).
+  // In start-up order (issue 7): perception, then walking (planner + 1 kHz control + sim robot).
   static const std::vector<StageFactory> stages = [] {
     std::vector<StageFactory> s;
     s.push_back(perceptionStageFactory());
+    s.push_back(walkingStageFactory());
     return s;
   }();
   return stages;

@@ -319,7 +319,7 @@ inline std::size_t commonSupport(const Model& model, int a, int b) {
 }  // namespace
 
 double computeSelfDistances(const CollisionModel& cmodel, const Model& model, const Data& data,
-                            CollisionData& cdata, bool gradients) {
+                            CollisionData& cdata, bool gradients, double gradient_cutoff) {
   double dmin = std::numeric_limits<double>::infinity();
   int imin = -1;
   const int np = cmodel.npairs();
@@ -331,7 +331,7 @@ double computeSelfDistances(const CollisionModel& cmodel, const Model& model, co
       dmin = d.distance;
       imin = k;
     }
-    if (gradients) {
+    if (gradients && d.distance < gradient_cutoff) {
       // n^T (J_b(w_b) - J_a(w_a)). Joints moving both links contribute n^T (a x (w_b - w_a)) = 0
       // because n is parallel to w_b - w_a (or w_b == w_a at contact), so they are skipped.
       const int la = cmodel.part(pr.a).link, lb = cmodel.part(pr.b).link;
@@ -345,6 +345,14 @@ double computeSelfDistances(const CollisionModel& cmodel, const Model& model, co
   cdata.self_min = dmin;
   cdata.self_min_pair = imin;
   return dmin;
+}
+
+void worldDistanceGradient(const CollisionModel& cmodel, const Model& model, const Data& data,
+                           const RobotWorldDistance& hit,
+                           Eigen::Ref<Eigen::RowVectorXd, 0, Eigen::InnerStride<>> out) {
+  out.setZero();
+  addNormalJacobian(model, data, cmodel.part(hit.part).link, hit.distance.witness_a, hit.distance.normal, -1.0, 0,
+                    out);
 }
 
 int computeWorldDistances(const CollisionModel& cmodel, const Model& model, const Data& data,

@@ -127,8 +127,8 @@ Vector6 centroidalMomentum(const Model& model, Data& data, const Eigen::Ref<cons
   return h;
 }
 
-void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A) {
-  const Vec3& com = centerOfMass(model, data);
+void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A, bool com_current) {
+  const Vec3& com = com_current ? data.com : centerOfMass(model, data);
   const int nl = model.nlinks();
   // Composite inertia of each subtree about the whole-body CoM, then about the subtree CoM.
   for (int l = 0; l < nl; ++l) {

@@ -95,7 +95,8 @@ TaskData::TaskData(const Model& model, const TaskSpace& tasks)
       tm(VecX::Zero(tasks.rows())),
       tm2(VecX::Zero(tasks.rows())),
       tn(VecX::Zero(model.nq())),
-      tn2(VecX::Zero(model.nq())) {
+      tn2(VecX::Zero(model.nq())),
+      ym(VecX::Zero(tasks.rows())) {
   if (tasks.nq() != model.nq()) throw std::runtime_error("TaskData: task space built for another model");
 }
 
@@ -145,9 +146,9 @@ void taskJacobian(const Model& model, Data& data, const TaskSpace& tasks, TaskDa
   }
 }
 
-void taskValue(const Model& model, Data& data, const TaskSpace& tasks, TaskValue& value) {
+void taskValue(const Model& model, Data& data, const TaskSpace& tasks, TaskValue& value, bool com_current) {
   if (static_cast<int>(value.size()) != tasks.taskCount()) value.resize(static_cast<std::size_t>(tasks.taskCount()));
-  bool com_done = false;
+  bool com_done = com_current;
   for (int i = 0; i < tasks.taskCount(); ++i) {
     TaskPoint& v = value[static_cast<std::size_t>(i)];
     switch (tasks.spec(i).kind) {
@@ -198,10 +199,12 @@ void taskError(const TaskSpace& tasks, const TaskValue& desired, const TaskValue
   }
 }
 
-const PseudoinverseInfo& pseudoinverse(TaskData& td, const DampingOptions& options) {
+const PseudoinverseInfo& factorizeTask(TaskData& td, const DampingOptions& options) {
   PseudoinverseInfo& info = td.info;
   const int m = static_cast<int>(td.J.rows());
-  td.G.noalias() = td.J * td.J.transpose();
+  // Lower triangle only (all that LLT and the eigensolver read): half the products of J Jᵀ.
+  td.G.setZero();
+  td.G.selfadjointView<Eigen::Lower>().rankUpdate(td.J);
   double measure = 0.0;
   bool pd = false;
   if (options.exact_eigenvalue) {
@@ -234,20 +237,64 @@ const PseudoinverseInfo& pseudoinverse(TaskData& td, const DampingOptions& optio
     }
   }
   info.ok = pd;
-  if (!pd) {
+  return info;
+}
+
+namespace {
+/// td.Jpinv from the factor of factorizeTask (0 when it failed).
+void pseudoinverseFromFactor(TaskData& td) {
+  if (!td.info.ok) {
     td.Jpinv.setZero();
-    return info;
+    return;
   }
   // Jpinv^T = G^-1 J
   td.Dm = td.J;
   td.llt.solveInPlace(td.Dm);
   td.Jpinv = td.Dm.transpose();
-  return info;
+}
+}  // namespace
+
+const PseudoinverseInfo& pseudoinverse(TaskData& td, const DampingOptions& options) {
+  factorizeTask(td, options);
+  pseudoinverseFromFactor(td);
+  return td.info;
 }
 
 void nullspaceProjector(TaskData& td) {
   td.N.noalias() = -td.Jpinv * td.J;
   td.N.diagonal().array() += 1.0;
+}
+
+void nullspaceTimes(TaskData& td, const Eigen::Ref<const VecX>& v, Eigen::Ref<VecX> out) {
+  out = v;
+  if (!td.info.ok) return;
+  td.ym.noalias() = td.J * v;
+  td.llt.solveInPlace(td.ym);
+  out.noalias() -= td.J.transpose() * td.ym;
+}
+
+void pseudoinverseTimes(TaskData& td, const Eigen::Ref<const VecX>& w, Eigen::Ref<VecX> out) {
+  if (!td.info.ok) {
+    out.setZero();
+    return;
+  }
+  td.ym = w;
+  td.llt.solveInPlace(td.ym);
+  out.noalias() = td.J.transpose() * td.ym;
+}
+
+void velocityFieldFactored(TaskData& td, const Eigen::Ref<const VecX>& w, const Eigen::Ref<const VecX>& u,
+                           double alpha, Eigen::Ref<VecX> out) {
+  if (!td.info.ok) {
+    out = alpha * u;
+    return;
+  }
+  // J# w + alpha (u - J# J u) = J^T G^-1 (w - alpha J u) + alpha u
+  td.ym.noalias() = td.J * u;
+  td.ym = w - alpha * td.ym;
+  td.llt.solveInPlace(td.ym);
+  out.noalias() = td.J.transpose() * td.ym;
+  out.noalias() += alpha * u;
 }
 
 const PseudoinverseInfo& computeTaskKinematics(const Model& model, Data& data, const TaskSpace& tasks, TaskData& td,
@@ -256,6 +303,17 @@ const PseudoinverseInfo& computeTaskKinematics(const Model& model, Data& data, c
   pseudoinverse(td, options);
   nullspaceProjector(td);
   return td.info;
+}
+
+const PseudoinverseInfo& computeTaskFactorization(const Model& model, Data& data, const TaskSpace& tasks,
+                                                  TaskData& td, const DampingOptions& options) {
+  taskJacobian(model, data, tasks, td);
+  return factorizeTask(td, options);
+}
+
+void completePseudoinverse(TaskData& td) {
+  pseudoinverseFromFactor(td);
+  nullspaceProjector(td);
 }
 
 void taskJacobianProductDerivative(const Model& model, const Data& data, const TaskSpace& tasks,

@@ -469,7 +469,33 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
   r.dz_step = need;
   r.step_over = true;
   if (top - zmax > fh.step_over_max_height || r.depth > fh.step_over_max_depth) r.feasible = false;
+  // The swing foot needs room to rise on an arc: not straight up at the rear foot's toe, not
+  // straight down onto the landing heel.
+  if (s_begin - config_.foot.toe_length < fh.step_over_approach ||
+      L - s_end - config_.foot.heel_length < fh.step_over_approach)
+    r.feasible = false;
   return r;
+}
+
+double FootstepPlanner::terrainTop(const Foothold& from, const Foothold& to, double a_lo, double a_hi) const {
+  const Vec2 d = to.position.head<2>() - from.position.head<2>();
+  const double L = d.norm();
+  const Vec2 u = L > 1e-6 ? Vec2(d / L) : Vec2(std::cos(from.yaw), std::sin(from.yaw));
+  const Vec2 n(-u.y(), u.x());
+  const auto& g = config_.foot;
+  const double hw = 0.5 * g.width + config_.foothold.swing_corridor_margin;
+  const double m = config_.foothold.swing_corridor_margin;
+  const double b0 = a_lo - g.heel_length - m, b1 = a_hi + g.toe_length + m;
+  const Vec2 o = from.position.head<2>();
+  const std::vector<Vec2> rect = {o + b0 * u - hw * n, o + b1 * u - hw * n, o + b1 * u + hw * n, o + b0 * u + hw * n};
+  double top = -kInf;
+  std::vector<Vec2> clipped, tmp;
+  for (std::size_t s = 0; s < surfaces_.size(); ++s) {
+    clipConvex(surface_info_[s].poly, rect, clipped, tmp);
+    if (clipped.size() < 3 || std::abs(polygonArea(clipped)) < 1e-4) continue;  // touching, not under
+    for (const auto& v : clipped) top = std::max(top, surfaceZ(s, v.x(), v.y()));
+  }
+  return top;
 }
 
 StepParameters FootstepPlanner::makeStep(const Foothold& stance, const Foothold& from, const Foothold& target,
@@ -488,8 +514,13 @@ StepParameters FootstepPlanner::makeStep(const Foothold& stance, const Foothold&
   st.dz_step = swing.dz_step;
   st.dy = config_.pattern.lateral_swing;
   st.h_cog = config_.pattern.com_height;
+  // Toe rotation when the rear foot is far behind the stance foot (a long previous step: the
+  // rear ankle would reach its limit as the body moves on).
+  const double behind = -rot(-stance.yaw, from.position.head<2>() - stance.position.head<2>()).x();
+  st.toe_angle = behind > tm.toe_off_distance ? tm.toe_off_angle_height : tm.toe_off_angle;
   if (swing.step_over) {
     st.kind = StepKind::StepOver;
+    st.toe_angle = tm.toe_off_angle_height;  // a high swing starts with the heel up
     st.obstacle_id = swing.obstacle_id;
     const Vec2 d = target.position.head<2>() - from.position.head<2>();
     const double L = std::max(d.norm(), 1e-6);
@@ -505,6 +536,26 @@ StepParameters FootstepPlanner::makeStep(const Foothold& stance, const Foothold&
     st.p_sf = defaultSwingPoints();
     if (dz_change > fh.height_tolerance) st.kind = StepKind::StepUp;
     else if (dz_change < -fh.height_tolerance) st.kind = StepKind::StepDown;
+    if (st.kind != StepKind::Normal) {
+      st.toe_angle = tm.toe_off_angle_height;
+      // Five supporting points at even progress so that the base heights below can follow each
+      // riser instead of the highest one of the whole swing.
+      st.p_sf = {{0.20, 0.10, 0.6, 0.8}, {0.35, 0.30, 0.9, 1.0}, {0.50, 0.50, 1.0, 1.0},
+                 {0.65, 0.70, 0.9, 1.0}, {0.80, 0.90, 0.6, 0.8}};
+      // Follow the terrain: each supporting point's base is the highest surface the sole passes
+      // over until the next point, so a step up climbs stair by stair instead of lifting the
+      // foot to the final height behind the body (knee and ankle limits), and a step down stays
+      // high until the foot is past the edge.
+      const double L = (target.position.head<2>() - from.position.head<2>()).norm();
+      const double zlo = std::min(from.position.z(), target.position.z());
+      const double zhi = std::max(from.position.z(), target.position.z());
+      for (std::size_t i = 0; i < st.p_sf.size(); ++i) {
+        const double s_next = i + 1 < st.p_sf.size() ? st.p_sf[i + 1].progress : 1.0;
+        const double top = terrainTop(from, target, st.p_sf[i].progress * L, s_next * L);
+        const double r = std::isfinite(top) ? (top - zlo) / std::max(zhi - zlo, 1e-6) : 1.0;
+        st.p_sf[i].rise = std::clamp(r, 0.0, 1.0);
+      }
+    }
   }
   return st;
 }

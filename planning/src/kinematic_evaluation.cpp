@@ -209,6 +209,14 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
   if (dir.norm() < 1e-6) dir = Eigen::Vector2d(std::cos(p.target.yaw), std::sin(p.target.yaw));
   dir.normalize();
   const Eigen::Vector2d outward = side(p.target.foot) * Eigen::Vector2d(-dir.y(), dir.x());
+  if ((reasons & kVelocityLimit) && !(reasons & (kObstacleCollision | kSelfCollision | kRcaActivity)) &&
+      p.t_step + 1e-9 < cfg_.t_step_max) {
+    // Too fast and nothing in the way: a slower step (a lower CoM would not reduce the speed).
+    const double old = p.t_step;
+    p.t_step = std::min(cfg_.t_step_max, p.t_step + cfg_.t_step_increment);
+    os << "t_step " << old << " -> " << p.t_step << " (velocity_limit)";
+    return os.str();
+  }
   if (reasons & (kObstacleCollision | kSelfCollision | kRcaActivity)) {
     // The swing foot was displaced by -x_RCA from its ideal path: that direction says which
     // parameter limits the motion (paper §4.3.1).

@@ -192,6 +192,14 @@ WalkReport runWalk(const WalkOptions& options) {
     for (std::size_t k = 0; k < preq.steps.size(); ++k) step_reports[k].initial = preq.steps[k];
   }
   rep.evaluation_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - te0).count();
+  // The evaluated parameters' pattern with the multi-body ZMP fed back into the simplified model.
+  {
+    const auto tz = std::chrono::steady_clock::now();
+    ZmpFeedbackResult zf = generateWithZmpFeedback(gen, preq, m, tasks, {}, ev.initialPosture(pattern, 0.0, guess));
+    pattern = std::move(zf.pattern);
+    rep.zmp_feedback_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - tz).count();
+    rep.pattern_min_zmp_margin = zf.report.min_margin;
+  }
 
   // 3. Execute at 1 kHz on the sim robot.
   auto shared = std::make_shared<const WalkingPattern>(pattern);

@@ -79,9 +79,12 @@ void quinticScaling(double tau, double T, double& s, double& sd, double& sdd) {
 
 bool finiteStep(const StepParameters& s) {
   if (!s.target.position.allFinite() || !std::isfinite(s.target.yaw) || !s.target.normal.allFinite()) return false;
-  if (!std::isfinite(s.t_step) || !std::isfinite(s.dz_step) || !std::isfinite(s.dy) || !std::isfinite(s.h_cog)) return false;
+  if (!std::isfinite(s.t_step) || !std::isfinite(s.dz_step) || !std::isfinite(s.dy) || !std::isfinite(s.h_cog) ||
+      !std::isfinite(s.toe_angle))
+    return false;
   for (const auto& p : s.p_sf)
-    if (!std::isfinite(p.phase) || !std::isfinite(p.progress) || !std::isfinite(p.lateral) || !std::isfinite(p.height))
+    if (!std::isfinite(p.phase) || !std::isfinite(p.progress) || !std::isfinite(p.lateral) || !std::isfinite(p.height) ||
+        !std::isfinite(p.rise))
       return false;
   return true;
 }
@@ -247,6 +250,7 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
     sp.n_from = from.normal.normalized();
     sp.n_to = to.normal.normalized();
     const double zmax = std::max(from.position.z(), to.position.z());
+    const double zmin = std::min(from.position.z(), to.position.z());
     sp.s.push_back(0.0);
     sp.v[0].push_back(0.0);
     sp.v[1].push_back(0.0);
@@ -255,7 +259,7 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
       sp.s.push_back(p.phase);
       sp.v[0].push_back(p.progress);
       sp.v[1].push_back(p.lateral * s.dy);
-      sp.v[2].push_back(zmax + p.height * s.dz_step);
+      sp.v[2].push_back(zmin + std::clamp(p.rise, 0.0, 1.0) * (zmax - zmin) + p.height * s.dz_step);
       P.stats_.max_swing_height = std::max(P.stats_.max_swing_height, p.height * s.dz_step);
     }
     sp.s.push_back(1.0);
@@ -307,6 +311,12 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
     const Vec2 r = P.copRef(std::min(i * dt_, P.duration_), gz[i], step, ph);
     rx[i] = r.x();
     ry[i] = r.y();
+  }
+  // Multi-body correction: the model's ZMP follows the CoP reference minus the full robot's offset.
+  for (std::size_t i = 0; i < std::min(n, req.zmp_offset.size()); ++i) {
+    if (!req.zmp_offset[i].allFinite()) throw std::invalid_argument("walking pattern: non-finite zmp_offset");
+    rx[i] -= req.zmp_offset[i].x();
+    ry[i] -= req.zmp_offset[i].y();
   }
   std::vector<double> cmdx = rx, cmdy = ry;
   const double M = pc.total_mass, ml = pc.leg_mass, mt = M - 2.0 * ml, g = pc.gravity;
@@ -375,6 +385,22 @@ Vec2 WalkingPattern::copRef(double t, double& ground_z, int& step, ContactPhase&
   auto onSole = [&](const Foothold& f, double along) {
     return Vec2(f.position.head<2>() + Vec2(std::cos(f.yaw), std::sin(f.yaw)) * (along + mid));
   };
+  // Where the CoP ends its heel-to-toe travel on step j's stance sole: +c, or, when the next step
+  // lifts that foot's heel (toe rotation), onto the toe segment (cop_toe_off ahead of the toe
+  // joint), so that the reference stays inside the support polygon once only the toe carries load.
+  // The heel lifts at toe_off_start of the next double support, while the CoP travels on to the
+  // front foot: it must have passed the toe joint by then, which fixes where it may start.
+  auto copEnd = [&](std::size_t j) {
+    const bool toe_off = j + 1 < steps_.size() && steps_[j + 1].toe_angle != 0.0 &&
+                         steps_[j + 1].target.foot != steps_[j].target.foot;
+    if (!toe_off) return c;
+    const Foothold& rear = stance_before_[j].of(other(steps_[j].target.foot));
+    const Foothold& front = steps_[j].target;
+    const double L = (front.position - rear.position).head<2>().dot(Vec2(std::cos(rear.yaw), std::sin(rear.yaw)));
+    const double st = config_.timing.toe_off_start;
+    const double T = config_.foot.toe_joint + config_.pattern.cop_toe_off - mid;
+    return std::max(c, (T - st * (L - c)) / std::max(1.0 - st, 1e-6));
+  };
   const Stance& s0 = stance_before_.front();
   const Vec2 mid0 = 0.5 * (s0.left.position.head<2>() + s0.right.position.head<2>());
   const double zmid0 = 0.5 * (s0.left.position.z() + s0.right.position.z());
@@ -415,7 +441,7 @@ Vec2 WalkingPattern::copRef(double t, double& ground_z, int& step, ContactPhase&
     zprev = zmid0;
   } else {
     const Foothold& ps = stance_before_[k - 1].of(other(timing_[k - 1].swing));
-    prev = onSole(ps, c);
+    prev = onSole(ps, copEnd(k - 1));
     zprev = ps.position.z();
   }
   if (t < tm.t_liftoff) {
@@ -426,8 +452,41 @@ Vec2 WalkingPattern::copRef(double t, double& ground_z, int& step, ContactPhase&
   phase = tm.swing == Foot::Left ? ContactPhase::RightSupport : ContactPhase::LeftSupport;
   const double s = (t - tm.t_liftoff) / std::max(tm.t_end - tm.t_liftoff, 1e-9);
   ground_z = stance.position.z();
-  return onSole(stance, -c + 2.0 * c * s);
+  return onSole(stance, -c + (c + copEnd(k)) * s);
 }
+
+namespace {
+/// h(x) = 10x³ − 15x⁴ + 6x⁵ on [0, 1] with its first two derivatives (clamped outside).
+void quinticBlend(double x, double& h, double& hd, double& hdd) {
+  if (x <= 0.0 || x >= 1.0) {
+    h = x <= 0.0 ? 0.0 : 1.0;
+    hd = hdd = 0.0;
+    return;
+  }
+  h = x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
+  hd = x * x * (30.0 + x * (-60.0 + 30.0 * x));
+  hdd = x * (60.0 + x * (-180.0 + 120.0 * x));
+}
+
+/// The sole rolled by θ (heel up) about the toe joint axis c (sole frame) of a flat sole with
+/// rotation R: position offset R (I − R_y(θ)) c, its θ-derivatives, and R_y(θ).
+struct Roll {
+  Vec3 offset, d1, d2;
+  Mat3 Ry;
+};
+Roll rollOverToe(const Mat3& R, const Vec3& c, double th) {
+  const double s = std::sin(th), co = std::cos(th);
+  Roll r;
+  r.Ry << co, 0, s, 0, 1, 0, -s, 0, co;
+  Mat3 dR, ddR;
+  dR << -s, 0, co, 0, 0, 0, -co, 0, -s;
+  ddR << -co, 0, -s, 0, 0, 0, s, 0, -co;
+  r.offset = R * (c - r.Ry * c);
+  r.d1 = -(R * (dR * c));
+  r.d2 = -(R * (ddR * c));
+  return r;
+}
+}  // namespace
 
 void WalkingPattern::footAt(double t, Foot f, FootState& out) const {
   t = std::clamp(t, 0.0, duration_);
@@ -447,12 +506,34 @@ void WalkingPattern::footAt(double t, Foot f, FootState& out) const {
       k = m;
     }
   }
+  const Vec3 toe_axis(config_.foot.toe_joint, 0.0, config_.foot.toe_joint_height);
   if (k >= timing_.size() || t < timing_[k].t_liftoff || timing_[k].swing != f) {
     const Stance& s = stance_before_[std::min(k, stance_before_.size() - 1)];
     const Foothold& fh = s.of(f);
     out.position = fh.position;
     out.yaw = fh.yaw;
     out.rotation = tilt(fh.normal.normalized()) * rotZ(fh.yaw);
+    if (k < timing_.size() && timing_[k].swing == f && steps_[k].toe_angle != 0.0) {
+      // Toe rotation at the end of double support: the heel lifts, the toe segment stays flat.
+      const StepTiming& tm = timing_[k];
+      const double th0 = tm.t_begin + config_.timing.toe_off_start * (tm.t_liftoff - tm.t_begin);
+      const double T = std::max(tm.t_liftoff - th0, 1e-6);
+      double h, hd, hdd;
+      quinticBlend((t - th0) / T, h, hd, hdd);
+      const double a = steps_[k].toe_angle;
+      const double th = a * h, thd = a * hd / T, thdd = a * hdd / (T * T);
+      if (th != 0.0 || thd != 0.0) {
+        const Roll r = rollOverToe(out.rotation, toe_axis, th);
+        out.position += r.offset;
+        out.velocity = r.d1 * thd;
+        out.acceleration = r.d2 * thd * thd + r.d1 * thdd;
+        out.angular_velocity = out.rotation.col(1) * thd;
+        out.rotation = out.rotation * r.Ry;
+        out.toe = -th;
+        out.toe_rate = -thd;
+        out.in_contact = true;  // on the toe segment
+      }
+    }
     return;
   }
   const StepTiming& tm = timing_[k];
@@ -475,6 +556,28 @@ void WalkingPattern::footAt(double t, Foot f, FootState& out) const {
   out.rotation = tilt(nrm) * rotZ(out.yaw);
   out.angular_velocity = Vec3(0, 0, dyaw * sgd);
   out.in_contact = false;
+  const double a = steps_[k].toe_angle;
+  if (a != 0.0) {
+    // Pitch back from the toe rotation of lift-off to flat over the first toe_off_return of σ.
+    const double sb = config_.timing.toe_off_return;
+    double h, hd, hdd;
+    quinticBlend(sg / sb, h, hd, hdd);
+    const double th = a * (1.0 - h);
+    const double thd = -a * hd * sgd / sb;
+    const double thdd = -a * (hdd * sgd * sgd / (sb * sb) + hd * sgdd / sb);
+    if (th != 0.0 || thd != 0.0) {
+      const Roll r = rollOverToe(out.rotation, toe_axis, th);
+      const Vec3 wz = out.angular_velocity;
+      const Vec3 vo = r.d1 * thd;
+      out.position += r.offset;
+      out.velocity += vo + wz.cross(r.offset);
+      out.acceleration += r.d2 * thd * thd + r.d1 * thdd + 2.0 * wz.cross(vo) + wz.cross(wz.cross(r.offset));
+      out.angular_velocity += out.rotation.col(1) * thd;
+      out.rotation = out.rotation * r.Ry;
+      out.toe = -th;
+      out.toe_rate = -thd;
+    }
+  }
 }
 
 void WalkingPattern::comAt(double t, Vec3& c, Vec3& v, Vec3& a) const {
@@ -606,7 +709,14 @@ std::vector<Vec2> WalkingPattern::supportPolygon(const PatternSample& s) const {
     fh.foot = which;
     fh.position = f.position;
     fh.yaw = f.yaw;
-    return solePolygon(config_.foot, fh);
+    if (f.toe >= -1e-6) return solePolygon(config_.foot, fh);
+    // Heel lifted: only the toe segment (in front of the toe joint) carries load.
+    FootGeometry toe = config_.foot;
+    const Vec3 axis = f.position + f.rotation * Vec3(config_.foot.toe_joint, 0.0, config_.foot.toe_joint_height);
+    fh.position = axis;
+    toe.heel_length = 0.0;
+    toe.toe_length = config_.foot.toe_length - config_.foot.toe_joint;
+    return solePolygon(toe, fh);
   };
   if (s.phase == ContactPhase::LeftSupport) return sole(s.left, Foot::Left);
   if (s.phase == ContactPhase::RightSupport) return sole(s.right, Foot::Right);

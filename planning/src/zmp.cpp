@@ -1,6 +1,7 @@
 #include "overstep/planning/zmp.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -69,6 +70,10 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
   model::Data dyn(model);
   const int n = static_cast<int>(std::floor(pattern.duration() / dt + 1e-9)) + 1;
   if (opt.record_stride > 0) rep.trace.reserve(static_cast<std::size_t>(n / opt.record_stride + 2));
+  if (opt.record_error) {
+    rep.error.reserve(static_cast<std::size_t>(n));
+    rep.error_dt = dt;
+  }
   PatternSample s, s_prev;
   double err_sum = 0.0;
   rep.min_margin = std::numeric_limits<double>::infinity();
@@ -102,6 +107,7 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
       Eigen::Vector3d zmp;
       ++rep.samples;
       if (!model::zmpFromWrench(wr, s_prev.ground_z, zmp)) {
+        if (opt.record_error) rep.error.emplace_back(0.0, 0.0);
         ++rep.outside;
         rep.min_margin = -std::numeric_limits<double>::infinity();
         rep.t_min_margin = s_prev.t;
@@ -114,6 +120,7 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
         }
         if (m < rep.required_margin) ++rep.outside;
         const double e = (zmp.head<2>() - s_prev.cop_ref).norm();
+        if (opt.record_error) rep.error.push_back(zmp.head<2>() - s_prev.cop_ref);
         rep.max_error = std::max(rep.max_error, e);
         err_sum += e * e;
         rep.max_error_model = std::max(rep.max_error_model, (zmp.head<2>() - s_prev.zmp_model).norm());
@@ -143,6 +150,55 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
                                std::to_string(rep.outside) + " of " + std::to_string(rep.samples) +
                                    " samples with the ZMP closer than the margin to the support polygon edge";
   return rep;
+}
+
+ZmpFeedbackResult generateWithZmpFeedback(const WalkingPatternGenerator& gen, const PatternRequest& request,
+                                          const model::Model& model, const model::TaskSpace& tasks,
+                                          const ZmpFeedbackOptions& opt, const Eigen::VectorXd& q0) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  const auto& pc = gen.config().pattern;
+  const int passes = opt.iterations >= 0 ? opt.iterations : pc.zmp_feedback_iterations;
+  const double gain = opt.gain >= 0.0 ? opt.gain : pc.zmp_feedback_gain;
+  const double pass_dt = opt.dt >= 0.0 ? opt.dt : pc.zmp_feedback_dt;
+  ZmpFeedbackResult res;
+  PatternRequest req = request;
+  res.pattern = gen.generate(req);
+  ZmpCheckOptions po = opt.check;
+  po.record_error = true;
+  po.record_stride = 0;
+  if (pass_dt > 0.0) po.dt = pass_dt;
+  const double h = gen.modelDt();
+  for (int pass = 0; pass < passes; ++pass) {
+    const ZmpReport r = checkZmp(res.pattern, model, tasks, po, q0);
+    res.pass_rms.push_back(r.rms_error);
+    res.pass_max.push_back(r.max_error);
+    res.pass_margin.push_back(r.min_margin);
+    if (r.error.empty() || r.max_error < 1e-3) break;
+    // Error at the model nodes t_i = i h: mean of the IK samples within h/2 of t_i.
+    const std::size_t nodes = static_cast<std::size_t>(std::ceil(res.pattern.duration() / h)) + 1;
+    if (req.zmp_offset.size() < nodes) req.zmp_offset.resize(nodes, Eigen::Vector2d::Zero());
+    std::vector<Eigen::Vector2d> sum(nodes, Eigen::Vector2d::Zero());
+    std::vector<int> cnt(nodes, 0);
+    for (std::size_t j = 0; j < r.error.size(); ++j) {
+      const double t = static_cast<double>(j + 1) * r.error_dt;
+      const auto i = static_cast<std::size_t>(std::lround(t / h));
+      if (i >= nodes) continue;
+      sum[i] += r.error[j];
+      ++cnt[i];
+    }
+    Eigen::Vector2d last = Eigen::Vector2d::Zero();
+    for (std::size_t i = 0; i < nodes; ++i) {
+      const Eigen::Vector2d e = cnt[i] > 0 ? Eigen::Vector2d(sum[i] / cnt[i]) : last;
+      last = e;
+      req.zmp_offset[i] += gain * e;
+    }
+    res.pattern = gen.generate(req);
+    ++res.iterations;
+  }
+  res.report = checkZmp(res.pattern, model, tasks, opt.check, q0);
+  res.time = std::chrono::duration<double>(Clock::now() - t0).count();
+  return res;
 }
 
 }  // namespace overstep::planning

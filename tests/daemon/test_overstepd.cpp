@@ -17,7 +17,7 @@ std::string config(std::uint16_t port, const std::string& level = "info",
                    const std::string& extra = "") {
   return "log:\n  level: " + level + "\n  format: text\nhttp:\n  port: " + std::to_string(port) +
          "\n  limits:\n    idle_timeout: 0.5\nrealtime:\n  mlockall: false\nperception:\n"
-         "  enabled: false\n" + extra;
+         "  enabled: false\nwalking:\n  enabled: false\n" + extra;
 }
 
 // Polls GET path until it answers `status` (bounded); returns the last reply.
@@ -190,7 +190,7 @@ TEST(Overstepd, LifecycleReloadAndCleanStop) {
   d.signal(SIGHUP);
   EXPECT_TRUE(waitForMetric(port, "overstep_config_reloads_total", {{"result", "failure"}}, 1));
   const std::string log = d.err();
-  EXPECT_NE(log.find(file.string() + ":12:1: error: key 'bogus_key': unknown key"),
+  EXPECT_NE(log.find(file.string() + ":14:1: error: key 'bogus_key': unknown key"),
             std::string::npos)
       << log;
   EXPECT_NE(log.find("keeping the running configuration"), std::string::npos);

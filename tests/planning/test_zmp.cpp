@@ -3,6 +3,7 @@
 // polygon with the configured margin.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -26,33 +27,44 @@ ZmpReport runScene(const std::string& name, double goal_x = std::nan("")) {
   PatternRequest pr;
   pr.start = plan.start;
   pr.steps = plan.steps;
-  const auto pattern = gen.generate(pr);
-  const auto rep = checkZmp(pattern, lola().model, lola().tasks);
-  std::printf("[ zmp ] %-18s steps %2zu  min margin %.4f m at %.2f s  ZMP-CoP max %.4f rms %.4f  ZMP-3mass max %.4f  "
-              "task err %.2e (initial %.2e) damped %d\n",
-              name.c_str(), plan.steps.size(), rep.min_margin, rep.t_min_margin, rep.max_error, rep.rms_error,
-              rep.max_error_model, rep.max_task_error, rep.initial_task_error, rep.ik_damped ? 1 : 0);
+  const auto fb = generateWithZmpFeedback(gen, pr, lola().model, lola().tasks);
+  const auto& rep = fb.report;
+  // Margin of the CoP reference itself (what the ZMP tracks): at the ZMP's worst time and overall.
+  double ref_margin_min = 1e9, ref_margin_at = 0.0;
+  for (const auto& smp : fb.pattern.samples()) {
+    const double m = polygonMargin(fb.pattern.supportPolygon(smp), smp.cop_ref);
+    ref_margin_min = std::min(ref_margin_min, m);
+    if (std::abs(smp.t - rep.t_min_margin) < 0.5 * fb.pattern.controlDt()) ref_margin_at = m;
+  }
+  std::printf("[ zmp ] %-18s CoP reference margin min %.4f m, %.4f m at the ZMP's worst time\n", name.c_str(),
+              ref_margin_min, ref_margin_at);
+  EXPECT_GE(ref_margin_min, lolaConfig().pattern.zmp_margin) << name << ": the CoP reference leaves the support polygon";
+  EXPECT_GE(fb.iterations, 1) << name;
+  if (!fb.pass_rms.empty())
+    std::printf("[ zmp ] %-18s without feedback: min margin %.4f m  ZMP-CoP max %.4f rms %.4f\n", name.c_str(),
+                fb.pass_margin.front(), fb.pass_max.front(), fb.pass_rms.front());
+  std::printf("[ zmp ] %-18s steps %2zu  feedback passes %d  min margin %.4f m at %.2f s  ZMP-CoP max %.4f rms %.4f  "
+              "ZMP-3mass max %.4f  task err %.2e (initial %.2e) damped %d  %.0f ms\n",
+              name.c_str(), plan.steps.size(), fb.iterations, rep.min_margin, rep.t_min_margin, rep.max_error,
+              rep.rms_error, rep.max_error_model, rep.max_task_error, rep.initial_task_error, rep.ik_damped ? 1 : 0,
+              fb.time * 1e3);
   return rep;
 }
 
+/// With the multi-body ZMP feedback (generateWithZmpFeedback) the full robot's ZMP tracks the CoP
+/// reference to a few millimetres and stays inside the support polygon with the configured margin
+/// (pattern.zmp_margin) on every scene, steps up and down included (measured: 1.6-1.9 cm).
 void expectFeasible(const ZmpReport& r, const std::string& name) {
   EXPECT_TRUE(r.feasible) << name << ": " << r.message;
   EXPECT_GE(r.min_margin, lolaConfig().pattern.zmp_margin) << name;
   EXPECT_GT(r.samples, 1000) << name;
   EXPECT_LT(r.initial_task_error, 1e-6) << name;
   EXPECT_LT(r.max_task_error, 1e-3) << name;  // the IK tracks w_id
-  EXPECT_LT(r.rms_error, 0.03) << name;
-}
-
-/// Known gap (steps up and down onto boards and stairs): the multi-body ZMP stays within 1 cm of
-/// the support polygon but not yet 1 cm inside it; the three-mass model misses about 0.13 m of the
-/// full robot's ZMP at the height changes. Asserted as measured so a regression still fails.
-void expectNearlyFeasible(const ZmpReport& r, const std::string& name) {
-  EXPECT_GE(r.min_margin, -0.01) << name << ": " << r.message;
-  EXPECT_GT(r.samples, 1000) << name;
-  EXPECT_LT(r.initial_task_error, 1e-6) << name;
-  EXPECT_LT(r.max_task_error, 1e-3) << name;
-  EXPECT_LT(r.rms_error, 0.03) << name;
+  EXPECT_LT(r.rms_error, 0.005) << name;      // measured 1.7-2.0 mm (3.4-4.0 cm without the feedback)
+  // measured 3.1-3.5 cm (12-23 cm without the feedback): a short transient when the rear heel
+  // lifts in mid double support (timing.toe_off_start); 1.4-1.5 cm with the heel lifted from the
+  // start of double support, which puts the stance ankles of steps down at their limit.
+  EXPECT_LT(r.max_error, 0.04) << name;
 }
 
 }  // namespace
@@ -66,11 +78,11 @@ TEST(Zmp, PolygonMargin) {
 }
 
 TEST(Zmp, StraightWalkFiveMetres) { expectFeasible(runScene("flat_floor", 5.0), "flat_floor"); }
-TEST(Zmp, StepSequence) { expectNearlyFeasible(runScene("step_sequence"), "step_sequence"); }
+TEST(Zmp, StepSequence) { expectFeasible(runScene("step_sequence"), "step_sequence"); }
 TEST(Zmp, ComplexObstacle) { expectFeasible(runScene("complex_obstacle"), "complex_obstacle"); }
 TEST(Zmp, Platform) { expectFeasible(runScene("platform"), "platform"); }
 TEST(Zmp, ClutteredCourse) { expectFeasible(runScene("cluttered_course"), "cluttered_course"); }
-TEST(Zmp, Stairs) { expectNearlyFeasible(runScene("stairs"), "stairs"); }
+TEST(Zmp, Stairs) { expectFeasible(runScene("stairs"), "stairs"); }
 
 TEST(Zmp, DetectsInfeasiblePattern) {
   // The same step with an absurdly short step time: the ZMP leaves the support polygon.
@@ -92,3 +104,4 @@ TEST(Zmp, DetectsInfeasiblePattern) {
   EXPECT_GT(rep.outside, 0);
   EXPECT_LT(rep.min_margin, c.pattern.zmp_margin);
 }
+

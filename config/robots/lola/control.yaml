@@ -30,7 +30,9 @@ costs:
 evaluation:
   integration_multiple: 6    # paper: 6x the control cycle
   min_joint_margin: 0.005
-  max_velocity_ratio: 1.0
+  max_velocity_ratio: 0.97   # margin: the 1 kHz execution differs slightly from the 6 ms evaluation
   max_task_error: 0.005
   max_rca_offset: 0.02
   max_attempts: 6
+  t_step_increment: 0.1      # [s] re-initialisation after velocity problems: a slower step
+  t_step_max: 1.5            # [s] (the planner chooses 0.7–1.2 s; re-initialisation may slow a hard step further)

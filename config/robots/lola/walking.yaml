@@ -11,6 +11,7 @@ foot:
   width: 0.13            # [m]
   height: 0.06           # height of the default foot volume (used only without a collision model) [m]
   toe_joint: 0.12        # sole centre to the toe joint axis [m]
+  toe_joint_height: 0.015  # toe joint axis above the sole [m] (lola.urdf)
 step_limits:
   max_forward: 0.42      # [m] swing-foot target ahead of the stance foot (Lola: 0.3-0.4 m steps)
   max_backward: 0.20     # [m]
@@ -31,6 +32,7 @@ foothold:
   step_over_margin: 0.05       # [m] clearance over a stepped-over obstacle
   step_over_max_height: 0.22   # [m] highest obstacle stepped over
   step_over_max_depth: 0.30    # [m] deepest obstacle (along the step) stepped over
+  step_over_approach: 0.0      # [m] room from the rear toe / the landing heel to a stepped-over obstacle (0.1 helps the swing but the cluttered plan no longer fits 50 ms)
   swing_corridor_margin: 0.02  # [m]
   body_height: 1.85            # [m] obstacles starting higher than this never block a step
 planner:
@@ -59,6 +61,11 @@ timing:
   double_support: 0.2     # fraction of each step
   difficulty_time: 1.5    # [s/m] extra time per metre of extra swing height or height change
   step_over_time: 0.2     # [s]
+  toe_off_angle: 0.0      # [rad] toe rotation (heel lift) before lift-off of a normal step
+  toe_off_angle_height: 0.35  # [rad] ... of a step up or down (the rear ankle would reach its limit)
+  toe_off_distance: 0.35  # [m] a rear foot this far behind the stance foot lifts its heel as well
+  toe_off_start: 0.4      # fraction of double support after which the heel lifts
+  toe_off_return: 0.8     # swing-path fraction by which the swing foot is flat again
   initial_shift: 0.8      # [s]
   final_settle: 1.0       # [s]
 pattern:
@@ -72,8 +79,12 @@ pattern:
   total_mass: 60.0        # [kg]
   leg_mass: 7.0           # [kg] shank + foot + half thigh (lola.urdf)
   leg_mass_height: 0.25   # [m]
-  three_mass_iterations: 2
+  three_mass_iterations: 3
   cop_forward: 0.02       # [m]
+  cop_toe_off: 0.02       # [m] before a step with toe rotation the CoP travels this far past the stance foot's toe joint
   lateral_swing: 0.01     # [m] dy
   zmp_margin: 0.01        # [m]
   ik_drift_gain: 50.0     # [1/s]
+  zmp_feedback_iterations: 2  # multi-body ZMP feedback passes (IK + RNEA along the pattern, error fed back into the three-mass target)
+  zmp_feedback_gain: 1.0
+  zmp_feedback_dt: 0.005  # [s] IK step of the feedback passes (the final check runs at the control rate); 0: the control period

@@ -22,6 +22,7 @@ class SelfCollisionDistances final : public DistanceSet {
   int capacity() const noexcept override { return cmodel_->npairs(); }
   int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) override;
   std::unique_ptr<DistanceSet> clone() const override;
+  void shareKinematics(const model::Data* kinematics) noexcept override { shared_ = kinematics; }
   const model::CollisionData& collisionData() const noexcept { return cdata_; }
 
  private:
@@ -29,6 +30,7 @@ class SelfCollisionDistances final : public DistanceSet {
   const model::CollisionModel* cmodel_;
   model::Data data_;
   model::CollisionData cdata_;
+  const model::Data* shared_ = nullptr;
 };
 
 /// Robot parts against the obstacles of a CollisionWorld (pairs closer than the cutoff, at most
@@ -43,6 +45,7 @@ class ObstacleDistances final : public DistanceSet {
   int capacity() const noexcept override { return capacity_; }
   int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) override;
   std::unique_ptr<DistanceSet> clone() const override;
+  void shareKinematics(const model::Data* kinematics) noexcept override { shared_ = kinematics; }
   const model::CollisionData& collisionData() const noexcept { return cdata_; }
 
  private:
@@ -52,6 +55,7 @@ class ObstacleDistances final : public DistanceSet {
   int capacity_;
   model::Data data_;
   model::CollisionData cdata_;
+  const model::Data* shared_ = nullptr;
 };
 
 /// Adds the self-collision and obstacle terms of a CostConfig (weights > 0) to `set`. `world` may

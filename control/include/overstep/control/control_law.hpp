@@ -20,7 +20,8 @@
 //
 // A ControlLaw owns the kinematics workspace (model::Data, model::TaskData) of one thread; it
 // keeps references to the Model and TaskSpace, which must outlive it. After construction no call
-// allocates. Call order per evaluation: update(q) → setTaskReference(...) or setTaskVelocity(...)
+// allocates (J# and N are formed lazily, on first use after update(), into preallocated storage).
+// Call order per evaluation: update(q) → setTaskReference(...) or setTaskVelocity(...)
 // → velocity / velocityDerivative / velocityAdjoint.
 #include <Eigen/Core>
 
@@ -56,8 +57,10 @@ class ControlLaw {
   /// ẇ_cmd given directly (no drift compensation; e is set to 0). ctrl's RCA uses this.
   const Eigen::VectorXd& setTaskVelocity(const CVecRef& wdot_cmd);
 
-  /// q̇ = J# ẇ_cmd + α N u.
+  /// q̇ = J# ẇ_cmd + α N u (from the Cholesky factor of J Jᵀ; does not form J# or N).
   void velocity(const CVecRef& u, VecRef qdot);
+  /// out = N v (= Nᵀ v, N is symmetric) from the factor, without forming N. out must not alias v.
+  void nullspace(const CVecRef& v, VecRef out);
   /// q̇ and ∂q̇/∂q (nq × nq) at fixed u, ẇ_d, w_d (drift term included when K_w > 0).
   void velocityDerivative(const CVecRef& u, VecRef qdot, MatRef df_dq);
   /// q̇ and g = (∂q̇/∂q)ᵀ λ without forming ∂q̇/∂q.
@@ -65,14 +68,25 @@ class ControlLaw {
   /// ∂q̇/∂u = α N.
   void inputJacobian(MatRef df_du) const;
   /// ∂q̇/∂ẇ_cmd = J#  (ẇ_cmd depends on ẇ_d with identity and on w_d with K_w).
-  const Eigen::MatrixXd& taskVelocityJacobian() const noexcept { return td_.Jpinv; }
+  const Eigen::MatrixXd& taskVelocityJacobian() const noexcept {
+    ensureProjector();
+    return td_.Jpinv;
+  }
 
   /// Local control (eq. 4): u = −(∂L_pos/∂q)ᵀ of the position terms of `costs` at q. Returns L_pos.
   double localInput(CostSet& costs, const CVecRef& q, VecRef u) const;
 
   const Eigen::MatrixXd& J() const noexcept { return td_.J; }
-  const Eigen::MatrixXd& Jpinv() const noexcept { return td_.Jpinv; }
-  const Eigen::MatrixXd& N() const noexcept { return td_.N; }
+  /// J# and N are formed on the first call after update() (O(m nq²)); velocity() and nullspace()
+  /// never need them.
+  const Eigen::MatrixXd& Jpinv() const noexcept {
+    ensureProjector();
+    return td_.Jpinv;
+  }
+  const Eigen::MatrixXd& N() const noexcept {
+    ensureProjector();
+    return td_.N;
+  }
   const model::PseudoinverseInfo& pseudoinverseInfo() const noexcept { return td_.info; }
   const model::TaskValue& taskValue() const noexcept { return value_; }
   const Eigen::VectorXd& taskError() const noexcept { return e_; }
@@ -84,8 +98,13 @@ class ControlLaw {
   const model::Model* model_;
   const model::TaskSpace* tasks_;
   ControlLawOptions opt_;
+  /// Forms td_.Jpinv and td_.N from the factor if update() has not done so yet (no allocation).
+  void ensureProjector() const noexcept;
+
   model::Data data_;
-  model::TaskData td_;
+  /// mutable: J# and N are a cache completed lazily by the const accessors (one thread per law).
+  mutable model::TaskData td_;
+  mutable bool projector_ready_ = false;
   model::TaskValue value_;
   Eigen::VectorXd e_, wdot_cmd_, tm_, tn_;
   double drift_active_ = 0.0;  ///< K_w when the reference came with a position, else 0

@@ -27,6 +27,10 @@ namespace YAML {
 class Node;
 }
 
+namespace overstep::model {
+struct Data;
+}
+
 namespace overstep::control {
 
 using VecRef = Eigen::Ref<Eigen::VectorXd>;
@@ -140,9 +144,16 @@ class DistanceSet {
   /// Upper bound of the pairs evaluate() may report (fixed after setup).
   virtual int capacity() const noexcept = 0;
   /// Evaluates the pairs at q. Pairs farther than `cutoff` may be skipped (their cost is zero).
-  /// Writes d(k) and grad.row(k) = ∂d_k/∂q for k < returned count ≤ capacity(). No allocation.
+  /// Writes d(k) and grad.row(k) = ∂d_k/∂q for k < returned count ≤ capacity(); grad.row(k) may be
+  /// left unwritten for a reported pair with d(k) ≥ cutoff (its gradient is never needed).
+  /// No allocation.
   virtual int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) = 0;
   virtual std::unique_ptr<DistanceSet> clone() const = 0;
+  /// Offers kinematics of the same model computed elsewhere (e.g. the control law's, at q_M): an
+  /// evaluate() at exactly kinematics->q may reuse its link poses and joint axes instead of running
+  /// forwardKinematics itself. nullptr withdraws the offer. The caller keeps `kinematics` alive and
+  /// unchanged while offered; clone() does not copy the offer. Default: ignored.
+  virtual void shareKinematics(const model::Data* kinematics) noexcept { (void)kinematics; }
 };
 
 /// Collision cost: Σ_k φ(d_k; d_act) over a DistanceSet with activation distance d_act (m): zero for
@@ -156,6 +167,8 @@ class CollisionCost final : public CostTerm {
   double activationDistance() const noexcept { return d_act_; }
   /// Smallest distance found by the last value()/gradient() call (+inf when none was reported).
   double lastMinDistance() const noexcept { return last_min_; }
+  /// DistanceSet::shareKinematics of the distance set.
+  void shareKinematics(const model::Data* kinematics) noexcept { set_->shareKinematics(kinematics); }
   double value(const CVecRef& q, const CVecRef& qdot) override;
   double gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot) override;
   std::unique_ptr<CostTerm> clone() const override;

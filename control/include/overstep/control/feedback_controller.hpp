@@ -143,6 +143,7 @@ class FeedbackController {
   std::vector<std::string> term_names_;
   std::vector<char> is_rca_term_, is_position_term_;
   int self_term_ = -1, obstacle_term_ = -1, joint_limit_term_ = -1;
+  std::vector<CollisionCost*> collision_terms_;  ///< terms of costs_ offered law_'s kinematics in step()
   std::vector<int> position_rows_, orientation_rows_, joint_rows_;
 
   Eigen::VectorXd q_, qdot_, u_, g_pos_, g_rca_, gi_, gv_, zero_nq_, wdot_, qdot0_, gang_, nd_, u_ang_, g_jl_, ang_mask_;

@@ -123,8 +123,12 @@ void updateCollisionGeometry(const CollisionModel& cmodel, const Model& model, c
 
 /// Distances of every self pair (needs updateCollisionGeometry); with gradients also
 /// cdata.self_gradient. Returns the minimum distance. No allocation.
+/// `gradient_cutoff`: gradient rows are computed only for pairs closer than it; the rows of the
+/// other pairs are not written (they keep stale values). The collision cost passes its activation
+/// distance, beyond which a pair's gradient is never read.
 double computeSelfDistances(const CollisionModel& cmodel, const Model& model, const Data& data,
-                            CollisionData& cdata, bool gradients = true);
+                            CollisionData& cdata, bool gradients = true,
+                            double gradient_cutoff = std::numeric_limits<double>::infinity());
 
 /// Distances from every robot part to every obstacle part of `world` closer than `activation`
 /// (needs updateCollisionGeometry); with gradients cdata.world_gradient. Returns the number of
@@ -132,6 +136,13 @@ double computeSelfDistances(const CollisionModel& cmodel, const Model& model, co
 int computeWorldDistances(const CollisionModel& cmodel, const Model& model, const Data& data,
                           const CollisionWorld& world, double activation, CollisionData& cdata,
                           bool gradients = true);
+
+/// Gradient row d(distance)/dq (1 x nq) of one robot–world distance of computeWorldDistances
+/// (the row it writes into cdata.world_gradient with gradients = true), for callers that keep the
+/// rows elsewhere: computeWorldDistances(..., gradients = false) and then this for the rows needed.
+void worldDistanceGradient(const CollisionModel& cmodel, const Model& model, const Data& data,
+                           const RobotWorldDistance& hit,
+                           Eigen::Ref<Eigen::RowVectorXd, 0, Eigen::InnerStride<>> out);
 
 /// Gradient d(distance)/dq of one distance between a point-pair on links link_a (w_a) and link_b
 /// (w_b) with normal n; link_b < 0 means a static world point. Forms both point Jacobians with

@@ -32,7 +32,9 @@ Vector6 centroidalMomentum(const Model& model, Data& data, const Eigen::Ref<cons
 /// Centroidal momentum matrix A (6 x nq): h = A(q) v, rows linear momentum then angular momentum
 /// about the CoM (world axes). The linear rows equal totalMass * comJacobian. Needs
 /// forwardKinematics; computes CoM and composite inertias itself (data.subtree_*).
-void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A);
+/// `com_current`: centerOfMass has already run after the last forwardKinematics (e.g. through
+/// taskJacobian), so data.com / link_com / subtree_* are reused instead of recomputed.
+void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A, bool com_current = false);
 
 /// Inverse dynamics by recursive Newton-Euler: tau = M(q) a + C(q, v) v + g(q) for gravity
 /// `gravity` (world). With a floating base the first six entries are the generalized forces of

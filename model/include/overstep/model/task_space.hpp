@@ -104,7 +104,7 @@ struct TaskData {
   MatX J;       ///< m x nq task Jacobian
   MatX Jpinv;   ///< nq x m pseudoinverse
   MatX N;       ///< nq x nq nullspace projector
-  MatX G;       ///< m x m: J J^T + lambda^2 I
+  MatX G;       ///< m x m: J J^T + lambda^2 I, lower triangle only (the upper part is zero)
   Eigen::LLT<MatX> llt;       ///< factor of G
   Eigen::SelfAdjointEigenSolver<MatX> eig;  ///< for DampingOptions::exact_eigenvalue
   PseudoinverseInfo info;
@@ -121,6 +121,7 @@ struct TaskData {
   VecX tm2;      ///< m
   VecX tn;       ///< nq
   VecX tn2;      ///< nq
+  VecX ym;       ///< m, scratch of nullspaceTimes / pseudoinverseTimes
 };
 
 /// Stack the task Jacobian into td.J. Needs forwardKinematics; always runs centerOfMass (so the
@@ -128,8 +129,9 @@ struct TaskData {
 void taskJacobian(const Model& model, Data& data, const TaskSpace& tasks, TaskData& td);
 
 /// Current task values (size tasks.taskCount(); resized only if the size differs). Needs
-/// forwardKinematics; computes the CoM if needed.
-void taskValue(const Model& model, Data& data, const TaskSpace& tasks, TaskValue& value);
+/// forwardKinematics; computes the CoM if needed (`com_current`: centerOfMass, e.g. through
+/// taskJacobian, has already run after the last forwardKinematics, so data.com is used as is).
+void taskValue(const Model& model, Data& data, const TaskSpace& tasks, TaskValue& value, bool com_current = false);
 
 /// e (m) = desired - actual, row by row: position differences (masked rows), orientation error
 /// log3(R_desired * R_actual^T) (world axes, so that w_dot + K e compensates drift), joint
@@ -138,7 +140,25 @@ void taskError(const TaskSpace& tasks, const TaskValue& desired, const TaskValue
                Eigen::Ref<VecX> e);
 
 /// td.Jpinv = J^T (J J^T + lambda^2 I)^-1 from td.J by Cholesky, lambda per DampingOptions.
+/// (= factorizeTask + the solve for td.Jpinv.)
 const PseudoinverseInfo& pseudoinverse(TaskData& td, const DampingOptions& options = {});
+
+/// The first half of pseudoinverse(): G = J J^T (+ lambda^2 I), its Cholesky factor td.llt and
+/// td.info, without forming td.Jpinv or td.N. Enough for the products below, which cost O(m nq)
+/// each instead of the O(m nq^2) of forming J# and N.
+const PseudoinverseInfo& factorizeTask(TaskData& td, const DampingOptions& options = {});
+
+/// out = N v = v - J^T G^-1 J v (after factorizeTask or pseudoinverse; out = v when td.info.ok is
+/// false, as N = I then). out may not alias v. N is symmetric, so this is also N^T v.
+void nullspaceTimes(TaskData& td, const Eigen::Ref<const VecX>& v, Eigen::Ref<VecX> out);
+
+/// out = J# w = J^T G^-1 w (after factorizeTask or pseudoinverse; 0 when td.info.ok is false).
+void pseudoinverseTimes(TaskData& td, const Eigen::Ref<const VecX>& w, Eigen::Ref<VecX> out);
+
+/// out = J# w + alpha N u = J^T G^-1 (w - alpha J u) + alpha u, the velocity field from the
+/// factor alone (after factorizeTask or pseudoinverse). out may not alias u.
+void velocityFieldFactored(TaskData& td, const Eigen::Ref<const VecX>& w, const Eigen::Ref<const VecX>& u,
+                           double alpha, Eigen::Ref<VecX> out);
 
 /// td.N = I - td.Jpinv * td.J (after pseudoinverse).
 void nullspaceProjector(TaskData& td);
@@ -147,6 +167,16 @@ void nullspaceProjector(TaskData& td);
 const PseudoinverseInfo& computeTaskKinematics(const Model& model, Data& data,
                                                const TaskSpace& tasks, TaskData& td,
                                                const DampingOptions& options = {});
+
+/// taskJacobian + factorizeTask: the task kinematics without td.Jpinv and td.N (complete them
+/// later with completePseudoinverse when they are needed explicitly).
+const PseudoinverseInfo& computeTaskFactorization(const Model& model, Data& data,
+                                                  const TaskSpace& tasks, TaskData& td,
+                                                  const DampingOptions& options = {});
+
+/// td.Jpinv and td.N from the factor of factorizeTask (J# = 0 and N = I when td.info.ok is false):
+/// computeTaskFactorization + completePseudoinverse == computeTaskKinematics.
+void completePseudoinverse(TaskData& td);
 
 /// d(J(q) y)/dq (m x nq) for a fixed y in R^nq. Needs forwardKinematics and centerOfMass (e.g.
 /// via taskJacobian / computeTaskKinematics) for this q.

@@ -165,6 +165,10 @@ class FootstepPlanner {
   StepParameters makeStep(const Foothold& stance, const Foothold& from, const Foothold& target,
                           const SwingCheck& swing) const;
 
+  /// Highest step surface under the swing corridor from `from` to `to` between a_lo and a_hi
+  /// metres along the step (foot centre travel; the sole's extent is added); -inf when none.
+  double terrainTop(const Foothold& from, const Foothold& to, double a_lo, double a_hi) const;
+
   const WalkingConfig& config() const { return config_; }
   const std::vector<model::Ssv>& footSsvs() const { return foot_ssvs_; }
   const std::vector<model::StepSurface>& surfaces() const { return surfaces_; }

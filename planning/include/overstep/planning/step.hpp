@@ -29,8 +29,10 @@ struct Foothold {
 
 /// A supporting point of the swing-foot trajectory (one entry of p_SF), in the step's own frame:
 /// `progress` along the straight line from lift-off to touch-down (0..1), a lateral offset as a
-/// multiple of dy (outward positive), and a height as a multiple of dz_step above the higher of
-/// the two footholds. `phase` (0..1) is the swing-path parameter sigma at which it is passed;
+/// multiple of dy (outward positive), and a height as a multiple of dz_step above a base height.
+/// The base is the lower foothold's height plus `rise` times the height difference of the two
+/// footholds (rise 1: the higher foothold; stepping up, early points have rise < 1 so that the
+/// foot does not climb to the final height while it is still behind the body). `phase` (0..1) is the swing-path parameter sigma at which it is passed;
 /// sigma(t) runs from 0 to 1 over single support as a quintic with zero velocity and acceleration
 /// at both ends, so lift-off and touch-down are smooth to acceleration level (paper §4.2.2).
 struct SwingPoint {
@@ -38,6 +40,7 @@ struct SwingPoint {
   double progress = 0.5;
   double lateral = 1.0;
   double height = 1.0;
+  double rise = 1.0;
 };
 
 /// Why a step is what it is (for reports, drawings and the kinematic evaluation).
@@ -53,6 +56,9 @@ struct StepParameters {
   double dy = 0.01;               ///< lateral swing amplitude, outward [m]
   double h_cog = 0.88;            ///< CoM height above the footholds at the end of the step [m]
   std::vector<SwingPoint> p_sf;   ///< swing-foot supporting points (at least one)
+  /// Toe rotation: the swing foot rolls over its toe joint by this angle (heel up) at the end of
+  /// double support and pitches back flat during the first part of the swing [rad]; 0: flat.
+  double toe_angle = 0.0;
   StepKind kind = StepKind::Normal;
   std::int64_t obstacle_id = -1;  ///< obstacle stepped over, -1 when none
 };

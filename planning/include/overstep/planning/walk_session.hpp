@@ -62,6 +62,8 @@ struct WalkReport {
   PlannerStats planner;
   double planning_time = 0.0, evaluation_time = 0.0, execution_wall_time = 0.0;
   double duration = 0.0;             ///< pattern duration [s]
+  double zmp_feedback_time = 0.0;    ///< [s] multi-body ZMP feedback of the final pattern
+  double pattern_min_zmp_margin = INFINITY;  ///< [m] that pattern's multi-body ZMP (IK model) margin
   std::vector<std::string> term_names;
   std::vector<std::string> joint_names;  ///< model joint names (index = StepMetrics::min_margin_joint)
   std::vector<WalkStepReport> steps; ///< initial shift, steps..., settling

@@ -15,6 +15,7 @@ struct FootGeometry {
   double width = 0.13;         ///< sole width [m]
   double height = 0.06;        ///< height of the foot's collision volume above the sole [m]
   double toe_joint = 0.12;     ///< sole centre to the toe joint axis (toe segment in front) [m]
+  double toe_joint_height = 0.015;  ///< height of the toe joint axis above the sole [m]
   double length() const { return toe_length + heel_length; }
 };
 
@@ -43,6 +44,9 @@ struct FootholdConfig {
   double step_over_margin = 0.05;      ///< clearance over a stepped-over obstacle [m]
   double step_over_max_height = 0.22;  ///< highest obstacle (above the footholds) stepped over [m]
   double step_over_max_depth = 0.30;   ///< deepest obstacle (along the step) stepped over [m]
+  /// Room between the rear foot's toe (heel of the landing foot) and a stepped-over obstacle, so
+  /// that the swing foot can rise on an arc instead of straight up behind the body [m].
+  double step_over_approach = 0.10;
   double swing_corridor_margin = 0.02; ///< lateral growth of the swing corridor [m]
   double body_height = 1.85;           ///< obstacles whose bottom is higher than this above the
                                        ///< footholds never block a step [m]
@@ -78,6 +82,11 @@ struct TimingConfig {
   double double_support = 0.2;    ///< double-support fraction of each step
   double difficulty_time = 1.5;   ///< extra step time per metre of dz_step above the normal one [s/m]
   double step_over_time = 0.2;    ///< extra time for a step over an obstacle [s]
+  double toe_off_angle = 0.0;     ///< toe rotation (heel lift) before a normal step's lift-off [rad]
+  double toe_off_angle_height = 0.35;  ///< toe rotation of steps up or down [rad]
+  double toe_off_distance = 0.35; ///< a rear foot this far behind the stance foot lifts its heel too [m]
+  double toe_off_start = 0.3;     ///< fraction of double support after which the heel lifts
+  double toe_off_return = 0.5;    ///< swing-path fraction by which the foot is flat again
   double initial_shift = 0.8;     ///< duration of the initial weight shift before the first step [s]
   double final_settle = 1.0;      ///< duration of the final settling after the last step [s]
 };
@@ -96,9 +105,19 @@ struct PatternConfig {
   double leg_mass_height = 0.25;  ///< height of a leg's mass above its sole [m]
   int three_mass_iterations = 2;  ///< dynamics-filter passes correcting for the leg masses
   double cop_forward = 0.02;      ///< CoP travel along the stance sole during single support [m]
+  /// Before a step with toe rotation the CoP travels onto the stance sole's toe segment, this far
+  /// ahead of the toe joint [m]
+  double cop_toe_off = 0.02;
   double lateral_swing = 0.01;    ///< default lateral swing dy (outward) [m]
   double zmp_margin = 0.01;       ///< multi-body ZMP must stay this far inside the support polygon [m]
   double ik_drift_gain = 50.0;    ///< K_w of the IK run along the pattern for the ZMP check [1/s]
+  /// Multi-body ZMP feedback passes (generateWithZmpFeedback): each runs the IK + RNEA along the
+  /// pattern and shifts the three-mass model's target by the full robot's ZMP error; 0: none.
+  int zmp_feedback_iterations = 2;
+  double zmp_feedback_gain = 1.0;  ///< fraction of the measured ZMP error fed back per pass
+  /// IK step of the feedback passes [s] (<= 0: the control period); the final check runs at the
+  /// control period.
+  double zmp_feedback_dt = 0.0;
 };
 
 struct WalkingConfig {

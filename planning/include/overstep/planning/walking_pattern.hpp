@@ -4,7 +4,9 @@
 //  - swing feet: natural cubic splines through the supporting points p_SF, composed with a
 //    quintic time scaling sigma(t) so that lift-off and touch-down are smooth to acceleration
 //    level; the swing height follows dz_step, the lateral swing dy; foot yaw interpolated along
-//    sigma, roll/pitch following the surface normals; toes kept flat (toe rotation 0);
+//    sigma, roll/pitch following the surface normals; toe rotation: before lift-off the swing
+//    foot rolls over its toe joint by the step's toe_angle (heel up, toe segment flat, toe joint
+//    task −angle) and pitches back flat during the first toe_off_return of sigma;
 //  - vertical CoM: piecewise 5th-order polynomials from each step's start height to its end
 //    height H_cog above the footholds;
 //  - horizontal CoM: LIPM preview control (Kajita et al. 2003) over a horizon of three steps on
@@ -12,6 +14,9 @@
 //    between the soles in double support), corrected for the legs by the three-mass model
 //    (trunk + two legs moving with the feet, after Buschmann): a dynamics filter re-runs the
 //    preview on the reference minus the three-mass ZMP error until the model's ZMP follows it;
+//    generateWithZmpFeedback (zmp.hpp) corrects the model by the full robot's measured ZMP
+//    (PatternRequest::zmp_offset). Before a step with toe rotation the CoP reference travels onto
+//    the stance sole's toe segment (pattern.cop_toe_off), which alone carries load once the heel lifts;
 //  - upright torso, heading the mean of the feet.
 // Generation allocates (once per plan); evaluation at a time t does not.
 #include <Eigen/Core>
@@ -71,6 +76,11 @@ struct PatternRequest {
   std::vector<StepParameters> steps;
   /// Initial CoM; NaN (default): above the feet midpoint at the first step's H_cog.
   Eigen::Vector3d initial_com = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// Multi-body correction of the simplified model (see generateWithZmpFeedback in zmp.hpp): the
+  /// measured offset of the full robot's ZMP from the three-mass model's ZMP at the model nodes
+  /// t = i * model_dt. The dynamics filter makes the model's ZMP follow cop_ref - zmp_offset, so
+  /// that the full robot's ZMP follows cop_ref. Empty (default): none; shorter: zero beyond.
+  std::vector<Eigen::Vector2d> zmp_offset;
 };
 
 /// Statistics of a generated pattern.
@@ -78,7 +88,9 @@ struct PatternStats {
   double duration = 0.0;
   double generation_time = 0.0;  ///< [s]
   int filter_iterations = 0;
-  double model_zmp_error_max = 0.0;  ///< max |three-mass ZMP - CoP reference| [m]
+  /// max |three-mass ZMP - its target| [m]; the target is the CoP reference minus the request's
+  /// zmp_offset (the CoP reference itself without one)
+  double model_zmp_error_max = 0.0;
   double model_zmp_error_rms = 0.0;
   double max_swing_height = 0.0;     ///< max swing height above the higher foothold [m]
 };
@@ -106,6 +118,7 @@ class WalkingPattern {
 
   double duration() const { return duration_; }
   double controlDt() const { return control_dt_; }
+  double modelDt() const { return model_dt_; }  ///< period of the CoM model nodes [s]
   const std::vector<PatternSample>& samples() const { return samples_; }
   const std::vector<StepTiming>& timing() const { return timing_; }
   const std::vector<StepParameters>& steps() const { return steps_; }
@@ -186,6 +199,7 @@ class WalkingPatternGenerator {
   const Eigen::RowVector3d& feedbackGain() const { return K_; }
   const std::vector<double>& previewGains() const { return f_; }
   int previewLength() const { return static_cast<int>(f_.size()); }
+  double modelDt() const { return dt_; }  ///< preview-control step (a multiple of the control period)
 
  private:
   void runPreview(const std::vector<double>& ref, double x0, double v0, std::vector<Eigen::Vector3d>& state,

@@ -22,6 +22,7 @@ struct ZmpCheckOptions {
   double drift_gain = -1.0;   ///< K_w of the IK [1/s]; < 0: the config's pattern.ik_drift_gain
   int initial_iterations = 100;  ///< Newton iterations placing the robot on w_id(0)
   int record_stride = 10;     ///< keep every n-th sample in the report (for plots); 0: none
+  bool record_error = false;  ///< fill ZmpReport::error (every sample)
   PatternTaskNames task_names;
 };
 
@@ -50,6 +51,9 @@ struct ZmpReport {
   int outside = 0;                ///< samples with margin < required margin
   bool ik_damped = false;         ///< the pseudoinverse needed damping somewhere
   std::vector<ZmpSample> trace;   ///< every record_stride-th sample
+  /// With record_error: ZMP - CoP reference at t = (i + 1) * error_dt (zero where there is no ZMP).
+  std::vector<Eigen::Vector2d> error;
+  double error_dt = 0.0;
   Eigen::VectorXd q_final;        ///< configuration at the end
 };
 
@@ -61,5 +65,30 @@ double polygonMargin(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vect
 /// tasks or sizes mismatch.
 ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, const model::TaskSpace& tasks,
                    const ZmpCheckOptions& options = {}, const Eigen::VectorXd& q0 = Eigen::VectorXd());
+
+struct ZmpFeedbackOptions {
+  int iterations = -1;   ///< feedback passes; < 0: the config's pattern.zmp_feedback_iterations
+  double gain = -1.0;    ///< < 0: pattern.zmp_feedback_gain
+  double dt = -1.0;      ///< IK step of the feedback passes; < 0: pattern.zmp_feedback_dt
+  ZmpCheckOptions check;  ///< options of the final check (and, but for dt, of the passes)
+};
+
+struct ZmpFeedbackResult {
+  WalkingPattern pattern;
+  ZmpReport report;      ///< the final check, at check.dt
+  int iterations = 0;    ///< feedback passes run
+  std::vector<double> pass_rms, pass_max, pass_margin;  ///< ZMP - CoP reference and margin before each pass
+  double time = 0.0;     ///< wall time of everything [s]
+};
+
+/// Walking pattern whose full-robot ZMP follows the CoP reference (Buschmann's multi-body
+/// correction of the simplified model): generates the pattern, measures the multi-body ZMP along
+/// it (checkZmp), adds the error ZMP - CoP reference to the request's zmp_offset (the three-mass
+/// model's target becomes the reference minus the offset) and regenerates, `iterations` times,
+/// then checks the final pattern. Stops early when a pass finds the error below 1 mm.
+ZmpFeedbackResult generateWithZmpFeedback(const WalkingPatternGenerator& generator, const PatternRequest& request,
+                                          const model::Model& model, const model::TaskSpace& tasks,
+                                          const ZmpFeedbackOptions& options = {},
+                                          const Eigen::VectorXd& q0 = Eigen::VectorXd());
 
 }  // namespace overstep::planning

@@ -1,0 +1,193 @@
+// The walking stage: pattern hand-over to a running 1 kHz loop (unit), and the real overstepd
+// walking the flat-floor course with live figures on /metrics (integration). Bounded waits only,
+// no timing assertions.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <regex>
+#include <thread>
+
+#include "daemon/daemon_process.hpp"
+#include "overstep/planning/walk_loop.hpp"
+#include "web/test_http.hpp"
+
+namespace t = overstep::testing;
+namespace pl = overstep::planning;
+using namespace std::chrono_literals;
+using t::Millis;
+
+namespace {
+
+pl::WalkOptions shortWalk() {
+  pl::WalkOptions o;
+  o.scene = std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/flat_floor.yaml";
+  o.robot = "lola";
+  o.control_file = pl::defaultControlFile(o.robot);
+  o.has_goal = true;
+  o.goal_x = 0.6;
+  o.evaluate = false;  // the daemon test evaluates; here only the hand-over matters
+  return o;
+}
+
+template <class Pred>
+bool waitUntil(Pred pred, Millis timeout) {
+  const auto end = t::SteadyClock::now() + timeout;
+  while (t::SteadyClock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return pred();
+}
+
+}  // namespace
+
+TEST(PatternHandover, RefusesANewPatternUntilTheLoopTookThePreviousOne) {
+  pl::WalkWorld w(shortWalk());
+  pl::PatternHandover h(w.tasks());
+  const auto a = w.standing(w.startStance());
+  const auto b = w.standing(w.startStance());
+  EXPECT_TRUE(h.taken());  // nothing published yet
+  ASSERT_TRUE(h.publish(a));
+  EXPECT_FALSE(h.taken());
+  EXPECT_FALSE(h.publish(b));  // the loop has not run a cycle
+  overstep::control::RtParams rt;
+  const auto stage = w.makeControlStage(w.initialPosture(*a), rt);  // not activated
+  overstep::control::ControlReference ref = stage->controller().makeReference();
+  ASSERT_TRUE(h.reference(0.0, ref));  // a cycle picks `a` up
+  EXPECT_TRUE(h.taken());
+  EXPECT_EQ(h.patternsStarted(), 1u);
+  EXPECT_TRUE(h.publish(b));
+  ASSERT_TRUE(h.reference(0.001, ref));
+  EXPECT_EQ(h.patternsStarted(), 2u);
+  EXPECT_EQ(h.patternsFinished(), 1u);  // `a` was replaced before its end
+}
+
+// A leg handed to the loop while it runs is walked to its end; the next one (back to the start)
+// follows without stopping the loop.
+TEST(PatternHandover, LegsFollowEachOtherWhileTheLoopRuns) {
+  pl::WalkWorld w(shortWalk());
+  const pl::Stance start = w.startStance();
+  const auto standing = w.standing(start);
+  const Eigen::VectorXd q0 = w.initialPosture(*standing);
+  pl::PatternHandover h(w.tasks());
+  ASSERT_TRUE(h.publish(standing));
+  overstep::control::RtParams rt;
+  rt.try_realtime = false;
+  rt.lock_memory = false;
+  auto stage = w.makeControlStage(q0, rt);
+  stage->setReferenceSource(&h);
+  ASSERT_EQ(stage->activate(nullptr, true), overstep::control::HardwareStatus::Ok);
+  ASSERT_TRUE(waitUntil([&] { return h.taken(); }, Millis(5000)));
+
+  const Eigen::Vector3d nan = Eigen::Vector3d::Constant(NAN);
+  pl::LegPlan out = w.planLeg(start, w.sceneGoal(), nan, q0);
+  ASSERT_TRUE(out.ok) << out.message;
+  ASSERT_GE(out.steps, 1);
+  ASSERT_TRUE(h.publish(out.pattern));
+  ASSERT_TRUE(waitUntil([&] { return h.idle(); }, Millis(60000)));
+  EXPECT_EQ(h.stepsCompleted(), static_cast<std::uint64_t>(out.steps));
+
+  pl::LegPlan back = w.planLeg(out.final_stance, overstep::planning::FootstepGoal::pose(0.0, 0.0, 0.0),
+                               out.final_com, out.q_end);
+  ASSERT_TRUE(back.ok) << back.message;
+  ASSERT_TRUE(h.publish(back.pattern));
+  ASSERT_TRUE(waitUntil([&] { return h.idle(); }, Millis(60000)));
+  EXPECT_EQ(h.patternsStarted(), 3u);
+  EXPECT_EQ(h.stepsCompleted(), static_cast<std::uint64_t>(out.steps + back.steps));
+  const auto s = stage->stats();
+  EXPECT_TRUE(s.running);
+  EXPECT_GT(s.cycles, 0u);
+  EXPECT_EQ(s.controller_failures, 0u);
+  EXPECT_FALSE(s.estop_latched);
+  EXPECT_EQ(stage->deactivate(), overstep::control::HardwareStatus::Ok);
+}
+
+namespace {
+
+std::string walkingConfig(std::uint16_t port) {
+  return "log:\n  level: info\n  format: text\nhttp:\n  port: " + std::to_string(port) +
+         "\nrealtime:\n  mlockall: false\nperception:\n  enabled: false\n"
+         "walking:\n  enabled: true\n  scene: config/scenes/flat_floor.yaml\n  goal: [0.6, 0.0, 0.0]\n"
+         "  pause: 0.2\n";
+}
+
+t::Exposition scrape(std::uint16_t port) { return t::parseExposition(t::get(port, "/metrics", Millis(2000)).body); }
+
+}  // namespace
+
+// overstepd walks the course: /readyz names the active walking stage, /metrics shows control
+// cycles, completed steps and the cost figures, and they increase; SIGTERM stops it cleanly.
+TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", walkingConfig(port)).string()}, dir);
+  t::Reply ready;
+  const auto end_ready = t::SteadyClock::now() + 60s;
+  while (t::SteadyClock::now() < end_ready && d.running()) {
+    ready = t::get(port, "/readyz", Millis(1000));
+    if (ready.status == 200) break;
+    d.wait(Millis(50));
+  }
+  ASSERT_EQ(ready.status, 200) << ready.body << d.err();
+  EXPECT_NE(ready.body.find("\"name\":\"walking\""), std::string::npos) << ready.body;
+
+  t::Exposition m = scrape(port);
+  ASSERT_TRUE(m.errors.empty()) << m.errors.front();
+  const double cycles0 = m.value("overstep_control_cycles_total");
+  // Poll (bounded) until a step was walked: planning + evaluation + initial weight shift + a step.
+  const auto end = t::SteadyClock::now() + 120s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    m = scrape(port);
+    if (m.value("overstep_walk_steps_completed_total") >= 1) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(m.errors.empty()) << m.errors.front();
+  EXPECT_GE(m.value("overstep_walk_steps_completed_total"), 1) << d.err();
+  EXPECT_GT(m.value("overstep_control_cycles_total"), cycles0);
+  EXPECT_GE(m.value("overstep_walk_legs_started_total"), 1);
+  EXPECT_EQ(m.value("overstep_walk_failures_total", {{"stage", "plan"}}), 0) << d.err();
+  EXPECT_EQ(m.value("overstep_control_running"), 1);
+  EXPECT_EQ(m.value("overstep_control_estop"), 0);
+  EXPECT_EQ(m.value("overstep_control_controller_failures_total"), 0);
+  EXPECT_GE(m.value("overstep_control_missed_cycles_total"), 0);
+  for (const char* q : {"0.5", "0.99", "1"}) {
+    EXPECT_GT(m.value("overstep_control_cycle_time_seconds", {{"quantile", q}}), 0) << q;
+    EXPECT_GE(m.value("overstep_control_period_jitter_seconds", {{"quantile", q}}), 0) << q;
+  }
+  EXPECT_TRUE(std::isfinite(m.value("overstep_control_cost")));
+  EXPECT_GE(m.value("overstep_control_cost"), 0);
+  EXPECT_TRUE(std::isfinite(m.value("overstep_control_cost_term", {{"term", "comfort"}})));
+  EXPECT_GT(m.value("overstep_control_joint_limit_margin_radians"), 0);
+  EXPECT_FALSE(std::isnan(m.value("overstep_control_min_self_distance_meters")));
+  EXPECT_FALSE(std::isnan(m.value("overstep_control_min_obstacle_distance_meters")));
+  EXPECT_EQ(m.type.at("overstep_control_cycles_total"), "counter");
+  EXPECT_EQ(m.type.at("overstep_walk_planning_seconds"), "histogram");
+
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(5000));
+  ASSERT_TRUE(code.has_value()) << "did not stop with the walking stage running";
+  EXPECT_EQ(*code, 0) << d.err();
+  EXPECT_NE(d.err().find("walking: control loop stopped after"), std::string::npos) << d.err();
+}
+
+// A scene that does not exist is a clear error of the stage on /readyz, not a crash.
+TEST(Overstepd, WalkingStageWithAMissingSceneIsReportedNotFatal) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = std::regex_replace(walkingConfig(port), std::regex("config/scenes/flat_floor.yaml"),
+                                        "no/such/scene.yaml");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  t::Reply r;
+  const auto end = t::SteadyClock::now() + 30s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    r = t::get(port, "/readyz", Millis(1000));
+    if (r.body.find("\"error\"") != std::string::npos) break;
+    d.wait(Millis(50));
+  }
+  EXPECT_EQ(r.status, 503);
+  EXPECT_NE(r.body.find("walking.scene: 'no/such/scene.yaml' not found"), std::string::npos) << r.body;
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(5000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+}
