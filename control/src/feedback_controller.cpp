@@ -28,7 +28,7 @@ FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& so
   if (!node.IsMap()) fail(source, node, "feedback", "expected a mapping");
   static const std::vector<std::string> kKeys = {
       "alpha", "task_drift_gain", "input_drift_gain", "angular_momentum", "angular_momentum_axes",
-      "angular_momentum_leak", "angular_momentum_joints", "rca_gain", "rca_decay", "rca_landing_decay", "rca_max_offset", "rca_max_speed", "rca_terms",
+      "angular_momentum_leak", "angular_momentum_joints", "rca_gain", "rca_decay", "rca_landing_decay", "rca_max_offset", "rca_max_speed", "rca_fade_start", "rca_terms",
       "damping_threshold", "damping_lambda_max"};
   constexpr double kBig = 1e9;
   for (const auto& kv : node) {
@@ -53,6 +53,7 @@ FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& so
     else if (key == "rca_landing_decay") c.rca_landing_decay = readDouble(source, v, key, 0.0, kBig);
     else if (key == "rca_max_offset") c.rca_max_offset = readDouble(source, v, key, 0.0, 10.0);
     else if (key == "rca_max_speed") c.rca_max_speed = readDouble(source, v, key, 0.0, 100.0);
+    else if (key == "rca_fade_start") c.rca_fade_start = readDouble(source, v, key, 0.0, 0.999);
     else if (key == "rca_terms") {
       if (!v.IsSequence()) fail(source, v, key, "expected a list of cost-term names");
       c.rca_terms.clear();
@@ -166,6 +167,15 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
     }
   }
   w_mod_.resize(static_cast<std::size_t>(tasks.taskCount()));
+  // RCA acts through the swing leg only: with a floating base the swing foot's world position
+  // also depends on the stance leg, whose cost gradients must not steer the swing foot.
+  rca_masks_.assign(static_cast<std::size_t>(tasks.taskCount()), Eigen::VectorXd::Zero(nq));
+  for (int i = 0; i < tasks.taskCount(); ++i) {
+    const auto& sp = tasks.spec(i);
+    if (sp.kind != model::TaskSpec::Kind::FramePose && sp.kind != model::TaskSpec::Kind::FramePosition) continue;
+    for (int j : model.supportJoints(model.frame(model.frameId(sp.target)).link))
+      if (j >= model.nBaseJoints()) rca_masks_[static_cast<std::size_t>(i)][j] = 1.0;
+  }
   SJ_.setZero(3, nq);
   A6_.setZero(6, nq);
   A_ang_.setZero(3, nq);
@@ -189,6 +199,7 @@ void FeedbackController::reset(const Eigen::VectorXd& q0) {
   q_ = q0;
   qdot_.setZero();
   x_rca_.setZero();
+  x_rca_applied_.setZero();
   rca_task_ = -1;
   u_ang_.setZero();
 }
@@ -248,7 +259,11 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   if (rca_task_ >= 0) {
     const int r0 = tasks_->range(rca_task_).start;
     if (swinging && cfg_.rca_gain > 0.0) {
+      // (S*·J_w) restricted to the swing leg's columns, consistently in G and in the gradient.
       SJ_ = law_.J().middleRows(r0, 3);
+      const Eigen::VectorXd& mask = rca_masks_[static_cast<std::size_t>(rca_task_)];
+      for (int j = 0; j < nq; ++j)
+        if (mask[j] == 0.0) SJ_.col(j).setZero();
       Eigen::Matrix3d G = SJ_ * SJ_.transpose();
       G.diagonal().array() += 1e-9;
       const Eigen::Vector3d p = SJ_ * g_rca_;
@@ -258,22 +273,32 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     }
     const double decay = swinging ? cfg_.rca_decay : cfg_.rca_landing_decay;
     // Exact decay over dt (stable for any rate), plus the avoidance velocity.
-    const Eigen::Vector3d x_old = x_rca_;
     x_rca_ = x_rca_ * std::exp(-decay * dt) + xdot * dt;
     const double n = x_rca_.norm();
     if (n > cfg_.rca_max_offset) x_rca_ *= cfg_.rca_max_offset / n;
-    const Eigen::Vector3d xdot_applied = (x_rca_ - x_old) / dt;
-    w_mod_[static_cast<std::size_t>(rca_task_)].position -= x_rca_;
+    // Applied offset: x_RCA faded out over the end of the swing (quintic smoothstep), zero once
+    // the foot is down.
+    double fade = 0.0;
+    if (swinging) {
+      const double f0 = cfg_.rca_fade_start;
+      const double x = std::clamp((ref.swing_phase - f0) / (1.0 - f0), 0.0, 1.0);
+      fade = 1.0 - x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
+    }
+    const Eigen::Vector3d x_old = x_rca_applied_;
+    x_rca_applied_ = fade * x_rca_;
+    const Eigen::Vector3d xdot_applied = (x_rca_applied_ - x_old) / dt;
+    w_mod_[static_cast<std::size_t>(rca_task_)].position -= x_rca_applied_;
     wdot_.segment<3>(r0) -= xdot_applied;
     diag_.xdot_rca = xdot_applied;
     if (!swinging && x_rca_.norm() < 1e-9) {
       x_rca_.setZero();
+      x_rca_applied_.setZero();
       if (ref.swing_task != rca_task_) rca_task_ = -1;
     }
   } else {
     diag_.xdot_rca.setZero();
   }
-  diag_.x_rca = x_rca_;
+  diag_.x_rca = x_rca_applied_;
 
   // 4. Drift compensation of the task, and the tracking error at the cycle's start.
   law_.setTaskReference(w_mod_, wdot_);

@@ -4,6 +4,8 @@
 // The logic is planning::runWalk (planning/walk_session.hpp); this file parses and prints.
 #include <nlohmann/json.hpp>
 
+#include <cstdlib>
+
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -24,7 +26,7 @@ using overstep::planning::WalkReport;
 
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
-       "                     [--control FILE]\n"
+       "                     [--control FILE] [--planner-budget SECONDS]\n"
        "                     [--json FILE] [--svg DIR]\n"
        "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
        "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
@@ -32,7 +34,8 @@ void usage(std::ostream& o) {
        "  min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
        "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
        "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
-       "  control.yaml, config/robots/lola/control.yaml).\n"
+       "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
+       "  wall-clock budget instead of walking.yaml's (a large one gives the same plan on any machine).\n"
        "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
 }
 
@@ -155,6 +158,15 @@ int runWalkCmd(int argc, char** argv) {
       opt.has_goal = true;
     } else if (a == "--realtime") {
       opt.realtime = true;
+    } else if (a == "--planner-budget") {
+      const char* v = value();
+      char* end = nullptr;
+      const double b = v ? std::strtod(v, &end) : 0.0;
+      if (!v || end == v || *end != '\0' || !(b > 0.0) || !std::isfinite(b)) {
+        std::cerr << "overstep walk: --planner-budget needs a time in seconds > 0\n";
+        return 2;
+      }
+      opt.planner_time_budget = b;
     } else if (a == "--control") {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;

@@ -133,7 +133,8 @@ WalkReport runWalk(const WalkOptions& options) {
   const model::Model m = model::loadRobot(o.robot);
   const model::TaskSpace tasks(m);
   const model::CollisionModel cm = model::CollisionModel::load(m);
-  const WalkingConfig wcfg = loadWalkingConfig(m.robotDirectory() + "/walking.yaml");
+  WalkingConfig wcfg = loadWalkingConfig(m.robotDirectory() + "/walking.yaml");
+  if (o.planner_time_budget > 0.0) wcfg.planner.time_budget = o.planner_time_budget;
 
   // Worlds: the planner sees everything; the controller's obstacle costs see the objects that are
   // not stepped on (a steppable object's SSV cover is in contact with the foot standing on it).

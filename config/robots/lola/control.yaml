@@ -12,11 +12,12 @@ feedback:
   angular_momentum_leak: 1.0 # [1/s]
   # Paper §4.2.4 (Schwienbacher et al. 2011): the arms compensate the legs' angular momentum.
   angular_momentum_joints: [l_shoulder_pitch, l_shoulder_roll, l_elbow, r_shoulder_pitch, r_shoulder_roll, r_elbow]
-  rca_gain: 0.02             # k_RCA of eq. 24
+  rca_gain: 0.002            # k_RCA of eq. 24 [m²/s per unit gradient]: ẋ_RCA = k ∇_x L_RCA through the swing leg
   rca_decay: 2.0             # [1/s]
   rca_landing_decay: 40.0    # [1/s]
   rca_max_offset: 0.10       # [m]
   rca_max_speed: 1.0         # [m/s]
+  rca_fade_start: 0.8        # swing phase after which x_RCA fades out (0 at touch-down)
   rca_terms: [joint_limits, self_collision, obstacle_collision]
 costs:
   joint_limits: 1.0

@@ -59,6 +59,9 @@ struct FeedbackConfig {
   double rca_landing_decay = 40.0; ///< [1/s] relaxation outside single support
   double rca_max_offset = 0.10;    ///< [m] bound of |x_RCA|
   double rca_max_speed = 1.0;      ///< [m/s] bound of |ẋ_RCA|
+  /// Swing phase after which the applied x_RCA fades out smoothly (to 0 at touch-down), so that
+  /// the foot lands on its planned foothold and never slides on the ground.
+  double rca_fade_start = 0.8;
   std::vector<std::string> rca_terms{"joint_limits", "self_collision", "obstacle_collision"};
   double damping_threshold = 1e-4; ///< pseudoinverse damping (model::DampingOptions)
   double damping_lambda_max = 0.05;
@@ -151,6 +154,9 @@ class FeedbackController {
   Eigen::Matrix<double, 3, Eigen::Dynamic> SJ_;
   Eigen::MatrixXd A6_, A_ang_;
   Eigen::Vector3d x_rca_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d x_rca_applied_ = Eigen::Vector3d::Zero();
+  /// Per task: 1 for the actuated joints that carry the task's frame (the swing leg), else 0.
+  std::vector<Eigen::VectorXd> rca_masks_;
   int rca_task_ = -1;  ///< task the current RCA offset belongs to
   ControlDiagnostics diag_;
   Eigen::VectorXd lo_, hi_, vmax_;

@@ -30,12 +30,15 @@ struct WalkOptions {
   control::ServoParams servo;
   control::SafetyParams safety;
   double series_interval = 0.01;     ///< [s] sampling of the time series for plots
+  /// > 0: overrides the footstep planner's wall-clock budget (walking.yaml planner.time_budget);
+  /// tests use a large one so that the anytime plan does not depend on machine speed.
+  double planner_time_budget = 0.0;
   /// Non-empty: a control file (see loadControlFile) read by runWalk over the fields above.
   std::string control_file;
 
   static control::FeedbackConfig defaultFeedback() {
     control::FeedbackConfig f;
-    f.rca_gain = 0.02;
+    f.rca_gain = 0.002;
     f.angular_momentum = 0.0;
     f.input_drift_gain = 0.0;
     return f;
