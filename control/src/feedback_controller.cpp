@@ -334,7 +334,8 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     if (joint_limit_term_ >= 0) {
       for (int j = 0; j < nq; ++j) {
         if (g_jl_[j] * gang_[j] < 0.0) gang_[j] = 0.0;
-        if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] = 0.0;
+        // (decayed quickly but continuously: zeroing it would step the arm velocities)
+        if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * dt);
       }
     }
     // Effect on q̇ of the direction d = −gang: α N d.

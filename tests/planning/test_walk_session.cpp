@@ -43,6 +43,9 @@ void expectWalked(const WalkReport& r, const std::string& scene, int infeasible_
   EXPECT_LE(r.infeasible_steps, infeasible_allowed);
   // The executed pattern's full-robot ZMP (IK model, after the multi-body ZMP feedback).
   EXPECT_GT(r.pattern_min_zmp_margin, 0.0);
+  // ... and of the executed 1 kHz motion (RNEA on the controller's q, q̇, q̈), arm compensation
+  // included: inside the support polygon.
+  EXPECT_GT(r.min_zmp_margin, 0.0);
   // Every executed step has a report with its evaluation verdicts.
   ASSERT_GE(r.steps.size(), 3u);
   for (const auto& s : r.steps) {
@@ -76,6 +79,7 @@ TEST(Walk, Platform) {
   EXPECT_LT(r.goal_error, 0.01);
   EXPECT_GT(r.min_joint_margin, -0.05);
   EXPECT_GT(r.pattern_min_zmp_margin, 0.0);
+  EXPECT_GT(r.min_zmp_margin, 0.0);
 }
 
 TEST(Walk, ClutteredCourse) {
