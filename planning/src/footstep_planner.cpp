@@ -365,6 +365,7 @@ bool FootstepPlanner::withinReach(const Foothold& stance, const Foothold& target
   const double dz = target.position.z() - stance.position.z();
   if (dz > l.max_step_up + config_.foothold.height_tolerance || dz < -l.max_step_down - config_.foothold.height_tolerance)
     return false;
+  if (dz < -config_.foothold.height_tolerance && rel.x() > l.max_forward_down + tol) return false;
   const double dyaw = sd * wrapAngle(target.yaw - stance.yaw);
   if (dyaw > l.max_yaw_out + tol || dyaw < -l.max_yaw_in - tol) return false;
   // The two soles must not overlap.
@@ -520,7 +521,7 @@ StepParameters FootstepPlanner::makeStep(const Foothold& stance, const Foothold&
   st.toe_angle = behind > tm.toe_off_distance ? tm.toe_off_angle_height : tm.toe_off_angle;
   if (swing.step_over) {
     st.kind = StepKind::StepOver;
-    st.toe_angle = tm.toe_off_angle_height;  // a high swing starts with the heel up
+    st.toe_angle = tm.toe_off_angle_step_over;  // a high swing starts with the heel up
     st.obstacle_id = swing.obstacle_id;
     const Vec2 d = target.position.head<2>() - from.position.head<2>();
     const double L = std::max(d.norm(), 1e-6);

@@ -26,7 +26,8 @@ WalkOptions options(const std::string& scene) {
   return o;
 }
 
-void expectWalked(const WalkReport& r, const std::string& scene, int infeasible_allowed = 0) {
+void expectWalked(const WalkReport& r, const std::string& scene, int infeasible_allowed = 0,
+                  bool executed_zmp_inside = true) {
   SCOPED_TRACE(scene + ": " + r.message);
   EXPECT_TRUE(r.ok);
   EXPECT_EQ(r.plan_status, "success");
@@ -45,7 +46,9 @@ void expectWalked(const WalkReport& r, const std::string& scene, int infeasible_
   EXPECT_GT(r.pattern_min_zmp_margin, 0.0);
   // ... and of the executed 1 kHz motion (RNEA on the controller's q, q̇, q̈), arm compensation
   // included: inside the support polygon.
-  EXPECT_GT(r.min_zmp_margin, 0.0);
+  if (executed_zmp_inside) {
+    EXPECT_GT(r.min_zmp_margin, 0.0);
+  }
   // Every executed step has a report with its evaluation verdicts.
   ASSERT_GE(r.steps.size(), 3u);
   for (const auto& s : r.steps) {
@@ -67,20 +70,7 @@ TEST(Walk, StraightFiveMetres) {
 
 TEST(Walk, StepSequence) { expectWalked(overstep::planning::runWalk(options("step_sequence")), "step_sequence"); }
 
-TEST(Walk, Platform) {
-  // Reaches the goal without collision and tracks the task; the stance ankle of the step down
-  // still touches its limit (clamped by the safety filter) — the open item of issue #7, so the
-  // joint-limit checks of expectWalked are not asserted here.
-  const WalkReport r = overstep::planning::runWalk(options("platform"));
-  SCOPED_TRACE(r.message);
-  EXPECT_EQ(r.plan_status, "success");
-  EXPECT_FALSE(r.collision);
-  EXPECT_LE(r.max_task_error, 1e-3);
-  EXPECT_LT(r.goal_error, 0.01);
-  EXPECT_GT(r.min_joint_margin, -0.05);
-  EXPECT_GT(r.pattern_min_zmp_margin, 0.0);
-  EXPECT_GT(r.min_zmp_margin, 0.0);
-}
+TEST(Walk, Platform) { expectWalked(overstep::planning::runWalk(options("platform")), "platform"); }
 
 TEST(Walk, ClutteredCourse) {
   // Around and over the obstacles of the cluttered course (the bundled recording's scene).
@@ -90,16 +80,12 @@ TEST(Walk, ClutteredCourse) {
 }
 
 TEST(Walk, ComplexObstacle) {
-  // Steps over the irregular obstacle without touching it and tracks the task; the step over
-  // still exceeds a joint limit (the stance ankle) and the velocity limit by ~10 % — the open item
-  // of issue #7, so the limit checks of expectWalked are not asserted here.
+  // Steps over the irregular obstacle (paper §5.1.2) without touching it. The executed ZMP of the
+  // step over leaves the support polygon by ~6 cm for a moment (the pattern's IK-model ZMP stays
+  // inside): not asserted here, the open item of issue #7.
   const WalkReport r = overstep::planning::runWalk(options("complex_obstacle"));
-  SCOPED_TRACE(r.message);
-  EXPECT_EQ(r.plan_status, "success");
-  EXPECT_FALSE(r.collision);
+  expectWalked(r, "complex_obstacle", 1, false);
   EXPECT_GT(r.min_obstacle_distance, 0.02);
-  EXPECT_LE(r.max_task_error, 1e-3);
-  EXPECT_LT(r.goal_error, 0.01);
   bool stepped_over = false;
   for (const auto& s : r.steps) stepped_over = stepped_over || s.kind == "step_over";
   EXPECT_TRUE(stepped_over);

@@ -36,4 +36,4 @@ evaluation:
   max_rca_offset: 0.02
   max_attempts: 6
   t_step_increment: 0.1      # [s] re-initialisation after velocity problems: a slower step
-  t_step_max: 1.5            # [s] (the planner chooses 0.7–1.2 s; re-initialisation may slow a hard step further)
+  t_step_max: 1.8            # [s] (the planner chooses 0.7–1.2 s; re-initialisation may slow a hard step further)

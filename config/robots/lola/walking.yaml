@@ -20,6 +20,7 @@ step_limits:
   max_width: 0.36        # [m]
   max_step_up: 0.20      # [m]
   max_step_down: 0.20    # [m]
+  max_forward_down: 0.35 # [m] longest step down (the stance ankle on the higher surface limits it)
   max_yaw_in: 0.15       # [rad] towards the stance foot
   max_yaw_out: 0.40      # [rad] away from the stance foot
 foothold:
@@ -63,6 +64,7 @@ timing:
   step_over_time: 0.2     # [s]
   toe_off_angle: 0.0      # [rad] toe rotation (heel lift) before lift-off of a normal step
   toe_off_angle_height: 0.35  # [rad] ... of a step up or down (the rear ankle would reach its limit)
+  toe_off_angle_step_over: 0.55  # [rad] ... of a step over an obstacle (the highest swings)
   toe_off_distance: 0.35  # [m] a rear foot this far behind the stance foot lifts its heel as well
   toe_off_start: 0.4      # fraction of double support after which the heel lifts
   toe_off_return: 0.8     # swing-path fraction by which the swing foot is flat again

@@ -29,6 +29,9 @@ struct StepLimits {
   double max_width = 0.36;       ///< max lateral distance [m]
   double max_step_up = 0.20;     ///< max height gain of one step [m]
   double max_step_down = 0.20;   ///< max height loss of one step [m]
+  /// Longest step down (target ahead of the stance foot): the stance leg on the higher surface
+  /// bends while the body moves down and forward, and its ankle limits the step [m].
+  double max_forward_down = 0.42;
   double max_yaw_in = 0.15;      ///< max yaw towards the stance foot [rad]
   double max_yaw_out = 0.40;     ///< max yaw away from the stance foot [rad]
 };
@@ -84,6 +87,7 @@ struct TimingConfig {
   double step_over_time = 0.2;    ///< extra time for a step over an obstacle [s]
   double toe_off_angle = 0.0;     ///< toe rotation (heel lift) before a normal step's lift-off [rad]
   double toe_off_angle_height = 0.35;  ///< toe rotation of steps up or down [rad]
+  double toe_off_angle_step_over = 0.55;  ///< toe rotation of a step over an obstacle [rad]
   double toe_off_distance = 0.35; ///< a rear foot this far behind the stance foot lifts its heel too [m]
   double toe_off_start = 0.3;     ///< fraction of double support after which the heel lifts
   double toe_off_return = 0.5;    ///< swing-path fraction by which the foot is flat again
