@@ -35,7 +35,8 @@ void usage(std::ostream& o) {
        "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
        "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
        "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
-       "  wall-clock budget instead of walking.yaml's (a large one gives the same plan on any machine).\n"
+       "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
+       "  large one gives the same plan on any machine).\n"
        "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
 }
 
@@ -141,6 +142,9 @@ bool parseGoal(const char* s, double& x, double& y, double& yaw) {
 
 int runWalkCmd(int argc, char** argv) {
   overstep::planning::WalkOptions opt;
+  // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
+  // replanning budget of the running service).
+  opt.planner_time_budget = 2.0;
   std::string json_path, svg_dir;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
