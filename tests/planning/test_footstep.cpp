@@ -283,7 +283,7 @@ TEST(Footstep, UnreachableGoalTerminates) {
   FootstepRequest req;
   req.start = standingStance(lolaConfig(), 0, 0, 0);
   req.goal = FootstepGoal::pose(3, 0, 0);
-  req.time_budget = 30.0;  // the search space is exhausted long before
+  req.time_budget = 600.0;  // results, not speed: the search space is exhausted long before (8 s in Release)
   const auto p = planner.plan(req);
   EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
   EXPECT_TRUE(p.steps.empty());
@@ -296,7 +296,7 @@ TEST(Footstep, WallTooHighIsUnreachableAndCapIsPartial) {
   FootstepRequest req;
   req.start = standingStance(lolaConfig(), 0, 0, 0);
   req.goal = FootstepGoal::pose(3, 0, 0);
-  req.time_budget = 30.0;
+  req.time_budget = 600.0;  // results, not speed (ASan needed more than 30 s to exhaust the space)
   const auto p = planner.plan(req);
   EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
   req.max_expansions = 5;
