@@ -9,11 +9,14 @@
 
 # The one-way dependencies of DESIGN.md.
 set(OVERSTEP_ALLOWED_model "")
-set(OVERSTEP_ALLOWED_perception "model")
 set(OVERSTEP_ALLOWED_control "model")
+set(OVERSTEP_ALLOWED_sim "model;control")
+set(OVERSTEP_ALLOWED_perception "model")
 set(OVERSTEP_ALLOWED_planning "model;control")
+set(OVERSTEP_ALLOWED_runtime "model;control;sim;perception;planning")
+set(OVERSTEP_ALLOWED_viz "model;control;sim;perception;planning;runtime")
 set(OVERSTEP_ALLOWED_web "model")
-set(OVERSTEP_ALLOWED_daemon "model;perception;control;planning;web")
+set(OVERSTEP_ALLOWED_daemon "model;control;sim;perception;planning;runtime;viz;web")
 
 set_property(GLOBAL PROPERTY OVERSTEP_MODULE_LIST "")
 
@@ -51,7 +54,7 @@ endfunction()
 
 function(overstep_check_module_dependencies)
   get_property(mods GLOBAL PROPERTY OVERSTEP_MODULE_LIST)
-  set(all model perception control planning web daemon)
+  set(all model control sim perception planning runtime viz web daemon)
   foreach(mod IN LISTS mods)
     get_target_property(libs overstep_${mod} LINK_LIBRARIES)
     if(NOT libs)

@@ -1,7 +1,7 @@
 include(GoogleTest)
 # One test binary per module folder in tests/ (tests/<module>/*.cpp), built only when the module is.
-foreach(mod IN ITEMS model perception control planning web daemon)
-  if(mod IN_LIST OVERSTEP_MODULES)
+foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
+  if(mod IN_LIST OVERSTEP_MODULES AND TARGET overstep_${mod})
     file(GLOB_RECURSE _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${mod}/*.cpp)
     if(_srcs)
       add_executable(test_${mod} ${_srcs} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
