@@ -2,12 +2,12 @@
 #
 # Defines the library target overstep_<folder> from <folder>/src/*.cpp with public headers in
 # <folder>/include. DEPENDS lists the overstep modules it may use; the list must be a subset of the
-# allowed dependencies of DESIGN.md (table below), otherwise configuration fails. At the end of the
+# allowed dependencies of docs/architecture.md (table below), otherwise configuration fails. At the end of the
 # configure step overstep_check_module_dependencies() re-reads every module's link libraries, so a
 # target_link_libraries() added later by hand is caught too. Headers of a module that is not linked
 # are not on the include path, so including them is a compile error.
 
-# The one-way dependencies of DESIGN.md.
+# The one-way dependencies (docs/architecture.md, "Modules").
 set(OVERSTEP_ALLOWED_model "")
 set(OVERSTEP_ALLOWED_control "model")
 set(OVERSTEP_ALLOWED_sim "model;control")
@@ -34,7 +34,7 @@ function(overstep_module)
   foreach(dep IN LISTS M_DEPENDS)
     if(NOT dep IN_LIST allowed)
       message(FATAL_ERROR "overstep: module '${M_NAME}' must not depend on '${dep}' "
-                          "(allowed: ${allowed}; see DESIGN.md, 'Modules')")
+                          "(allowed: ${allowed}; see docs/architecture.md, section Modules)")
     endif()
   endforeach()
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
@@ -64,7 +64,7 @@ function(overstep_check_module_dependencies)
       string(REGEX REPLACE "^overstep_" "" name "${lib}")
       if(NOT name STREQUAL lib AND name IN_LIST all)
         if(NOT name IN_LIST OVERSTEP_ALLOWED_${mod})
-          message(FATAL_ERROR "overstep: forbidden dependency ${mod} -> ${name} (DESIGN.md allows: "
+          message(FATAL_ERROR "overstep: forbidden dependency ${mod} -> ${name} (docs/architecture.md allows: "
                               "${OVERSTEP_ALLOWED_${mod}})")
         endif()
       endif()

@@ -1,6 +1,6 @@
 #pragma once
 // The velocity-level control law, shared by the 1 kHz feedback controller and the predictive
-// planner (DESIGN.md: one implementation, two callers):
+// planner (docs/architecture.md: one implementation, two callers):
 //
 //   q̇ = f(q, u) = J_w#(q) · ẇ_cmd + α · N(q) · u,      ẇ_cmd = ẇ_d + K_w · e(q),  e = w_d − w(q)
 //
