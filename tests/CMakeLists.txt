@@ -4,7 +4,8 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
   if(mod IN_LIST OVERSTEP_MODULES AND TARGET overstep_${mod})
     file(GLOB_RECURSE _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${mod}/*.cpp)
     if(_srcs)
-      add_executable(test_${mod} ${_srcs} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
+      add_executable(test_${mod} ${_srcs} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp
+                     ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter_test.cpp)
       target_link_libraries(test_${mod} PRIVATE overstep_${mod} GTest::gtest GTest::gtest_main GTest::gmock)
       target_include_directories(test_${mod} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
       target_compile_definitions(test_${mod} PRIVATE
@@ -15,3 +16,4 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
     endif()
   endif()
 endforeach()
+
