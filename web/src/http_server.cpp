@@ -7,6 +7,7 @@
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/websocket/rfc6455.hpp>
 #include <cctype>
 #include <future>
 #include <map>
@@ -16,6 +17,7 @@
 #include <unordered_set>
 
 #include "overstep/web/metrics.hpp"
+#include "overstep/web/upgrade.hpp"
 
 namespace overstep::web {
 
@@ -76,6 +78,7 @@ struct HttpServer::Impl {
   MetricsRegistry* metrics = nullptr;
   std::map<std::string, Route, std::less<>> routes;
   std::function<void(std::string_view)> error_sink;
+  UpgradeHandler* upgrade = nullptr;  // WebSocket upgrades (the dashboard stream), may be null
 
   // Limits are read by the server thread at every request and written by reload.
   std::atomic<std::size_t> header_bytes{0}, body_bytes{0}, max_connections{0};
@@ -183,7 +186,11 @@ class Session : public std::enable_shared_from_this<Session> {
 
   void dispatch() {
     auto& req = parser_->get();
-    // (A WebSocket upgrade for the dashboard channel is handed over here, before routing.)
+    if (server_.upgrade && boost::beast::websocket::is_upgrade(req)) {
+      // The connection now belongs to the upgrade handler (foxglove_server.cpp).
+      stream_.expires_never();
+      return server_.upgrade->upgrade(stream_.release_socket(), parser_->release(), std::move(buffer_));
+    }
     HttpRequest r;
     r.method = std::string(req.method_string());
     r.target = std::string(req.target());
@@ -329,6 +336,7 @@ void HttpServer::Impl::closeAll() {
   // Closing aborts the sessions' pending operations; they end (and leave the set) in their handlers.
   std::vector<Session*> all(sessions.begin(), sessions.end());
   for (Session* s : all) s->close();
+  if (upgrade) upgrade->closeAll();
 }
 
 // ---- HttpServer ----------------------------------------------------------------------------------
@@ -423,6 +431,11 @@ HttpLimits HttpServer::limits() const {
   l.max_connections = impl_->max_connections;
   l.idle_timeout = std::chrono::milliseconds(impl_->idle_ms.load());
   return l;
+}
+
+void HttpServer::setUpgradeHandler(UpgradeHandler* handler) {
+  if (impl_->is_running) throw std::logic_error("HttpServer::setUpgradeHandler: server already started");
+  impl_->upgrade = handler;
 }
 
 void HttpServer::setErrorSink(std::function<void(std::string_view)> sink) {

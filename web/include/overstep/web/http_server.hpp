@@ -10,7 +10,7 @@
 // in `overstep_http_requests_total{code}` of the registry given to the constructor.
 //
 // Handlers run on the server thread: keep them short (render a snapshot, never wait on a stage).
-// The session code is where a WebSocket upgrade (the dashboard channel) is handed over later.
+// A WebSocket upgrade request is handed to the UpgradeHandler, if one is set (upgrade.hpp).
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -24,6 +24,7 @@
 namespace overstep::web {
 
 class MetricsRegistry;
+class UpgradeHandler;
 
 struct HttpLimits {
   std::size_t header_bytes = 16 * 1024;  ///< request line + header fields
@@ -92,6 +93,10 @@ class HttpServer {
   /// Limits may change while running (configuration reload); they apply from the next request.
   void setLimits(const HttpLimits& limits);
   HttpLimits limits() const;
+
+  /// Requests with `Upgrade: websocket` go to `handler` (which must outlive the server; it is
+  /// told to close its connections by stop()). Before start() only; null: answered as plain HTTP.
+  void setUpgradeHandler(UpgradeHandler* handler);
 
   /// Where the server reports problems that are not a response (accept errors): a log sink.
   void setErrorSink(std::function<void(std::string_view)> sink);
