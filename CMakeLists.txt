@@ -48,8 +48,11 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
   endif()
 endforeach()
 
-# Data rendered at build time (the bundled recording).
+# The build tree's data directory (build/share/overstep) and the bundled recording.
 add_subdirectory(config)
+# Install rules (relocatable) and the Debian package.
+include(OverstepInstall)
+include(OverstepPackage)
 if(OVERSTEP_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()

@@ -1,4 +1,6 @@
 # overstepd — default configuration.
+# Relative paths below are looked up next to this file, then in $OVERSTEP_DATA_DIR, then in
+# <prefix>/share/overstep of the running overstepd (/usr/share/overstep when installed).
 # Every key, its type, range and default: `overstepd --print-defaults`.
 # Validate a file: `overstep check-config FILE`. Keys marked reloadable apply on SIGHUP
 # (systemctl reload overstepd); the others need a restart.
@@ -27,13 +29,13 @@ systemd:
 
 perception:
   enabled: true
-  source: recordings/cluttered_course   # the bundled synthetic recording (rendered at build time)
+  source: recordings/cluttered_course   # the bundled synthetic recording (rendered by the build, packaged)
   rate: 30.0             # Hz replay rate
   loop: true
 
 walking:
   enabled: true
-  scene: config/scenes/flat_floor.yaml   # start (0, 0) -> goal (4, 0) on an empty floor
+  scene: scenes/flat_floor.yaml   # start (0, 0) -> goal (4, 0) on an empty floor
   goal: []               # [x, y, yaw] of the outbound legs; []: the scene's goal
   course: out_and_back   # turn round at each end; back_and_forth: walk back backwards
   robot: lola

@@ -20,14 +20,4 @@ file(GLOB _cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(overstep apps/overstep.cpp ${_cli_srcs})
 target_link_libraries(overstep PRIVATE overstep_daemon)
 overstep_warnings(overstep)
-
-# `cmake --install` puts the programs in <prefix>/bin and the unit where systemd looks for local
-# units; the configuration goes to /etc/overstep (the unit's --config) unless it exists already.
-include(GNUInstallDirs)
-install(TARGETS overstepd overstep RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES ${PROJECT_SOURCE_DIR}/config/systemd/overstepd.service
-        DESTINATION ${CMAKE_INSTALL_PREFIX}/lib/systemd/system)
-install(CODE "
-  if(NOT EXISTS \"\$ENV{DESTDIR}/etc/overstep/overstepd.yaml\")
-    file(INSTALL \"${PROJECT_SOURCE_DIR}/config/overstepd.yaml\" DESTINATION \"\$ENV{DESTDIR}/etc/overstep\")
-  endif()")
+# Install rules: cmake/OverstepInstall.cmake.

@@ -15,3 +15,12 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
     endif()
   endif()
 endforeach()
+
+# The Debian package, tested as installed (tests/package/test_installed.sh): cpack on this tree,
+# lintian, then the unpacked programs run with the source and build trees out of reach. Only in a
+# full release tree (the package needs every module and the bundled recording).
+if(NOT OVERSTEP_SANITIZE AND TARGET overstepd AND TARGET overstep_recordings)
+  add_test(NAME package.installed
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/test_installed.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(package.installed PROPERTIES LABELS package TIMEOUT 600)
+endif()

@@ -12,7 +12,7 @@
 #include "command.hpp"
 #include "overstep/model/svg.hpp"
 #include "overstep/planning/minimal_scenario.hpp"
-#include "overstep/version.hpp"
+#include "overstep/model/data_path.hpp"
 
 namespace {
 
@@ -22,7 +22,7 @@ namespace svg = overstep::model::svg;
 
 void usage(std::ostream& o) {
   o << "usage: overstep minimal [--method loc|par|nul|com|all] [--config FILE] [--json FILE] [--svg DIR]\n"
-       "  Runs the minimal scenario (paper §3.2, default config/scenarios/minimal.yaml) and prints\n"
+       "  Runs the minimal scenario (paper §3.2, default scenarios/minimal.yaml in the data lookup) and prints\n"
        "  Table 1: p, the integrated cost terms and the total, with iterations and time per method.\n"
        "  --svg DIR writes DIR/minimal_cost.svg (Fig. 6, total cost over time) and\n"
        "  DIR/minimal_snapshots.svg (Fig. 5, the arm under local control vs combined optimisation).\n";
@@ -80,7 +80,7 @@ void drawSnapshots(overstep::planning::MinimalScenario& sc, const std::vector<Me
 
 int runMinimal(int argc, char** argv) {
   std::string method = "all", json_path, svg_dir;
-  std::string config = std::string(overstep::kSourceDir) + "/config/scenarios/minimal.yaml";
+  std::string config = "scenarios/minimal.yaml";  // looked up as model/data_path.hpp says
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](std::string& out) {
@@ -121,7 +121,7 @@ int runMinimal(int argc, char** argv) {
   }
   std::unique_ptr<overstep::planning::MinimalScenario> sc;
   try {
-    sc = std::make_unique<overstep::planning::MinimalScenario>(overstep::planning::loadMinimalScenario(config));
+    sc = std::make_unique<overstep::planning::MinimalScenario>(overstep::planning::loadMinimalScenario(overstep::model::findData(config, "--config").string()));
   } catch (const std::exception& e) {
     std::cerr << "overstep minimal: " << e.what() << "\n";
     return 2;

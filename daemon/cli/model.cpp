@@ -18,8 +18,8 @@ void usage(std::FILE* out) {
                "usage: overstep model --robot NAME|PATH [--svg FILE]\n"
                "  Prints the joint list with limits, the total mass, the CoM height in the comfort\n"
                "  pose and the SSV collision model (number of SSVs by type, self-collision pairs).\n"
-               "  --robot  a robot name (lola, planar5; searched in OVERSTEP_ROBOT_PATH, the source\n"
-               "           tree's config/robots, /usr/share/overstep/robots) or a robot.yaml / folder\n"
+               "  --robot  a robot name (lola, planar5: robots/NAME/robot.yaml in the working directory,\n"
+               "           $OVERSTEP_DATA_DIR, <prefix>/share/overstep) or a robot.yaml / folder\n"
                "  --svg    also write front and side views of the SSV model in the comfort pose\n");
 }
 

@@ -11,6 +11,7 @@
 
 #include "command.hpp"
 #include "overstep/model/collision_model.hpp"
+#include "overstep/model/data_path.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/model/scene.hpp"
 #include "overstep/model/task_space.hpp"
@@ -122,7 +123,7 @@ int runPlan(int argc, char** argv) {
   WalkingConfig config;
   double gx = 0, gy = 0, gyaw = 0;
   try {
-    scene = model::loadScene(scene_path);
+    scene = model::loadScene(model::findData(scene_path, "--scene").string());
     gx = scene.goal.x;
     gy = scene.goal.y;
     gyaw = scene.goal.yaw;

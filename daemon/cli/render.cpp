@@ -8,6 +8,7 @@
 #include <string>
 
 #include "command.hpp"
+#include "overstep/model/data_path.hpp"
 #include "overstep/model/scene.hpp"
 #include "overstep/perception/render.hpp"
 
@@ -82,7 +83,7 @@ int runRender(int argc, char** argv) {
   overstep::model::Scene scene;
   overstep::perception::CameraTrajectory tr;
   try {
-    scene = overstep::model::loadScene(scene_file);
+    scene = overstep::model::loadScene(overstep::model::findData(scene_file, "--scene").string());
     tr = overstep::perception::makeTrajectory(trajectory, scene);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep render: %s\n", e.what());

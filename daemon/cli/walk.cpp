@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "overstep/model/data_path.hpp"
 #include "overstep/model/svg.hpp"
 #include "overstep/planning/walk_session.hpp"
 
@@ -201,6 +202,7 @@ int runWalkCmd(int argc, char** argv) {
   }
   WalkReport r;
   try {
+    opt.scene = overstep::model::findData(opt.scene, "--scene").string();
     if (opt.control_file.empty()) opt.control_file = overstep::planning::defaultControlFile(opt.robot);
     r = overstep::planning::runWalk(opt);
   } catch (const std::exception& e) {

@@ -9,7 +9,7 @@
 #include <set>
 #include <sstream>
 
-#include "overstep/version.hpp"
+#include "overstep/model/data_path.hpp"
 
 namespace overstep::daemon {
 
@@ -314,19 +314,35 @@ Config loadConfig(const Schema& schema, const std::filesystem::path& file) {
   return parseConfig(schema, ss.str(), file);
 }
 
-std::filesystem::path resolveConfigPath(const std::filesystem::path& given) {
+std::filesystem::path installedConfigDir() {
+  const std::filesystem::path prefix = model::executablePrefix();
+  if (prefix.empty()) return {};
+  // GNU rule, as the install rules use it (cmake/OverstepInstall.cmake): /usr -> /etc.
+  if (prefix == "/usr") return "/etc/overstep";
+  return prefix / "etc" / "overstep";
+}
+
+model::DataLookup lookupConfigFile(const std::filesystem::path& given) {
   namespace fs = std::filesystem;
+  model::DataLookup data = model::lookupData(given);  // as given, OVERSTEP_DATA_DIR, share/overstep
+  if (given.empty() || given.is_absolute() || data.tried.empty()) return data;
+  model::DataLookup r;
+  r.tried.push_back(data.tried.front());
+  if (const fs::path etc = installedConfigDir(); !etc.empty()) r.tried.push_back((etc / given).lexically_normal());
+  r.tried.insert(r.tried.end(), data.tried.begin() + 1, data.tried.end());
   std::error_code ec;
-  if (given.is_absolute() || fs::exists(given, ec)) return given;
-  const std::vector<fs::path> candidates = {
-      fs::path(kSourceDir) / given,
-      fs::path("/etc/overstep") / given,
-      fs::path("/etc/overstep") / given.filename(),
-  };
-  for (const auto& c : candidates) {
-    if (fs::exists(c, ec)) return c;
+  for (const auto& c : r.tried) {
+    if (fs::is_regular_file(c, ec)) {
+      r.path = c;
+      break;
+    }
   }
-  return given;
+  return r;
+}
+
+std::filesystem::path resolveConfigPath(const std::filesystem::path& given) {
+  model::DataLookup r = lookupConfigFile(given);
+  return r.found() ? r.path : given;
 }
 
 }  // namespace overstep::daemon

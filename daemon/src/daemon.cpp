@@ -51,7 +51,8 @@ void usage(std::ostream& o) {
   o << "usage: overstepd [--config FILE] [--check-config] [--print-defaults] [--version] [--help]\n"
        "\n"
        "  -c, --config FILE   configuration (default " << kDefaultConfig << "; a relative path is\n"
-       "                      looked up in the working directory, the source tree, /etc/overstep)\n"
+       "                      looked up in the working directory, the installation's etc/overstep\n"
+       "                      (/etc/overstep for /usr), $OVERSTEP_DATA_DIR, <prefix>/share/overstep)\n"
        "      --check-config  validate the configuration and exit (0 valid, 2 invalid)\n"
        "      --print-defaults  print every configuration key with its documented default\n"
        "      --version       print the version\n"
@@ -385,7 +386,14 @@ int overstepdMain(int argc, char** argv) {
       return 2;
     }
   }
-  const fs::path file = resolveConfigPath(config_arg.value_or(fs::path(kDefaultConfig)));
+  const fs::path given = config_arg.value_or(fs::path(kDefaultConfig));
+  const model::DataLookup found = lookupConfigFile(given);
+  if (!found.found() && given.is_relative()) {
+    std::cerr << "overstepd: configuration '" << given.string() << "' not found (looked in "
+              << found.triedList() << ")\n";
+    return 2;
+  }
+  const fs::path file = found.found() ? found.path : given;  // absolute: loadConfig says why not
   if (check_only) return checkConfigFile(file, std::cout, std::cerr);
 
   Schema schema = overstepdSchema();

@@ -11,10 +11,10 @@
 #include <chrono>
 #include <thread>
 
+#include "overstep/model/data_path.hpp"
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/perception/source.hpp"
 #include "overstep/perception/tum.hpp"
-#include "overstep/version.hpp"
 #include "overstep/web/metrics.hpp"
 #endif
 
@@ -27,9 +27,8 @@ void addPerceptionSchema(Schema& s) {
   s.add(Key::boolean("perception.enabled", true).describe("Run the perception stage."));
   s.add(Key::string("perception.source", "recordings/cluttered_course")
             .describe("Frame source: a TUM RGB-D folder (tum:DIR or DIR), oni:FILE.oni or openni2.\n"
-                      "A relative folder is looked up next to this file, in the build tree of the\n"
-                      "running binary (where the bundled recording is rendered), in the source tree\n"
-                      "and in /var/lib/overstep."));
+                      "A relative folder is looked up next to this file, in $OVERSTEP_DATA_DIR, then\n"
+                      "in <prefix>/share/overstep (which holds the bundled recording)."));
   s.add(Key::number("perception.rate", 30.0)
             .range(0.5, 240.0)
             .inUnit("Hz")
@@ -43,33 +42,19 @@ void addPerceptionSchema(Schema& s) {
 #ifdef OVERSTEP_HAVE_PERCEPTION
 namespace {
 
-fs::path exeBuildDir() {
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) return {};
-  return exe.parent_path().parent_path();  // <build>/daemon/overstepd -> <build>
-}
-
-// Resolves a recording folder named relative; returns the spec to open and the places tried.
+// Resolves a recording folder named relative through the data lookup (model/data_path.hpp) from
+// the configuration file's directory; returns the spec to open, or empty with the places tried.
 std::string resolveSource(const Config& cfg, const std::string& spec, std::string& tried) {
   std::string kind, rest = spec;
   if (const auto colon = spec.find(':'); colon != std::string::npos) {
     kind = spec.substr(0, colon);
     rest = spec.substr(colon + 1);
   }
-  if (kind == "openni2" || rest.empty() || fs::path(rest).is_absolute()) return spec;
-  std::vector<fs::path> bases;
-  if (!cfg.file().empty()) bases.push_back(cfg.file().parent_path());
-  if (auto b = exeBuildDir(); !b.empty()) bases.push_back(b);
-  bases.push_back(fs::path(kSourceDir));
-  bases.push_back("/var/lib/overstep");
-  std::error_code ec;
-  for (const auto& b : bases) {
-    const fs::path p = b / rest;
-    tried += (tried.empty() ? "" : ", ") + p.string();
-    if (fs::exists(p, ec)) return (kind.empty() ? std::string() : kind + ":") + p.string();
-  }
-  return {};
+  if (kind == "openni2" || rest.empty()) return spec;
+  const model::DataLookup found = model::lookupData(rest, cfg.file().parent_path());
+  tried = found.triedList();
+  if (!found.found()) return {};
+  return (kind.empty() ? std::string() : kind + ":") + found.path.string();
 }
 
 class PerceptionStage final : public Stage {
@@ -83,16 +68,15 @@ class PerceptionStage final : public Stage {
     const std::string resolved = resolveSource(c, spec, tried);
     if (resolved.empty()) {
       throw std::runtime_error("perception.source '" + spec + "' not found (looked in " + tried +
-                               "); build the bundled recording (cmake --build build --target "
-                               "overstep_recordings) or set perception.source");
+                               "); set perception.source to a recording folder (overstep render "
+                               "makes one)");
     }
     period_ = std::chrono::nanoseconds(
         static_cast<std::int64_t>(1e9 / c.getDouble("perception.rate")));
     loop_ = c.getBool("perception.loop");
     perception::PipelineParams params;
     if (const auto& pf = c.getString("perception.params"); !pf.empty()) {
-      fs::path p = pf;
-      if (p.is_relative() && !c.file().empty()) p = c.file().parent_path() / p;
+      const fs::path p = model::findData(pf, "perception.params:", c.file().parent_path());
       params = perception::loadPipelineParams(p);  // throws "file:line:col: key: message"
     }
     source_ = perception::makeSource(resolved);

@@ -30,9 +30,9 @@
 #include <numbers>
 #include <thread>
 
+#include "overstep/model/data_path.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/planning/walk_loop.hpp"
-#include "overstep/version.hpp"
 #include "overstep/web/metrics.hpp"
 
 namespace overstep::daemon {
@@ -45,9 +45,9 @@ void addWalkingSchema(Schema& s) {
             "feedback control at 1 kHz (control thread) and the simulated robot, walking a course\n"
             "on a scene: start -> goal -> start -> ... for as long as the daemon runs.");
   s.add(Key::boolean("walking.enabled", true).describe("Run the walking stage."));
-  s.add(Key::string("walking.scene", "config/scenes/flat_floor.yaml")
+  s.add(Key::string("walking.scene", "scenes/flat_floor.yaml")
             .describe("Scene file (start, goal, obstacles, step surfaces). A relative path is looked\n"
-                      "up next to this file, in the source tree and in /etc/overstep."));
+                      "up next to this file, in $OVERSTEP_DATA_DIR, then in <prefix>/share/overstep."));
   s.add(Key::numbers("walking.goal", {})
             .describe("Goal pose [x, y, yaw] (m, m, rad) of the outbound legs; [] (empty): the\n"
                       "scene's goal.")
@@ -59,7 +59,9 @@ void addWalkingSchema(Schema& s) {
   s.add(Key::choice("walking.course", "out_and_back", {"out_and_back", "back_and_forth"})
             .describe("out_and_back: turn round at each end of the course; back_and_forth: keep the\n"
                       "start's heading and walk backwards on the return legs."));
-  s.add(Key::string("walking.robot", "lola").describe("Robot name (config/robots/NAME) or robot.yaml path."));
+  s.add(Key::string("walking.robot", "lola")
+            .describe("Robot name (robots/NAME/robot.yaml, looked up like walking.scene) or a\n"
+                      "robot.yaml path."));
   s.add(Key::string("walking.control_file", "")
             .describe("Control file with the feedback gains, cost weights and evaluation bounds;\n"
                       "empty: the robot's own control.yaml."));
@@ -83,24 +85,10 @@ void addWalkingSchema(Schema& s) {
 
 namespace {
 
+// Files named in the configuration: the data lookup of model/data_path.hpp from the configuration
+// file's directory; the error says where it looked.
 fs::path resolveFile(const Config& cfg, const std::string& given, const char* key) {
-  const fs::path p = given;
-  std::error_code ec;
-  if (p.is_absolute()) {
-    if (fs::exists(p, ec)) return p;
-    throw std::runtime_error(std::string(key) + ": '" + given + "' not found");
-  }
-  std::vector<fs::path> bases;
-  if (!cfg.file().empty()) bases.push_back(cfg.file().parent_path());
-  bases.push_back(fs::path(kSourceDir));
-  bases.push_back("/etc/overstep");
-  std::string tried;
-  for (const auto& b : bases) {
-    const fs::path c = b / p;
-    if (fs::exists(c, ec)) return c;
-    tried += (tried.empty() ? "" : ", ") + c.string();
-  }
-  throw std::runtime_error(std::string(key) + ": '" + given + "' not found (looked in " + tried + ")");
+  return model::findData(given, std::string(key) + ":", cfg.file().parent_path());
 }
 
 const double kQuantiles[] = {0.5, 0.9, 0.99, 0.999, 1.0};
@@ -126,7 +114,7 @@ class WalkingStage final : public Stage {
     const Config& c = ctx.config;
     planning::WalkOptions o;
     o.scene = resolveFile(c, c.getString("walking.scene"), "walking.scene").string();
-    o.robot = c.getString("walking.robot");
+    o.robot = model::findRobotYaml(c.getString("walking.robot"), c.file().parent_path());
     if (const auto& cf = c.getString("walking.control_file"); !cf.empty()) {
       o.control_file = resolveFile(c, cf, "walking.control_file").string();
     } else {

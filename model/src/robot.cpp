@@ -1,6 +1,8 @@
 // URDF (urdfdom) + robot.yaml -> immutable Model; Data allocation.
-#include "overstep/model/text.hpp"
 #include "overstep/model/robot.hpp"
+
+#include "overstep/model/data_path.hpp"
+#include "overstep/model/text.hpp"
 
 #include <console_bridge/console.h>
 #include <urdf_parser/urdf_parser.h>
@@ -18,8 +20,6 @@
 #include <cctype>
 #include <sstream>
 #include <stdexcept>
-
-#include "overstep/version.hpp"
 
 namespace overstep::model {
 
@@ -394,37 +394,21 @@ bool Model::withinLimits(const Eigen::Ref<const VecX>& q, double tolerance) cons
 // ------------------------------------------------------------------------------------------------
 // Robot lookup and robot.yaml.
 
-std::string findRobotYaml(const std::string& name_or_path) {
+std::string findRobotYaml(const std::string& name_or_path, const std::filesystem::path& base) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  fs::path p(name_or_path);
-  if (fs::is_directory(p, ec)) {
-    if (fs::is_regular_file(p / "robot.yaml", ec)) return (p / "robot.yaml").string();
-    throw std::runtime_error(name_or_path + ": directory has no robot.yaml");
-  }
-  if (fs::is_regular_file(p, ec)) return p.string();
+  const fs::path p(name_or_path);
   const bool looks_like_path = name_or_path.find('/') != std::string::npos || p.has_extension();
-  if (looks_like_path) throw std::runtime_error(name_or_path + ": no such file");
-  std::vector<std::string> dirs;
-  if (const char* env = std::getenv("OVERSTEP_ROBOT_PATH")) {
-    std::string s(env);
-    std::size_t start = 0;
-    while (start <= s.size()) {
-      std::size_t end = s.find(':', start);
-      if (end == std::string::npos) end = s.size();
-      if (end > start) dirs.push_back(s.substr(start, end - start));
-      start = end + 1;
-    }
+  if (!looks_like_path) {
+    // A robot name: robots/<name>/robot.yaml in the data lookup (data_path.hpp).
+    DataLookup r = lookupData(fs::path("robots") / p / "robot.yaml", base);
+    if (!r.found()) throw DataNotFound("robot", name_or_path, std::move(r.tried));
+    return r.path.string();
   }
-  dirs.push_back(std::string(overstep::kSourceDir) + "/config/robots");
-  dirs.push_back("/usr/share/overstep/robots");
-  std::string searched;
-  for (const auto& d : dirs) {
-    fs::path cand = fs::path(d) / name_or_path / "robot.yaml";
-    if (fs::is_regular_file(cand, ec)) return cand.string();
-    searched += (searched.empty() ? "" : ", ") + d;
-  }
-  throw std::runtime_error("robot '" + name_or_path + "' not found (searched " + searched + " for <name>/robot.yaml)");
+  const fs::path found = findData(p, "robot", base);
+  if (!fs::is_directory(found, ec)) return found.string();
+  if (fs::is_regular_file(found / "robot.yaml", ec)) return (found / "robot.yaml").string();
+  throw std::runtime_error(found.string() + ": directory has no robot.yaml");
 }
 
 namespace {

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -255,9 +258,30 @@ TEST(Schema, EditDistance) {
   EXPECT_EQ(editDistance("", "abc"), 3u);
 }
 
-TEST(Config, RelativeConfigPathsResolveAgainstTheSourceTree) {
-  const fs::path p = resolveConfigPath("config/overstepd.yaml");
-  EXPECT_TRUE(fs::equivalent(p, fs::path(OVERSTEP_SOURCE_DIR) / "config/overstepd.yaml"));
+// A relative configuration path: the working directory, then the installation's etc/overstep,
+// then the data directories, which hold the pristine default (build/share/overstep here) -- never
+// a compiled-in source tree.
+TEST(Config, RelativeConfigPathsResolveThroughTheDataLookup) {
+  ::unsetenv("OVERSTEP_DATA_DIR");
+  const fs::path p = resolveConfigPath("overstepd.yaml");
+  EXPECT_TRUE(fs::equivalent(p, fs::path(OVERSTEP_SOURCE_DIR) / "config/overstepd.yaml")) << p;
+  EXPECT_EQ(p, fs::path(OVERSTEP_BINARY_DIR) / "share/overstep/overstepd.yaml");
   EXPECT_EQ(resolveConfigPath("/abs/none.yaml"), fs::path("/abs/none.yaml"));
   EXPECT_EQ(resolveConfigPath("no/such/file.yaml"), fs::path("no/such/file.yaml"));
+  const auto r = lookupConfigFile("no/such/file.yaml");
+  EXPECT_FALSE(r.found());
+  ASSERT_EQ(r.tried.size(), 3u);  // working directory, build/etc/overstep, build/share/overstep
+  EXPECT_EQ(r.tried[0], fs::current_path() / "no/such/file.yaml");
+  EXPECT_EQ(r.tried[1], fs::path(OVERSTEP_BINARY_DIR) / "etc/overstep/no/such/file.yaml");
+  EXPECT_EQ(r.tried[2], fs::path(OVERSTEP_BINARY_DIR) / "share/overstep/no/such/file.yaml");
+  EXPECT_EQ(installedConfigDir(), fs::path(OVERSTEP_BINARY_DIR) / "etc/overstep");
+  // The working directory comes first.
+  const fs::path old = fs::current_path();
+  const fs::path tmp = fs::temp_directory_path() / ("overstep_cfg_lookup_" + std::to_string(::getpid()));
+  fs::create_directories(tmp);
+  { std::ofstream(tmp / "overstepd.yaml") << "log:\n  level: info\n"; }
+  fs::current_path(tmp);
+  EXPECT_EQ(resolveConfigPath("overstepd.yaml"), tmp / "overstepd.yaml");
+  fs::current_path(old);
+  fs::remove_all(tmp);
 }

@@ -287,7 +287,7 @@ TEST(Overstepd, ShippedConfigurationStartsAndServes) {
   EXPECT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
 #ifdef OVERSTEP_HAVE_PERCEPTION
   const bool have_recording = std::filesystem::exists(
-      std::string(OVERSTEP_BINARY_DIR) + "/recordings/cluttered_course/depth.txt");
+      std::string(OVERSTEP_BINARY_DIR) + "/share/overstep/recordings/cluttered_course/depth.txt");
 #else
   const bool have_recording = true;  // the stage is not built here: nothing to wait for
 #endif
@@ -338,7 +338,7 @@ TEST(Overstepd, StageWithMissingDataIsReportedNotFatal) {
 
 // The perception stage replays the bundled recording and publishes snapshots with live figures.
 TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
-  const std::string rec = std::string(OVERSTEP_BINARY_DIR) + "/recordings/cluttered_course";
+  const std::string rec = std::string(OVERSTEP_BINARY_DIR) + "/share/overstep/recordings/cluttered_course";
   if (!std::filesystem::exists(rec + "/depth.txt")) {
     GTEST_SKIP() << "bundled recording not built (target overstep_recordings)";
   }

@@ -107,7 +107,7 @@ namespace {
 std::string walkingConfig(std::uint16_t port) {
   return "log:\n  level: info\n  format: text\nhttp:\n  port: " + std::to_string(port) +
          "\nrealtime:\n  mlockall: false\nperception:\n  enabled: false\n"
-         "walking:\n  enabled: true\n  scene: config/scenes/flat_floor.yaml\n  goal: [0.6, 0.0, 0.0]\n"
+         "walking:\n  enabled: true\n  scene: scenes/flat_floor.yaml\n  goal: [0.6, 0.0, 0.0]\n"
          "  pause: 0.2\n";
 }
 
@@ -174,7 +174,7 @@ TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
 TEST(Overstepd, WalkingStageWithAMissingSceneIsReportedNotFatal) {
   t::TempDir dir;
   const std::uint16_t port = t::freePort();
-  std::string text = std::regex_replace(walkingConfig(port), std::regex("config/scenes/flat_floor.yaml"),
+  std::string text = std::regex_replace(walkingConfig(port), std::regex("scenes/flat_floor.yaml"),
                                         "no/such/scene.yaml");
   t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
   t::Reply r;

@@ -274,7 +274,7 @@ TEST(Robot, RobotYamlErrors) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("missing.urdf"), std::string::npos) << e.what();
   }
-  // A good one, with an extra frame, by directory and by OVERSTEP_ROBOT_PATH.
+  // A good one, with an extra frame, by directory and by name in OVERSTEP_DATA_DIR (robots/NAME).
   writeFile(dir + "/robot.yaml",
             "name: two\nurdf: two.urdf\ncomfort_pose: {j1: 0.5}\n"
             "frames:\n  - {name: marker, parent: tip, xyz: [0.1, 0, 0], rpy: [0, 0, 1.5707963267948966]}\n"
@@ -287,11 +287,24 @@ TEST(Robot, RobotYamlErrors) {
   EXPECT_NEAR(mk.placement.R(1, 0), 1.0, 1e-12);
   ASSERT_EQ(m.taskSpecs().size(), 1u);
   EXPECT_FALSE(m.taskSpecs()[0].mask[2]);
-  const std::string parent = std::filesystem::path(dir).parent_path().string();
+  const std::string data = dir + "_data";
   const std::string leaf = std::filesystem::path(dir).filename().string();
-  ::setenv("OVERSTEP_ROBOT_PATH", ("/nonexistent:" + parent).c_str(), 1);
+  std::filesystem::create_directories(data + "/robots");
+  std::filesystem::create_directory_symlink(dir, data + "/robots/" + leaf);
+  ::setenv("OVERSTEP_DATA_DIR", ("/nonexistent:" + data).c_str(), 1);
   EXPECT_EQ(om::loadRobot(leaf).nq(), 2);
-  ::unsetenv("OVERSTEP_ROBOT_PATH");
+  EXPECT_EQ(om::findRobotYaml(leaf), data + "/robots/" + leaf + "/robot.yaml");
+  ::unsetenv("OVERSTEP_DATA_DIR");
+  // Not found: the message lists every place looked at.
+  try {
+    (void)om::findRobotYaml(leaf);
+    ADD_FAILURE() << "found without OVERSTEP_DATA_DIR";
+  } catch (const std::runtime_error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("robot '" + leaf + "' not found (looked in "), std::string::npos) << msg;
+    EXPECT_NE(msg.find("/share/overstep/robots/" + leaf + "/robot.yaml"), std::string::npos) << msg;
+  }
+  std::filesystem::remove_all(data);
   std::filesystem::remove_all(dir);
 }
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "overstep/daemon/schema.hpp"
+#include "overstep/model/data_path.hpp"
 
 namespace overstep::daemon {
 
@@ -93,9 +94,18 @@ Config parseConfig(const Schema& schema, std::string_view yaml, const std::files
 /// Reads and validates a file. A missing or unreadable file is a ConfigError too.
 Config loadConfig(const Schema& schema, const std::filesystem::path& file);
 
-/// Where a configuration file named on the command line is looked up: as given (relative to the
-/// working directory), then relative to the source tree (kSourceDir), then in /etc/overstep (as
-/// given and by its file name). Returns the first that exists, or the path as given.
+/// The installation's configuration directory, located from the executable like the data
+/// (model::executablePrefix()): /etc/overstep when the prefix is /usr, <prefix>/etc/overstep
+/// otherwise (build tree: build/etc/overstep, which does not exist). Empty when unknown.
+std::filesystem::path installedConfigDir();
+
+/// Where a configuration file named on the command line is looked up: as given (absolute, or
+/// relative to the working directory), then in installedConfigDir(), then in the data directories
+/// of model::dataDirs() (OVERSTEP_DATA_DIR, <prefix>/share/overstep, which holds the pristine
+/// default overstepd.yaml). Only regular files count.
+model::DataLookup lookupConfigFile(const std::filesystem::path& given);
+
+/// lookupConfigFile's file, or `given` unchanged when none exists (loadConfig then reports it).
 std::filesystem::path resolveConfigPath(const std::filesystem::path& given);
 
 }  // namespace overstep::daemon

@@ -9,7 +9,9 @@
 
 namespace overstep::daemon {
 
-inline constexpr const char* kDefaultConfig = "config/overstepd.yaml";
+/// The configuration used without --config, looked up as daemon::lookupConfigFile() says (the
+/// working directory, /etc/overstep when installed under /usr, the data directories).
+inline constexpr const char* kDefaultConfig = "overstepd.yaml";
 
 int overstepdMain(int argc, char** argv);
 

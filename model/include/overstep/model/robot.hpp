@@ -25,6 +25,7 @@
 #include <Eigen/Geometry>  // cross products, AngleAxis: used with every Vec3 here
 
 #include <array>
+#include <filesystem>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -220,9 +221,8 @@ class Model {
 };
 
 /// Load a robot by name or path.
-///  * a name ("lola", "planar5") resolves to <dir>/<name>/robot.yaml, searching in order the
-///    directories of the environment variable OVERSTEP_ROBOT_PATH (colon-separated), the source
-///    tree's config/robots (kSourceDir of overstep/version.hpp), then /usr/share/overstep/robots;
+///  * a name ("lola", "planar5") is robots/<name>/robot.yaml in the data lookup of data_path.hpp
+///    (the working directory, OVERSTEP_DATA_DIR, <prefix>/share/overstep);
 ///  * a path to a robot.yaml, or to a directory holding one;
 ///  * a path to a .urdf file (fixed base, no tasks, comfort pose = 0).
 /// robot.yaml keys: name, urdf (relative to robot.yaml), floating_base, gravity, comfort_pose
@@ -235,9 +235,10 @@ class Model {
 /// Throws std::runtime_error naming the file and element on any error.
 Model loadRobot(const std::string& name_or_path);
 
-/// Resolve a robot name to its robot.yaml path (see loadRobot); throws when not found, listing the
-/// directories searched.
-std::string findRobotYaml(const std::string& name_or_path);
+/// Resolve a robot name or path to its robot.yaml (see loadRobot), looked up from `base` (empty:
+/// the working directory; the service passes its configuration file's directory). Throws when not
+/// found, listing every place looked at.
+std::string findRobotYaml(const std::string& name_or_path, const std::filesystem::path& base = {});
 
 /// Per-thread workspace of every algorithm. Construct once (allocates); the algorithms then write
 /// into it without allocating. Valid only for the Model it was built for.
