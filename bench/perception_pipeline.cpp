@@ -12,22 +12,23 @@
 #include <time.h>
 #include <vector>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/accuracy.hpp"
 #include "overstep/perception/baseline_lepp3.hpp"
 #include "overstep/perception/pipeline.hpp"
-#include "overstep/perception/render.hpp"
+#include "overstep/sim/accuracy.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace {
 using namespace overstep;
 using namespace overstep::perception;
+using namespace overstep::sim;
 
 constexpr std::size_t kFrames = 60;
 
 struct Data {
-  model::Scene scene;
+  sim::Scene scene;
   std::vector<RgbdFrame> frames;
-  Data() : scene(model::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/cluttered_course.yaml")) {
+  Data() : scene(sim::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/cluttered_course.yaml")) {
     SceneRenderer r(scene);
     const CameraTrajectory traj = resampleTrajectory(trajectoryFromPath(scene.camera, scene.floor.z), kFrames);
     std::mt19937_64 rng(7);

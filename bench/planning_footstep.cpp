@@ -8,8 +8,8 @@
 
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/planning/footstep_planner.hpp"
+#include "overstep/sim/scene.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;
@@ -17,7 +17,7 @@ using namespace overstep::planning;
 namespace {
 
 struct Setup {
-  model::Scene scene = model::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/cluttered_course.yaml");
+  sim::Scene scene = sim::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/cluttered_course.yaml");
   WalkingConfig config = loadWalkingConfig(std::string(OVERSTEP_SOURCE_DIR) + "/config/robots/lola/walking.yaml");
   model::Model robot = model::loadRobot("lola");
   std::vector<model::Ssv> foot = footSsvsFromCollisionModel(robot, model::CollisionModel::load(robot), "l_sole",

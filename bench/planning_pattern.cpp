@@ -7,11 +7,11 @@
 
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 #include "overstep/planning/zmp.hpp"
+#include "overstep/sim/scene.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;
@@ -24,7 +24,7 @@ struct Setup {
   model::TaskSpace tasks{robot};
   FootstepPlan plan;
   Setup() {
-    const auto scene = model::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/flat_floor.yaml");
+    const auto scene = sim::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/flat_floor.yaml");
     FootstepPlanner planner(config);
     planner.setWorld(scene.stepSurfaces(), scene.obstacles());
     FootstepRequest r;

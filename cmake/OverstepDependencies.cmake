@@ -33,11 +33,16 @@ overstep_find_cmake(nlohmann_json nlohmann-json3-dev)
 overstep_find_cmake(Boost libboost-dev 1.74)
 overstep_find_pc(SYSTEMD libsystemd libsystemd-dev)
 
+# sim/ (the camera renderer)
+if("sim" IN_LIST _mods)
+  overstep_find_cmake(embree libembree-dev 3)
+endif()
+
+# perception/
 if("perception" IN_LIST _mods)
   overstep_find_cmake(PCL libpcl-dev 1.12 COMPONENTS common filters segmentation search kdtree sample_consensus)
   overstep_find_cmake(OpenCV libopencv-dev COMPONENTS core imgcodecs imgproc)
   overstep_find_cmake(octomap liboctomap-dev)
-  overstep_find_cmake(embree libembree-dev 3)
   pkg_check_modules(OPENNI2 QUIET IMPORTED_TARGET libopenni2)
   if(OPENNI2_FOUND)
     message(STATUS "overstep: OpenNI2 found, live camera source enabled")

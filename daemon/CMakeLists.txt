@@ -1,5 +1,5 @@
 # The daemon library holds configuration, lifecycle and wiring; the two executables are thin mains.
-set(_daemon_deps model control planning web)
+set(_daemon_deps model control sim planning web)
 if("perception" IN_LIST OVERSTEP_MODULES)
   list(APPEND _daemon_deps perception)
 endif()
@@ -17,8 +17,9 @@ overstep_warnings(overstepd)
 
 # Subcommands register themselves; they are compiled into the executable, not the library.
 file(GLOB _cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+# Only the CLI draws: it links viz, the service does not.
 add_executable(overstep apps/overstep.cpp ${_cli_srcs})
-target_link_libraries(overstep PRIVATE overstep_daemon)
+target_link_libraries(overstep PRIVATE overstep_daemon overstep_viz)
 overstep_warnings(overstep)
 
 # `cmake --install` puts the programs in <prefix>/bin and the unit where systemd looks for local

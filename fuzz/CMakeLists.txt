@@ -23,16 +23,17 @@ overstep_fuzzer(fuzz_tum_index
   LIBS Eigen3::Eigen)
 
 # Scene files (YAML) and the OBJ meshes they reference.
-file(GLOB _scene_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/model/src/scene*.cpp)
-list(APPEND _scene_srcs ${PROJECT_SOURCE_DIR}/model/src/text.cpp)  # "did you mean" suggestions
+file(GLOB _scene_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sim/src/scene*.cpp)
+list(APPEND _scene_srcs ${PROJECT_SOURCE_DIR}/model/src/text.cpp      # "did you mean" suggestions
+                        ${PROJECT_SOURCE_DIR}/model/src/geometry.cpp)  # hulls, SSV point queries
 overstep_fuzzer(fuzz_scene
   SOURCES fuzz_scene.cpp ${_scene_srcs}
-  INCLUDES ${PROJECT_SOURCE_DIR}/model/include
+  INCLUDES ${PROJECT_SOURCE_DIR}/model/include ${PROJECT_SOURCE_DIR}/sim/include
   LIBS Eigen3::Eigen yaml-cpp)
 target_compile_definitions(fuzz_scene PRIVATE OVERSTEP_SCENES_DIR="${PROJECT_SOURCE_DIR}/config/scenes")
 
 # OBJ meshes on their own.
 overstep_fuzzer(fuzz_obj
   SOURCES fuzz_obj.cpp ${_scene_srcs}
-  INCLUDES ${PROJECT_SOURCE_DIR}/model/include
+  INCLUDES ${PROJECT_SOURCE_DIR}/model/include ${PROJECT_SOURCE_DIR}/sim/include
   LIBS Eigen3::Eigen yaml-cpp)

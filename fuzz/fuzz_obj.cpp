@@ -4,11 +4,11 @@
 #include <stdexcept>
 #include <string_view>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {
-    auto m = overstep::model::parseObj(std::string_view(reinterpret_cast<const char*>(data), size), "fuzz.obj");
+    auto m = overstep::sim::parseObj(std::string_view(reinterpret_cast<const char*>(data), size), "fuzz.obj");
     for (const auto& t : m.triangles)
       for (auto i : t)
         if (i >= m.vertices.size()) std::abort();

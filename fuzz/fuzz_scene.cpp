@@ -5,12 +5,12 @@
 #include <stdexcept>
 #include <string_view>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   try {
-    overstep::model::Scene s = overstep::model::parseScene(text, "fuzz.yaml", OVERSTEP_SCENES_DIR);
+    overstep::sim::Scene s = overstep::sim::parseScene(text, "fuzz.yaml", OVERSTEP_SCENES_DIR);
     auto mesh = s.triangleMesh();
     for (const auto& t : mesh.triangles)
       for (auto i : t)

@@ -1,4 +1,4 @@
-set(_perception_libs ${PCL_LIBRARIES} opencv_core opencv_imgcodecs opencv_imgproc overstep::octomap embree)
+set(_perception_libs ${PCL_LIBRARIES} opencv_core opencv_imgcodecs opencv_imgproc overstep::octomap)
 if(OPENNI2_FOUND)
   list(APPEND _perception_libs PkgConfig::OPENNI2)
 endif()

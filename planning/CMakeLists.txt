@@ -1,1 +1,1 @@
-overstep_module(NAME planning DEPENDS model control)
+overstep_module(NAME planning DEPENDS model control sim)

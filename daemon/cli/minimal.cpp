@@ -10,15 +10,15 @@
 #include <vector>
 
 #include "command.hpp"
-#include "overstep/model/svg.hpp"
 #include "overstep/planning/minimal_scenario.hpp"
 #include "overstep/version.hpp"
+#include "overstep/viz/svg.hpp"
 
 namespace {
 
 using overstep::planning::Method;
 using overstep::planning::MethodResult;
-namespace svg = overstep::model::svg;
+namespace svg = overstep::viz::svg;
 
 void usage(std::ostream& o) {
   o << "usage: overstep minimal [--method loc|par|nul|com|all] [--config FILE] [--json FILE] [--svg DIR]\n"

@@ -10,6 +10,7 @@
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/kinematics.hpp"
 #include "overstep/model/robot.hpp"
+#include "overstep/viz/collision_svg.hpp"
 
 namespace {
 
@@ -108,7 +109,7 @@ int runModel(int argc, char** argv) {
   }
 
   if (!svg_path.empty()) {
-    const std::string doc = om::collisionModelSvg(cmodel, model, model.qComfort(),
+    const std::string doc = overstep::viz::collisionModelSvg(cmodel, model, model.qComfort(),
                                                   model.name() + ": SSV collision model, comfort pose");
     std::ofstream out(svg_path);
     if (!out || !(out << doc) || !out.flush()) {

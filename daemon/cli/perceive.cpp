@@ -12,11 +12,11 @@
 #include <vector>
 
 #include "command.hpp"
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/accuracy.hpp"
-#include "overstep/perception/drawing.hpp"
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/perception/tum.hpp"
+#include "overstep/sim/accuracy.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/viz/perception_svg.hpp"
 
 namespace {
 using namespace overstep;
@@ -121,13 +121,13 @@ int runPerceive(int argc, char** argv) {
     return 2;
   }
   PipelineParams params;
-  model::Scene scene;
+  sim::Scene scene;
   TumOptions topt;
   topt.load_rgb = false;
   TumSource source(input, topt);
   try {
     if (!params_file.empty()) params = loadPipelineParams(params_file);
-    if (!truth_file.empty()) scene = model::loadScene(truth_file);
+    if (!truth_file.empty()) scene = sim::loadScene(truth_file);
     source.open();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep perceive: %s\n", e.what());
@@ -136,8 +136,8 @@ int runPerceive(int argc, char** argv) {
   params.fusion.threaded = false;  // replay: deterministic, the map integrates in line
   try {
     Pipeline pipeline(params);
-    std::unique_ptr<AccuracyEvaluator> acc;
-    if (!truth_file.empty()) acc = std::make_unique<AccuracyEvaluator>(scene);
+    std::unique_ptr<sim::AccuracyEvaluator> acc;
+    if (!truth_file.empty()) acc = std::make_unique<sim::AccuracyEvaluator>(scene);
     nlohmann::json frames = nlohmann::json::array();
     RgbdFrame frame;
     WorldSnapshot snap;
@@ -191,11 +191,11 @@ int runPerceive(int argc, char** argv) {
       }
     }
     if (!svg_file.empty()) {
-      TopViewOptions o;
+      viz::TopViewOptions o;
       o.title = "overstep perceive: " + input + " (last snapshot v" + std::to_string(snap.version) + ")";
       o.truth = truth_file.empty() ? nullptr : &scene;
       o.camera_path = path;
-      saveTopView(svg_file, snap, o);
+      viz::saveTopView(svg_file, snap, o);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep perceive: %s\n", e.what());

@@ -12,13 +12,13 @@
 #include "command.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/footstep_planner.hpp"
-#include "overstep/planning/gait_svg.hpp"
 #include "overstep/planning/walking_config.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 #include "overstep/planning/zmp.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/viz/gait_svg.hpp"
 
 namespace {
 
@@ -115,14 +115,14 @@ int runPlan(int argc, char** argv) {
     usage(stderr);
     return 2;
   }
-  model::Scene scene;
+  sim::Scene scene;
   std::unique_ptr<model::Model> model;
   std::unique_ptr<model::TaskSpace> tasks;
   std::vector<model::Ssv> foot;
   WalkingConfig config;
   double gx = 0, gy = 0, gyaw = 0;
   try {
-    scene = model::loadScene(scene_path);
+    scene = sim::loadScene(scene_path);
     gx = scene.goal.x;
     gy = scene.goal.y;
     gyaw = scene.goal.yaw;
@@ -266,7 +266,7 @@ int runPlan(int argc, char** argv) {
       std::printf("wrote %s\n", json_path.c_str());
     }
     if (!svg_path.empty()) {
-      drawPlanTopView(surfaces, obstacles, plan, config, pattern.get(), zmp_ran ? &zmp : nullptr,
+      viz::drawPlanTopView(surfaces, obstacles, plan, config, pattern.get(), zmp_ran ? &zmp : nullptr,
                       "overstep plan: " + scene.name + " (" + toString(plan.status) + ")")
           .save(svg_path);
       std::printf("wrote %s\n", svg_path.c_str());
@@ -275,7 +275,7 @@ int runPlan(int argc, char** argv) {
         if (base.size() > 4 && base.substr(base.size() - 4) == ".svg") base.resize(base.size() - 4);
         for (int axis = 0; axis < 2; ++axis) {
           const std::string p = base + (axis == 0 ? "_x.svg" : "_y.svg");
-          plotCopZmp(*pattern, zmp_ran ? &zmp : nullptr, axis).save(p);
+          viz::plotCopZmp(*pattern, zmp_ran ? &zmp : nullptr, axis).save(p);
           std::printf("wrote %s\n", p.c_str());
         }
       }

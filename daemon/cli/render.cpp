@@ -8,8 +8,9 @@
 #include <string>
 
 #include "command.hpp"
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/render.hpp"
+#include "overstep/perception/tum.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace {
 
@@ -79,22 +80,24 @@ int runRender(int argc, char** argv) {
     usage(stderr);
     return 2;
   }
-  overstep::model::Scene scene;
-  overstep::perception::CameraTrajectory tr;
+  overstep::sim::Scene scene;
+  overstep::model::CameraTrajectory tr;
   try {
-    scene = overstep::model::loadScene(scene_file);
-    tr = overstep::perception::makeTrajectory(trajectory, scene);
+    scene = overstep::sim::loadScene(scene_file);
+    tr = overstep::sim::isTrajectorySpec(trajectory) ? overstep::sim::makeTrajectory(trajectory, scene)
+                                                     : overstep::perception::loadTumTrajectory(trajectory);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep render: %s\n", e.what());
     return 2;
   }
-  overstep::perception::RecordingOptions opt;
+  overstep::sim::RecordingOptions opt;
   opt.frames = frames;
   opt.seed = seed;
-  opt.noise = noise ? overstep::perception::DepthNoise{} : overstep::perception::DepthNoise::none();
+  opt.noise = noise ? overstep::sim::DepthNoise{} : overstep::sim::DepthNoise::none();
   try {
     const auto t0 = std::chrono::steady_clock::now();
-    const std::size_t n = overstep::perception::renderRecording(scene, tr, out, opt);
+    const std::size_t n = overstep::perception::writeTumRecording(*overstep::sim::recordingSource(scene, tr, opt), out);
+    overstep::sim::copySceneFiles(scene, out);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("overstep render: %zu frames of '%s' written to %s in %.2f s (%.1f ms/frame)\n", n, scene.name.c_str(),
                 out.c_str(), s, n ? 1000.0 * s / static_cast<double>(n) : 0.0);

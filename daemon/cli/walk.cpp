@@ -16,12 +16,12 @@
 #include <vector>
 
 #include "command.hpp"
-#include "overstep/model/svg.hpp"
 #include "overstep/planning/walk_session.hpp"
+#include "overstep/viz/svg.hpp"
 
 namespace {
 
-namespace svg = overstep::model::svg;
+namespace svg = overstep::viz::svg;
 using overstep::planning::WalkReport;
 
 void usage(std::ostream& o) {

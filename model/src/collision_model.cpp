@@ -394,4 +394,10 @@ int computeWorldDistances(const CollisionModel& cmodel, const Model& model, cons
   return count;
 }
 
+std::array<int, 3> ssvTypeCounts(const CollisionModel& cmodel) {
+  std::array<int, 3> c{0, 0, 0};
+  for (const CollisionPart& p : cmodel.parts()) ++c[static_cast<std::size_t>(p.local.type)];
+  return c;
+}
+
 }  // namespace overstep::model

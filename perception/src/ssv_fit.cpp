@@ -11,37 +11,6 @@ namespace overstep::perception {
 namespace {
 using Eigen::Vector3d;
 
-Vector3d closestOnSegment(const Vector3d& a, const Vector3d& b, const Vector3d& x) {
-  const Vector3d ab = b - a;
-  const double l2 = ab.squaredNorm();
-  if (l2 <= 0) return a;
-  return a + std::clamp((x - a).dot(ab) / l2, 0.0, 1.0) * ab;
-}
-
-// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Vector3d closestOnTriangle(const Vector3d& a, const Vector3d& b, const Vector3d& c, const Vector3d& p) {
-  const Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double den = va + vb + vc;
-  if (std::fabs(den) < 1e-300) return closestOnSegment(a, b, p);  // degenerate triangle
-  const double v = vb / den, w = vc / den;
-  return a + ab * v + ac * w;
-}
-
 constexpr double kPi = M_PI;
 double sphereVol(double r) { return 4.0 / 3.0 * kPi * r * r * r; }
 double capsuleVol(double len, double r) { return kPi * r * r * len + sphereVol(r); }
@@ -50,36 +19,7 @@ double rectVol(double a, double b, double r) {  // rectangle 2a × 2b swept by r
 }
 }  // namespace
 
-double ssvVolume(const model::Ssv& s) {
-  switch (s.type) {
-    case model::SsvType::Point: return sphereVol(s.radius);
-    case model::SsvType::Line: return capsuleVol((s.p[1] - s.p[0]).norm(), s.radius);
-    case model::SsvType::Triangle: {
-      const double area = 0.5 * (s.p[1] - s.p[0]).cross(s.p[2] - s.p[0]).norm();
-      const double per = (s.p[1] - s.p[0]).norm() + (s.p[2] - s.p[1]).norm() + (s.p[0] - s.p[2]).norm();
-      return 2.0 * area * s.radius + kPi * per * s.radius * s.radius / 2.0 + sphereVol(s.radius);
-    }
-  }
-  return 0.0;
-}
-
-double skeletonDistance(const model::Ssv& s, const Vector3d& x) {
-  switch (s.type) {
-    case model::SsvType::Point: return (x - s.p[0]).norm();
-    case model::SsvType::Line: return (x - closestOnSegment(s.p[0], s.p[1], x)).norm();
-    case model::SsvType::Triangle: return (x - closestOnTriangle(s.p[0], s.p[1], s.p[2], x)).norm();
-  }
-  return 0.0;
-}
-
-bool enclosed(const std::vector<model::Ssv>& parts, const Vector3d& x, double tol) {
-  for (const auto& s : parts)
-    if (skeletonDistance(s, x) <= s.radius + tol) return true;
-  return false;
-}
-
 SsvFitter::SsvFitter(SsvFitParams p) : p_(p) {}
-
 
 namespace {
 struct PieceFit {

@@ -41,35 +41,6 @@ std::vector<Eigen::Vector2d> convexHull2d(std::vector<Eigen::Vector2d> pts) {
   return h;
 }
 
-double polygonArea(const std::vector<Eigen::Vector2d>& poly) {
-  double a = 0;
-  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
-    const auto& p = poly[i];
-    const auto& q = poly[(i + 1) % n];
-    a += p.x() * q.y() - q.x() * p.y();
-  }
-  return 0.5 * a;
-}
-
-double convexIntersectionArea(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
-  // Sutherland–Hodgman: clip a by every edge of b.
-  std::vector<Eigen::Vector2d> out = a, in;
-  for (std::size_t i = 0, n = b.size(); i < n && !out.empty(); ++i) {
-    const Eigen::Vector2d& e0 = b[i];
-    const Eigen::Vector2d& e1 = b[(i + 1) % n];
-    in.swap(out);
-    out.clear();
-    for (std::size_t j = 0, m = in.size(); j < m; ++j) {
-      const Eigen::Vector2d& p = in[j];
-      const Eigen::Vector2d& q = in[(j + 1) % m];
-      const double sp = cross2(e0, e1, p), sq = cross2(e0, e1, q);
-      if (sp >= 0) out.push_back(p);
-      if ((sp >= 0) != (sq >= 0)) out.push_back(p + (q - p) * (sp / (sp - sq)));
-    }
-  }
-  return out.size() >= 3 ? std::fabs(polygonArea(out)) : 0.0;
-}
-
 double convexOutsideDistance(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
   const std::size_t n = poly.size();
   if (n == 0) return 1e9;

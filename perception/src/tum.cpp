@@ -291,4 +291,34 @@ void TumWriter::write(const RgbdFrame& f) {
   ++frames_;
 }
 
+CameraTrajectory loadTumTrajectory(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("trajectory '" + file + "': not a spec (scene, static:…, line:…) and not a readable file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  std::vector<TumParseIssue> issues;
+  auto samples = parseTumTrajectory(ss.str(), &issues);
+  if (!issues.empty())
+    throw std::runtime_error(file + ":" + std::to_string(issues.front().line) + ": " + issues.front().message);
+  CameraTrajectory out;
+  for (const auto& s : samples) {
+    if (!s.valid) throw std::runtime_error(file + ":" + std::to_string(s.line) + ": pose is NaN or not a rotation");
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = s.q.toRotationMatrix();
+    T.translation() = s.t;
+    out.push_back({s.stamp, T});
+  }
+  if (out.empty()) throw std::runtime_error(file + ": no poses");
+  return out;
+}
+
+std::size_t writeTumRecording(FrameSource& source, const std::filesystem::path& dir) {
+  source.open();
+  TumWriter writer(dir, source.intrinsics());
+  RgbdFrame f;
+  while (source.next(f) == SourceStatus::Ok) writer.write(f);
+  writer.close();
+  return writer.frames();
+}
+
 }  // namespace overstep::perception

@@ -103,7 +103,7 @@ WalkOptions withControlFile(const WalkOptions& o) {
 
 // As `overstep walk`: the planner sees everything, the controller's obstacle costs the objects that
 // are not stepped on. The costs reference the world, which is never changed after this.
-bool fillControlWorld(model::CollisionWorld& world, const model::Scene& scene,
+bool fillControlWorld(model::CollisionWorld& world, const sim::Scene& scene,
                       const std::vector<model::Obstacle>& obstacles) {
   for (std::size_t i = 0; i < obstacles.size() && i < scene.objects.size(); ++i)
     if (!scene.objects[i].steppable) world.setObstacle(obstacles[i]);
@@ -113,7 +113,7 @@ bool fillControlWorld(model::CollisionWorld& world, const model::Scene& scene,
 
 WalkWorld::WalkWorld(const WalkOptions& options)
     : opt_(withControlFile(options)),
-      scene_(model::loadScene(opt_.scene)),
+      scene_(sim::loadScene(opt_.scene)),
       model_(model::loadRobot(opt_.robot)),
       tasks_(model_),
       cmodel_(model::CollisionModel::load(model_)),

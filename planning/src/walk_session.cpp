@@ -15,8 +15,8 @@
 #include "overstep/model/collision_world.hpp"
 #include "overstep/model/dynamics.hpp"
 #include "overstep/model/kinematics.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/planning/zmp.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace overstep::planning {
 
@@ -129,7 +129,7 @@ WalkReport runWalk(const WalkOptions& options) {
   if (!o.control_file.empty()) loadControlFile(o.control_file, o);
   WalkReport rep;
   rep.realtime = o.realtime;
-  const model::Scene scene = model::loadScene(o.scene);
+  const sim::Scene scene = sim::loadScene(o.scene);
   const model::Model m = model::loadRobot(o.robot);
   const model::TaskSpace tasks(m);
   const model::CollisionModel cm = model::CollisionModel::load(m);

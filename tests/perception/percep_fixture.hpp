@@ -5,26 +5,30 @@
 #include <random>
 #include <string>
 
-#include "overstep/model/scene.hpp"
 #include "overstep/perception/frame.hpp"
-#include "overstep/perception/render.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace overstep::perception::test {
+
+using sim::cameraPose;
+using sim::DepthNoise;
+using sim::SceneRenderer;
 
 inline std::string sceneYaml(const std::string& objects, const std::string& name = "test") {
   return "name: " + name + "\nfloor: {x: [-1, 6], y: [-3, 3], z: 0}\nobjects:\n" + objects;
 }
 
 struct RenderedScene {
-  model::Scene scene;
+  sim::Scene scene;
   std::unique_ptr<SceneRenderer> renderer;
   DepthNoise noise;
 
   explicit RenderedScene(const std::string& yaml, bool noisy = true)
-      : scene(model::parseScene(yaml, "inline")), renderer(std::make_unique<SceneRenderer>(scene)) {
+      : scene(sim::parseScene(yaml, "inline")), renderer(std::make_unique<SceneRenderer>(scene)) {
     if (!noisy) noise = DepthNoise::none();
   }
-  explicit RenderedScene(model::Scene s, bool noisy = true)
+  explicit RenderedScene(sim::Scene s, bool noisy = true)
       : scene(std::move(s)), renderer(std::make_unique<SceneRenderer>(scene)) {
     if (!noisy) noise = DepthNoise::none();
   }

@@ -7,17 +7,19 @@
 #include <filesystem>
 #include <unistd.h>
 
-#include "overstep/perception/accuracy.hpp"
 #include "overstep/perception/pipeline.hpp"
-#include "overstep/perception/render.hpp"
 #include "overstep/perception/tum.hpp"
+#include "overstep/sim/accuracy.hpp"
+#include "overstep/sim/render.hpp"
 #include "percep_fixture.hpp"
 
 namespace overstep::perception {
 namespace {
 
-model::Scene shipped(const std::string& name) {
-  return model::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/" + name + ".yaml");
+using namespace sim;  // the simulated world: scenes, rendering, ground-truth accuracy
+
+sim::Scene shipped(const std::string& name) {
+  return sim::loadScene(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/" + name + ".yaml");
 }
 
 PipelineParams params() {
@@ -32,7 +34,7 @@ struct SceneRun {
   std::size_t frames = 0, detections = 0, unenclosed = 0, phantom_frames = 0;
 };
 
-SceneRun runScene(const model::Scene& scene, std::size_t frames, std::uint64_t seed = 1) {
+SceneRun runScene(const sim::Scene& scene, std::size_t frames, std::uint64_t seed = 1) {
   test::RenderedScene rs(scene);
   const CameraTrajectory traj = resampleTrajectory(trajectoryFromPath(scene.camera, scene.floor.z), frames);
   Pipeline pl(params());
@@ -111,12 +113,13 @@ TEST(Accuracy, StairTreadsAndStepSequence) {
 
 TEST(Accuracy, ComplexObstacleFromATumRecordingOnDisk) {
   // Through the whole chain: render to a temp dir in TUM layout, read it back, perceive.
-  const model::Scene scene = shipped("complex_obstacle");
+  const sim::Scene scene = shipped("complex_obstacle");
   const std::filesystem::path dir = std::filesystem::temp_directory_path() /
                                     ("overstep_percep_" + std::to_string(::getpid()));
   RecordingOptions ro;
   ro.frames = 6;
-  ASSERT_EQ(renderRecording(scene, trajectoryFromPath(scene.camera, scene.floor.z), dir.string(), ro), 6u);
+  ASSERT_EQ(writeTumRecording(*recordingSource(scene, trajectoryFromPath(scene.camera, scene.floor.z), ro), dir), 6u);
+  copySceneFiles(scene, dir);
   TumOptions to;
   to.load_rgb = false;
   TumSource src(dir, to);

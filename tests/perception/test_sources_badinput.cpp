@@ -8,12 +8,13 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
-#include "overstep/model/scene.hpp"
 #include "overstep/perception/openni2.hpp"
-#include "overstep/perception/render.hpp"
 #include "overstep/perception/tum.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace om = overstep::model;
+namespace os = overstep::sim;
 namespace op = overstep::perception;
 namespace fs = std::filesystem;
 using op::SkipReason;
@@ -31,7 +32,7 @@ Recording makeRecording(const std::string& name, std::size_t n) {
   Recording r;
   r.dir = fs::temp_directory_path() / ("overstep_bad_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(r.dir);
-  const om::Scene scene = om::parseScene(R"(
+  const os::Scene scene = os::parseScene(R"(
 name: box
 objects:
   - {type: box, name: box, centre: [2.0, 0.0], size: [0.4, 0.4, 0.3]}
@@ -44,8 +45,8 @@ objects:
   k.cy = 59.5;
   op::CameraTrajectory tr;
   for (std::size_t i = 0; i < n; ++i)
-    tr.push_back({1.0 + 0.1 * static_cast<double>(i), op::cameraPose(0.05 * static_cast<double>(i), 0, 1.5, 0, 0.6)});
-  op::RenderSource src(scene, tr, k, op::DepthNoise{}, 1);
+    tr.push_back({1.0 + 0.1 * static_cast<double>(i), os::cameraPose(0.05 * static_cast<double>(i), 0, 1.5, 0, 0.6)});
+  os::RenderSource src(scene, tr, k, os::DepthNoise{}, 1);
   src.open();
   op::TumWriter w(r.dir, k);
   op::RgbdFrame f;
@@ -216,10 +217,10 @@ TEST(BadInput, EveryFrameBrokenEndsTheStreamCleanly) {
 }
 
 TEST(BadInput, RenderSourceSkipsNonFinitePoses) {
-  const om::Scene scene = om::parseScene("name: empty\n", "e.yaml");
+  const os::Scene scene = os::parseScene("name: empty\n", "e.yaml");
   Eigen::Isometry3d bad = Eigen::Isometry3d::Identity();
   bad.translation().x() = std::nan("");
-  op::RenderSource s(scene, {{0.0, op::cameraPose(0, 0, 1, 0, 0.5)}, {0.1, bad}, {0.2, op::cameraPose(0, 0, 1, 0, 0.5)}});
+  os::RenderSource s(scene, {{0.0, os::cameraPose(0, 0, 1, 0, 0.5)}, {0.1, bad}, {0.2, os::cameraPose(0, 0, 1, 0, 0.5)}});
   s.open();
   EXPECT_EQ(drain(s).size(), 2u);
   EXPECT_EQ(s.stats().skippedFor(SkipReason::InvalidPose), 1u);

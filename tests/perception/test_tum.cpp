@@ -6,11 +6,12 @@
 #include <filesystem>
 #include <fstream>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/render.hpp"
 #include "overstep/perception/tum.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace om = overstep::model;
+namespace os = overstep::sim;
 namespace op = overstep::perception;
 namespace fs = std::filesystem;
 
@@ -80,9 +81,9 @@ TEST(TumTrajectory, SlerpBetweenSamples) {
 }
 
 TEST(Tum, WriteReadRoundTripPreservesFramesAndPoses) {
-  const om::Scene scene = om::loadScene(fs::path(OVERSTEP_SOURCE_DIR) / "config/scenes/platform.yaml");
-  auto tr = op::resampleTrajectory(op::makeTrajectory("scene", scene), 5);
-  op::RenderSource src(scene, tr, op::CameraIntrinsics::xtion(), op::DepthNoise{}, 3);
+  const os::Scene scene = os::loadScene(fs::path(OVERSTEP_SOURCE_DIR) / "config/scenes/platform.yaml");
+  auto tr = os::resampleTrajectory(os::makeTrajectory("scene", scene), 5);
+  os::RenderSource src(scene, tr, op::CameraIntrinsics::xtion(), os::DepthNoise{}, 3);
   src.open();
   const fs::path dir = tempDir("roundtrip");
   std::vector<op::RgbdFrame> written;
@@ -125,15 +126,16 @@ TEST(Tum, WriteReadRoundTripPreservesFramesAndPoses) {
 
 TEST(Tum, RenderRecordingWritesGroundTruthScene) {
   const fs::path scene_file = fs::path(OVERSTEP_SOURCE_DIR) / "config/scenes/complex_obstacle.yaml";
-  const om::Scene scene = om::loadScene(scene_file);
+  const os::Scene scene = os::loadScene(scene_file);
   const fs::path dir = tempDir("recording");
-  op::RecordingOptions opt;
+  os::RecordingOptions opt;
   opt.frames = 3;
-  const auto n = op::renderRecording(scene, op::makeTrajectory("scene", scene), dir.string(), opt);
+  const auto n = op::writeTumRecording(*os::recordingSource(scene, os::makeTrajectory("scene", scene), opt), dir);
+  os::copySceneFiles(scene, dir);
   EXPECT_EQ(n, 3u);
   ASSERT_TRUE(fs::exists(dir / "scene.yaml"));
   ASSERT_TRUE(fs::exists(dir / "meshes/complex_obstacle.obj"));
-  const om::Scene copy = om::loadScene(dir / "scene.yaml");  // the copy loads with its mesh
+  const os::Scene copy = os::loadScene(dir / "scene.yaml");  // the copy loads with its mesh
   EXPECT_EQ(copy.objects.size(), scene.objects.size());
   op::TumSource in(dir);
   in.open();

@@ -6,12 +6,12 @@
 
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/walking_config.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 #include "overstep/planning/zmp.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace gait_test {
 
@@ -40,11 +40,11 @@ inline const Lola& lola() {
   return l;
 }
 
-inline overstep::model::Scene scene(const std::string& name) {
-  return overstep::model::loadScene(sourcePath("config/scenes/" + name + ".yaml"));
+inline overstep::sim::Scene scene(const std::string& name) {
+  return overstep::sim::loadScene(sourcePath("config/scenes/" + name + ".yaml"));
 }
 
-inline overstep::planning::FootstepPlanner plannerFor(const overstep::model::Scene& s) {
+inline overstep::planning::FootstepPlanner plannerFor(const overstep::sim::Scene& s) {
   overstep::planning::FootstepPlanner p(lolaConfig(), lola().foot);
   p.setWorld(s.stepSurfaces(), s.obstacles());
   return p;
@@ -53,7 +53,7 @@ inline overstep::planning::FootstepPlanner plannerFor(const overstep::model::Sce
 // The default budget is effectively unbounded so that every anytime pass runs to completion and
 // the plan does not depend on how fast the machine is (ASan tree, loaded CI); the configured
 // expansion cap bounds the work.
-inline overstep::planning::FootstepRequest requestFor(const overstep::model::Scene& s, double budget = 600.0) {
+inline overstep::planning::FootstepRequest requestFor(const overstep::sim::Scene& s, double budget = 600.0) {
   overstep::planning::FootstepRequest r;
   r.start = overstep::planning::standingStance(lolaConfig(), s.start.x, s.start.y, s.start.yaw, s.heightAt(s.start.x, s.start.y));
   r.goal = overstep::planning::FootstepGoal::pose(s.goal.x, s.goal.y, s.goal.yaw);

@@ -153,13 +153,6 @@ void distanceGradient(const Model& model, const Data& data, int link_a, const Ve
                       const Vec3& w_b, const Vec3& n, CollisionData& cdata,
                       Eigen::Ref<Eigen::RowVectorXd, 0, Eigen::InnerStride<>> out);
 
-/// An SVG document (as text) with the front view (looking along −x: −y right, z up) and the side
-/// view (x right, z up) of the robot's SSV model at configuration q, side by side, with the
-/// ground line and a title. Capsules are drawn as rounded strokes, triangles as polygons grown by
-/// their radius, spheres as discs. Not for hot paths (allocates).
-std::string collisionModelSvg(const CollisionModel& cmodel, const Model& model, const VecX& q,
-                              const std::string& title);
-
 /// Summary counts of the collision model by SSV type: {points, lines, triangles}.
 std::array<int, 3> ssvTypeCounts(const CollisionModel& cmodel);
 

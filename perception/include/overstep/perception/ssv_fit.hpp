@@ -8,6 +8,7 @@
 
 #include <vector>
 
+#include "overstep/model/geometry.hpp"
 #include "overstep/model/ssv.hpp"
 #include "overstep/perception/surfaces.hpp"
 
@@ -26,12 +27,10 @@ struct SsvFitParams {
   int max_pca_points = 2000;        ///< points sampled for the axes (radii always use all points)
 };
 
-/// Volume of one SSV (Steiner formula for the triangle).
-double ssvVolume(const model::Ssv& s);
-/// Distance from x to the skeleton of s (point, segment or triangle).
-double skeletonDistance(const model::Ssv& s, const Eigen::Vector3d& x);
-/// True when x lies inside at least one of the SSVs (within tolerance).
-bool enclosed(const std::vector<model::Ssv>& parts, const Eigen::Vector3d& x, double tolerance = 1e-9);
+// ssvVolume, skeletonDistance(ssv, point) and enclosed(parts, point) are model's geometry core.
+using model::enclosed;
+using model::skeletonDistance;
+using model::ssvVolume;
 
 /// Statistics of the last fit (for tests and telemetry).
 struct SsvFitStats {

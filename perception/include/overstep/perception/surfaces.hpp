@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "overstep/model/geometry.hpp"
 #include "overstep/perception/cloud.hpp"
 
 namespace overstep::perception {
@@ -68,10 +69,9 @@ class SurfaceSegmenter {
 
 /// Convex hull of 2D points (Andrew's monotone chain), counter-clockwise, no repeated end point.
 std::vector<Eigen::Vector2d> convexHull2d(std::vector<Eigen::Vector2d> pts);
-/// Area of a simple polygon (positive when counter-clockwise).
-double polygonArea(const std::vector<Eigen::Vector2d>& poly);
-/// Area of the intersection of two convex polygons (counter-clockwise).
-double convexIntersectionArea(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
+// polygonArea and convexIntersectionArea are model's geometry core.
+using model::convexIntersectionArea;
+using model::polygonArea;
 /// Distance from point p to the convex polygon (0 inside).
 double convexOutsideDistance(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p);
 

@@ -110,6 +110,14 @@ class TumWriter {
   std::size_t frames_ = 0;
 };
 
+/// Reads a camera trajectory in TUM groundtruth format "t tx ty tz qx qy qz qw". Throws
+/// std::runtime_error "file:line: message" on unreadable files, malformed lines or invalid poses.
+CameraTrajectory loadTumTrajectory(const std::string& file);
+
+/// Opens `source` and writes all its frames as a TUM-layout recording into `dir` (intrinsics from
+/// the source). Returns the number of frames written; throws std::runtime_error on I/O errors.
+std::size_t writeTumRecording(FrameSource& source, const std::filesystem::path& dir);
+
 /// Reads intrinsics from camera.yaml (keys width, height, fx, fy, cx, cy); throws on errors.
 CameraIntrinsics loadIntrinsics(const std::filesystem::path& file);
 void saveIntrinsics(const std::filesystem::path& file, const CameraIntrinsics& k);

@@ -22,10 +22,10 @@
 #include "overstep/control/control_stage.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
-#include "overstep/model/scene.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 #include "overstep/planning/walk_session.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace overstep::planning {
 
@@ -105,7 +105,7 @@ class WalkWorld {
 
   const model::Model& model() const noexcept { return model_; }
   const model::TaskSpace& tasks() const noexcept { return tasks_; }
-  const model::Scene& scene() const noexcept { return scene_; }
+  const sim::Scene& scene() const noexcept { return scene_; }
   const WalkOptions& options() const noexcept { return opt_; }
   const WalkingConfig& walkingConfig() const noexcept { return wcfg_; }
   const control::CostSet& costs() const noexcept { return costs_; }
@@ -133,7 +133,7 @@ class WalkWorld {
 
  private:
   WalkOptions opt_;
-  model::Scene scene_;
+  sim::Scene scene_;
   model::Model model_;
   model::TaskSpace tasks_;
   model::CollisionModel cmodel_;

@@ -4,26 +4,26 @@
 
 #include <filesystem>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/render.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace {
-const overstep::model::Scene& course() {
-  static const overstep::model::Scene s =
-      overstep::model::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes/cluttered_course.yaml");
+const overstep::sim::Scene& course() {
+  static const overstep::sim::Scene s =
+      overstep::sim::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes/cluttered_course.yaml");
   return s;
 }
 
 void renderNoisy(benchmark::State& st, bool noise) {
-  overstep::perception::SceneRenderer r(course());
-  const auto tr = overstep::perception::makeTrajectory("scene", course());
-  const auto k = overstep::perception::CameraIntrinsics::xtion();
-  const auto model = noise ? overstep::perception::DepthNoise{} : overstep::perception::DepthNoise::none();
-  overstep::perception::RgbdFrame f;
+  overstep::sim::SceneRenderer r(course());
+  const auto tr = overstep::sim::makeTrajectory("scene", course());
+  const auto k = overstep::sim::CameraIntrinsics::xtion();
+  const auto model = noise ? overstep::sim::DepthNoise{} : overstep::sim::DepthNoise::none();
+  overstep::sim::RgbdFrame f;
   std::mt19937_64 rng(1);
   std::size_t i = 0;
   for (auto _ : st) {
-    overstep::perception::renderFrame(r, tr[i % tr.size()].world_T_camera, k, model, rng, f);
+    overstep::sim::renderFrame(r, tr[i % tr.size()].world_T_camera, k, model, rng, f);
     benchmark::DoNotOptimize(f.depth.data());
     i += 7;
   }
@@ -34,7 +34,7 @@ void BM_RenderFrame640x480NoNoise(benchmark::State& st) { renderNoisy(st, false)
 
 void BM_BuildSceneBvh(benchmark::State& st) {
   for (auto _ : st) {
-    overstep::perception::SceneRenderer r(course());
+    overstep::sim::SceneRenderer r(course());
     benchmark::DoNotOptimize(&r);
   }
 }

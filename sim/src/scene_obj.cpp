@@ -4,9 +4,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::model {
+namespace overstep::sim {
 
 void TriangleMesh::append(const TriangleMesh& other, std::int32_t object_index) {
   const auto base = static_cast<std::uint32_t>(vertices.size());
@@ -106,4 +106,4 @@ TriangleMesh loadObj(const std::filesystem::path& file) {
   return parseObj(ss.str(), file.string());
 }
 
-}  // namespace overstep::model
+}  // namespace overstep::sim

@@ -1,5 +1,6 @@
 #pragma once
-// Accuracy of a perception result against a scene's ground truth, accumulated over frames.
+// Accuracy of a perception result (obstacles and step surfaces, model types) against a scene's
+// ground truth, accumulated over frames.
 // Used by the accuracy tests, `overstep perceive --truth` and the benchmark (for both overstep's
 // pipeline and the lepp3-style baseline, with the same definitions):
 //  - detection: an object at least min_height tall, observed (>= min_observed points) within
@@ -19,11 +20,11 @@
 #include <string>
 #include <vector>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/model/rgbd.hpp"
 #include "overstep/model/world.hpp"
-#include "overstep/perception/frame.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::perception {
+namespace overstep::sim {
 
 struct AccuracyParams {
   double max_distance = 3.0;       ///< m, camera to the object's nearest observed point
@@ -37,7 +38,7 @@ struct AccuracyParams {
 
 struct ObjectStats {
   std::string name;
-  model::ObjectKind kind = model::ObjectKind::Box;
+  ObjectKind kind = ObjectKind::Box;
   double true_volume = 0;
   int frames_required = 0, frames_detected = 0;
   int id_pairs = 0, id_kept = 0;
@@ -70,20 +71,20 @@ struct AccuracyReport {
 
 class AccuracyEvaluator {
  public:
-  explicit AccuracyEvaluator(const model::Scene& scene, AccuracyParams p = {});
+  explicit AccuracyEvaluator(const Scene& scene, AccuracyParams p = {});
   /// One frame's result: its obstacles (ids and SSVs) and step surfaces.
-  void addFrame(const RgbdFrame& frame, const std::vector<model::Obstacle>& obstacles,
+  void addFrame(const model::RgbdFrame& frame, const std::vector<model::Obstacle>& obstacles,
                 const std::vector<model::StepSurface>& surfaces);
   const AccuracyReport& report() const { return report_; }
 
  private:
-  const model::Scene& scene_;
+  const Scene& scene_;
   AccuracyParams p_;
-  std::vector<model::ObjectTruth> truth_;
+  std::vector<ObjectTruth> truth_;
   std::vector<model::StepSurface> true_surfaces_;
   std::vector<std::array<Eigen::Vector3d, 2>> boxes_;
   AccuracyReport report_;
   double height_error_sum_ = 0, iou_sum_ = 0;
 };
 
-}  // namespace overstep::perception
+}  // namespace overstep::sim

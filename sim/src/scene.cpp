@@ -3,9 +3,13 @@
 #include <cmath>
 #include <limits>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::model {
+namespace overstep::sim {
+
+using model::closestOnSegment;
+using model::closestOnTriangle;
+using model::convexHull2D;
 
 const char* toString(ObjectKind k) {
   switch (k) {
@@ -163,52 +167,6 @@ void clipToRect(std::vector<Vec3>& poly, double x0, double x1, double y0, double
   if (!poly.empty()) clip(1, y1, true);
 }
 
-/// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Vec3 closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double denom = va + vb + vc;
-  if (std::abs(denom) < 1e-300) {
-    // Degenerate triangle: closest point on its longest edge.
-    auto seg = [&](const Vec3& u, const Vec3& v) {
-      const Vec3 d = v - u;
-      const double l2 = d.squaredNorm();
-      const double s = l2 > 0 ? std::clamp((p - u).dot(d) / l2, 0.0, 1.0) : 0.0;
-      return Vec3(u + s * d);
-    };
-    Vec3 best = seg(a, b);
-    for (const Vec3& q : {seg(b, c), seg(a, c)})
-      if ((q - p).squaredNorm() < (best - p).squaredNorm()) best = q;
-    return best;
-  }
-  const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
-}
-
-Vec3 closestOnSegment(const Vec3& p, const Vec3& a, const Vec3& b) {
-  const Vec3 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double s = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return a + s * d;
-}
-
-double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
-  return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
-}
-
 /// Mesh point-inside test by ray parity along +z, in the mesh's own frame.
 bool insideClosedMesh(const TriangleMesh& m, const Vec3& p) {
   // A slightly tilted ray avoids hitting shared edges exactly.
@@ -267,57 +225,6 @@ StepSurface horizontalSurface(std::uint32_t id, double z, const std::vector<Vec2
 }
 
 }  // namespace
-
-std::vector<Vec2> convexHull2D(std::vector<Vec2> pts) {
-  std::sort(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) {
-    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
-  });
-  pts.erase(std::unique(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) { return (a - b).norm() < 1e-12; }),
-            pts.end());
-  if (pts.size() < 3) return pts;
-  std::vector<Vec2> h(2 * pts.size());
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    while (k >= 2 && cross2(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
-    h[k++] = pts[i];
-  }
-  for (std::size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {
-    while (k >= t && cross2(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
-    h[k++] = pts[i - 1];
-  }
-  h.resize(k - 1);
-  return h;
-}
-
-double ssvSignedDistance(const Ssv& s, const Vec3& x) {
-  Vec3 c = s.p[0];
-  switch (s.type) {
-    case SsvType::Point: c = s.p[0]; break;
-    case SsvType::Line: c = closestOnSegment(x, s.p[0], s.p[1]); break;
-    case SsvType::Triangle: c = closestOnTriangle(x, s.p[0], s.p[1], s.p[2]); break;
-  }
-  return (x - c).norm() - s.radius;
-}
-
-double ssvUnionVolume(const std::vector<Ssv>& ssvs, int n) {
-  if (ssvs.empty() || n < 1) return 0.0;
-  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (const Ssv& s : ssvs)
-    for (int i = 0; i < s.pointCount(); ++i) {
-      lo = lo.cwiseMin(s.p[i] - Vec3::Constant(s.radius));
-      hi = hi.cwiseMax(s.p[i] + Vec3::Constant(s.radius));
-    }
-  const Vec3 step = (hi - lo) / n;
-  std::size_t inside = 0;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j)
-      for (int k = 0; k < n; ++k) {
-        const Vec3 x = lo + Vec3((i + 0.5) * step.x(), (j + 0.5) * step.y(), (k + 0.5) * step.z());
-        for (const Ssv& s : ssvs)
-          if (ssvSignedDistance(s, x) <= 0) { ++inside; break; }
-      }
-  return static_cast<double>(inside) * step.prod();
-}
 
 TriangleMesh Scene::objectMesh(std::size_t index) const {
   const SceneObject& o = objects.at(index);
@@ -558,4 +465,4 @@ std::optional<std::size_t> Scene::find(std::string_view object_name) const {
   return std::nullopt;
 }
 
-}  // namespace overstep::model
+}  // namespace overstep::sim

@@ -1,14 +1,18 @@
-#include "overstep/perception/accuracy.hpp"
+#include "overstep/sim/accuracy.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 
-#include "overstep/perception/ssv_fit.hpp"
-#include "overstep/perception/surfaces.hpp"
+#include "overstep/model/geometry.hpp"
 
-namespace overstep::perception {
+namespace overstep::sim {
+
+using model::CameraIntrinsics;
+using model::convexIntersectionArea;
+using model::polygonArea;
+using model::RgbdFrame;
 
 namespace {
 std::vector<Eigen::Vector2d> xy(const std::vector<Eigen::Vector3d>& poly) {
@@ -52,10 +56,10 @@ std::string AccuracyReport::summary(const std::string& label) const {
   return os.str();
 }
 
-AccuracyEvaluator::AccuracyEvaluator(const model::Scene& scene, AccuracyParams p)
+AccuracyEvaluator::AccuracyEvaluator(const Scene& scene, AccuracyParams p)
     : scene_(scene), p_(p), truth_(scene.objectTruth()), true_surfaces_(scene.stepSurfaces()) {
   for (std::size_t i = 0; i < scene.objects.size(); ++i) {
-    const model::TriangleMesh m = scene.objectMesh(i);
+    const TriangleMesh m = scene.objectMesh(i);
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
     for (const auto& v : m.vertices) { lo = lo.cwiseMin(v); hi = hi.cwiseMax(v); }
     boxes_.push_back({lo, hi});
@@ -139,7 +143,7 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
           for (const auto& part : o.parts) vol += ssvVolume(part);
           st.volume_ratio_sum += vol / st.true_volume;
           ++st.volume_samples;
-          auto& kv = report_.volume_ratio_by_kind[model::toString(st.kind)];
+          auto& kv = report_.volume_ratio_by_kind[toString(st.kind)];
           kv.first += vol / st.true_volume;
           ++kv.second;
         }
@@ -204,4 +208,4 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
   }
 }
 
-}  // namespace overstep::perception
+}  // namespace overstep::sim

@@ -1,20 +1,17 @@
 // SVG drawing of a robot's SSV collision model (front and side views), for `overstep model --svg`.
+#include "overstep/viz/collision_svg.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
 
-#include "overstep/model/collision_model.hpp"
 #include "overstep/model/kinematics.hpp"
-#include "overstep/model/svg.hpp"
+#include "overstep/viz/svg.hpp"
 
-namespace overstep::model {
+namespace overstep::viz {
 
-std::array<int, 3> ssvTypeCounts(const CollisionModel& cmodel) {
-  std::array<int, 3> c{0, 0, 0};
-  for (const CollisionPart& p : cmodel.parts()) ++c[static_cast<std::size_t>(p.local.type)];
-  return c;
-}
+using namespace model;
 
 namespace {
 /// Stable colour per link, so a link keeps its colour in both views.
@@ -84,4 +81,4 @@ std::string collisionModelSvg(const CollisionModel& cmodel, const Model& model, 
   return doc.str();
 }
 
-}  // namespace overstep::model
+}  // namespace overstep::viz

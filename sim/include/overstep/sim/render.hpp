@@ -16,16 +16,22 @@
 #include <Eigen/Geometry>
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/frame.hpp"
-#include "overstep/perception/source.hpp"
+#include "overstep/model/rgbd.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::perception {
+namespace overstep::sim {
+
+using model::CameraIntrinsics;
+using model::CameraTrajectory;
+using model::RgbdFrame;
+using model::SourceStatus;
+using model::StampedPose;
 
 struct DepthNoise {
   bool enabled = true;
@@ -51,21 +57,17 @@ struct DepthNoise {
 /// camera at (x, y, height) looking along heading `yaw`, tilted down by `pitch` (rad).
 Eigen::Isometry3d cameraPose(double x, double y, double height, double yaw, double pitch);
 
-struct StampedPose {
-  double stamp = 0.0;  ///< s
-  Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
-};
-using CameraTrajectory = std::vector<StampedPose>;
-
 /// Samples a scene's suggested camera path at its rate (at least one pose).
-CameraTrajectory trajectoryFromPath(const model::CameraPath& path, double floor_z = 0.0);
-/// Builds a trajectory from a spec or a file:
-///   "scene"                                 the scene's suggested path
+CameraTrajectory trajectoryFromPath(const CameraPath& path, double floor_z = 0.0);
+/// Builds a trajectory from a spec:
+///   "scene" (or empty)                      the scene's suggested path
 ///   "static:x,y,height,yaw,pitch"           one pose (repeated for --frames)
 ///   "line:x0,y0,x1,y1,height,pitch[,speed]" straight walk, heading along the line
-///   a file path                             TUM groundtruth format "t tx ty tz qx qy qz qw"
+/// (A trajectory file in TUM groundtruth format is read by perception::loadTumTrajectory.)
 /// Throws std::runtime_error with a clear message on bad specs.
-CameraTrajectory makeTrajectory(const std::string& spec, const model::Scene& scene);
+CameraTrajectory makeTrajectory(const std::string& spec, const Scene& scene);
+/// True when `spec` is one of the forms makeTrajectory() reads (not a file name).
+bool isTrajectorySpec(const std::string& spec);
 /// Resamples to exactly n poses evenly spaced in time over the trajectory (n >= 1); a single pose
 /// is repeated at 30 Hz.
 CameraTrajectory resampleTrajectory(const CameraTrajectory& trajectory, std::size_t n);
@@ -80,12 +82,12 @@ struct RenderTruth {
 /// rendering from several threads at once is safe).
 class SceneRenderer {
  public:
-  explicit SceneRenderer(const model::Scene& scene);
+  explicit SceneRenderer(const Scene& scene);
   ~SceneRenderer();
   SceneRenderer(const SceneRenderer&) = delete;
   SceneRenderer& operator=(const SceneRenderer&) = delete;
 
-  const model::Scene& scene() const { return scene_; }
+  const Scene& scene() const { return scene_; }
 
   /// Casts one ray (world frame, unit dir); returns the hit distance or a negative value.
   /// Optionally the geometric normal (unit, facing the ray) and the object index.
@@ -95,7 +97,7 @@ class SceneRenderer {
   struct Impl;
 
  private:
-  model::Scene scene_;
+  Scene scene_;
   std::unique_ptr<Impl> impl_;
   friend void renderFrame(const SceneRenderer&, const Eigen::Isometry3d&, const CameraIntrinsics&,
                           const DepthNoise&, std::mt19937_64&, RgbdFrame&, RenderTruth*);
@@ -113,9 +115,9 @@ RgbdFrame renderFrame(const SceneRenderer& renderer, const Eigen::Isometry3d& wo
 
 /// A FrameSource that renders a scene along a trajectory. Frame i uses seed + i, so any frame is
 /// reproducible on its own.
-class RenderSource final : public FrameSource {
+class RenderSource final : public model::FrameSource {
  public:
-  RenderSource(const model::Scene& scene, CameraTrajectory trajectory,
+  RenderSource(const Scene& scene, CameraTrajectory trajectory,
                CameraIntrinsics intrinsics = CameraIntrinsics::xtion(), DepthNoise noise = {},
                std::uint64_t seed = 1);
   ~RenderSource() override;
@@ -127,7 +129,7 @@ class RenderSource final : public FrameSource {
   const SceneRenderer& renderer() const { return *renderer_; }
 
  private:
-  const model::Scene scene_;
+  const Scene scene_;
   CameraTrajectory trajectory_;
   CameraIntrinsics intrinsics_;
   DepthNoise noise_;
@@ -143,10 +145,15 @@ struct RecordingOptions {
   CameraIntrinsics intrinsics = CameraIntrinsics::xtion();
 };
 
-/// Renders a whole recording in TUM layout into `out_dir`, plus a copy of the scene file as
-/// `scene.yaml` (and the meshes it references under `meshes/` as referenced) for ground truth.
-/// Returns the number of frames written. Throws std::runtime_error on I/O errors.
-std::size_t renderRecording(const model::Scene& scene, const CameraTrajectory& trajectory,
-                            const std::string& out_dir, const RecordingOptions& options);
+/// The source of a recording: the trajectory resampled to options.frames (when > 0) rendered with
+/// the options' noise, intrinsics and seed. Throws std::runtime_error for an empty trajectory.
+/// perception::writeTumRecording() writes any source in TUM layout.
+std::unique_ptr<RenderSource> recordingSource(const Scene& scene, const CameraTrajectory& trajectory,
+                                              const RecordingOptions& options);
 
-}  // namespace overstep::perception
+/// Copies the scene file into out_dir as `scene.yaml`, and the meshes it references under the
+/// same relative paths, so a recording carries its ground truth. Throws std::runtime_error on
+/// I/O errors.
+void copySceneFiles(const Scene& scene, const std::filesystem::path& out_dir);
+
+}  // namespace overstep::sim

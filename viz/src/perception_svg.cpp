@@ -1,15 +1,16 @@
-#include "overstep/perception/drawing.hpp"
+#include "overstep/viz/perception_svg.hpp"
 
 #include <algorithm>
 #include <fstream>
 #include <stdexcept>
 
-#include "overstep/model/svg.hpp"
+#include "overstep/viz/svg.hpp"
 
-namespace overstep::perception {
+namespace overstep::viz {
+
+using model::WorldSnapshot;
 
 namespace {
-namespace svg = model::svg;
 }
 
 std::string topViewSvg(const WorldSnapshot& snap, const TopViewOptions& o) {
@@ -25,7 +26,7 @@ std::string topViewSvg(const WorldSnapshot& snap, const TopViewOptions& o) {
     for (const auto& s : ob.parts)
       for (int k = 0; k < s.pointCount(); ++k) grow(s.p[static_cast<std::size_t>(k)], s.radius);
   for (const auto& c : o.camera_path) grow(c, 0.1);
-  std::vector<model::ObjectTruth> truth;
+  std::vector<sim::ObjectTruth> truth;
   if (o.truth) {
     truth = o.truth->objectTruth();
     for (const auto& t : truth)
@@ -94,4 +95,4 @@ void saveTopView(const std::string& file, const WorldSnapshot& snap, const TopVi
   if (!out) throw std::runtime_error(file + ": write failed");
 }
 
-}  // namespace overstep::perception
+}  // namespace overstep::viz

@@ -1,4 +1,4 @@
-// Scene file parser: YAML → model::Scene, with validation errors that name file:line:col and the
+// Scene file parser: YAML → sim::Scene, with validation errors that name file:line:col and the
 // key path, and the nearest valid key for unknown keys.
 #include <yaml-cpp/yaml.h>
 
@@ -10,9 +10,9 @@
 #include <stdexcept>
 
 #include "overstep/model/text.hpp"
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::model {
+namespace overstep::sim {
 namespace {
 
 struct Ctx {
@@ -429,4 +429,4 @@ Scene loadScene(const std::filesystem::path& file) {
   return s;
 }
 
-}  // namespace overstep::model
+}  // namespace overstep::sim

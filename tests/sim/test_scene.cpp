@@ -7,9 +7,10 @@
 #include <filesystem>
 #include <random>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace om = overstep::model;
+namespace os = overstep::sim;
 namespace fs = std::filesystem;
 
 namespace {
@@ -31,9 +32,9 @@ bool insideAny(const std::vector<om::Ssv>& ssvs, const om::Vec3& x, double tol =
 }
 
 /// Points on the object's surface (its triangles) and in its volume (a jittered grid).
-std::vector<om::Vec3> samplesOf(const om::Scene& s, std::size_t i, std::mt19937& rng) {
+std::vector<om::Vec3> samplesOf(const os::Scene& s, std::size_t i, std::mt19937& rng) {
   std::vector<om::Vec3> pts;
-  om::TriangleMesh m = s.objectMesh(i);
+  os::TriangleMesh m = s.objectMesh(i);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   om::Vec3 lo = om::Vec3::Constant(1e300), hi = -lo;
   for (const auto& v : m.vertices) {
@@ -49,11 +50,11 @@ std::vector<om::Vec3> samplesOf(const om::Scene& s, std::size_t i, std::mt19937&
     }
   }
   // Analytic surfaces, not only the tessellation (cylinders and spheres are round).
-  const om::SceneObject& o = s.objects[i];
-  if (o.kind == om::ObjectKind::Cylinder || o.kind == om::ObjectKind::Sphere) {
+  const os::SceneObject& o = s.objects[i];
+  if (o.kind == os::ObjectKind::Cylinder || o.kind == os::ObjectKind::Sphere) {
     for (int k = 0; k < 4000; ++k) {
       const double ph = 2 * M_PI * u(rng);
-      if (o.kind == om::ObjectKind::Cylinder) {
+      if (o.kind == os::ObjectKind::Cylinder) {
         const double z = (u(rng) - 0.5) * o.length;
         const double r = k % 3 == 0 ? o.radius * std::sqrt(u(rng)) : o.radius;
         const double zz = k % 3 == 0 ? (u(rng) < 0.5 ? -0.5 : 0.5) * o.length : z;
@@ -83,13 +84,13 @@ TEST(Scene, EveryShippedSceneParses) {
     EXPECT_TRUE(fs::exists(scenesDir() / (std::string(name) + ".yaml"))) << name;
   for (const auto& f : files) {
     SCOPED_TRACE(f.string());
-    om::Scene s;
-    ASSERT_NO_THROW(s = om::loadScene(f));
+    os::Scene s;
+    ASSERT_NO_THROW(s = os::loadScene(f));
     EXPECT_EQ(s.name, f.stem().string());
     EXPECT_EQ(s.obstacles().size(), s.objects.size());
     const auto surfaces = s.stepSurfaces();
     ASSERT_FALSE(surfaces.empty());
-    EXPECT_EQ(surfaces.front().id, om::kFloorSurfaceId);
+    EXPECT_EQ(surfaces.front().id, os::kFloorSurfaceId);
     EXPECT_FALSE(s.camera.waypoints.empty());
     const auto mesh = s.triangleMesh();
     EXPECT_EQ(mesh.object.size(), mesh.triangles.size());
@@ -108,7 +109,7 @@ TEST(Scene, GroundTruthSsvsEncloseEveryObjectAndAreTight) {
   std::mt19937 rng(7);
   std::printf("  %-18s %-12s %-9s %5s %10s %10s %7s\n", "scene", "object", "kind", "ssvs", "volume", "ssv vol", "ratio");
   for (const auto& f : shippedScenes()) {
-    const om::Scene s = om::loadScene(f);
+    const os::Scene s = os::loadScene(f);
     const auto truth = s.objectTruth();
     for (std::size_t i = 0; i < s.objects.size(); ++i) {
       SCOPED_TRACE(s.name + "/" + s.objects[i].name);
@@ -121,18 +122,18 @@ TEST(Scene, GroundTruthSsvsEncloseEveryObjectAndAreTight) {
       EXPECT_EQ(outside, 0u) << "of " << pts.size() << " samples";
       const double ratio = truth[i].ssv_volume / truth[i].volume;
       std::printf("  %-18s %-12s %-9s %5zu %10.5f %10.5f %7.2f\n", s.name.c_str(), s.objects[i].name.c_str(),
-                  om::toString(s.objects[i].kind), ssvs.size(), truth[i].volume, truth[i].ssv_volume, ratio);
+                  os::toString(s.objects[i].kind), ssvs.size(), truth[i].volume, truth[i].ssv_volume, ratio);
       EXPECT_GE(ratio, 0.97);  // the grid estimate of the union volume is within a few %
       // Tight: thin or flat objects must not become huge spheres. Bounds by kind (measured
       // ratios are printed above).
-      const double bound = s.objects[i].kind == om::ObjectKind::Sphere ? 1.1 : 3.2;
+      const double bound = s.objects[i].kind == os::ObjectKind::Sphere ? 1.1 : 3.2;
       EXPECT_LE(ratio, bound);
     }
   }
 }
 
 TEST(Scene, BoxCoverIsTriangleSweptAndInflatesAtMostMaxInflation) {
-  const om::Scene s = om::parseScene(R"(
+  const os::Scene s = os::parseScene(R"(
 name: t
 objects:
   - {type: box, name: b, centre: [1.0, 0.5], size: [0.6, 0.4, 0.3], yaw: 0.4}
@@ -150,7 +151,7 @@ objects:
 }
 
 TEST(Scene, StepSurfacesHaveStableIdsAndHeights) {
-  const om::Scene st = om::loadScene(scenesDir() / "stairs.yaml");
+  const os::Scene st = os::loadScene(scenesDir() / "stairs.yaml");
   const auto surf = st.stepSurfaces();
   ASSERT_EQ(surf.size(), 5u);  // floor + 4 treads
   for (std::size_t i = 1; i < surf.size(); ++i) {
@@ -162,10 +163,10 @@ TEST(Scene, StepSurfacesHaveStableIdsAndHeights) {
   EXPECT_NEAR(st.heightAt(1.5 + 0.45, 0.0), 0.24, 1e-9);  // on the second tread
   EXPECT_NEAR(st.heightAt(0.5, 0.0), 0.0, 1e-12);
   // Same file, same ids.
-  const auto again = om::loadScene(scenesDir() / "stairs.yaml").stepSurfaces();
+  const auto again = os::loadScene(scenesDir() / "stairs.yaml").stepSurfaces();
   for (std::size_t i = 0; i < surf.size(); ++i) EXPECT_EQ(again[i].id, surf[i].id);
 
-  const om::Scene pl = om::loadScene(scenesDir() / "platform.yaml");
+  const os::Scene pl = os::loadScene(scenesDir() / "platform.yaml");
   const auto ps = pl.stepSurfaces();
   ASSERT_EQ(ps.size(), 2u);
   EXPECT_NEAR(ps[1].offset, 0.12, 1e-12);
@@ -180,7 +181,7 @@ TEST(Scene, StepSurfacesHaveStableIdsAndHeights) {
 }
 
 TEST(Scene, InsideTestsPerKind) {
-  const om::Scene s = om::parseScene(R"(
+  const os::Scene s = os::parseScene(R"(
 name: kinds
 objects:
   - {type: box, name: box, centre: [0, 0], size: [0.4, 0.2, 0.1]}
@@ -227,11 +228,11 @@ objects:
 }
 
 TEST(Scene, TriangleMeshIsClosedAndMatchesVolumes) {
-  const om::Scene s = om::loadScene(scenesDir() / "cluttered_course.yaml");
+  const os::Scene s = os::loadScene(scenesDir() / "cluttered_course.yaml");
   const auto truth = s.objectTruth();
   for (std::size_t i = 0; i < s.objects.size(); ++i) {
     const double v = s.objectMesh(i).volume();
-    const double tol = (s.objects[i].kind == om::ObjectKind::Box) ? 1e-9 : 0.03 * truth[i].volume;  // tessellation
+    const double tol = (s.objects[i].kind == os::ObjectKind::Box) ? 1e-9 : 0.03 * truth[i].volume;  // tessellation
     EXPECT_NEAR(v, truth[i].volume, tol) << s.objects[i].name;
   }
 }
@@ -240,7 +241,7 @@ TEST(Scene, TriangleMeshIsClosedAndMatchesVolumes) {
 namespace {
 std::string errorOf(const std::string& yaml) {
   try {
-    om::parseScene(yaml, "bad.yaml", scenesDir());
+    os::parseScene(yaml, "bad.yaml", scenesDir());
   } catch (const std::runtime_error& e) {
     return e.what();
   }
@@ -309,14 +310,14 @@ TEST(SceneErrors, MeshErrorsNameTheObjFileAndLine) {
     std::fclose(f);
   }
   try {
-    om::parseScene("name: x\nobjects:\n  - {type: mesh, file: bad.obj, position: [0, 0]}\n", "m.yaml", dir);
+    os::parseScene("name: x\nobjects:\n  - {type: mesh, file: bad.obj, position: [0, 0]}\n", "m.yaml", dir);
     FAIL() << "no error";
   } catch (const std::runtime_error& ex) {
     EXPECT_TRUE(has(ex.what(), "bad.obj:4: face index 7 out of range")) << ex.what();
   }
-  EXPECT_THROW(om::parseObj("v 0 0\n", "x.obj"), std::runtime_error);
-  EXPECT_THROW(om::parseObj("v 0 0 0\nf 1 1\n", "x.obj"), std::runtime_error);
-  const auto quad = om::parseObj("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 4/1\nf -4 -3 -2\n", "q.obj");
+  EXPECT_THROW(os::parseObj("v 0 0\n", "x.obj"), std::runtime_error);
+  EXPECT_THROW(os::parseObj("v 0 0 0\nf 1 1\n", "x.obj"), std::runtime_error);
+  const auto quad = os::parseObj("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 4/1\nf -4 -3 -2\n", "q.obj");
   EXPECT_EQ(quad.triangles.size(), 3u);
   fs::remove_all(dir);
 }

@@ -7,21 +7,21 @@
 #include <string>
 #include <vector>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/snapshot.hpp"
+#include "overstep/model/world_snapshot.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::perception {
+namespace overstep::viz {
 
 struct TopViewOptions {
   std::string title;
-  const model::Scene* truth = nullptr;           ///< draw ground truth when set
+  const sim::Scene* truth = nullptr;           ///< draw ground truth when set
   std::vector<Eigen::Vector3d> camera_path;      ///< camera positions (world)
   double px_per_m = 120.0;
 };
 
 /// The SVG text of the top view.
-std::string topViewSvg(const WorldSnapshot& snapshot, const TopViewOptions& options);
+std::string topViewSvg(const model::WorldSnapshot& snapshot, const TopViewOptions& options);
 /// Writes it; throws std::runtime_error naming the file on failure.
-void saveTopView(const std::string& file, const WorldSnapshot& snapshot, const TopViewOptions& options);
+void saveTopView(const std::string& file, const model::WorldSnapshot& snapshot, const TopViewOptions& options);
 
-}  // namespace overstep::perception
+}  // namespace overstep::viz

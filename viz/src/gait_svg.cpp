@@ -1,13 +1,14 @@
-#include "overstep/planning/gait_svg.hpp"
+#include "overstep/viz/gait_svg.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
-namespace overstep::planning {
+namespace overstep::viz {
 
-namespace svg = model::svg;
+using namespace planning;
+
 using Vec2 = Eigen::Vector2d;
 
 svg::SvgDocument drawPlanTopView(const std::vector<model::StepSurface>& surfaces,
@@ -111,4 +112,4 @@ svg::LinePlot plotCopZmp(const WalkingPattern& pattern, const ZmpReport* zmp, in
   return plot;
 }
 
-}  // namespace overstep::planning
+}  // namespace overstep::viz

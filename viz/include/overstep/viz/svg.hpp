@@ -11,7 +11,10 @@
 
 #include "overstep/model/ssv.hpp"
 
-namespace overstep::model::svg {
+namespace overstep::viz::svg {
+
+using model::Ssv;
+using model::Vec3;
 
 /// Which world plane a view shows: top (x right, y up), front (y left→right as -y, z up),
 /// side (x right, z up).
@@ -90,4 +93,4 @@ class LinePlot {
 /// Escapes &, <, >, " for use in SVG text and attributes.
 std::string escape(const std::string& s);
 
-}  // namespace overstep::model::svg
+}  // namespace overstep::viz::svg

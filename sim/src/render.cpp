@@ -1,6 +1,6 @@
 // Synthetic RGB-D renderer: Embree 3 ray casting of a scene's triangles with a Kinect/Xtion-class
-// depth-noise model; trajectories; the RenderSource; whole recordings in TUM layout.
-#include "overstep/perception/render.hpp"
+// depth-noise model; trajectories; the RenderSource; the sources and ground-truth files of recordings.
+#include "overstep/sim/render.hpp"
 
 #include <embree3/rtcore.h>
 #include <spdlog/spdlog.h>
@@ -11,9 +11,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "overstep/perception/tum.hpp"
+namespace overstep::sim {
 
-namespace overstep::perception {
+using model::SkipReason;
 
 DepthNoise DepthNoise::none() {
   DepthNoise n;
@@ -73,7 +73,7 @@ std::vector<double> numbers(const std::string& list, const std::string& spec) {
 
 }  // namespace
 
-CameraTrajectory trajectoryFromPath(const model::CameraPath& path, double floor_z) {
+CameraTrajectory trajectoryFromPath(const CameraPath& path, double floor_z) {
   CameraTrajectory out;
   if (path.waypoints.empty()) return out;
   const double h = floor_z + path.height;
@@ -102,7 +102,7 @@ CameraTrajectory trajectoryFromPath(const model::CameraPath& path, double floor_
   return out;
 }
 
-CameraTrajectory makeTrajectory(const std::string& spec, const model::Scene& scene) {
+CameraTrajectory makeTrajectory(const std::string& spec, const Scene& scene) {
   if (spec == "scene" || spec.empty()) return trajectoryFromPath(scene.camera, scene.floor.z);
   auto starts = [&](const char* p) { return spec.rfind(p, 0) == 0; };
   if (starts("static:")) {
@@ -114,7 +114,7 @@ CameraTrajectory makeTrajectory(const std::string& spec, const model::Scene& sce
     auto v = numbers(spec.substr(5), spec);
     if (v.size() != 6 && v.size() != 7)
       throw std::runtime_error("trajectory '" + spec + "': expected line:x0,y0,x1,y1,height,pitch[,speed]");
-    model::CameraPath p;
+    CameraPath p;
     const double yaw = std::atan2(v[3] - v[1], v[2] - v[0]);
     p.waypoints = {{v[0], v[1], yaw}, {v[2], v[3], yaw}};
     p.height = v[4];
@@ -124,25 +124,11 @@ CameraTrajectory makeTrajectory(const std::string& spec, const model::Scene& sce
     if (!(p.speed > 0)) throw std::runtime_error("trajectory '" + spec + "': speed must be > 0");
     return trajectoryFromPath(p, 0.0);
   }
-  // A file in TUM groundtruth format.
-  std::ifstream in(spec);
-  if (!in) throw std::runtime_error("trajectory '" + spec + "': not a spec (scene, static:…, line:…) and not a readable file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  std::vector<TumParseIssue> issues;
-  auto samples = parseTumTrajectory(ss.str(), &issues);
-  if (!issues.empty())
-    throw std::runtime_error(spec + ":" + std::to_string(issues.front().line) + ": " + issues.front().message);
-  CameraTrajectory out;
-  for (const auto& s : samples) {
-    if (!s.valid) throw std::runtime_error(spec + ":" + std::to_string(s.line) + ": pose is NaN or not a rotation");
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = s.q.toRotationMatrix();
-    T.translation() = s.t;
-    out.push_back({s.stamp, T});
-  }
-  if (out.empty()) throw std::runtime_error(spec + ": no poses");
-  return out;
+  throw std::runtime_error("trajectory '" + spec + "': not a spec (scene, static:…, line:…)");
+}
+
+bool isTrajectorySpec(const std::string& spec) {
+  return spec.empty() || spec == "scene" || spec.rfind("static:", 0) == 0 || spec.rfind("line:", 0) == 0;
 }
 
 CameraTrajectory resampleTrajectory(const CameraTrajectory& tr, std::size_t n) {
@@ -176,12 +162,12 @@ struct SceneRenderer::Impl {
   }
 };
 
-SceneRenderer::SceneRenderer(const model::Scene& scene) : scene_(scene), impl_(std::make_unique<Impl>()) {
+SceneRenderer::SceneRenderer(const Scene& scene) : scene_(scene), impl_(std::make_unique<Impl>()) {
   impl_->device = rtcNewDevice("threads=1");
   if (!impl_->device) throw std::runtime_error("Embree: cannot create device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
-  const model::TriangleMesh mesh = scene_.triangleMesh();
+  const TriangleMesh mesh = scene_.triangleMesh();
   impl_->object_of_triangle = mesh.object;
   for (const auto& o : scene_.objects) impl_->colors.push_back(o.color);
   if (!mesh.triangles.empty()) {
@@ -268,7 +254,7 @@ void renderFrame(const SceneRenderer& r, const Eigen::Isometry3d& T, const Camer
   const Eigen::Matrix3d R = T.rotation();
   const Eigen::Vector3d o = T.translation();
   const Eigen::Vector3d light = Eigen::Vector3d(0.35, 0.25, 1.0).normalized();
-  const model::SceneFloor& fl = r.scene().floor;
+  const SceneFloor& fl = r.scene().floor;
   for (int v = 0; v < H; ++v) {
     for (int u = 0; u < W; ++u) {
       const Eigen::Vector3d dc((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
@@ -347,7 +333,7 @@ RgbdFrame renderFrame(const SceneRenderer& r, const Eigen::Isometry3d& T, const 
 }
 
 // ---------------------------------------------------------------------------------------------
-RenderSource::RenderSource(const model::Scene& scene, CameraTrajectory trajectory, CameraIntrinsics intrinsics,
+RenderSource::RenderSource(const Scene& scene, CameraTrajectory trajectory, CameraIntrinsics intrinsics,
                            DepthNoise noise, std::uint64_t seed)
     : scene_(scene), trajectory_(std::move(trajectory)), intrinsics_(intrinsics), noise_(noise), seed_(seed) {}
 
@@ -385,35 +371,32 @@ SourceStatus RenderSource::next(RgbdFrame& frame) {
   return SourceStatus::EndOfStream;
 }
 
-std::size_t renderRecording(const model::Scene& scene, const CameraTrajectory& trajectory, const std::string& out_dir,
-                            const RecordingOptions& opt) {
+std::unique_ptr<RenderSource> recordingSource(const Scene& scene, const CameraTrajectory& trajectory,
+                                              const RecordingOptions& opt) {
   CameraTrajectory tr = opt.frames > 0 ? resampleTrajectory(trajectory, opt.frames) : trajectory;
   if (tr.empty()) throw std::runtime_error("render: empty camera trajectory");
-  const std::filesystem::path out(out_dir);
-  TumWriter writer(out, opt.intrinsics);
-  RenderSource src(scene, tr, opt.intrinsics, opt.noise, opt.seed);
-  src.open();
-  RgbdFrame f;
-  while (src.next(f) == SourceStatus::Ok) writer.write(f);
-  writer.close();
+  return std::make_unique<RenderSource>(scene, std::move(tr), opt.intrinsics, opt.noise, opt.seed);
+}
+
+void copySceneFiles(const Scene& scene, const std::filesystem::path& out) {
   // Ground truth: the scene file and the meshes it references, at the same relative paths.
   if (!scene.file.empty()) {
+    std::filesystem::create_directories(out);
     std::filesystem::copy_file(scene.file, out / "scene.yaml", std::filesystem::copy_options::overwrite_existing);
     const auto base = scene.file.parent_path();
     for (const auto& o : scene.objects) {
-      if (o.kind != model::ObjectKind::Mesh) continue;
+      if (o.kind != ObjectKind::Mesh) continue;
       const auto rel = o.mesh_file.lexically_relative(base);
       if (rel.empty() || *rel.begin() == "..") {
-        spdlog::warn("render: mesh {} is outside the scene's folder; scene.yaml in {} will not find it", o.mesh_file.string(), out_dir);
+        spdlog::warn("render: mesh {} is outside the scene's folder; scene.yaml in {} will not find it", o.mesh_file.string(), out.string());
         continue;
       }
       std::filesystem::create_directories((out / rel).parent_path());
       std::filesystem::copy_file(o.mesh_file, out / rel, std::filesystem::copy_options::overwrite_existing);
     }
   } else {
-    spdlog::warn("render: scene has no file; {} gets no scene.yaml", out_dir);
+    spdlog::warn("render: scene has no file; {} gets no scene.yaml", out.string());
   }
-  return writer.frames();
 }
 
-}  // namespace overstep::perception
+}  // namespace overstep::sim

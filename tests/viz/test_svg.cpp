@@ -2,9 +2,9 @@
 
 #include <fstream>
 
-#include "overstep/model/svg.hpp"
+#include "overstep/viz/svg.hpp"
 
-namespace svg = overstep::model::svg;
+namespace svg = overstep::viz::svg;
 using overstep::model::Ssv;
 using overstep::model::Vec3;
 

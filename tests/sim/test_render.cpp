@@ -6,18 +6,18 @@
 #include <filesystem>
 #include <numeric>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/perception/render.hpp"
+#include "overstep/sim/render.hpp"
+#include "overstep/sim/scene.hpp"
 
 namespace om = overstep::model;
-namespace op = overstep::perception;
+namespace os = overstep::sim;
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-om::Scene boxScene() {
-  return om::parseScene(R"(
+os::Scene boxScene() {
+  return os::parseScene(R"(
 name: box
 floor: {x: [-5, 5], y: [-5, 5]}
 objects:
@@ -26,25 +26,25 @@ objects:
 }
 
 /// Camera 2 m above the floor looking straight down (optical z = -world z), image x along -y.
-Eigen::Isometry3d downCamera() { return op::cameraPose(0.0, 0.0, 2.0, 0.0, kPi / 2); }
+Eigen::Isometry3d downCamera() { return os::cameraPose(0.0, 0.0, 2.0, 0.0, kPi / 2); }
 
 }  // namespace
 
 TEST(CameraPose, OpticalFrameInTheWorld) {
-  const Eigen::Isometry3d T = op::cameraPose(1.0, 2.0, 1.5, 0.0, 0.0);
+  const Eigen::Isometry3d T = os::cameraPose(1.0, 2.0, 1.5, 0.0, 0.0);
   EXPECT_TRUE((T.rotation() * Eigen::Vector3d::UnitZ()).isApprox(Eigen::Vector3d::UnitX()));   // forward
   EXPECT_TRUE((T.rotation() * Eigen::Vector3d::UnitX()).isApprox(-Eigen::Vector3d::UnitY()));  // right
   EXPECT_TRUE((T.rotation() * Eigen::Vector3d::UnitY()).isApprox(-Eigen::Vector3d::UnitZ()));  // down
   EXPECT_NEAR(T.rotation().determinant(), 1.0, 1e-12);
   EXPECT_TRUE(T.translation().isApprox(Eigen::Vector3d(1.0, 2.0, 1.5)));
-  const Eigen::Isometry3d P = op::cameraPose(0, 0, 1, kPi / 2, 0.5);
+  const Eigen::Isometry3d P = os::cameraPose(0, 0, 1, kPi / 2, 0.5);
   const Eigen::Vector3d f = P.rotation() * Eigen::Vector3d::UnitZ();
   EXPECT_NEAR(f.y(), std::cos(0.5), 1e-12);
   EXPECT_NEAR(f.z(), -std::sin(0.5), 1e-12);
 }
 
 TEST(Intrinsics, XtionFieldOfView) {
-  const auto k = op::CameraIntrinsics::xtion();
+  const auto k = om::CameraIntrinsics::xtion();
   EXPECT_EQ(k.width, 640);
   EXPECT_EQ(k.height, 480);
   EXPECT_NEAR(2 * std::atan(k.width / 2.0 / k.fx) * 180 / kPi, 58.0, 1.5);
@@ -52,13 +52,13 @@ TEST(Intrinsics, XtionFieldOfView) {
 }
 
 TEST(Render, KnownBoxExactDepthWithoutNoise) {
-  const om::Scene scene = boxScene();
-  op::SceneRenderer r(scene);
+  const os::Scene scene = boxScene();
+  os::SceneRenderer r(scene);
   std::mt19937_64 rng(1);
-  const auto k = op::CameraIntrinsics::xtion();
-  op::RenderTruth truth;
-  op::RgbdFrame f;
-  op::renderFrame(r, downCamera(), k, op::DepthNoise::none(), rng, f, &truth);
+  const auto k = om::CameraIntrinsics::xtion();
+  os::RenderTruth truth;
+  om::RgbdFrame f;
+  os::renderFrame(r, downCamera(), k, os::DepthNoise::none(), rng, f, &truth);
   ASSERT_EQ(f.depth.size(), 640u * 480u);
   ASSERT_EQ(f.rgb.size(), 3u * 640u * 480u);
   EXPECT_TRUE(f.has_pose);
@@ -91,12 +91,12 @@ TEST(Render, KnownBoxExactDepthWithoutNoise) {
 }
 
 TEST(Render, NoisyDepthWithinNoiseOfAnalyticValue) {
-  const om::Scene scene = boxScene();
-  op::SceneRenderer r(scene);
+  const os::Scene scene = boxScene();
+  os::SceneRenderer r(scene);
   std::mt19937_64 rng(42);
-  const auto k = op::CameraIntrinsics::xtion();
-  op::DepthNoise noise;  // defaults: Nguyen σ, 1/8 px disparity quantisation, dropouts
-  const op::RgbdFrame f = op::renderFrame(r, downCamera(), k, noise, rng);
+  const auto k = om::CameraIntrinsics::xtion();
+  os::DepthNoise noise;  // defaults: Nguyen σ, 1/8 px disparity quantisation, dropouts
+  const om::RgbdFrame f = os::renderFrame(r, downCamera(), k, noise, rng);
   const double sigma = noise.sigma(1.5);
   const double fb = k.fx * noise.baseline;
   const double quant = 1.5 * 1.5 / fb * noise.disparity_step;  // disparity step at 1.5 m
@@ -122,21 +122,21 @@ TEST(Render, NoisyDepthWithinNoiseOfAnalyticValue) {
 
 TEST(Render, AxialNoiseFollowsTheNguyenModel) {
   // Gaussian part alone (no quantisation): σ(z) measured on a fronto-parallel wall.
-  const om::Scene wall = om::parseScene(R"(
+  const os::Scene wall = os::parseScene(R"(
 name: wall
 floor: none
 objects:
   - {type: box, name: wall, centre: [3.0, 0.0, 0.0], size: [0.1, 10.0, 10.0]}
 )", "wall.yaml");
-  op::SceneRenderer r(wall);
-  op::DepthNoise noise;
+  os::SceneRenderer r(wall);
+  os::DepthNoise noise;
   noise.disparity_step = 0;
   noise.random_dropout = 0;
-  const auto k = op::CameraIntrinsics::xtion();
+  const auto k = om::CameraIntrinsics::xtion();
   for (double dist : {1.0, 2.0}) {
     std::mt19937_64 rng(5);
-    const auto cam = op::cameraPose(3.0 - 0.05 - dist, 0.0, 0.0, 0.0, 0.0);
-    const op::RgbdFrame f = op::renderFrame(r, cam, k, noise, rng);
+    const auto cam = os::cameraPose(3.0 - 0.05 - dist, 0.0, 0.0, 0.0, 0.0);
+    const om::RgbdFrame f = os::renderFrame(r, cam, k, noise, rng);
     double s = 0, s2 = 0;
     std::size_t n = 0;
     for (int v = 100; v < 380; ++v)
@@ -156,20 +156,20 @@ objects:
 }
 
 TEST(Render, RangeLimitsGrazingAndEdgeDropouts) {
-  const om::Scene scene = om::parseScene(R"(
+  const os::Scene scene = os::parseScene(R"(
 name: far
 floor: {x: [-1, 20], y: [-10, 10]}
 objects:
   - {type: box, name: b, centre: [1.5, 0.0], size: [0.3, 0.3, 0.6]}
 )", "far.yaml");
-  op::SceneRenderer r(scene);
-  const auto k = op::CameraIntrinsics::xtion();
+  os::SceneRenderer r(scene);
+  const auto k = om::CameraIntrinsics::xtion();
   // Low camera looking almost horizontally: the floor is seen at grazing angles and far away.
-  const auto cam = op::cameraPose(0.0, 0.0, 0.2, 0.0, 0.15);
+  const auto cam = os::cameraPose(0.0, 0.0, 0.2, 0.0, 0.15);
   std::mt19937_64 rng(3);
-  op::RenderTruth truth;
-  op::RgbdFrame noisy;
-  op::renderFrame(r, cam, k, op::DepthNoise{}, rng, noisy, &truth);
+  os::RenderTruth truth;
+  om::RgbdFrame noisy;
+  os::renderFrame(r, cam, k, os::DepthNoise{}, rng, noisy, &truth);
   std::size_t far_truth = 0, graze = 0, graze_dropped = 0, edges = 0, edge_dropped = 0;
   for (int v = 1; v < k.height - 1; ++v)
     for (int u = 1; u < k.width - 1; ++u) {
@@ -208,41 +208,41 @@ objects:
   EXPECT_GT(edge_rate, 0.3);
   EXPECT_LT(edge_rate, 0.7);  // edge_dropout = 0.5
   // Near range: a camera 0.3 m from a wall sees nothing.
-  const auto close = op::cameraPose(1.5 - 0.15 - 0.3, 0.0, 0.3, 0.0, 0.0);
+  const auto close = os::cameraPose(1.5 - 0.15 - 0.3, 0.0, 0.3, 0.0, 0.0);
   std::mt19937_64 rng2(1);
-  const auto f = op::renderFrame(r, close, k, op::DepthNoise::none(), rng2);
+  const auto f = os::renderFrame(r, close, k, os::DepthNoise::none(), rng2);
   EXPECT_EQ(f.depth[240 * 640 + 320], 0);
 }
 
 TEST(Render, DeterministicForASeed) {
-  const om::Scene scene = boxScene();
-  op::SceneRenderer r(scene);
-  const auto k = op::CameraIntrinsics::xtion();
+  const os::Scene scene = boxScene();
+  os::SceneRenderer r(scene);
+  const auto k = om::CameraIntrinsics::xtion();
   std::mt19937_64 a(9), b(9), c(10);
-  const auto fa = op::renderFrame(r, downCamera(), k, op::DepthNoise{}, a);
-  const auto fb = op::renderFrame(r, downCamera(), k, op::DepthNoise{}, b);
-  const auto fc = op::renderFrame(r, downCamera(), k, op::DepthNoise{}, c);
+  const auto fa = os::renderFrame(r, downCamera(), k, os::DepthNoise{}, a);
+  const auto fb = os::renderFrame(r, downCamera(), k, os::DepthNoise{}, b);
+  const auto fc = os::renderFrame(r, downCamera(), k, os::DepthNoise{}, c);
   EXPECT_EQ(fa.depth, fb.depth);
   EXPECT_EQ(fa.rgb, fb.rgb);
   EXPECT_NE(fa.depth, fc.depth);
   // The RenderSource gives frame i the seed seed + i: frames are reproducible one by one.
-  op::RenderSource s1(scene, {{0.0, downCamera()}, {0.1, downCamera()}}, k, op::DepthNoise{}, 9);
+  os::RenderSource s1(scene, {{0.0, downCamera()}, {0.1, downCamera()}}, k, os::DepthNoise{}, 9);
   s1.open();
-  op::RgbdFrame f0, f1;
-  ASSERT_EQ(s1.next(f0), op::SourceStatus::Ok);
-  ASSERT_EQ(s1.next(f1), op::SourceStatus::Ok);
+  om::RgbdFrame f0, f1;
+  ASSERT_EQ(s1.next(f0), om::SourceStatus::Ok);
+  ASSERT_EQ(s1.next(f1), om::SourceStatus::Ok);
   EXPECT_EQ(f0.depth, fa.depth);
   EXPECT_EQ(f1.depth, fc.depth);  // seed 9 + 1
   EXPECT_EQ(f1.stamp_ns, 100'000'000);
-  EXPECT_EQ(s1.next(f1), op::SourceStatus::EndOfStream);
+  EXPECT_EQ(s1.next(f1), om::SourceStatus::EndOfStream);
   EXPECT_EQ(s1.stats().delivered, 2u);
 }
 
 TEST(Render, ShadedColourShowsObjects) {
-  const om::Scene scene = boxScene();
-  op::SceneRenderer r(scene);
+  const os::Scene scene = boxScene();
+  os::SceneRenderer r(scene);
   std::mt19937_64 rng(1);
-  const auto f = op::renderFrame(r, downCamera(), op::CameraIntrinsics::xtion(), op::DepthNoise::none(), rng);
+  const auto f = os::renderFrame(r, downCamera(), om::CameraIntrinsics::xtion(), os::DepthNoise::none(), rng);
   const std::size_t c = 3 * (240 * 640 + 320);
   const auto col = scene.objects[0].color;
   const double shade = 0.35 + 0.65 * Eigen::Vector3d(0.35, 0.25, 1.0).normalized().z();
@@ -250,36 +250,39 @@ TEST(Render, ShadedColourShowsObjects) {
 }
 
 TEST(Trajectory, SceneSpecsAndResampling) {
-  const om::Scene s = om::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes/cluttered_course.yaml");
-  const auto tr = op::makeTrajectory("scene", s);
+  const os::Scene s = os::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes/cluttered_course.yaml");
+  const auto tr = os::makeTrajectory("scene", s);
   ASSERT_GT(tr.size(), 100u);
   EXPECT_NEAR(tr[1].stamp - tr[0].stamp, 1.0 / 30, 1e-6);
   EXPECT_NEAR(tr.front().world_T_camera.translation().z(), 1.6, 1e-12);
   EXPECT_NEAR(tr.back().world_T_camera.translation().x(), 4.0, 0.02);
-  const auto r60 = op::resampleTrajectory(tr, 60);
+  const auto r60 = os::resampleTrajectory(tr, 60);
   ASSERT_EQ(r60.size(), 60u);
   EXPECT_DOUBLE_EQ(r60.front().stamp, tr.front().stamp);
   EXPECT_NEAR(r60.back().stamp, tr.back().stamp, 1e-6);
   for (std::size_t i = 1; i < r60.size(); ++i) EXPECT_GT(r60[i].stamp, r60[i - 1].stamp);
-  const auto st = op::makeTrajectory("static:1,2,1.5,0.3,0.6", s);
+  const auto st = os::makeTrajectory("static:1,2,1.5,0.3,0.6", s);
   ASSERT_EQ(st.size(), 1u);
-  EXPECT_EQ(op::resampleTrajectory(st, 5).size(), 5u);
-  const auto line = op::makeTrajectory("line:0,0,3,0,1.4,0.5,0.5", s);
+  EXPECT_EQ(os::resampleTrajectory(st, 5).size(), 5u);
+  const auto line = os::makeTrajectory("line:0,0,3,0,1.4,0.5,0.5", s);
   EXPECT_NEAR(line.back().stamp, 6.0, 1e-6);
-  EXPECT_THROW(op::makeTrajectory("static:1,2", s), std::runtime_error);
-  EXPECT_THROW(op::makeTrajectory("line:0,0,a,0,1,1", s), std::runtime_error);
-  EXPECT_THROW(op::makeTrajectory("/nonexistent/trajectory.txt", s), std::runtime_error);
+  EXPECT_THROW(os::makeTrajectory("static:1,2", s), std::runtime_error);
+  EXPECT_THROW(os::makeTrajectory("line:0,0,a,0,1,1", s), std::runtime_error);
+  EXPECT_THROW(os::makeTrajectory("/nonexistent/trajectory.txt", s), std::runtime_error);  // files: perception
+  EXPECT_FALSE(os::isTrajectorySpec("/nonexistent/trajectory.txt"));
+  EXPECT_TRUE(os::isTrajectorySpec("scene"));
+  EXPECT_TRUE(os::isTrajectorySpec("line:0,0,3,0,1.4,0.5"));
 }
 
 TEST(Render, EveryShippedSceneRenders) {
   for (const char* name : {"flat_floor", "step_sequence", "complex_obstacle", "cluttered_course", "platform", "stairs"}) {
-    const om::Scene s = om::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes" / (std::string(name) + ".yaml"));
-    op::SceneRenderer r(s);
+    const os::Scene s = os::loadScene(std::filesystem::path(OVERSTEP_SOURCE_DIR) / "config/scenes" / (std::string(name) + ".yaml"));
+    os::SceneRenderer r(s);
     std::mt19937_64 rng(1);
-    const auto tr = op::makeTrajectory("scene", s);
-    op::RenderTruth truth;
-    op::RgbdFrame f;
-    op::renderFrame(r, tr.front().world_T_camera, op::CameraIntrinsics::xtion(), op::DepthNoise{}, rng, f, &truth);
+    const auto tr = os::makeTrajectory("scene", s);
+    os::RenderTruth truth;
+    om::RgbdFrame f;
+    os::renderFrame(r, tr.front().world_T_camera, om::CameraIntrinsics::xtion(), os::DepthNoise{}, rng, f, &truth);
     const auto valid = std::count_if(f.depth.begin(), f.depth.end(), [](std::uint16_t d) { return d > 0; });
     EXPECT_GT(valid, 640 * 480 / 2) << name;
     // Every object of the scene appears in the first frames of its own path (except objects

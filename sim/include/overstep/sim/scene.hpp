@@ -1,5 +1,5 @@
 #pragma once
-// Scene files: the one description of a test world that drives perception (the synthetic
+// Scene files: the one description of the simulated world that drives perception (the synthetic
 // renderer), the footstep planner's tests and the simulator.
 //
 // A scene is a YAML file (config/scenes/*.yaml) with a floor, a list of objects (box, cylinder,
@@ -24,12 +24,17 @@
 #include <string_view>
 #include <vector>
 
+#include "overstep/model/geometry.hpp"
 #include "overstep/model/ssv.hpp"
 #include "overstep/model/world.hpp"
 
-namespace overstep::model {
+namespace overstep::sim {
 
-using Vec2 = Eigen::Vector2d;
+using model::Obstacle;
+using model::Ssv;
+using model::StepSurface;
+using model::Vec2;
+using model::Vec3;
 
 /// Planar pose on the floor: position and heading (rad, about +z).
 struct Pose2D {
@@ -171,16 +176,7 @@ Scene loadScene(const std::filesystem::path& file);
 Scene parseScene(std::string_view yaml, const std::string& name,
                  const std::filesystem::path& base_dir = {});
 
-/// Volume of the union of SSVs, estimated on a regular grid of samples_per_axis³ points over
-/// their bounding box (deterministic). Used for the tightness (SSV-to-true volume) figures.
-double ssvUnionVolume(const std::vector<Ssv>& ssvs, int samples_per_axis = 32);
-/// Distance from x to the skeleton of s minus its radius (<= 0 inside). Self-contained, so
-/// scene code does not depend on the collision kernels.
-double ssvSignedDistance(const Ssv& s, const Vec3& x);
-/// Convex hull of 2D points, counter-clockwise, no repeated first point.
-std::vector<Vec2> convexHull2D(std::vector<Vec2> points);
-
 /// The ids of the step surfaces and obstacles are stable: these are the first ids.
 inline constexpr std::uint32_t kFloorSurfaceId = 1;
 
-}  // namespace overstep::model
+}  // namespace overstep::sim

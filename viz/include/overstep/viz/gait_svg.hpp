@@ -5,21 +5,21 @@
 #include <string>
 #include <vector>
 
-#include "overstep/model/svg.hpp"
 #include "overstep/model/world.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 #include "overstep/planning/zmp.hpp"
+#include "overstep/viz/svg.hpp"
 
-namespace overstep::planning {
+namespace overstep::viz {
 
 /// Top view. `pattern` and `zmp` may be null.
-model::svg::SvgDocument drawPlanTopView(const std::vector<model::StepSurface>& surfaces,
-                                        const std::vector<model::Obstacle>& obstacles, const FootstepPlan& plan,
-                                        const WalkingConfig& config, const WalkingPattern* pattern,
-                                        const ZmpReport* zmp, const std::string& title);
+svg::SvgDocument drawPlanTopView(const std::vector<model::StepSurface>& surfaces,
+                                        const std::vector<model::Obstacle>& obstacles, const planning::FootstepPlan& plan,
+                                        const planning::WalkingConfig& config, const planning::WalkingPattern* pattern,
+                                        const planning::ZmpReport* zmp, const std::string& title);
 
 /// CoM, CoP reference, three-mass ZMP and multi-body ZMP along one axis (0: x, 1: y) over time.
-model::svg::LinePlot plotCopZmp(const WalkingPattern& pattern, const ZmpReport* zmp, int axis);
+svg::LinePlot plotCopZmp(const planning::WalkingPattern& pattern, const planning::ZmpReport* zmp, int axis);
 
-}  // namespace overstep::planning
+}  // namespace overstep::viz

@@ -1,4 +1,4 @@
-#include "overstep/model/svg.hpp"
+#include "overstep/viz/svg.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,9 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace overstep::model::svg {
+namespace overstep::viz::svg {
+
+using model::SsvType;
 
 namespace {
 
@@ -290,4 +292,4 @@ void LinePlot::save(const std::string& path, int width_px, int height_px) const 
   writeFile(path, str(width_px, height_px));
 }
 
-}  // namespace overstep::model::svg
+}  // namespace overstep::viz::svg
