@@ -6,8 +6,8 @@
 #include <string>
 
 #include "command.hpp"
-#include "overstep/model/scene.hpp"
-#include "overstep/model/scene_random.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/sim/scene_random.hpp"
 
 namespace {
 
@@ -31,7 +31,7 @@ bool parseCount(const char* s, long long max, long long& v) {
 }
 
 int runScene(int argc, char** argv) {
-  overstep::model::RandomSceneOptions opt;
+  overstep::sim::RandomSceneOptions opt;
   bool random = false, have_seed = false;
   std::string out;
   for (int i = 1; i < argc; ++i) {
@@ -64,7 +64,7 @@ int runScene(int argc, char** argv) {
     } else if (a == "--difficulty") {
       const char* s = value();
       try {
-        opt.difficulty = overstep::model::parseSceneDifficulty(s ? s : "");
+        opt.difficulty = overstep::sim::parseSceneDifficulty(s ? s : "");
       } catch (const std::exception& e) {
         std::fprintf(stderr, "overstep scene: --difficulty: %s\n", e.what());
         return 2;
@@ -94,8 +94,8 @@ int runScene(int argc, char** argv) {
   }
   std::string text;
   try {
-    text = overstep::model::generateRandomScene(opt);
-    overstep::model::parseScene(text, "generated");  // the generator's output always loads
+    text = overstep::sim::generateRandomScene(opt);
+    overstep::sim::parseScene(text, "generated");  // the generator's output always loads
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep scene: %s\n", e.what());
     return 1;

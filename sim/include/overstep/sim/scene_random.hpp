@@ -16,9 +16,9 @@
 #include <string_view>
 #include <vector>
 
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 
-namespace overstep::model {
+namespace overstep::sim {
 
 enum class SceneDifficulty : std::uint8_t { Easy, Medium, Hard };
 const char* toString(SceneDifficulty d);
@@ -48,4 +48,4 @@ struct RandomSceneLayout {
 /// The scene as YAML text in the scene-file format (no external files: meshes are not used).
 std::string generateRandomScene(const RandomSceneOptions& options, RandomSceneLayout* layout = nullptr);
 
-}  // namespace overstep::model
+}  // namespace overstep::sim

@@ -6,10 +6,10 @@
 #include <set>
 #include <stdexcept>
 
-#include "overstep/model/scene.hpp"
-#include "overstep/model/scene_random.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/sim/scene_random.hpp"
 
-using namespace overstep::model;
+using namespace overstep::sim;
 
 namespace {
 

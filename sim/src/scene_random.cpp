@@ -1,4 +1,4 @@
-#include "overstep/model/scene_random.hpp"
+#include "overstep/sim/scene_random.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace overstep::model {
+namespace overstep::sim {
 
 const char* toString(SceneDifficulty d) {
   switch (d) {
@@ -332,4 +332,4 @@ std::string generateRandomScene(const RandomSceneOptions& o, RandomSceneLayout* 
   return y;
 }
 
-}  // namespace overstep::model
+}  // namespace overstep::sim
