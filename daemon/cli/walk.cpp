@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "overstep/daemon/walk_recording.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/model/svg.hpp"
 #include "overstep/planning/walk_session.hpp"
@@ -28,12 +29,14 @@ using overstep::planning::WalkReport;
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
        "                     [--control FILE] [--planner-budget SECONDS]\n"
-       "                     [--json FILE] [--svg DIR]\n"
+       "                     [--json FILE] [--svg DIR] [--mcap FILE]\n"
        "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
        "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
        "  at 1 kHz (faster than real time unless --realtime). Prints per step L_y and each cost term,\n"
        "  min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
        "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
+       "  --mcap FILE records the walk with the channels of overstepd's live stream (posed collision\n"
+       "  model, balance, plan, costs, scene) for the dashboard, Foxglove or Lichtblick.\n"
        "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
        "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
        "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
@@ -146,7 +149,7 @@ int runWalkCmd(int argc, char** argv) {
   // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
   // replanning budget of the running service).
   opt.planner_time_budget = 2.0;
-  std::string json_path, svg_dir;
+  std::string json_path, svg_dir, mcap_path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
@@ -182,6 +185,14 @@ int runWalkCmd(int argc, char** argv) {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;
       json_path = v;
+    } else if (a == "--mcap") {
+      const char* v = value();
+      if (!v) {
+        std::cerr << "overstep walk: --mcap needs a file\n";
+        return 2;
+      }
+      mcap_path = v;
+      opt.posture_interval = 1.0 / 30.0;
     } else if (a == "--svg") {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;
@@ -247,6 +258,7 @@ int runWalkCmd(int argc, char** argv) {
       f << toJson(r).dump(2) << "\n";
     }
     if (!svg_dir.empty()) writeSvg(r, svg_dir);
+    if (!mcap_path.empty()) overstep::daemon::writeWalkMcap(r, opt, mcap_path);
   } catch (const std::exception& e) {
     std::cerr << "overstep walk: " << e.what() << "\n";
     return 1;

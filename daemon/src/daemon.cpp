@@ -16,6 +16,7 @@
 #include <string>
 
 #include "overstep/daemon/config.hpp"
+#include "overstep/daemon/dashboard.hpp"
 #include "overstep/daemon/daemon_schema.hpp"
 #include "overstep/daemon/logging.hpp"
 #include "overstep/daemon/realtime.hpp"
@@ -94,6 +95,13 @@ class Daemon {
     http_->setErrorSink([](std::string_view m) { spdlog::warn("{}", m); });
     addRoutes();
     try {
+      dashboard_ = std::make_unique<Dashboard>(cfg_, metrics_, lifecycle_);
+      dashboard_->install(*http_);
+    } catch (const std::exception& e) {
+      spdlog::critical("dashboard: {}", e.what());
+      return 1;
+    }
+    try {
       http_->start();
     } catch (const web::HttpError& e) {
       spdlog::critical("{}", e.what());
@@ -115,9 +123,10 @@ class Daemon {
       }
     }
     registerStageMetrics();
-    const StageContext ctx{cfg_, metrics_, realtime_};
+    const StageContext ctx{cfg_, metrics_, realtime_, dashboard_->enabled() ? &dashboard_->hub() : nullptr};
     bool ok = lifecycle_.configure(ctx);
     ok = lifecycle_.activate() && ok;
+    dashboard_->start();
     heartbeat();
     const std::string status = statusLine(ok);
     notifier_.ready(status);
@@ -127,6 +136,7 @@ class Daemon {
 
     notifier_.stopping();
     const auto s0 = Clock::now();
+    dashboard_->stop();
     lifecycle_.deactivate();
     lifecycle_.shutdown();
     http_->stop();
@@ -344,6 +354,9 @@ class Daemon {
   SystemdNotifier notifier_;
   RealtimeSettings realtime_;
   web::MetricsRegistry metrics_;
+  // Destroyed in reverse: the HTTP server (routes into the dashboard) first, then the stages
+  // (they detach from the dashboard's hub), then the dashboard.
+  std::unique_ptr<Dashboard> dashboard_;
   Lifecycle lifecycle_;
   std::unique_ptr<web::HttpServer> http_;
   std::atomic<Clock::rep> heartbeat_{0};

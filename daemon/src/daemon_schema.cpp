@@ -3,6 +3,7 @@
 #include <boost/asio/ip/address.hpp>
 
 #include "overstep/daemon/stages.hpp"
+#include "overstep/daemon/dashboard.hpp"
 #include "overstep/web/http_server.hpp"
 
 namespace overstep::daemon {
@@ -79,6 +80,7 @@ Schema overstepdSchema() {
   addHttpSchema(s);
   addRealtimeSchema(s);
   addSystemdSchema(s);
+  addDashboardSchema(s);
   for (const auto& f : builtinStages()) {
     if (f.add_schema) f.add_schema(s);
   }

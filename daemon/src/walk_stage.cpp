@@ -20,6 +20,8 @@
 // own atomics.
 #include "overstep/daemon/walk_stage.hpp"
 
+#include "overstep/daemon/telemetry.hpp"
+
 #include <spdlog/spdlog.h>
 
 #include <atomic>
@@ -27,7 +29,9 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <mutex>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 #include "overstep/model/data_path.hpp"
@@ -104,6 +108,7 @@ std::string quantileLabel(double q) {
 class WalkingStage final : public Stage {
  public:
   ~WalkingStage() override {
+    detachTelemetry();
     deactivate();
     removeCollector();
   }
@@ -159,6 +164,7 @@ class WalkingStage final : public Stage {
                  turn_round_ ? "turning round at each end" : "walking back backwards",
                  o.control_file.empty() ? "(none)" : o.control_file);
     registerMetrics(ctx.metrics);
+    attachTelemetry(ctx.telemetry);
   }
 
   void activate() override {
@@ -188,7 +194,10 @@ class WalkingStage final : public Stage {
 
   // The loop is stopped; the objects themselves stay until destruction, because status() and
   // ready() may still be called from the HTTP thread until the server stops.
-  void shutdown() override { removeCollector(); }
+  void shutdown() override {
+    detachTelemetry();
+    removeCollector();
+  }
 
   bool ready() const override {
     return active_.load() && control_ && control_->stats().running && handover_->patternsStarted() > 0;
@@ -259,7 +268,10 @@ class WalkingStage final : public Stage {
       phase_ = kStanding;
       walking_g_->set(0);
       if (!sleepFor(pause_)) break;
+      // dashboard: walking stopped from the page: stand until it is started again.
+      if (!walk_enabled_.load()) continue;
       phase_ = kPlanning;
+      takeDashboardGoal();
       const long leg = leg_.load();
       const bool outbound = leg % 2 == 0;
       const planning::FootstepGoal& goal = outbound ? far_goal_ : start_goal_;
@@ -288,6 +300,7 @@ class WalkingStage final : public Stage {
       while (!handover_->publish(lp.pattern)) {
         if (!sleepFor(0.001)) return;
       }
+      if (hub_) hub_->planPublished(lp.pattern, leg, lp.planning_time);  // dashboard
       walking = true;
       partial = lp.partial;
       if (partial) partial_plans_->inc();
@@ -308,6 +321,45 @@ class WalkingStage final : public Stage {
       q_ = lp.q_end;
       com_ = lp.final_com;
     }
+  }
+
+  // ---- dashboard hooks (telemetry.hpp): the posture tap on the control thread, commands --------
+  void attachTelemetry(TelemetryHub* hub) {
+    if (!hub) return;
+    hub_ = hub;
+    tap_ = std::make_unique<PostureTap>(world_->model().nq(), 10);  // 100 Hz samples of q_M
+    control_->setObserver(tap_.get());
+    WalkTelemetry w;
+    w.model = &world_->model();
+    w.scene = &world_->scene();
+    w.control = control_.get();
+    w.handover = handover_.get();
+    w.posture = tap_.get();
+    w.walking_config = &world_->walkingConfig();
+    w.planning_budget = world_->walkingConfig().planner.time_budget;
+    w.estop = [this] { control_->estop(); };
+    w.reset_estop = [this] { return static_cast<int>(control_->resetEStop()); };
+    w.set_walking = [this](bool on) { walk_enabled_ = on; };
+    w.walking = [this] { return walk_enabled_.load(); };
+    w.set_goal = [this](double x, double y, double yaw) {
+      std::lock_guard lk(goal_mu_);
+      goal_request_ = planning::FootstepGoal::pose(x, y, yaw);
+    };
+    w.leg = [this] { return leg_.load(); };
+    w.phase = [this] { return std::string(phase_name(phase_.load())); };
+    hub_->attachWalk(w);
+  }
+  void detachTelemetry() {
+    if (hub_) hub_->detachWalk();
+    hub_ = nullptr;
+  }
+  // A goal clicked on the page replaces the far end of the course from the next outbound leg on.
+  void takeDashboardGoal() {
+    std::lock_guard lk(goal_mu_);
+    if (!goal_request_) return;
+    far_goal_ = *goal_request_;
+    goal_request_.reset();
+    if (leg_.load() % 2 != 0) leg_.fetch_add(1);  // go there now rather than back to the start
   }
 
   void registerMetrics(web::MetricsRegistry& m) {
@@ -443,6 +495,13 @@ class WalkingStage final : public Stage {
   web::Gauge *L_y_ = nullptr, *min_self_ = nullptr, *min_obs_ = nullptr, *margin_ = nullptr, *task_err_ = nullptr,
              *task_err_max_ = nullptr;
   std::vector<web::Gauge*> terms_;
+
+  // dashboard
+  TelemetryHub* hub_ = nullptr;
+  std::unique_ptr<PostureTap> tap_;
+  std::atomic<bool> walk_enabled_{true};
+  std::mutex goal_mu_;
+  std::optional<planning::FootstepGoal> goal_request_;
 };
 
 }  // namespace

@@ -240,6 +240,15 @@ WalkReport runWalk(const WalkOptions& options) {
   rep.cycle_p50_us = static_cast<double>(ls.cycle_time_ns.quantile(0.5)) * 1e-3;
   rep.cycle_p99_us = static_cast<double>(ls.cycle_time_ns.quantile(0.99)) * 1e-3;
   rep.jitter_p99_us = static_cast<double>(ls.period_jitter_ns.quantile(0.99)) * 1e-3;
+  // For recordings (overstep walk --mcap): the pattern and the model posture every posture_interval.
+  rep.pattern = shared;
+  for (Eigen::Index i = 0, next = 0; i < rec.n_; ++i) {
+    const double t = rec.times_[static_cast<std::size_t>(i)];
+    if (o.posture_interval <= 0 || t + 1e-9 < static_cast<double>(next) * o.posture_interval) continue;
+    ++next;
+    rep.posture_t.push_back(t);
+    rep.posture_q.emplace_back(rec.Q_.col(i));
+  }
 
   // 4. Multi-body ZMP of the executed model motion (RNEA on q, q̇, q̈ by central differences).
   model::Data data(m);

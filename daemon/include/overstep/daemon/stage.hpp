@@ -27,6 +27,9 @@
 namespace overstep::web {
 class MetricsRegistry;
 }
+namespace overstep::daemon {
+class TelemetryHub;
+}
 
 namespace overstep::daemon {
 
@@ -38,6 +41,7 @@ struct StageContext {
   const Config& config;             ///< the whole validated overstepd configuration
   web::MetricsRegistry& metrics;    ///< register the stage's figures here
   const RealtimeSettings& realtime; ///< for the stage's real-time thread (control loop)
+  TelemetryHub* telemetry = nullptr; ///< the dashboard's (null when it is disabled)
 };
 
 class Stage {

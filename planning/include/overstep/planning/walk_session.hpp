@@ -6,6 +6,7 @@
 // velocity ratio, task tracking error, multi-body ZMP margin and the evaluation verdicts.
 #include <Eigen/Core>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "overstep/control/sim_robot.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
+#include "overstep/planning/walking_pattern.hpp"
 
 namespace overstep::planning {
 
@@ -30,6 +32,7 @@ struct WalkOptions {
   control::ServoParams servo;
   control::SafetyParams safety;
   double series_interval = 0.01;     ///< [s] sampling of the time series for plots
+  double posture_interval = 0.0;     ///< [s] sampling of WalkReport::posture_q; 0: none
   /// > 0: overrides the footstep planner's wall-clock budget (walking.yaml planner.time_budget);
   /// tests use a large one so that the anytime plan does not depend on machine speed.
   double planner_time_budget = 0.0;
@@ -83,6 +86,10 @@ struct WalkReport {
   // time series (every series_interval)
   std::vector<double> t, L_y, min_self, min_obstacle, task_error;
   std::vector<std::vector<double>> terms;  ///< [term][sample]
+  // for recordings (every WalkOptions::posture_interval): the executed model posture q_M
+  std::shared_ptr<const WalkingPattern> pattern;
+  std::vector<double> posture_t;
+  std::vector<Eigen::VectorXd> posture_q;
 };
 
 /// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.

@@ -1,0 +1,96 @@
+#pragma once
+// JSON encoding of the dashboard's channels (Foxglove schemas where one exists, overstep.* of our
+// own otherwise). Runs on the telemetry thread (allocates).
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "overstep/control/control_stage.hpp"
+#include "overstep/model/ssv.hpp"
+
+namespace overstep::model {
+class Model;
+struct Data;
+class CollisionModel;
+struct CollisionData;
+struct Scene;
+}  // namespace overstep::model
+namespace overstep::planning {
+class WalkingPattern;
+class PatternHandover;
+struct WalkingConfig;
+}  // namespace overstep::planning
+
+namespace overstep::daemon {
+class Lifecycle;
+struct WalkTelemetry;
+}  // namespace overstep::daemon
+
+namespace overstep::daemon::telemetry {
+
+using json = nlohmann::json;
+
+struct ChannelInfo {
+  std::string topic, schema_name, schema;
+};
+/// Every channel of the stream, in advertise order.
+const std::vector<ChannelInfo>& channelList();
+
+json timestamp(std::uint64_t unix_ns);
+/// Colour of an id (obstacle, track): well-separated hues.
+json colorOf(std::uint64_t id, double alpha = 0.55);
+/// Appends the Foxglove primitives of one SSV (spheres, cylinders, triangles) to an entity.
+void appendSsv(json& entity, const model::Ssv& s, const json& color);
+json entity(const std::string& id, std::uint64_t unix_ns, const std::string& frame = "world");
+
+/// The robot posed: forward kinematics and the world SSVs of its collision model.
+class RobotView {
+ public:
+  RobotView();
+  ~RobotView();
+  void pose(const model::Model& model, const Eigen::VectorXd& q);
+  json sceneUpdate(std::uint64_t unix_ns) const;
+  json baseTransform(std::uint64_t unix_ns) const;
+
+ private:
+  const model::Model* model_ = nullptr;
+  std::unique_ptr<model::Data> data_;
+  std::unique_ptr<model::CollisionModel> cmodel_;
+  std::unique_ptr<model::CollisionData> cdata_;
+};
+
+json costs(std::uint64_t unix_ns, const control::ControlStageStats& s, const std::vector<std::string>& names);
+/// The same message from plain values (recordings of `overstep walk`).
+json costs(std::uint64_t unix_ns, double L_y, const std::vector<std::string>& names, const std::vector<double>& terms,
+           double min_self, double min_obstacle, double joint_margin, double task_error);
+/// Control timing over the window since the previous sample (bucket differences of the loop's
+/// histograms): cycle time mean/p99/max, period jitter p99, wake latency p99, missed cycles.
+class TimingView {
+ public:
+  json sample(std::uint64_t unix_ns, const control::ControlStageStats& s, const control::LoopStats& ls,
+              double planning_time, double planning_budget);
+
+ private:
+  struct Window {
+    std::vector<std::uint64_t> last;
+    std::uint64_t last_count = 0;
+    std::int64_t last_sum = 0;
+  };
+  json window(Window& w, const control::LatencyHistogram& h);
+  Window cycle_, jitter_, latency_;
+  std::uint64_t missed_ = 0, overruns_ = 0, cycles_ = 0;
+  bool first_ = true;
+};
+/// At pattern time t (clamped to the pattern).
+json balance(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t);
+json footsteps(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t, const planning::WalkingConfig& wc,
+               long leg);
+json obstacles(std::uint64_t unix_ns, const model::Scene& scene);
+json surfaces(std::uint64_t unix_ns, const model::Scene& scene);
+json status(std::uint64_t unix_ns, const Lifecycle& lifecycle, const WalkTelemetry* walk);
+
+}  // namespace overstep::daemon::telemetry

@@ -1,0 +1,70 @@
+// overstepd's MCAP recording (dashboard.mcap) read back with @mcap/core: the indexed reader (as
+// Foxglove opens a file) finds every channel and yields messages in time order; the stream reader
+// checks every CRC front to back.
+import { readFileSync, statSync } from "node:fs";
+import { open } from "node:fs/promises";
+import { join } from "node:path";
+import { McapIndexedReader, McapStreamReader } from "@mcap/core";
+
+export function mcapTests({ Overstepd, freePort, until, sleep, test, assert }) {
+  test("overstepd records every channel to MCAP, readable by @mcap/core", async () => {
+    const d = new Overstepd({ port: await freePort(), mcap: true });
+    const file = d.mcap;
+    try {
+      await d.start();
+      // Every channel has something to say once the first leg is walked: wait for it.
+      await until("a walking pattern handed over", async () => (await d.metric("overstep_walk_patterns_total")) >= 1, 60000, 200);
+      await sleep(2500);
+      assert.equal(await d.stop(), 0, d.log);
+      assert.ok(statSync(file).size > 1000);
+
+      const fh = await open(file, "r");
+      const readable = {
+        size: async () => BigInt((await fh.stat()).size),
+        read: async (offset, length) => {
+          const buf = Buffer.alloc(Number(length));
+          await fh.read(buf, 0, Number(length), Number(offset));
+          return buf;
+        },
+      };
+      const reader = await McapIndexedReader.Initialize({ readable });
+      const topics = [...reader.channelsById.values()].map((c) => c.topic).sort();
+      for (const t of ["/robot/collision_model", "/tf", "/robot/balance", "/scene/obstacles", "/scene/step_surfaces", "/plan/footsteps", "/overstep/costs", "/overstep/timing", "/overstep/status"]) {
+        assert.ok(topics.includes(t), `channel ${t} in ${topics}`);
+      }
+      for (const c of reader.channelsById.values()) {
+        assert.equal(c.messageEncoding, "json");
+        assert.equal(reader.schemasById.get(c.schemaId).encoding, "jsonschema");
+      }
+      const counts = new Map();
+      let last = 0n;
+      for await (const m of reader.readMessages()) {
+        assert.ok(m.logTime >= last, "log-time order");
+        last = m.logTime;
+        const topic = reader.channelsById.get(m.channelId).topic;
+        counts.set(topic, (counts.get(topic) || 0) + 1);
+        JSON.parse(new TextDecoder().decode(m.data));
+      }
+      await fh.close();
+      // ~2.5 s at 30 Hz: the robot channel has dozens of messages, the 1 Hz scene channels some.
+      assert.ok(counts.get("/robot/collision_model") > 30, `robot messages: ${counts.get("/robot/collision_model")}`);
+      for (const t of topics) assert.ok(counts.get(t) > 0, `messages on ${t}`);
+      const total = [...counts.values()].reduce((a, b) => a + b, 0);
+      assert.equal(reader.statistics.messageCount, BigInt(total));
+
+      const stream = new McapStreamReader({ validateCrcs: true });
+      stream.append(readFileSync(file));
+      let n = 0, dataEnd = false;
+      for (let r; (r = stream.nextRecord()); ) {
+        if (r.type === "Message") n++;
+        if (r.type === "DataEnd") dataEnd = true;
+      }
+      assert.ok(stream.done(), "stream reader reached the footer and magic");
+      assert.ok(dataEnd);
+      assert.equal(BigInt(n), reader.statistics.messageCount);
+    } finally {
+      await d.stop();
+      d.cleanup();
+    }
+  });
+}
