@@ -45,3 +45,10 @@ walking:
   realtime: true         # SCHED_FIFO control thread when permitted
   pause: 1.0             # s standing between legs
   retry_delay: 2.0       # s after a leg failed to plan
+
+dashboard:
+  enabled: true          # the page at /, the Foxglove WebSocket stream on this port, commands
+  rate: 30.0             # Hz of the robot, costs and balance channels
+  token: ""              # command token; "": the token file (created at first start, mode 0600)
+  allowed_origins: []    # pages of other sites that may connect, e.g. ["https://app.foxglove.dev"]
+  mcap: ""               # record every channel to this MCAP file; "": no recording

@@ -59,7 +59,7 @@ void addDashboardSchema(Schema& s) {
             .describe("Origins of pages on other sites that may connect and command (\"https://host\");\n"
                       "the page served by overstepd itself is always allowed."));
   s.add(Key::integer("dashboard.max_clients", 32).range(1, 1024).describe("WebSocket clients at once."));
-  s.add(Key::integer("dashboard.queue_bytes", 4 << 20).range(65536, 1 << 30).inUnit("bytes")
+  s.add(Key::integer("dashboard.queue_bytes", 1 << 20).range(65536, 1 << 30).inUnit("bytes")
             .describe("Message data queued per client; a slower client loses the oldest messages."));
   s.add(Key::string("dashboard.mcap", "")
             .describe("Record every channel to this MCAP file while overstepd runs; empty: no recording."));

@@ -41,12 +41,19 @@ std::string sceneUpdateSchema() {
                       {{"deletions", "array"}, {"entities", "array"}});
 }
 
-json vec3(const Eigen::Vector3d& v) { return json{{"x", v.x()}, {"y", v.y()}, {"z", v.z()}}; }
-json quat(const Eigen::Quaterniond& q) { return json{{"x", q.x()}, {"y", q.y()}, {"z", q.z()}, {"w", q.w()}}; }
+// Positions to 10 µm, rotations to 1e-6: the JSON stays short (the robot's 70 primitives at 30 Hz
+// per client) without a visible difference.
+double r5(double v) { return std::round(v * 1e5) / 1e5; }
+double r6(double v) { return std::round(v * 1e6) / 1e6; }
+json vec3(const Eigen::Vector3d& v) { return json{{"x", r5(v.x())}, {"y", r5(v.y())}, {"z", r5(v.z())}}; }
+json quat(const Eigen::Quaterniond& q) {
+  return json{{"x", r6(q.x())}, {"y", r6(q.y())}, {"z", r6(q.z())}, {"w", r6(q.w())}};
+}
 json pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q = Eigen::Quaterniond::Identity()) {
   return json{{"position", vec3(p)}, {"orientation", quat(q)}};
 }
-json rgba(double r, double g, double b, double a) { return json{{"r", r}, {"g", g}, {"b", b}, {"a", a}}; }
+double r3(double v) { return std::round(v * 1e3) / 1e3; }
+json rgba(double r, double g, double b, double a) { return json{{"r", r3(r)}, {"g", r3(g)}, {"b", r3(b)}, {"a", r3(a)}}; }
 json finiteOrNull(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 // Rotation taking +z to the unit vector d.

@@ -416,6 +416,29 @@ TEST_F(FoxgloveServerTest, ASlowReaderLosesOldMessagesNotMemoryAndOthersKeepUp) 
   EXPECT_EQ(fox_->stats().clients, 1u);
 }
 
+TEST_F(FoxgloveServerTest, ABusyChannelDoesNotStarveAQuietOneOfASlowClient) {
+  FoxgloveOptions o;
+  o.queue_per_channel = 2;
+  startWith(o);
+  WsClient c;
+  connectAndSubscribe(c, scene_, 1);
+  ASSERT_TRUE(c.send(json{{"op", "subscribe"}, {"subscriptions", {{{"id", 2}, {"channelId", costs_}}}}}.dump()));
+  waitSubscribed(costs_);
+  c.socket().set_option(asio::socket_base::receive_buffer_size(4096));
+  const std::string big(64u << 10, 'b');
+  for (int i = 0; i < 400; ++i) fox_->publish(scene_, static_cast<std::uint64_t>(i), big);  // 25 MB
+  fox_->publish(costs_, 7, "{\"quiet\":1}");
+  for (int i = 400; i < 800; ++i) fox_->publish(scene_, static_cast<std::uint64_t>(i), big);
+  EXPECT_GT(fox_->stats().messages_dropped, 0u);
+  bool quiet = false;
+  for (int n = 0; n < 1000 && !quiet; ++n) {
+    auto b = c.readBinary(Millis(2000));
+    if (!b) break;
+    quiet = le32(*b, 1) == 2u && b->substr(13) == "{\"quiet\":1}";
+  }
+  EXPECT_TRUE(quiet);
+}
+
 TEST_F(FoxgloveServerTest, StopClosesOpenWebSockets) {
   WsClient c;
   connectAndSubscribe(c, scene_, 1);

@@ -103,14 +103,24 @@ export class SceneView {
     this.raycaster = new THREE.Raycaster();
     new ResizeObserver(() => this.resize()).observe(canvas);
     this.resize();
-    const loop = () => {
-      this.render();
+    // Redraw when something changed, at most ~30 times a second (a software renderer must not
+    // starve the page's message handling).
+    this.dirty = true;
+    this.controls.addEventListener("change", () => { this.dirty = true; });
+    let last = 0;
+    const loop = (now) => {
+      if ((this.dirty || this.pending.size) && now - last > 30) {
+        last = now;
+        this.dirty = false;
+        this.render();
+      }
       requestAnimationFrame(loop);
     };
     requestAnimationFrame(loop);
   }
 
   resize() {
+    this.dirty = true;
     const w = this.canvas.clientWidth || 1, h = this.canvas.clientHeight || 1;
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
@@ -127,7 +137,10 @@ export class SceneView {
     return t;
   }
 
-  setVisible(name, visible) { this.topic(name).root.visible = visible; }
+  setVisible(name, visible) {
+    this.topic(name).root.visible = visible;
+    this.dirty = true;
+  }
 
   // Updates are applied at the next animation frame, the latest per topic (a slow renderer skips
   // intermediate ones instead of falling behind the stream).
@@ -172,6 +185,7 @@ export class SceneView {
       const d = this.base.clone().sub(prev);
       this.camera.position.add(d);
       this.controls.target.add(d);
+      this.dirty = true;
     }
   }
 

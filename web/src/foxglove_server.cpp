@@ -174,17 +174,33 @@ class Client : public std::enable_shared_from_this<Client> {
     putLe(frame, it->second, 4);
     putLe(frame, t_ns, 8);
     frame.append(payload);
+    // At most queue_per_channel messages of one channel wait: a client that cannot keep up gets
+    // the newest state of every channel (a low-rate channel is never starved by a busy one).
+    if (++per_channel_[channel] > core_->options.queue_per_channel) {
+      for (auto q = data_.begin(); q != data_.end(); ++q) {
+        if (q->channel != channel) continue;
+        dropLocked(q);
+        break;
+      }
+    }
     data_bytes_ += frame.size();
     core_->queued.fetch_add(frame.size(), std::memory_order_relaxed);
-    data_.push_back(std::move(frame));
-    while (data_bytes_ > core_->options.queue_bytes && !data_.empty()) {
-      data_bytes_ -= data_.front().size();
-      core_->queued.fetch_sub(data_.front().size(), std::memory_order_relaxed);
-      data_.pop_front();
-      core_->dropped.fetch_add(1, std::memory_order_relaxed);
-      if (core_->dropped_c) core_->dropped_c->inc();
-    }
+    data_.push_back({channel, std::move(frame)});
+    while (data_bytes_ > core_->options.queue_bytes && !data_.empty()) dropLocked(data_.begin());
     kickLocked();
+  }
+
+  struct Queued {
+    std::uint32_t channel;
+    std::string frame;
+  };
+  void dropLocked(std::deque<Queued>::iterator q) {
+    data_bytes_ -= q->frame.size();
+    core_->queued.fetch_sub(q->frame.size(), std::memory_order_relaxed);
+    --per_channel_[q->channel];
+    data_.erase(q);
+    core_->dropped.fetch_add(1, std::memory_order_relaxed);
+    if (core_->dropped_c) core_->dropped_c->inc();
   }
 
   /// Any thread. Queues a JSON control message (never dropped).
@@ -381,7 +397,8 @@ class Client : public std::enable_shared_from_this<Client> {
         control_bytes_ -= inflight_.size();
         binary = false;
       } else if (!data_.empty()) {
-        inflight_ = std::move(data_.front());
+        inflight_ = std::move(data_.front().frame);
+        --per_channel_[data_.front().channel];
         data_.pop_front();
         data_bytes_ -= inflight_.size();
         core_->queued.fetch_sub(inflight_.size(), std::memory_order_relaxed);
@@ -442,6 +459,7 @@ class Client : public std::enable_shared_from_this<Client> {
       core_->queued.fetch_sub(data_bytes_, std::memory_order_relaxed);
       data_bytes_ = 0;
       data_.clear();
+      per_channel_.clear();
       control_.clear();
     }
     for (auto ch : chans) core_->addSubscriber(ch, -1);
@@ -464,7 +482,9 @@ class Client : public std::enable_shared_from_this<Client> {
 
   std::mutex mu_;  // everything below
   bool open_ = false, closed_ = false, writing_ = false, kick_pending_ = false;
-  std::deque<std::string> control_, data_;
+  std::deque<std::string> control_;
+  std::deque<Queued> data_;
+  std::unordered_map<std::uint32_t, std::size_t> per_channel_;
   std::size_t control_bytes_ = 0, data_bytes_ = 0;
   std::string inflight_;
   std::chrono::steady_clock::time_point write_since_;

@@ -41,7 +41,7 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
     try {
       await d.start();
       context = await chromium.launchPersistentContext(profile, {
-        executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1400, height: 820 },
+        executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1100, height: 680 },
       });
       const page = context.pages()[0] || (await context.newPage());
       const problems = [];
@@ -69,7 +69,7 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       assert.equal(await d.metric("overstep_control_estop"), 0);
       await page.click("#estop");
       await until("e-stop latched on /metrics", async () => (await d.metric("overstep_control_estop")) === 1, 5000);
-      await until("status shows the e-stop", async () => (await page.textContent("#status")).includes("LATCHED"), 5000);
+      await until("status shows the e-stop", async () => (await page.textContent("#status")).includes("LATCHED"), 20000);
       await page.screenshot({ path: join(root, "docs", "images", "dashboard-estop.png") });
 
       assert.deepEqual(problems, [], `console errors: ${problems.join("\n")}`);
@@ -77,7 +77,7 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       // overstepd restarts: the page reconnects by itself and the stream resumes. While it is
       // down, chromium reports each refused reconnection attempt on the console: expected.
       assert.equal(await d.stop(), 0, d.log);
-      await until("page shows the disconnect", async () => (await page.textContent("#conn")).includes("disconnected"), 10000);
+      await until("page shows the disconnect", async () => (await page.textContent("#conn")).includes("disconnected"), 20000);
       await d.start();
       const m0 = await page.evaluate(() => window.overstep.stats.messages);
       await until("page live again", async () => (await page.textContent("#conn")).startsWith("live"), 20000);

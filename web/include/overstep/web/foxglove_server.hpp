@@ -15,8 +15,9 @@
 //   data       binary op 0x01: u32 subscription id, u64 log time (ns), payload.
 //
 // Threads: publish(), advertise(), unadvertise() and status() may be called from any thread; they
-// never block on a client: each client has a bounded queue of message data (options.queue_bytes):
-// when it is full the oldest messages are dropped (counted). Control messages (JSON) are never
+// never block on a client: each client has a bounded queue of message data (options.queue_bytes,
+// and options.queue_per_channel messages of each channel): when it is full the oldest messages
+// are dropped (counted), so a slow client sees every channel's newest messages at a lower rate. Control messages (JSON) are never
 // dropped; a client whose control queue passes its own bound, or whose socket has not accepted a
 // write for options.write_stall, is disconnected. The control loop must not call publish() (it
 // allocates): telemetry threads do.
@@ -51,6 +52,7 @@ struct FoxgloveOptions {
   /// exact; "*" allows any).
   std::vector<std::string> allowed_origins;
   std::size_t queue_bytes = 4u << 20;          ///< message data queued per client
+  std::size_t queue_per_channel = 4;           ///< messages of one channel queued per client
   std::size_t control_queue_bytes = 4u << 20;  ///< JSON control messages queued per client
   std::size_t max_clients = 32;
   std::size_t max_incoming_bytes = 64u << 10;  ///< largest frame a client may send
