@@ -1,5 +1,5 @@
 # The daemon library holds configuration, lifecycle and wiring; the two executables are thin mains.
-set(_daemon_deps model control planning web)
+set(_daemon_deps model control planning runtime web)
 if("perception" IN_LIST OVERSTEP_MODULES)
   list(APPEND _daemon_deps perception)
 endif()

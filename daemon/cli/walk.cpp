@@ -1,7 +1,7 @@
 // overstep walk — plan a scene's course, evaluate every step kinematically (re-initialising the
 // infeasible ones), and drive the simulated robot with the 1 kHz feedback controller; per-step
 // report of costs, distances, limit margins, tracking and ZMP margin, with JSON and SVG output.
-// The logic is planning::runWalk (planning/walk_session.hpp); this file parses and prints.
+// The logic is runtime::runWalk (runtime/walk_report.hpp); this file parses and prints.
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
@@ -17,12 +17,12 @@
 
 #include "command.hpp"
 #include "overstep/model/svg.hpp"
-#include "overstep/planning/walk_session.hpp"
+#include "overstep/runtime/walk_report.hpp"
 
 namespace {
 
 namespace svg = overstep::model::svg;
-using overstep::planning::WalkReport;
+using overstep::runtime::WalkReport;
 
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
@@ -141,7 +141,7 @@ bool parseGoal(const char* s, double& x, double& y, double& yaw) {
 }
 
 int runWalkCmd(int argc, char** argv) {
-  overstep::planning::WalkOptions opt;
+  overstep::runtime::WalkOptions opt;
   // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
   // replanning budget of the running service).
   opt.planner_time_budget = 2.0;
@@ -201,8 +201,8 @@ int runWalkCmd(int argc, char** argv) {
   }
   WalkReport r;
   try {
-    if (opt.control_file.empty()) opt.control_file = overstep::planning::defaultControlFile(opt.robot);
-    r = overstep::planning::runWalk(opt);
+    if (opt.control_file.empty()) opt.control_file = overstep::runtime::defaultControlFile(opt.robot);
+    r = overstep::runtime::runWalk(opt);
   } catch (const std::exception& e) {
     std::cerr << "overstep walk: " << e.what() << "\n";
     return 2;

@@ -9,7 +9,7 @@
 // the return legs. Each leg is planned from the footholds the previous leg ended on: footstep plan,
 // walking pattern (starting at the previous pattern's final CoM), kinematic evaluation of every
 // step with re-initialisation, then the pattern is handed to the running loop
-// (planning::PatternHandover: atomics only on the control thread). Between legs the robot stands
+// (runtime::PatternHandover: atomics only on the control thread). Between legs the robot stands
 // (the reference holds the final posture) for `pause` seconds. When the footstep planner runs out
 // of budget before the goal (a partial plan, e.g. turning round), the partial plan is walked and
 // the rest of the leg planned from where it ends. A leg that cannot be planned is
@@ -31,7 +31,9 @@
 #include <thread>
 
 #include "overstep/model/robot.hpp"
-#include "overstep/planning/walk_loop.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/runtime/pattern_handover.hpp"
+#include "overstep/runtime/pipeline.hpp"
 #include "overstep/version.hpp"
 #include "overstep/web/metrics.hpp"
 
@@ -124,13 +126,13 @@ class WalkingStage final : public Stage {
 
   void configure(const StageContext& ctx) override {
     const Config& c = ctx.config;
-    planning::WalkOptions o;
+    runtime::WalkOptions o;
     o.scene = resolveFile(c, c.getString("walking.scene"), "walking.scene").string();
     o.robot = c.getString("walking.robot");
     if (const auto& cf = c.getString("walking.control_file"); !cf.empty()) {
       o.control_file = resolveFile(c, cf, "walking.control_file").string();
     } else {
-      o.control_file = planning::defaultControlFile(o.robot);
+      o.control_file = runtime::defaultControlFile(o.robot);
     }
     if (const auto& g = c.getDoubles("walking.goal"); g.size() == 3) {
       o.has_goal = true;
@@ -143,20 +145,22 @@ class WalkingStage final : public Stage {
     turn_round_ = c.getString("walking.course") == "out_and_back";
     pause_ = c.getDouble("walking.pause");
     retry_delay_ = c.getDouble("walking.retry_delay");
-    world_ = std::make_unique<planning::WalkWorld>(o);  // throws naming the file
+    const model::Scene scene = model::loadScene(o.scene);  // throws naming the file
+    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, runtime::sceneWorld(scene));
 
     // Course points.
-    const auto& st = world_->scene().start;
+    const auto& st = scene.start;
     start_goal_ = planning::FootstepGoal::pose(st.x, st.y, st.yaw + (turn_round_ ? std::numbers::pi : 0.0));
     if (turn_round_) start_goal_.yaw = std::remainder(start_goal_.yaw, 2.0 * std::numbers::pi);
-    far_goal_ = world_->sceneGoal();
+    far_goal_ = o.has_goal ? planning::FootstepGoal::pose(o.goal_x, o.goal_y, o.goal_yaw)
+                           : planning::FootstepGoal::pose(scene.goal.x, scene.goal.y, scene.goal.yaw);
 
     // The robot stands at the start: a pattern without steps, the model posture consistent with it.
-    stance_ = world_->startStance();
-    auto standing = world_->standing(stance_);
-    q_ = world_->initialPosture(*standing);
+    stance_ = pipeline_->standingAt(st.x, st.y, st.yaw, scene.heightAt(st.x, st.y));
+    auto standing = pipeline_->standing(stance_);
+    q_ = pipeline_->initialPosture(*standing);
     com_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-    handover_ = std::make_unique<planning::PatternHandover>(world_->tasks());
+    handover_ = std::make_unique<runtime::PatternHandover>(pipeline_->tasks());
     handover_->publish(standing);
 
     control::RtParams rt;
@@ -164,10 +168,10 @@ class WalkingStage final : public Stage {
     rt.fifo_priority = ctx.realtime.control_priority;
     rt.cpu = ctx.realtime.control_cpu;
     rt.lock_memory = false;  // the daemon locks its memory itself (realtime.mlockall)
-    control_ = world_->makeControlStage(q_, rt);
+    control_ = pipeline_->makeControlStage(q_, rt);
     control_->setReferenceSource(handover_.get());
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",
-                 world_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
+                 pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
                  turn_round_ ? "turning round at each end" : "walking back backwards",
                  o.control_file.empty() ? "(none)" : o.control_file);
     registerMetrics(ctx.metrics);
@@ -276,7 +280,7 @@ class WalkingStage final : public Stage {
       const bool outbound = leg % 2 == 0;
       const planning::FootstepGoal& goal = outbound ? far_goal_ : start_goal_;
       const auto t0 = std::chrono::steady_clock::now();
-      planning::LegPlan lp = world_->planLeg(stance_, goal, com_, q_, [this] { return stop_.load(std::memory_order_acquire); });
+      runtime::LegPlan lp = pipeline_->planLeg(stance_, goal, com_, q_, [this] { return stop_.load(std::memory_order_acquire); });
       if (lp.cancelled) break;
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (lp.planning_time > 0) planning_s_->observe(lp.planning_time);
@@ -425,8 +429,8 @@ class WalkingStage final : public Stage {
     collector_ = -1;
   }
 
-  std::unique_ptr<planning::WalkWorld> world_;
-  std::unique_ptr<planning::PatternHandover> handover_;
+  std::unique_ptr<runtime::WalkPipeline> pipeline_;
+  std::unique_ptr<runtime::PatternHandover> handover_;
   std::unique_ptr<control::ControlStage> control_;
   std::thread thread_;
   std::atomic<bool> stop_{false}, active_{false};

@@ -120,28 +120,56 @@ std::vector<model::Ssv> defaultFootSsvs(const FootGeometry& g) {
   return {model::Ssv::triangle(a, b, c, r), model::Ssv::triangle(a, c, d, r)};
 }
 
-std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
-                                                   const std::string& sole_frame, const std::vector<std::string>& links,
-                                                   const Eigen::VectorXd& q) {
+namespace {
+/// The SSV parts of `links` at q, in the sole frame `sole`.
+std::vector<model::Ssv> partsInSoleFrame(const model::Model& model, const model::CollisionModel& cmodel, int sole,
+                                         const std::vector<int>& links, const Eigen::VectorXd& q) {
   if (q.size() != model.nq()) throw std::runtime_error("footSsvsFromCollisionModel: q has the wrong size");
   model::Data data(model);
   model::forwardKinematics(model, data, q);
-  const int f = model.findFrame(sole_frame);
-  if (f < 0) throw std::runtime_error("footSsvsFromCollisionModel: unknown frame '" + sole_frame + "'");
-  const model::Transform sole = model::framePose(model, data, f);
+  const model::Transform T_sole = model::framePose(model, data, sole);
   std::vector<model::Ssv> out;
-  for (const auto& name : links) {
-    const int l = model.findLink(name);
-    if (l < 0) throw std::runtime_error("footSsvsFromCollisionModel: unknown link '" + name + "'");
+  for (int l : links) {
     const model::Transform& T = data.link_pose[static_cast<std::size_t>(l)];
     for (int pi : cmodel.partsOfLink(l)) {
       model::Ssv s = cmodel.part(pi).local;
-      for (auto& p : s.p) p = sole.actInv(T.act(p));
+      for (auto& p : s.p) p = T_sole.actInv(T.act(p));
       out.push_back(s);
     }
   }
+  return out;
+}
+}  // namespace
+
+std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
+                                                   const std::string& sole_frame, const std::vector<std::string>& links,
+                                                   const Eigen::VectorXd& q) {
+  const int f = model.findFrame(sole_frame);
+  if (f < 0) throw std::runtime_error("footSsvsFromCollisionModel: unknown frame '" + sole_frame + "'");
+  std::vector<int> ids;
+  for (const auto& name : links) {
+    const int l = model.findLink(name);
+    if (l < 0) throw std::runtime_error("footSsvsFromCollisionModel: unknown link '" + name + "'");
+    ids.push_back(l);
+  }
+  std::vector<model::Ssv> out = partsInSoleFrame(model, cmodel, f, ids, q);
   if (out.empty()) throw std::runtime_error("footSsvsFromCollisionModel: the foot links have no SSVs");
   return out;
+}
+
+std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
+                                                   int sole_frame, const Eigen::VectorXd& q) {
+  if (sole_frame < 0 || sole_frame >= model.nframes())
+    throw std::runtime_error("footSsvsFromCollisionModel: no such frame");
+  // The sole's link and every link below it (ancestor chain reaches the foot link).
+  const int foot = model.frame(sole_frame).link;
+  std::vector<int> links;
+  for (int l = 0; l < model.nlinks(); ++l) {
+    int a = l;
+    while (a >= 0 && a != foot) a = model.parent(a);
+    if (a == foot) links.push_back(l);
+  }
+  return partsInSoleFrame(model, cmodel, sole_frame, links, q);
 }
 
 std::vector<Vec2> solePolygon(const FootGeometry& g, const Foothold& f) {
@@ -564,116 +592,171 @@ StepParameters FootstepPlanner::makeStep(const Foothold& stance, const Foothold&
 // ---------------------------------------------------------------------------------------------
 // Search.
 
-namespace {
 
-struct Node {
-  Foothold stance;   ///< foot that just landed
-  Foothold swing;    ///< the other foot: it moves next
-  double g = 0.0;
-  int parent = -1;
-  SwingCheck swing_check;  ///< of the step that led here
-  int depth = 0;
-};
-
-struct OpenEntry {
-  double f;
-  double g;
-  int node;
-  bool operator<(const OpenEntry& o) const { return f > o.f || (f == o.f && g < o.g); }
-};
-
-}  // namespace
-
-FootstepPlan FootstepPlanner::plan(const FootstepRequest& req) {
+/// One plan() call: the request resolved (start, goal pose, goal stance) and the anytime search
+/// over the step lattice. Each member function does one part of FootstepPlanner::plan.
+class FootstepSearch {
+ public:
   using Clock = std::chrono::steady_clock;
-  const auto t0 = Clock::now();
-  FootstepPlan out;
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
-  auto finish = [&](PlanStatus s, std::string msg) {
-    out.status = s;
-    out.message = std::move(msg);
-    out.stats.time = elapsed();
-    return out;
-  };
-  const auto& pc = config_.planner;
-  const double budget = req.time_budget > 0.0 ? req.time_budget : pc.time_budget;
-  const int max_exp = req.max_expansions > 0 ? req.max_expansions : pc.max_expansions;
 
-  // Start: the feet after the committed steps.
-  Stance start = req.start;
-  start.left.foot = Foot::Left;
-  start.right.foot = Foot::Right;
-  if (!finiteFoothold(start.left) || !finiteFoothold(start.right)) return finish(PlanStatus::InvalidRequest, "non-finite start pose");
-  for (const auto& c : req.committed) {
-    if (!finiteFoothold(c.target)) return finish(PlanStatus::InvalidRequest, "non-finite committed step");
-    start.of(c.target.foot) = c.target;
-    start.next_swing = other(c.target.foot);
+  FootstepSearch(FootstepPlanner& planner, const FootstepRequest& req)
+      : P_(planner), pc_(planner.config_.planner), req_(req), t0_(Clock::now()) {
+    budget_ = req.time_budget > 0.0 ? req.time_budget : pc_.time_budget;
+    max_exp_ = req.max_expansions > 0 ? req.max_expansions : pc_.max_expansions;
+    max_steps_ = pc_.max_steps;
   }
-  out.start = start;
-  if (surfaces_.empty()) return finish(PlanStatus::NoSurfaces, "the world has no step surface");
 
-  // Goal pose.
-  double gx = req.goal.x, gy = req.goal.y, gyaw = req.goal.yaw;
-  const Vec3 mid = 0.5 * (start.left.position + start.right.position);
-  const double yaw0 = std::atan2(std::sin(start.left.yaw) + std::sin(start.right.yaw), std::cos(start.left.yaw) + std::cos(start.right.yaw));
-  int max_steps = pc.max_steps;
-  if (req.goal.type == FootstepGoal::Type::Velocity) {
-    const auto& g = req.goal;
-    if (!finite(g.vx) || !finite(g.vy) || !finite(g.wz) || g.velocity_steps <= 0)
-      return finish(PlanStatus::InvalidRequest, "bad velocity goal");
-    const double speed = std::hypot(g.vx, g.vy);
-    const double tstep = speed > 1e-6 ? std::clamp(0.8 * config_.limits.max_forward / speed, config_.timing.t_step_min,
-                                                   config_.timing.t_step_max)
-                                      : config_.timing.t_step_max;
-    const double T = g.velocity_steps * tstep;
-    double x = mid.x(), y = mid.y(), yaw = yaw0;
-    const int n = 200;
-    for (int i = 0; i < n; ++i) {
-      const double dt = T / n;
-      x += (g.vx * std::cos(yaw) - g.vy * std::sin(yaw)) * dt;
-      y += (g.vx * std::sin(yaw) + g.vy * std::cos(yaw)) * dt;
-      yaw += g.wz * dt;
-    }
-    gx = x; gy = y; gyaw = wrapAngle(yaw);
-    max_steps = std::min(max_steps, g.velocity_steps + 2);
-  }
-  if (!finite(gx) || !finite(gy) || !finite(gyaw)) return finish(PlanStatus::InvalidRequest, "non-finite goal");
-
-  // Start feet valid?
-  for (Foot f : {Foot::Left, Foot::Right}) {
-    const auto& s = start.of(f);
-    const auto c = checkFoothold(f, s.position.x(), s.position.y(), s.yaw, s.position.z());
-    if (c.verdict == FootholdVerdict::Collision)
-      return finish(PlanStatus::StartInCollision, std::string(toString(f)) + " start foot intersects obstacle " + std::to_string(c.obstacle_id));
-    if (!c.valid()) return finish(PlanStatus::StartUnsupported, std::string(toString(f)) + " start foot: " + toString(c.verdict));
-    start.of(f).position.z() = c.foothold.position.z();
-    start.of(f).normal = c.foothold.normal;
-    start.of(f).surface_id = c.foothold.surface_id;
-  }
-  out.start = start;
-
-  // Goal footholds: the nominal stance at the goal pose, or the nearest valid one within the
-  // goal tolerance (a goal pose a few centimetres off a tread edge is still a reachable goal).
-  Stance goal = standingStance(config_, gx, gy, gyaw);
-  {
+  FootstepPlan run() {
     PlanStatus bad = PlanStatus::Success;
     std::string why;
-    bool found_goal = false;
-    const double tol = pc.goal_tolerance;
+    if (!resolveStart(bad, why) || !resolveGoalPose(bad, why) || !validateStartFeet(bad, why) ||
+        !findGoalStance(bad, why))
+      return finish(bad, std::move(why));
+    if (nearGoal(start_.left, 0.02, 0.02) && nearGoal(start_.right, 0.02, 0.02))
+      return finish(PlanStatus::Success, "already at the goal");
+    prepareLattice();
+    search();
+    return result();
+  }
+
+ private:
+  struct Node {
+    Foothold stance;   ///< foot that just landed
+    Foothold swing;    ///< the other foot: it moves next
+    double g = 0.0;
+    int parent = -1;
+    SwingCheck swing_check;  ///< of the step that led here
+    int depth = 0;
+  };
+  struct OpenEntry {
+    double f;
+    double g;
+    int node;
+    bool operator<(const OpenEntry& o) const { return f > o.f || (f == o.f && g < o.g); }
+  };
+
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - t0_).count(); }
+  FootstepPlan finish(PlanStatus s, std::string msg) {
+    out_.status = s;
+    out_.message = std::move(msg);
+    out_.stats.time = elapsed();
+    return out_;
+  }
+
+  /// The feet after the committed steps.
+  bool resolveStart(PlanStatus& bad, std::string& why) {
+    start_ = req_.start;
+    start_.left.foot = Foot::Left;
+    start_.right.foot = Foot::Right;
+    if (!finiteFoothold(start_.left) || !finiteFoothold(start_.right)) {
+      bad = PlanStatus::InvalidRequest;
+      why = "non-finite start pose";
+      return false;
+    }
+    for (const auto& c : req_.committed) {
+      if (!finiteFoothold(c.target)) {
+        bad = PlanStatus::InvalidRequest;
+        why = "non-finite committed step";
+        return false;
+      }
+      start_.of(c.target.foot) = c.target;
+      start_.next_swing = other(c.target.foot);
+    }
+    out_.start = start_;
+    if (P_.surfaces_.empty()) {
+      bad = PlanStatus::NoSurfaces;
+      why = "the world has no step surface";
+      return false;
+    }
+    return true;
+  }
+
+  /// The goal pose: the request's pose, or where its walking velocity leads.
+  bool resolveGoalPose(PlanStatus& bad, std::string& why) {
+    gx_ = req_.goal.x;
+    gy_ = req_.goal.y;
+    gyaw_ = req_.goal.yaw;
+    yaw0_ = std::atan2(std::sin(start_.left.yaw) + std::sin(start_.right.yaw),
+                       std::cos(start_.left.yaw) + std::cos(start_.right.yaw));
+    if (req_.goal.type == FootstepGoal::Type::Velocity) {
+      const auto& g = req_.goal;
+      if (!finite(g.vx) || !finite(g.vy) || !finite(g.wz) || g.velocity_steps <= 0) {
+        bad = PlanStatus::InvalidRequest;
+        why = "bad velocity goal";
+        return false;
+      }
+      const auto& cfg = P_.config_;
+      const double speed = std::hypot(g.vx, g.vy);
+      const double tstep = speed > 1e-6 ? std::clamp(0.8 * cfg.limits.max_forward / speed, cfg.timing.t_step_min,
+                                                     cfg.timing.t_step_max)
+                                        : cfg.timing.t_step_max;
+      const double T = g.velocity_steps * tstep;
+      const Vec3 mid = 0.5 * (start_.left.position + start_.right.position);
+      double x = mid.x(), y = mid.y(), yaw = yaw0_;
+      const int n = 200;
+      for (int i = 0; i < n; ++i) {
+        const double dt = T / n;
+        x += (g.vx * std::cos(yaw) - g.vy * std::sin(yaw)) * dt;
+        y += (g.vx * std::sin(yaw) + g.vy * std::cos(yaw)) * dt;
+        yaw += g.wz * dt;
+      }
+      gx_ = x;
+      gy_ = y;
+      gyaw_ = wrapAngle(yaw);
+      max_steps_ = std::min(max_steps_, g.velocity_steps + 2);
+    }
+    if (!finite(gx_) || !finite(gy_) || !finite(gyaw_)) {
+      bad = PlanStatus::InvalidRequest;
+      why = "non-finite goal";
+      return false;
+    }
+    return true;
+  }
+
+  /// Both start feet on a surface and clear of the obstacles (snapped onto their surface).
+  bool validateStartFeet(PlanStatus& bad, std::string& why) {
+    for (Foot f : {Foot::Left, Foot::Right}) {
+      const auto& s = start_.of(f);
+      const auto c = P_.checkFoothold(f, s.position.x(), s.position.y(), s.yaw, s.position.z());
+      if (c.verdict == FootholdVerdict::Collision) {
+        bad = PlanStatus::StartInCollision;
+        why = std::string(toString(f)) + " start foot intersects obstacle " + std::to_string(c.obstacle_id);
+        return false;
+      }
+      if (!c.valid()) {
+        bad = PlanStatus::StartUnsupported;
+        why = std::string(toString(f)) + " start foot: " + toString(c.verdict);
+        return false;
+      }
+      start_.of(f).position.z() = c.foothold.position.z();
+      start_.of(f).normal = c.foothold.normal;
+      start_.of(f).surface_id = c.foothold.surface_id;
+    }
+    out_.start = start_;
+    return true;
+  }
+
+  /// Goal footholds: the nominal stance at the goal pose, or the nearest valid one within the goal
+  /// tolerance (a goal pose a few centimetres off a tread edge is still a reachable goal).
+  bool findGoalStance(PlanStatus& bad, std::string& why) {
+    const auto& cfg = P_.config_;
+    goal_ = standingStance(cfg, gx_, gy_, gyaw_);
+    PlanStatus first = PlanStatus::Success;
+    const double tol = pc_.goal_tolerance;
     const double stepd = std::max(0.01, std::min(0.03, tol / 2.0));
     std::vector<Vec2> offsets = {Vec2::Zero()};
     for (double r = stepd; r <= tol + 1e-9; r += stepd)
       for (int k = 0; k < 8; ++k) offsets.push_back(r * Vec2(std::cos(k * kPi / 4), std::sin(k * kPi / 4)));
     for (const Vec2& off : offsets) {
-      const Vec2 w = rot(gyaw, off);
-      Stance cand = standingStance(config_, gx + w.x(), gy + w.y(), gyaw);
+      const Vec2 w = rot(gyaw_, off);
+      Stance cand = standingStance(cfg, gx_ + w.x(), gy_ + w.y(), gyaw_);
       bool ok = true;
       for (Foot f : {Foot::Left, Foot::Right}) {
         auto& gf = cand.of(f);
-        const auto c = checkFoothold(f, gf.position.x(), gf.position.y(), gf.yaw, std::numeric_limits<double>::quiet_NaN());
+        const auto c = P_.checkFoothold(f, gf.position.x(), gf.position.y(), gf.yaw, std::numeric_limits<double>::quiet_NaN());
         if (!c.valid()) {
-          if (off.isZero() && bad == PlanStatus::Success) {
-            bad = c.verdict == FootholdVerdict::Collision ? PlanStatus::GoalInCollision : PlanStatus::GoalUnsupported;
+          if (off.isZero() && first == PlanStatus::Success) {
+            first = c.verdict == FootholdVerdict::Collision ? PlanStatus::GoalInCollision : PlanStatus::GoalUnsupported;
             why = std::string(toString(f)) + " goal foothold: " + toString(c.verdict) +
                   (c.verdict == FootholdVerdict::Collision ? " (obstacle " + std::to_string(c.obstacle_id) + ")" : "");
           }
@@ -682,233 +765,269 @@ FootstepPlan FootstepPlanner::plan(const FootstepRequest& req) {
         }
         gf = c.foothold;
       }
-      if (ok && std::abs(cand.left.position.z() - cand.right.position.z()) <= config_.foothold.height_tolerance) {
-        goal = cand;
-        found_goal = true;
-        break;
+      if (ok && std::abs(cand.left.position.z() - cand.right.position.z()) <= cfg.foothold.height_tolerance) {
+        goal_ = cand;
+        out_.goal_stance = goal_;
+        return true;
       }
     }
-    if (!found_goal) return finish(bad == PlanStatus::Success ? PlanStatus::GoalUnsupported : bad, why.empty() ? "no valid goal stance" : why);
+    bad = first == PlanStatus::Success ? PlanStatus::GoalUnsupported : first;
+    if (why.empty()) why = "no valid goal stance";
+    return false;
   }
-  out.goal_stance = goal;
 
-  // Already there?
-  auto nearGoal = [&](const Foothold& f, double tol, double ytol) {
-    const auto& g = goal.of(f.foot);
+  bool nearGoal(const Foothold& f, double tol, double ytol) const {
+    const auto& g = goal_.of(f.foot);
     return (f.position.head<2>() - g.position.head<2>()).norm() <= tol && std::abs(wrapAngle(f.yaw - g.yaw)) <= ytol;
-  };
-  if (nearGoal(start.left, 0.02, 0.02) && nearGoal(start.right, 0.02, 0.02)) return finish(PlanStatus::Success, "already at the goal");
+  }
 
-  const double res = pc.grid_resolution;
-  const double ybin = 2.0 * kPi / pc.yaw_bins;
-  const double max_fwd = std::max(0.05, *std::max_element(pc.forward.begin(), pc.forward.end()));
-  const double half_w = 0.5 * config_.limits.nominal_width;
-  auto heuristic = [&](const Foothold& st) {
+  void prepareLattice() {
+    res_ = pc_.grid_resolution;
+    ybin_ = 2.0 * kPi / pc_.yaw_bins;
+    max_fwd_ = std::max(0.05, *std::max_element(pc_.forward.begin(), pc_.forward.end()));
+    half_w_ = 0.5 * P_.config_.limits.nominal_width;
+    P_.foothold_cache_.clear();
+    nodes_.reserve(4096);
+  }
+
+  /// Cost-to-go estimate from a node whose stance foot is `st`.
+  double heuristic(const Foothold& st) const {
     // Distance of the stance foot's "robot midpoint" to the goal pose.
-    const Vec2 m = st.position.head<2>() + rot(st.yaw, {0.0, -side(st.foot) * half_w});
-    const double d = (m - Vec2(gx, gy)).norm();
-    return d * (1.0 + pc.step_cost / max_fwd) + pc.yaw_cost * std::abs(wrapAngle(st.yaw - gyaw));
-  };
-  auto stepCost = [&](const Foothold& stance, const Foothold& target, const SwingCheck& sw) {
+    const Vec2 m = st.position.head<2>() + rot(st.yaw, {0.0, -side(st.foot) * half_w_});
+    const double d = (m - Vec2(gx_, gy_)).norm();
+    return d * (1.0 + pc_.step_cost / max_fwd_) + pc_.yaw_cost * std::abs(wrapAngle(st.yaw - gyaw_));
+  }
+
+  double stepCost(const Foothold& stance, const Foothold& target, const SwingCheck& sw) const {
+    const auto& cfg = P_.config_;
     const Vec2 rel = rot(-stance.yaw, target.position.head<2>() - stance.position.head<2>());
     const double lat = side(target.foot) * rel.y();
-    double c = pc.step_cost + std::hypot(rel.x(), lat - config_.limits.nominal_width);
-    c += pc.yaw_cost * std::abs(wrapAngle(target.yaw - stance.yaw));
-    c += pc.height_cost * std::abs(target.position.z() - stance.position.z());
-    c += pc.lateral_cost * std::abs(lat - config_.limits.nominal_width);
-    if (rel.x() < 0.0) c += pc.backward_cost * -rel.x();
-    if (sw.step_over) c += pc.step_over_cost + pc.height_cost * (sw.dz_step - config_.foothold.swing_clearance);
+    double c = pc_.step_cost + std::hypot(rel.x(), lat - cfg.limits.nominal_width);
+    c += pc_.yaw_cost * std::abs(wrapAngle(target.yaw - stance.yaw));
+    c += pc_.height_cost * std::abs(target.position.z() - stance.position.z());
+    c += pc_.lateral_cost * std::abs(lat - cfg.limits.nominal_width);
+    if (rel.x() < 0.0) c += pc_.backward_cost * -rel.x();
+    if (sw.step_over) c += pc_.step_over_cost + pc_.height_cost * (sw.dz_step - cfg.foothold.swing_clearance);
     return c;
-  };
+  }
+
   // The lattice is anchored at each start foot, so straight walking keeps the exact stance width.
-  auto ox = [&](Foot f) { return start.of(f).position.x(); };
-  auto oy = [&](Foot f) { return start.of(f).position.y(); };
-  const double oyaw = yaw0;
-  auto keyOf = [&](const Foothold& f) {
-    return cellKey(std::lround((f.position.x() - ox(f.foot)) / res), std::lround((f.position.y() - oy(f.foot)) / res),
-                   std::lround(wrapAngle(f.yaw - oyaw) / ybin), static_cast<long>(f.foot), std::lround(f.position.z() / 0.02));
-  };
-  auto cachedFoothold = [&](Foot foot, double x, double y, double yaw, double ref_z) -> const FootholdCheck& {
-    const std::uint64_t k = cellKey(std::lround((x - ox(foot)) / res), std::lround((y - oy(foot)) / res),
-                                    std::lround(wrapAngle(yaw - oyaw) / ybin), static_cast<long>(foot), std::lround(ref_z / 0.01));
-    auto it = foothold_cache_.find(k);
-    if (it != foothold_cache_.end()) return it->second;
-    ++out.stats.foothold_checks;
-    return foothold_cache_.emplace(k, checkFoothold(foot, x, y, yaw, ref_z)).first->second;
-  };
-  foothold_cache_.clear();
+  double ox(Foot f) const { return start_.of(f).position.x(); }
+  double oy(Foot f) const { return start_.of(f).position.y(); }
+  std::uint64_t keyOf(const Foothold& f) const {
+    return cellKey(std::lround((f.position.x() - ox(f.foot)) / res_), std::lround((f.position.y() - oy(f.foot)) / res_),
+                   std::lround(wrapAngle(f.yaw - yaw0_) / ybin_), static_cast<long>(f.foot),
+                   std::lround(f.position.z() / 0.02));
+  }
+  const FootholdCheck& cachedFoothold(Foot foot, double x, double y, double yaw, double ref_z) {
+    const std::uint64_t k = cellKey(std::lround((x - ox(foot)) / res_), std::lround((y - oy(foot)) / res_),
+                                    std::lround(wrapAngle(yaw - yaw0_) / ybin_), static_cast<long>(foot),
+                                    std::lround(ref_z / 0.01));
+    auto it = P_.foothold_cache_.find(k);
+    if (it != P_.foothold_cache_.end()) return it->second;
+    ++out_.stats.foothold_checks;
+    return P_.foothold_cache_.emplace(k, P_.checkFoothold(foot, x, y, yaw, ref_z)).first->second;
+  }
 
-  std::vector<Node> nodes;
-  nodes.reserve(4096);
-  std::vector<StepParameters> best_steps;
-  double best_cost = kInf;
-  int best_partial = -1;
-  double best_partial_h = kInf;
-  bool exhausted_all = false;
-  bool out_of_budget = false;
-  double w = pc.heuristic_weight;
-
-  auto buildSteps = [&](int node, const Foothold* closing_from_stance, const Foothold* closing_target,
-                        const SwingCheck* closing_swing) {
+  /// The steps from the root to `node`, plus an optional closing step.
+  std::vector<StepParameters> buildSteps(int node, const Foothold* closing_from_stance, const Foothold* closing_target,
+                                         const SwingCheck* closing_swing) const {
     std::vector<int> chain;
-    for (int i = node; i > 0; i = nodes[static_cast<std::size_t>(i)].parent) chain.push_back(i);
+    for (int i = node; i > 0; i = nodes_[static_cast<std::size_t>(i)].parent) chain.push_back(i);
     std::reverse(chain.begin(), chain.end());
     std::vector<StepParameters> steps;
     for (int i : chain) {
-      const Node& n = nodes[static_cast<std::size_t>(i)];
-      const Node& p = nodes[static_cast<std::size_t>(n.parent)];
+      const Node& n = nodes_[static_cast<std::size_t>(i)];
+      const Node& p = nodes_[static_cast<std::size_t>(n.parent)];
       // p.stance stands, p.swing moves to n.stance.
-      steps.push_back(makeStep(p.stance, p.swing, n.stance, n.swing_check));
+      steps.push_back(P_.makeStep(p.stance, p.swing, n.stance, n.swing_check));
     }
     if (closing_target) {
-      const Node& n = nodes[static_cast<std::size_t>(node)];
-      StepParameters s = makeStep(*closing_from_stance, n.swing, *closing_target, *closing_swing);
+      const Node& n = nodes_[static_cast<std::size_t>(node)];
+      StepParameters s = P_.makeStep(*closing_from_stance, n.swing, *closing_target, *closing_swing);
       if (s.kind == StepKind::Normal) s.kind = StepKind::Closing;
       steps.push_back(std::move(s));
     }
     return steps;
-  };
+  }
 
-  while (true) {
-    ++out.stats.passes;
-    nodes.clear();
-    std::priority_queue<OpenEntry> open;
-    std::unordered_map<std::uint64_t, double> best_g;
-    std::unordered_map<std::uint64_t, bool> closed;
-    best_g.reserve(8192);
-    closed.reserve(8192);
-    Node root;
-    root.stance = start.of(other(start.next_swing));
-    root.swing = start.of(start.next_swing);
-    nodes.push_back(root);
-    open.push({w * heuristic(root.stance), 0.0, 0});
-    bool found = false;
-    while (!open.empty()) {
-      if (out.stats.expansions >= max_exp || elapsed() > budget) {
-        out_of_budget = true;
-        break;
+  /// Goal test: the stance foot near its goal foothold, then a closing step of the other foot onto
+  /// its goal foothold (or beside the stance foot). True when that improved the best solution.
+  bool tryClose(const Node& cur, int node) {
+    const auto& cfg = P_.config_;
+    if (!nearGoal(cur.stance, pc_.goal_tolerance, pc_.goal_yaw_tolerance)) return false;
+    const Foothold& gf = goal_.of(cur.swing.foot);
+    Foothold beside = cur.stance;
+    beside.foot = cur.swing.foot;
+    const Vec2 p = cur.stance.position.head<2>() + rot(cur.stance.yaw, {0.0, side(beside.foot) * cfg.limits.nominal_width});
+    beside.position.x() = p.x();
+    beside.position.y() = p.y();
+    const Foothold candidates[2] = {gf, beside};
+    for (const Foothold& cand : candidates) {
+      const auto fc = P_.checkFoothold(cand.foot, cand.position.x(), cand.position.y(), cand.yaw, cur.stance.position.z());
+      if (!fc.valid() || !P_.withinReach(cur.stance, fc.foothold)) continue;
+      const SwingCheck sw = P_.checkSwing(cur.swing, fc.foothold);
+      if (!sw.feasible) continue;
+      const double total = cur.g + stepCost(cur.stance, fc.foothold, sw);
+      if (total < best_cost_) {
+        best_cost_ = total;
+        best_steps_ = buildSteps(node, &cur.stance, &fc.foothold, &sw);
+        out_.stats.cost = total;
+        out_.stats.final_weight = w_;
+        ++out_.stats.solutions;
+        if (out_.stats.first_solution_time < 0.0) out_.stats.first_solution_time = elapsed();
+        return true;
       }
-      const OpenEntry e = open.top();
-      open.pop();
-      const Node cur = nodes[static_cast<std::size_t>(e.node)];
-      const std::uint64_t ck = keyOf(cur.stance);
-      if (e.node != 0) {
-        if (closed.count(ck)) continue;
-        closed[ck] = true;
-      }
-      if (cur.g + heuristic(cur.stance) >= best_cost) continue;  // cannot improve
-      ++out.stats.expansions;
-      const double h = heuristic(cur.stance);
-      if (h < best_partial_h && e.node != 0) {
-        best_partial_h = h;
-        best_partial = -1;
-        if (best_steps.empty()) {
-          // Remember the partial plan only while no solution exists.
-          out.steps = buildSteps(e.node, nullptr, nullptr, nullptr);
-          best_partial = e.node;
-        }
-      }
-      // Goal test: stance foot near its goal foothold, then close with the other foot.
-      if (nearGoal(cur.stance, pc.goal_tolerance, pc.goal_yaw_tolerance)) {
-        const Foothold& gf = goal.of(cur.swing.foot);
-        const Foothold candidates[2] = {
-            gf,
-            [&] {
-              Foothold f = cur.stance;
-              f.foot = cur.swing.foot;
-              const Vec2 p = cur.stance.position.head<2>() + rot(cur.stance.yaw, {0.0, side(f.foot) * config_.limits.nominal_width});
-              f.position.x() = p.x();
-              f.position.y() = p.y();
-              return f;
-            }()};
-        for (const Foothold& cand : candidates) {
-          const auto fc = checkFoothold(cand.foot, cand.position.x(), cand.position.y(), cand.yaw, cur.stance.position.z());
-          if (!fc.valid() || !withinReach(cur.stance, fc.foothold)) continue;
-          const SwingCheck sw = checkSwing(cur.swing, fc.foothold);
+      return false;
+    }
+    return false;
+  }
+
+  /// Successors of `cur`: the swing foot steps relative to the stance foot over the lattice.
+  void expand(const Node& cur, int node) {
+    const auto& l = P_.config_.limits;
+    const Foot sf = cur.swing.foot;
+    const double sd = side(sf);
+    for (double fwd : pc_.forward) {
+      for (double lat : pc_.lateral) {
+        const double ly = sd * (l.nominal_width + lat);
+        const Vec2 p = cur.stance.position.head<2>() + rot(cur.stance.yaw, {fwd, ly});
+        // Snap onto the lattice.
+        const double x = ox(sf) + std::round((p.x() - ox(sf)) / res_) * res_;
+        const double y = oy(sf) + std::round((p.y() - oy(sf)) / res_) * res_;
+        for (double dyaw : pc_.yaw) {
+          const double yaw = wrapAngle(yaw0_ + std::round(wrapAngle(cur.stance.yaw + dyaw - yaw0_) / ybin_) * ybin_);
+          Foothold t;
+          t.foot = sf;
+          t.position = Vec3(x, y, cur.stance.position.z());
+          t.yaw = yaw;
+          // Cheap reach test in the plane first.
+          {
+            const Vec2 rel = rot(-cur.stance.yaw, t.position.head<2>() - cur.stance.position.head<2>());
+            const double lw = sd * rel.y();
+            const double oyaw = sd * wrapAngle(yaw - cur.stance.yaw);
+            if (rel.x() > l.max_forward + 1e-9 || rel.x() < -l.max_backward - 1e-9 || lw < l.min_width - 1e-9 ||
+                lw > l.max_width + 1e-9 || oyaw > l.max_yaw_out + 1e-9 || oyaw < -l.max_yaw_in - 1e-9)
+              continue;
+          }
+          ++out_.stats.generated;
+          const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
+          if (!fc.valid()) continue;
+          const Foothold& tgt = fc.foothold;
+          if (!P_.withinReach(cur.stance, tgt)) continue;
+          const std::uint64_t k = keyOf(tgt);
+          if (closed_.count(k)) continue;
+          const SwingCheck sw = P_.checkSwing(cur.swing, tgt);
           if (!sw.feasible) continue;
-          const double total = cur.g + stepCost(cur.stance, fc.foothold, sw);
-          if (total < best_cost) {
-            best_cost = total;
-            best_steps = buildSteps(e.node, &cur.stance, &fc.foothold, &sw);
-            out.stats.cost = total;
-            out.stats.final_weight = w;
-            ++out.stats.solutions;
-            if (out.stats.first_solution_time < 0.0) out.stats.first_solution_time = elapsed();
-            found = true;
-          }
-          break;
-        }
-        if (found) break;
-      }
-      if (cur.depth >= max_steps) continue;
-      // Successors: the swing foot steps relative to the stance foot.
-      const Foot sf = cur.swing.foot;
-      const double sd = side(sf);
-      for (double fwd : pc.forward) {
-        for (double lat : pc.lateral) {
-          const double ly = sd * (config_.limits.nominal_width + lat);
-          const Vec2 p = cur.stance.position.head<2>() + rot(cur.stance.yaw, {fwd, ly});
-          // Snap onto the lattice.
-          const double x = ox(sf) + std::round((p.x() - ox(sf)) / res) * res;
-          const double y = oy(sf) + std::round((p.y() - oy(sf)) / res) * res;
-          for (double dyaw : pc.yaw) {
-            const double yaw = wrapAngle(oyaw + std::round(wrapAngle(cur.stance.yaw + dyaw - oyaw) / ybin) * ybin);
-            Foothold t;
-            t.foot = sf;
-            t.position = Vec3(x, y, cur.stance.position.z());
-            t.yaw = yaw;
-            // Cheap reach test in the plane first.
-            {
-              const Vec2 rel = rot(-cur.stance.yaw, t.position.head<2>() - cur.stance.position.head<2>());
-              const double lw = sd * rel.y();
-              const double oy = sd * wrapAngle(yaw - cur.stance.yaw);
-              const auto& l = config_.limits;
-              if (rel.x() > l.max_forward + 1e-9 || rel.x() < -l.max_backward - 1e-9 || lw < l.min_width - 1e-9 ||
-                  lw > l.max_width + 1e-9 || oy > l.max_yaw_out + 1e-9 || oy < -l.max_yaw_in - 1e-9)
-                continue;
-            }
-            ++out.stats.generated;
-            const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
-            if (!fc.valid()) continue;
-            const Foothold& tgt = fc.foothold;
-            if (!withinReach(cur.stance, tgt)) continue;
-            const std::uint64_t k = keyOf(tgt);
-            if (closed.count(k)) continue;
-            const SwingCheck sw = checkSwing(cur.swing, tgt);
-            if (!sw.feasible) continue;
-            const double g = cur.g + stepCost(cur.stance, tgt, sw);
-            auto it = best_g.find(k);
-            if (it != best_g.end() && it->second <= g) continue;
-            best_g[k] = g;
-            Node n;
-            n.stance = tgt;
-            n.swing = cur.stance;
-            n.g = g;
-            n.parent = e.node;
-            n.swing_check = sw;
-            n.depth = cur.depth + 1;
-            nodes.push_back(n);
-            open.push({g + w * heuristic(tgt), g, static_cast<int>(nodes.size()) - 1});
-          }
+          const double g = cur.g + stepCost(cur.stance, tgt, sw);
+          auto it = best_g_.find(k);
+          if (it != best_g_.end() && it->second <= g) continue;
+          best_g_[k] = g;
+          Node n;
+          n.stance = tgt;
+          n.swing = cur.stance;
+          n.g = g;
+          n.parent = node;
+          n.swing_check = sw;
+          n.depth = cur.depth + 1;
+          nodes_.push_back(n);
+          open_.push({g + w_ * heuristic(tgt), g, static_cast<int>(nodes_.size()) - 1});
         }
       }
     }
-    if (!found && !out_of_budget && best_steps.empty()) exhausted_all = true;
-    if (out_of_budget || exhausted_all) break;
-    if (w <= 1.0 + 1e-9 || pc.weight_decrement <= 0.0) break;
-    w = std::max(1.0, w - pc.weight_decrement);
   }
-  (void)best_partial;
-  if (!best_steps.empty()) {
-    out.steps = std::move(best_steps);
-    return finish(PlanStatus::Success, out.stats.passes > 1 ? "goal reached (anytime passes: " + std::to_string(out.stats.passes) + ")" : "goal reached");
+
+  /// One weighted-A* pass at weight w_: true when it found an improving solution.
+  bool pass() {
+    ++out_.stats.passes;
+    nodes_.clear();
+    open_ = {};
+    best_g_.clear();
+    closed_.clear();
+    best_g_.reserve(8192);
+    closed_.reserve(8192);
+    Node root;
+    root.stance = start_.of(other(start_.next_swing));
+    root.swing = start_.of(start_.next_swing);
+    nodes_.push_back(root);
+    open_.push({w_ * heuristic(root.stance), 0.0, 0});
+    while (!open_.empty()) {
+      if (out_.stats.expansions >= max_exp_ || elapsed() > budget_) {
+        out_of_budget_ = true;
+        return false;
+      }
+      const OpenEntry e = open_.top();
+      open_.pop();
+      const Node cur = nodes_[static_cast<std::size_t>(e.node)];
+      const std::uint64_t ck = keyOf(cur.stance);
+      if (e.node != 0) {
+        if (closed_.count(ck)) continue;
+        closed_[ck] = true;
+      }
+      if (cur.g + heuristic(cur.stance) >= best_cost_) continue;  // cannot improve
+      ++out_.stats.expansions;
+      const double h = heuristic(cur.stance);
+      if (h < best_partial_h_ && e.node != 0) {
+        best_partial_h_ = h;
+        // Remember the partial plan only while no solution exists.
+        if (best_steps_.empty()) out_.steps = buildSteps(e.node, nullptr, nullptr, nullptr);
+      }
+      if (tryClose(cur, e.node)) return true;
+      if (cur.depth >= max_steps_) continue;
+      expand(cur, e.node);
+    }
+    return false;
   }
-  if (exhausted_all) {
-    out.steps.clear();
-    return finish(PlanStatus::Unreachable, "no step sequence reaches the goal (search space exhausted after " +
-                                               std::to_string(out.stats.expansions) + " expansions)");
+
+  /// Anytime passes from the first weight down to 1 while the budget lasts.
+  void search() {
+    w_ = pc_.heuristic_weight;
+    while (true) {
+      const bool found = pass();
+      if (!found && !out_of_budget_ && best_steps_.empty()) exhausted_all_ = true;
+      if (out_of_budget_ || exhausted_all_) break;
+      if (w_ <= 1.0 + 1e-9 || pc_.weight_decrement <= 0.0) break;
+      w_ = std::max(1.0, w_ - pc_.weight_decrement);
+    }
   }
-  return finish(PlanStatus::Partial, "budget exhausted before the goal: partial plan towards it");
-}
+
+  FootstepPlan result() {
+    if (!best_steps_.empty()) {
+      out_.steps = std::move(best_steps_);
+      return finish(PlanStatus::Success, out_.stats.passes > 1
+                                             ? "goal reached (anytime passes: " + std::to_string(out_.stats.passes) + ")"
+                                             : "goal reached");
+    }
+    if (exhausted_all_) {
+      out_.steps.clear();
+      return finish(PlanStatus::Unreachable, "no step sequence reaches the goal (search space exhausted after " +
+                                                 std::to_string(out_.stats.expansions) + " expansions)");
+    }
+    return finish(PlanStatus::Partial, "budget exhausted before the goal: partial plan towards it");
+  }
+
+  FootstepPlanner& P_;
+  const PlannerConfig& pc_;
+  const FootstepRequest& req_;
+  Clock::time_point t0_;
+  double budget_ = 0.0;
+  int max_exp_ = 0, max_steps_ = 0;
+  FootstepPlan out_;
+  Stance start_, goal_;
+  double gx_ = 0.0, gy_ = 0.0, gyaw_ = 0.0, yaw0_ = 0.0;
+  double res_ = 0.05, ybin_ = 0.1, max_fwd_ = 0.4, half_w_ = 0.09;
+  // Search state.
+  std::vector<Node> nodes_;
+  std::priority_queue<OpenEntry> open_;
+  std::unordered_map<std::uint64_t, double> best_g_;
+  std::unordered_map<std::uint64_t, bool> closed_;
+  std::vector<StepParameters> best_steps_;
+  double best_cost_ = kInf;
+  double best_partial_h_ = kInf;
+  bool exhausted_all_ = false, out_of_budget_ = false;
+  double w_ = 1.5;
+};
+
+FootstepPlan FootstepPlanner::plan(const FootstepRequest& req) { return FootstepSearch(*this, req).run(); }
 
 }  // namespace overstep::planning

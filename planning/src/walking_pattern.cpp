@@ -170,9 +170,19 @@ void WalkingPatternGenerator::runPreview(const std::vector<double>& ref, double 
 WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) const {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
-  const auto& pc = config_.pattern;
-  const auto& tc = config_.timing;
   WalkingPattern P;
+  initialise(P, req);
+  placeFootholds(P);
+  buildSwingSplines(P);
+  const Vec3 c0 = buildVerticalCom(P, req);
+  buildHorizontalCom(P, req, c0);
+  sampleAtControlRate(P);
+  P.stats_.generation_time = std::chrono::duration<double>(Clock::now() - t0).count();
+  return P;
+}
+
+void WalkingPatternGenerator::initialise(WalkingPattern& P, const PatternRequest& req) const {
+  const auto& pc = config_.pattern;
   P.config_ = config_;
   P.start_ = req.start;
   P.start_.left.foot = Foot::Left;
@@ -200,7 +210,10 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
       last = p.phase;
     }
   }
+}
 
+void WalkingPatternGenerator::placeFootholds(WalkingPattern& P) const {
+  const auto& tc = config_.timing;
   // Footholds before each step, yaw unwrapped.
   P.stance_before_.clear();
   Stance st = P.start_;
@@ -231,8 +244,9 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
   const Stance& fin = P.stance_before_.back();
   P.cop_final_ = 0.5 * (fin.left.position.head<2>() + fin.right.position.head<2>());
   P.z_ground_final_ = 0.5 * (fin.left.position.z() + fin.right.position.z());
+}
 
-  // Swing splines.
+void WalkingPatternGenerator::buildSwingSplines(WalkingPattern& P) {
   P.swing_.clear();
   P.stats_.max_swing_height = 0.0;
   for (std::size_t k = 0; k < P.steps_.size(); ++k) {
@@ -269,8 +283,11 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
     for (int c = 0; c < 3; ++c) naturalSpline(sp.s, sp.v[c], sp.m[c]);
     P.swing_.push_back(std::move(sp));
   }
+}
 
-  // Vertical CoM: quintic segments.
+Vec3 WalkingPatternGenerator::buildVerticalCom(WalkingPattern& P, const PatternRequest& req) const {
+  const auto& pc = config_.pattern;
+  const auto& tc = config_.timing;
   // CoM height above the lower foothold: stepping down, the leg on the lower surface must reach.
   auto groundMean = [](const Stance& s) { return std::min(s.left.position.z(), s.right.position.z()); };
   const double h0 = P.steps_.empty() ? pc.com_height : P.steps_.front().h_cog;
@@ -302,6 +319,11 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
   }
   addQuintic(P.duration_ - tc.final_settle, tc.final_settle, zprev, zprev);
 
+  return c0;
+}
+
+void WalkingPatternGenerator::buildHorizontalCom(WalkingPattern& P, const PatternRequest& req, const Vec3& c0) const {
+  const auto& pc = config_.pattern;
   // Horizontal CoM: preview control with the three-mass dynamics filter.
   const std::size_t n = static_cast<std::size_t>(std::ceil(P.duration_ / dt_)) + 1;
   std::vector<double> rx(n), ry(n), ex(n), ey(n), gz(n);
@@ -319,45 +341,12 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
     ry[i] -= req.zmp_offset[i].y();
   }
   std::vector<double> cmdx = rx, cmdy = ry;
-  const double M = pc.total_mass, ml = pc.leg_mass, mt = M - 2.0 * ml, g = pc.gravity;
   int iterations = 0;
   for (int pass = 0;; ++pass) {
     runPreview(cmdx, c0.x(), 0.0, P.cx_, P.jx_);
     runPreview(cmdy, c0.y(), 0.0, P.cy_, P.jy_);
     // Three-mass ZMP along the result.
-    double emax = 0.0, esum = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double ti = std::min(i * dt_, P.duration_);
-      FootState L, Rf;
-      P.footAt(ti, Foot::Left, L);
-      P.footAt(ti, Foot::Right, Rf);
-      Vec3 zc, zv, za;
-      P.comAt(ti, zc, zv, za);  // z from the quintics; xy from the nodes just computed
-      const Vec3 c(P.cx_[i].x(), P.cy_[i].x(), zc.z());
-      const Vec3 ca(P.cx_[i].z(), P.cy_[i].z(), za.z());
-      const Vec3 lh(0, 0, pc.leg_mass_height);
-      const Vec3 pl = L.position + lh, pr = Rf.position + lh;
-      const Vec3 pt = (M * c - ml * (pl + pr)) / mt;
-      const Vec3 at = (M * ca - ml * (L.acceleration + Rf.acceleration)) / mt;
-      const double z0 = gz[i];
-      double num_x = 0, num_y = 0, den = 0;
-      auto add = [&](double m, const Vec3& p, const Vec3& a) {
-        const double fz = m * (a.z() + g);
-        num_x += fz * p.x() - m * a.x() * (p.z() - z0);
-        num_y += fz * p.y() - m * a.y() * (p.z() - z0);
-        den += fz;
-      };
-      add(mt, pt, at);
-      add(ml, pl, L.acceleration);
-      add(ml, pr, Rf.acceleration);
-      ex[i] = num_x / den - rx[i];
-      ey[i] = num_y / den - ry[i];
-      const double e = std::hypot(ex[i], ey[i]);
-      emax = std::max(emax, e);
-      esum += e * e;
-    }
-    P.stats_.model_zmp_error_max = emax;
-    P.stats_.model_zmp_error_rms = std::sqrt(esum / static_cast<double>(n));
+    threeMassZmpError(P, rx, ry, gz, ex, ey);
     if (pass >= pc.three_mass_iterations) break;
     for (std::size_t i = 0; i < n; ++i) {
       cmdx[i] -= ex[i];
@@ -366,14 +355,54 @@ WalkingPattern WalkingPatternGenerator::generate(const PatternRequest& req) cons
     ++iterations;
   }
   P.stats_.filter_iterations = iterations;
+}
 
-  // Control-rate samples.
+void WalkingPatternGenerator::threeMassZmpError(WalkingPattern& P, const std::vector<double>& rx,
+                                                const std::vector<double>& ry, const std::vector<double>& gz,
+                                                std::vector<double>& ex, std::vector<double>& ey) const {
+  const auto& pc = config_.pattern;
+  const std::size_t n = rx.size();
+  const double M = pc.total_mass, ml = pc.leg_mass, mt = M - 2.0 * ml, g = pc.gravity;
+  double emax = 0.0, esum = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double ti = std::min(i * dt_, P.duration_);
+    FootState L, Rf;
+    P.footAt(ti, Foot::Left, L);
+    P.footAt(ti, Foot::Right, Rf);
+    Vec3 zc, zv, za;
+    P.comAt(ti, zc, zv, za);  // z from the quintics; xy from the nodes just computed
+    const Vec3 c(P.cx_[i].x(), P.cy_[i].x(), zc.z());
+    const Vec3 ca(P.cx_[i].z(), P.cy_[i].z(), za.z());
+    const Vec3 lh(0, 0, pc.leg_mass_height);
+    const Vec3 pl = L.position + lh, pr = Rf.position + lh;
+    const Vec3 pt = (M * c - ml * (pl + pr)) / mt;
+    const Vec3 at = (M * ca - ml * (L.acceleration + Rf.acceleration)) / mt;
+    const double z0 = gz[i];
+    double num_x = 0, num_y = 0, den = 0;
+    auto add = [&](double m, const Vec3& p, const Vec3& a) {
+      const double fz = m * (a.z() + g);
+      num_x += fz * p.x() - m * a.x() * (p.z() - z0);
+      num_y += fz * p.y() - m * a.y() * (p.z() - z0);
+      den += fz;
+    };
+    add(mt, pt, at);
+    add(ml, pl, L.acceleration);
+    add(ml, pr, Rf.acceleration);
+    ex[i] = num_x / den - rx[i];
+    ey[i] = num_y / den - ry[i];
+    const double e = std::hypot(ex[i], ey[i]);
+    emax = std::max(emax, e);
+    esum += e * e;
+  }
+  P.stats_.model_zmp_error_max = emax;
+  P.stats_.model_zmp_error_rms = std::sqrt(esum / static_cast<double>(n));
+}
+
+void WalkingPatternGenerator::sampleAtControlRate(WalkingPattern& P) {
   const std::size_t ns = static_cast<std::size_t>(std::floor(P.duration_ / P.control_dt_ + 1e-9)) + 1;
   P.samples_.resize(ns);
   for (std::size_t i = 0; i < ns; ++i) P.evaluate(static_cast<double>(i) * P.control_dt_, P.samples_[i]);
   P.stats_.duration = P.duration_;
-  P.stats_.generation_time = std::chrono::duration<double>(Clock::now() - t0).count();
-  return P;
 }
 
 // ---------------------------------------------------------------------------------------------

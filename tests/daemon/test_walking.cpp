@@ -1,5 +1,5 @@
-// The walking stage: pattern hand-over to a running 1 kHz loop (unit), and the real overstepd
-// walking the flat-floor course with live figures on /metrics (integration). Bounded waits only,
+// The real overstepd walking the flat-floor course with live figures on /metrics (integration;
+// the pattern hand-over and the pipeline it runs are tested in tests/runtime). Bounded waits only,
 // no timing assertions.
 #include <gtest/gtest.h>
 
@@ -8,99 +8,11 @@
 #include <thread>
 
 #include "daemon/daemon_process.hpp"
-#include "overstep/planning/walk_loop.hpp"
 #include "web/test_http.hpp"
 
 namespace t = overstep::testing;
-namespace pl = overstep::planning;
 using namespace std::chrono_literals;
 using t::Millis;
-
-namespace {
-
-pl::WalkOptions shortWalk() {
-  pl::WalkOptions o;
-  o.scene = std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/flat_floor.yaml";
-  o.robot = "lola";
-  o.control_file = pl::defaultControlFile(o.robot);
-  o.has_goal = true;
-  o.goal_x = 0.6;
-  o.evaluate = false;  // the daemon test evaluates; here only the hand-over matters
-  return o;
-}
-
-template <class Pred>
-bool waitUntil(Pred pred, Millis timeout) {
-  const auto end = t::SteadyClock::now() + timeout;
-  while (t::SteadyClock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
-}
-
-}  // namespace
-
-TEST(PatternHandover, RefusesANewPatternUntilTheLoopTookThePreviousOne) {
-  pl::WalkWorld w(shortWalk());
-  pl::PatternHandover h(w.tasks());
-  const auto a = w.standing(w.startStance());
-  const auto b = w.standing(w.startStance());
-  EXPECT_TRUE(h.taken());  // nothing published yet
-  ASSERT_TRUE(h.publish(a));
-  EXPECT_FALSE(h.taken());
-  EXPECT_FALSE(h.publish(b));  // the loop has not run a cycle
-  overstep::control::RtParams rt;
-  const auto stage = w.makeControlStage(w.initialPosture(*a), rt);  // not activated
-  overstep::control::ControlReference ref = stage->controller().makeReference();
-  ASSERT_TRUE(h.reference(0.0, ref));  // a cycle picks `a` up
-  EXPECT_TRUE(h.taken());
-  EXPECT_EQ(h.patternsStarted(), 1u);
-  EXPECT_TRUE(h.publish(b));
-  ASSERT_TRUE(h.reference(0.001, ref));
-  EXPECT_EQ(h.patternsStarted(), 2u);
-  EXPECT_EQ(h.patternsFinished(), 1u);  // `a` was replaced before its end
-}
-
-// A leg handed to the loop while it runs is walked to its end; the next one (back to the start)
-// follows without stopping the loop.
-TEST(PatternHandover, LegsFollowEachOtherWhileTheLoopRuns) {
-  pl::WalkWorld w(shortWalk());
-  const pl::Stance start = w.startStance();
-  const auto standing = w.standing(start);
-  const Eigen::VectorXd q0 = w.initialPosture(*standing);
-  pl::PatternHandover h(w.tasks());
-  ASSERT_TRUE(h.publish(standing));
-  overstep::control::RtParams rt;
-  rt.try_realtime = false;
-  rt.lock_memory = false;
-  auto stage = w.makeControlStage(q0, rt);
-  stage->setReferenceSource(&h);
-  ASSERT_EQ(stage->activate(nullptr, true), overstep::control::HardwareStatus::Ok);
-  ASSERT_TRUE(waitUntil([&] { return h.taken(); }, Millis(5000)));
-
-  const Eigen::Vector3d nan = Eigen::Vector3d::Constant(NAN);
-  pl::LegPlan out = w.planLeg(start, w.sceneGoal(), nan, q0);
-  ASSERT_TRUE(out.ok) << out.message;
-  ASSERT_GE(out.steps, 1);
-  ASSERT_TRUE(h.publish(out.pattern));
-  ASSERT_TRUE(waitUntil([&] { return h.idle(); }, Millis(60000)));
-  EXPECT_EQ(h.stepsCompleted(), static_cast<std::uint64_t>(out.steps));
-
-  pl::LegPlan back = w.planLeg(out.final_stance, overstep::planning::FootstepGoal::pose(0.0, 0.0, 0.0),
-                               out.final_com, out.q_end);
-  ASSERT_TRUE(back.ok) << back.message;
-  ASSERT_TRUE(h.publish(back.pattern));
-  ASSERT_TRUE(waitUntil([&] { return h.idle(); }, Millis(60000)));
-  EXPECT_EQ(h.patternsStarted(), 3u);
-  EXPECT_EQ(h.stepsCompleted(), static_cast<std::uint64_t>(out.steps + back.steps));
-  const auto s = stage->stats();
-  EXPECT_TRUE(s.running);
-  EXPECT_GT(s.cycles, 0u);
-  EXPECT_EQ(s.controller_failures, 0u);
-  EXPECT_FALSE(s.estop_latched);
-  EXPECT_EQ(stage->deactivate(), overstep::control::HardwareStatus::Ok);
-}
 
 namespace {
 

@@ -127,6 +127,12 @@ std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, co
                                                    const std::string& sole_frame, const std::vector<std::string>& links,
                                                    const Eigen::VectorXd& q);
 
+/// The foot of any robot from its collision model, in the sole frame `sole_frame` (frame index):
+/// the parts of the link carrying that frame and of every link below it (a toe), at q. Empty when
+/// those links have no collision parts.
+std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
+                                                   int sole_frame, const Eigen::VectorXd& q);
+
 /// The four corners of a sole (counter-clockwise from above, world xy) at a foothold.
 std::vector<Eigen::Vector2d> solePolygon(const FootGeometry& geometry, const Foothold& f);
 
@@ -175,6 +181,7 @@ class FootstepPlanner {
   const std::vector<model::Obstacle>& obstacles() const { return obstacles_; }
 
  private:
+  friend class FootstepSearch;  ///< one plan() call (footstep_planner.cpp)
   struct SurfaceInfo {
     std::vector<Eigen::Vector2d> poly;
     Eigen::Vector2d lo, hi;

@@ -202,6 +202,21 @@ class WalkingPatternGenerator {
   double modelDt() const { return dt_; }  ///< preview-control step (a multiple of the control period)
 
  private:
+  // The parts of generate(), in order.
+  /// Configuration, start and validated steps (throws std::invalid_argument).
+  void initialise(WalkingPattern& P, const PatternRequest& req) const;
+  /// Footholds before each step (yaw unwrapped), step timing, duration, final CoP.
+  void placeFootholds(WalkingPattern& P) const;
+  /// The swing-foot splines through each step's supporting points.
+  static void buildSwingSplines(WalkingPattern& P);
+  /// Vertical CoM quintics; returns the initial CoM.
+  Eigen::Vector3d buildVerticalCom(WalkingPattern& P, const PatternRequest& req) const;
+  /// Horizontal CoM: preview control on the CoP reference with the three-mass dynamics filter.
+  void buildHorizontalCom(WalkingPattern& P, const PatternRequest& req, const Eigen::Vector3d& c0) const;
+  /// Three-mass-model ZMP minus the reference (rx, ry) at every model node, into ex, ey; sets the stats.
+  void threeMassZmpError(WalkingPattern& P, const std::vector<double>& rx, const std::vector<double>& ry,
+                         const std::vector<double>& gz, std::vector<double>& ex, std::vector<double>& ey) const;
+  static void sampleAtControlRate(WalkingPattern& P);
   void runPreview(const std::vector<double>& ref, double x0, double v0, std::vector<Eigen::Vector3d>& state,
                   std::vector<double>& jerk) const;
   WalkingConfig config_;

@@ -1,7 +1,8 @@
 // End-to-end walks (issue #7, "what it must show"): plan, evaluate with re-initialisation, drive
 // the sim robot at 1 kHz with the feedback controller and check what the robot did — goal
 // reached, every SSV distance > 0, no joint position or velocity limit exceeded, task error
-// ≤ 1 mm — plus the robot's control file and its errors.
+// ≤ 1 mm — plus the robot's control file and its errors. runWalk runs the walking pipeline
+// (runtime/pipeline.hpp) and the PatternHandover + ControlStage of overstepd's walking stage.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,19 +11,20 @@
 #include <fstream>
 #include <string>
 
-#include "gait_fixture.hpp"
-#include "overstep/planning/walk_session.hpp"
+#include "planning/gait_fixture.hpp"
+#include "overstep/runtime/walk_report.hpp"
 
 namespace {
 
-using overstep::planning::WalkOptions;
-using overstep::planning::WalkReport;
+using overstep::runtime::WalkOptions;
+using overstep::runtime::WalkReport;
 
 WalkOptions options(const std::string& scene) {
   WalkOptions o;
   o.scene = gait_test::sourcePath("config/scenes/" + scene + ".yaml");
-  o.control_file = overstep::planning::defaultControlFile("lola");
+  o.control_file = overstep::runtime::defaultControlFile("lola");
   o.planner_time_budget = 600.0;  // the expansion cap ends the anytime search: the same plan on any machine
+  o.evaluation_time_budget = 100.0;  // every re-initialisation attempt runs, however loaded the machine
   return o;
 }
 
@@ -62,19 +64,19 @@ TEST(Walk, StraightFiveMetres) {
   WalkOptions o = options("flat_floor");
   o.has_goal = true;
   o.goal_x = 5.0;
-  const WalkReport r = overstep::planning::runWalk(o);
+  const WalkReport r = overstep::runtime::runWalk(o);
   expectWalked(r, "flat_floor 5 m");
   // Lola's 0.3–0.4 m steps (paper §5.1.1): the walk takes about 5 m / 0.4 m steps.
   EXPECT_GE(r.steps.size(), 2u + 13u);
 }
 
-TEST(Walk, StepSequence) { expectWalked(overstep::planning::runWalk(options("step_sequence")), "step_sequence"); }
+TEST(Walk, StepSequence) { expectWalked(overstep::runtime::runWalk(options("step_sequence")), "step_sequence"); }
 
-TEST(Walk, Platform) { expectWalked(overstep::planning::runWalk(options("platform")), "platform"); }
+TEST(Walk, Platform) { expectWalked(overstep::runtime::runWalk(options("platform")), "platform"); }
 
 TEST(Walk, ClutteredCourse) {
   // Around and over the obstacles of the cluttered course (the bundled recording's scene).
-  const WalkReport r = overstep::planning::runWalk(options("cluttered_course"));
+  const WalkReport r = overstep::runtime::runWalk(options("cluttered_course"));
   expectWalked(r, "cluttered_course", 1);
   EXPECT_TRUE(std::isfinite(r.min_obstacle_distance));  // obstacles were near the robot
 }
@@ -83,7 +85,7 @@ TEST(Walk, ComplexObstacle) {
   // Steps over the irregular obstacle (paper §5.1.2) without touching it. The executed ZMP of the
   // step over leaves the support polygon by ~6 cm for a moment (the pattern's IK-model ZMP stays
   // inside): not asserted here, the open item of issue #7.
-  const WalkReport r = overstep::planning::runWalk(options("complex_obstacle"));
+  const WalkReport r = overstep::runtime::runWalk(options("complex_obstacle"));
   expectWalked(r, "complex_obstacle", 1, false);
   EXPECT_GT(r.min_obstacle_distance, 0.02);
   bool stepped_over = false;
@@ -91,7 +93,7 @@ TEST(Walk, ComplexObstacle) {
   EXPECT_TRUE(stepped_over);
 }
 
-TEST(Walk, Stairs) { expectWalked(overstep::planning::runWalk(options("stairs")), "stairs"); }
+TEST(Walk, Stairs) { expectWalked(overstep::runtime::runWalk(options("stairs")), "stairs"); }
 
 TEST(Walk, ArmsCompensateAngularMomentum) {
   // Same walk with the compensation on (control.yaml) and with its gain 0 but the term still
@@ -100,13 +102,13 @@ TEST(Walk, ArmsCompensateAngularMomentum) {
   on.has_goal = true;
   on.goal_x = 2.0;
   on.evaluate = false;
-  const WalkReport a = overstep::planning::runWalk(on);
-  overstep::planning::WalkOptions off = on;
+  const WalkReport a = overstep::runtime::runWalk(on);
+  overstep::runtime::WalkOptions off = on;
   off.control_file.clear();
-  overstep::planning::loadControlFile(on.control_file, off);
+  overstep::runtime::loadControlFile(on.control_file, off);
   const double c = off.feedback.angular_momentum;
   off.feedback.angular_momentum = 1e-9;  // measured, (almost) not compensated
-  const WalkReport b = overstep::planning::runWalk(off);
+  const WalkReport b = overstep::runtime::runWalk(off);
   auto integral = [](const WalkReport& r, double weight) {
     double s = 0.0;
     for (std::size_t i = 0; i < r.term_names.size(); ++i)
@@ -132,7 +134,7 @@ TEST(Walk, ControlFileErrorsNameFileLineAndKey) {
   WalkOptions o;
   const std::string unknown_section = write("a.yaml", "feedback:\n  alpha: 1.0\nfeedbak:\n  alpha: 2\n");
   try {
-    overstep::planning::loadControlFile(unknown_section, o);
+    overstep::runtime::loadControlFile(unknown_section, o);
     FAIL() << "unknown section accepted";
   } catch (const std::runtime_error& e) {
     const std::string m = e.what();
@@ -141,23 +143,23 @@ TEST(Walk, ControlFileErrorsNameFileLineAndKey) {
   }
   const std::string bad_key = write("b.yaml", "feedback:\n  angular_momentum_jonits: [l_elbow]\n");
   try {
-    overstep::planning::loadControlFile(bad_key, o);
+    overstep::runtime::loadControlFile(bad_key, o);
     FAIL() << "unknown key accepted";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("angular_momentum_joints"), std::string::npos) << e.what();
   }
   const std::string bad_value = write("c.yaml", "costs:\n  comfort: -1\n");
-  EXPECT_THROW(overstep::planning::loadControlFile(bad_value, o), std::runtime_error);
+  EXPECT_THROW(overstep::runtime::loadControlFile(bad_value, o), std::runtime_error);
   const std::string broken = write("d.yaml", "feedback: [1, 2\n");
-  EXPECT_THROW(overstep::planning::loadControlFile(broken, o), std::runtime_error);
-  EXPECT_THROW(overstep::planning::loadControlFile(dir + "/missing.yaml", o), std::runtime_error);
+  EXPECT_THROW(overstep::runtime::loadControlFile(broken, o), std::runtime_error);
+  EXPECT_THROW(overstep::runtime::loadControlFile(dir + "/missing.yaml", o), std::runtime_error);
   // An unknown joint in angular_momentum_joints is refused when the controller is built.
   WalkOptions w = options("flat_floor");
   w.control_file = write("e.yaml", "feedback:\n  angular_momentum: 0.2\n  angular_momentum_joints: [l_elbo]\n");
-  EXPECT_THROW(overstep::planning::runWalk(w), std::exception);
+  EXPECT_THROW(overstep::runtime::runWalk(w), std::exception);
   // The shipped file loads and turns the arm compensation on.
   WalkOptions s;
-  overstep::planning::loadControlFile(overstep::planning::defaultControlFile("lola"), s);
+  overstep::runtime::loadControlFile(overstep::runtime::defaultControlFile("lola"), s);
   EXPECT_GT(s.feedback.angular_momentum, 0.0);
   EXPECT_EQ(s.feedback.angular_momentum_joints.size(), 6u);
 }

@@ -1,0 +1,171 @@
+#pragma once
+// The walking pipeline: everything between a world (step surfaces, obstacles) and the 1 kHz
+// control loop, written once. `overstep walk`, `overstep plan` and overstepd's walking stage all
+// run it:
+//
+//   footsteps (A*)  ->  walking pattern  ->  kinematic evaluation of every step with
+//   re-initialisation (paper §4.3.1)  ->  multi-body ZMP feedback  ->  PatternHandover  ->
+//   ControlStage (feedback controller, safety filter, sim robot) at 1 kHz
+//
+// WalkPipeline loads what walking needs once (robot, walking configuration, control file, foot
+// collision model, costs, planner, pattern generator, kinematic evaluator) for one World. The
+// world is an input — today the scene's ground truth (sceneWorld), tomorrow perception's
+// snapshot — never read from a scene inside. Each stage is a function of its own (planFootsteps,
+// generatePattern, evaluateStep, balance) so that a receding-horizon runtime can call them step by
+// step; planLeg composes them for a whole leg. What happens is reported to a PipelineObserver
+// (the per-run report of `overstep walk` is one, see walk_report.hpp).
+#include <Eigen/Core>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "overstep/control/control_stage.hpp"
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/collision_world.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/planning/footstep_planner.hpp"
+#include "overstep/planning/kinematic_evaluation.hpp"
+#include "overstep/planning/zmp.hpp"
+#include "overstep/runtime/walk_options.hpp"
+
+namespace overstep::runtime {
+
+/// What the robot plans and walks in.
+struct World {
+  std::vector<model::StepSurface> surfaces;
+  /// Everything solid: the footstep planner's world (footholds, swing corridors).
+  std::vector<model::Obstacle> obstacles;
+  /// The controller's (and the kinematic evaluation's) collision costs: the obstacles that are not
+  /// stepped on (a steppable object's SSV cover is in contact with the foot standing on it).
+  std::vector<model::Obstacle> control_obstacles;
+};
+
+/// The scene's ground truth as a World.
+World sceneWorld(const model::Scene& scene);
+
+/// The foot collision model the footstep planner checks footholds with, in the sole frame: the
+/// robot's own collision model (the SSV parts of the sole frame's link and every link below it,
+/// e.g. a toe, at the comfort pose). The sole frame is that of the pattern's left-foot task
+/// (robot.yaml `tasks:`), so any robot with a collision.yaml gets its own foot. Only a robot whose
+/// collision model gives the foot no volume falls back to the sole box of walking.yaml `foot:`.
+std::vector<model::Ssv> footCollisionModel(const model::Model& model, const model::TaskSpace& tasks,
+                                           const model::CollisionModel& cmodel, const planning::WalkingConfig& config);
+
+/// One leg of a course: planned, generated, evaluated, balanced.
+struct LegPlan {
+  bool ok = false;               ///< a plan that reaches the goal and (unless rejected) may be run
+  bool cancelled = false;        ///< stopped by the cancel callback
+  bool partial = false;          ///< the planner ran out of budget: steps towards the goal (run
+                                 ///< them, then plan again from where they end)
+  std::string message;
+  std::string failed_stage;      ///< when !ok: "plan" (footsteps) or "evaluation" (pattern, evaluation)
+  std::string plan_status;       ///< FootstepPlanner status
+  planning::FootstepPlan plan;   ///< the footstep plan (its steps as planned)
+  planning::PatternRequest request;  ///< the steps as run (after re-initialisation)
+  std::shared_ptr<const planning::WalkingPattern> pattern;
+  planning::ZmpFeedbackResult balance;  ///< the multi-body ZMP feedback (its pattern moved to `pattern`)
+  bool balanced = false;         ///< the ZMP feedback ran
+  planning::Stance final_stance; ///< the footholds after the last step
+  Eigen::VectorXd q_start;       ///< model state consistent with the pattern's start
+  Eigen::VectorXd q_end;         ///< evaluated model state at the last touch-down
+  Eigen::Vector3d final_com = Eigen::Vector3d::Zero();  ///< pattern CoM at its end
+  int steps = 0, reinitialised_steps = 0, infeasible_steps = 0;
+  double planning_time = 0.0, generation_time = 0.0, evaluation_time = 0.0, balance_time = 0.0;  ///< s wall clock
+};
+
+/// Told what the pipeline does, on the thread that runs it (all default to nothing).
+class PipelineObserver {
+ public:
+  virtual ~PipelineObserver() = default;
+  virtual void footstepsPlanned(const planning::FootstepPlan& /*plan*/) {}
+  /// Step k was evaluated; `planned` are its parameters before re-initialisation.
+  virtual void stepEvaluated(std::size_t /*k*/, const planning::StepParameters& /*planned*/,
+                             const planning::StepEvaluation& /*evaluation*/) {}
+  virtual void legPlanned(const LegPlan& /*leg*/) {}
+};
+
+/// How planLeg runs its stages.
+struct LegOptions {
+  bool evaluate = true;          ///< kinematic evaluation with re-initialisation
+  bool balance = true;           ///< multi-body ZMP feedback of the final pattern
+  double time_budget = 0.0;      ///< footstep planner budget [s]; <= 0: the pipeline's
+};
+
+/// The walking pipeline of one robot in one world. Not copyable (the costs reference its members).
+class WalkPipeline {
+ public:
+  /// Loads the robot, its walking configuration (options.walking_file or the robot's
+  /// walking.yaml) and `options.control_file` (non-empty, read over `options`, see
+  /// loadControlFile). Throws std::runtime_error naming the file.
+  WalkPipeline(const WalkOptions& options, World world);
+  WalkPipeline(const WalkPipeline&) = delete;
+  WalkPipeline& operator=(const WalkPipeline&) = delete;
+
+  const model::Model& model() const noexcept { return model_; }
+  const model::TaskSpace& tasks() const noexcept { return tasks_; }
+  const WalkOptions& options() const noexcept { return opt_; }
+  const planning::WalkingConfig& walkingConfig() const noexcept { return wcfg_; }
+  const control::CostSet& costs() const noexcept { return costs_; }
+  const World& world() const noexcept { return world_; }
+  const planning::FootstepPlanner& planner() const noexcept { return planner_; }
+  const planning::WalkingPatternGenerator& generator() const noexcept { return generator_; }
+
+  /// Standing at a pose (feet midpoint x, y, heading yaw) at height z.
+  planning::Stance standingAt(double x, double y, double yaw, double z) const;
+  /// A pattern without steps: standing in `stance` (the CoM settles above the feet).
+  std::shared_ptr<const planning::WalkingPattern> standing(const planning::Stance& stance) const;
+  /// A model state consistent with the pattern's start, from a guess (empty: the comfort posture
+  /// at the pattern's start stance).
+  Eigen::VectorXd initialPosture(const planning::WalkingPattern& pattern, const Eigen::VectorXd& q_guess = {});
+
+  // --- the stages, one job each ---
+  /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
+  planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
+                                       double time_budget = 0.0);
+  /// The walking pattern of a request.
+  planning::WalkingPattern generatePattern(const planning::PatternRequest& request) const;
+  /// Kinematic evaluation of step k with re-initialisation (updates request and pattern).
+  planning::StepEvaluation evaluateStep(planning::PatternRequest& request, planning::WalkingPattern& pattern, int k,
+                                        const Eigen::VectorXd& q);
+  /// Integrates the feedback-control model up to the first step's begin (the initial weight shift).
+  void integrateInitialShift(const planning::WalkingPattern& pattern, Eigen::VectorXd& q);
+  /// The request's pattern with the full robot's ZMP fed back into the simplified model, from the
+  /// model state q0 at its start.
+  planning::ZmpFeedbackResult balance(const planning::PatternRequest& request, const Eigen::VectorXd& q0);
+
+  /// A whole leg from `from` to `goal`: footsteps, pattern (starting with the CoM at `initial_com`,
+  /// NaN: above the feet), evaluation of every step from the posture consistent with the pattern
+  /// (guess `q_guess`, empty: comfort pose), ZMP feedback. `cancel` is polled between the stages
+  /// and steps. Never throws: failures are reported in the result.
+  LegPlan planLeg(const planning::Stance& from, const planning::FootstepGoal& goal, const Eigen::Vector3d& initial_com,
+                  const Eigen::VectorXd& q_guess, const LegOptions& leg, PipelineObserver* observer = nullptr,
+                  const std::function<bool()>& cancel = {});
+  /// planLeg with the options' evaluation setting, balanced.
+  LegPlan planLeg(const planning::Stance& from, const planning::FootstepGoal& goal, const Eigen::Vector3d& initial_com,
+                  const Eigen::VectorXd& q_guess, const std::function<bool()>& cancel = {});
+
+  /// A configured control stage on the `sim` robot starting at model state q0 (floating base
+  /// included), not yet activated.
+  std::unique_ptr<control::ControlStage> makeControlStage(const Eigen::VectorXd& q0, const control::RtParams& rt) const;
+
+ private:
+  WalkOptions opt_;
+  model::Model model_;
+  model::TaskSpace tasks_;
+  model::CollisionModel cmodel_;
+  planning::WalkingConfig wcfg_;
+  World world_;
+  model::CollisionWorld control_world_;
+  bool world_filled_ = false;
+  control::CostSet costs_;
+  planning::FootstepPlanner planner_;
+  planning::WalkingPatternGenerator generator_;
+  planning::KinematicEvaluator evaluator_;
+};
+
+/// The final footholds of a stance after a list of steps (next_swing: the foot after the last).
+planning::Stance stanceAfter(const planning::Stance& start, const std::vector<planning::StepParameters>& steps);
+
+}  // namespace overstep::runtime

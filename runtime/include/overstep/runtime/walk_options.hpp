@@ -1,0 +1,55 @@
+#pragma once
+// What a walk is configured with: the robot, its control file (feedback gains, cost weights,
+// evaluation bounds), the planner budget and the execution mode. Read by the walking pipeline
+// (pipeline.hpp); `overstep walk`, `overstep plan` and overstepd's walking stage fill it.
+#include <string>
+
+#include "overstep/control/control_stage.hpp"
+#include "overstep/control/costs.hpp"
+#include "overstep/control/sim_robot.hpp"
+#include "overstep/planning/kinematic_evaluation.hpp"
+
+namespace overstep::runtime {
+
+struct WalkOptions {
+  std::string scene;                 ///< scene file
+  bool has_goal = false;             ///< false: the scene's goal
+  double goal_x = 0.0, goal_y = 0.0, goal_yaw = 0.0;
+  bool realtime = false;             ///< run the loop thread at 1 kHz wall clock
+  std::string robot = "lola";
+  /// Non-empty: the walking configuration file instead of the robot's walking.yaml.
+  std::string walking_file;
+  bool evaluate = true;              ///< kinematic evaluation + re-initialisation before executing
+  control::FeedbackConfig feedback = defaultFeedback();
+  control::CostConfig costs;
+  planning::EvaluationConfig evaluation;
+  control::ServoParams servo;
+  control::SafetyParams safety;
+  double series_interval = 0.01;     ///< [s] sampling of the time series for plots
+  /// > 0: overrides the footstep planner's wall-clock budget (walking.yaml planner.time_budget);
+  /// tests use a large one so that the anytime plan does not depend on machine speed.
+  double planner_time_budget = 0.0;
+  /// > 0: overrides the kinematic evaluation's wall-clock budget per step (control file
+  /// evaluation.time_budget, default the step's T_step); tests use a large one so that the number
+  /// of re-initialisation attempts does not depend on machine load.
+  double evaluation_time_budget = 0.0;
+  /// Non-empty: a control file (see loadControlFile) read by the pipeline over the fields above.
+  std::string control_file;
+
+  static control::FeedbackConfig defaultFeedback() {
+    control::FeedbackConfig f;
+    f.rca_gain = 0.002;
+    f.angular_momentum = 0.0;
+    f.input_drift_gain = 0.0;
+    return f;
+  }
+};
+
+/// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.
+/// config/robots/lola/control.yaml) into `o`; absent sections keep `o`'s values. Errors name the
+/// file, line, column and key; throws std::runtime_error.
+void loadControlFile(const std::string& path, WalkOptions& o);
+/// The robot's own control file (`<robot dir>/control.yaml`), or "" when the robot has none.
+std::string defaultControlFile(const std::string& robot);
+
+}  // namespace overstep::runtime

@@ -1,0 +1,116 @@
+#pragma once
+// The per-run report of `overstep walk`: per step L_y and each cost term, minimum self and
+// obstacle distance, joint-limit margin and velocity ratio, task tracking error, multi-body ZMP
+// margin and the evaluation verdicts, plus time series for plots. WalkRecorder builds it as an
+// observer of the walking pipeline (plan, per-step evaluation) and of the 1 kHz control loop (the
+// executed motion); runWalk plans one leg with the pipeline and executes it on the `sim` robot
+// through the same PatternHandover and ControlStage as overstepd's walking stage — faster than
+// real time by default, or in real time on the loop thread.
+#include <Eigen/Core>
+
+#include <atomic>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "overstep/control/control_stage.hpp"
+#include "overstep/runtime/pipeline.hpp"
+#include "overstep/runtime/walk_options.hpp"
+
+namespace overstep::runtime {
+
+struct WalkStepReport {
+  int index = -1;                    ///< -1: initial weight shift, steps: final settling
+  std::string foot;
+  std::string kind;
+  double t_begin = 0.0, t_end = 0.0;
+  planning::StepParameters initial, final_params;
+  std::vector<planning::EvaluationVerdict> verdicts;
+  bool evaluation_feasible = true;
+  planning::StepMetrics exec;                  ///< the executed motion (1 kHz)
+  double min_zmp_margin = INFINITY;  ///< [m] multi-body ZMP inside the support polygon
+  double max_joint_tracking_error = 0.0;  ///< [rad] |q_measured - q_d| of the sim servo
+};
+
+struct WalkReport {
+  bool ok = false;                   ///< planned, executed, goal reached, no collision/limit/1 mm
+  std::string message;
+  std::string plan_status;
+  planning::PlannerStats planner;
+  double planning_time = 0.0, evaluation_time = 0.0, execution_wall_time = 0.0;
+  double duration = 0.0;             ///< pattern duration [s]
+  double zmp_feedback_time = 0.0;    ///< [s] multi-body ZMP feedback of the final pattern
+  double pattern_min_zmp_margin = INFINITY;  ///< [m] that pattern's multi-body ZMP (IK model) margin
+  std::vector<std::string> term_names;
+  std::vector<std::string> joint_names;  ///< model joint names (index = planning::StepMetrics::min_margin_joint)
+  std::vector<WalkStepReport> steps; ///< initial shift, steps..., settling
+  // overall
+  double min_self_distance = INFINITY, min_obstacle_distance = INFINITY, min_joint_margin = INFINITY;
+  double max_velocity_ratio = 0.0, max_task_error = 0.0, min_zmp_margin = INFINITY;
+  double goal_error = INFINITY;      ///< [m] final feet vs the planned final footholds
+  bool collision = false, limit_exceeded = false, tracking_ok = false;
+  int reinitialised_steps = 0, infeasible_steps = 0;
+  control::SafetyCounters safety;
+  bool realtime = false;
+  std::uint64_t missed_cycles = 0;
+  double cycle_p50_us = 0.0, cycle_p99_us = 0.0, jitter_p99_us = 0.0;
+  // time series (every series_interval)
+  std::vector<double> t, L_y, min_self, min_obstacle, task_error;
+  std::vector<std::vector<double>> terms;  ///< [term][sample]
+};
+
+/// Records a run: the pipeline's plan and verdicts, then the executed motion per segment (initial
+/// shift, steps, settling) on the control thread, everything preallocated by prepare().
+class WalkRecorder final : public PipelineObserver, public control::CycleObserver {
+ public:
+  WalkRecorder(const model::Model& model, double series_interval, double settle);
+
+  // PipelineObserver (planner thread)
+  void footstepsPlanned(const planning::FootstepPlan& plan) override;
+  void stepEvaluated(std::size_t k, const planning::StepParameters& planned,
+                     const planning::StepEvaluation& evaluation) override;
+  /// Preallocates the execution buffers for a pattern and the controller's term count.
+  void prepare(const planning::WalkingPattern& pattern, int terms);
+
+  // CycleObserver (control thread, allocation-free)
+  void onCycle(double t, bool has_ref, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
+               const Eigen::VectorXd& qd, const control::JointState& meas,
+               const control::JointCommand& sent) noexcept override;
+  /// Reference time of the last cycle with a reference (any thread).
+  double lastTime() const noexcept { return last_t_.load(std::memory_order_relaxed); }
+
+  /// The report of a leg that was not executed (no steps planned, or it failed).
+  WalkReport notExecuted(const LegPlan& leg) const;
+  /// The report after the execution of `leg` on `stage` (stopped): per-segment metrics, executed
+  /// multi-body ZMP, final feet against the plan, verdict. Moves the recorded series out.
+  WalkReport finish(const LegPlan& leg, const control::ControlStage& stage, double execution_wall_time, bool realtime);
+
+ private:
+  WalkReport base(const LegPlan& leg) const;
+  void executedZmp(const planning::WalkingPattern& pattern, std::vector<double>& margin) const;
+
+  const model::Model* model_;
+  double interval_, settle_;
+  planning::FootstepPlan plan_;
+  std::vector<WalkStepReport> step_reports_;
+  int reinitialised_ = 0, infeasible_ = 0;
+  // Execution buffers.
+  std::vector<double> bounds_;
+  std::vector<planning::StepMetrics> metrics_;
+  std::vector<double> tracking_;
+  std::size_t seg_ = 0;
+  Eigen::MatrixXd Q_, V_;
+  std::vector<double> times_;
+  Eigen::Index n_ = 0;
+  double next_sample_ = 0.0;
+  std::atomic<double> last_t_{-1.0};
+  std::vector<double> t_, L_, self_, obs_, err_;
+  std::vector<std::vector<double>> terms_;
+};
+
+/// Runs the whole walk of options.scene (its ground truth is the world): one leg from the scene's
+/// start to the goal. Throws std::runtime_error on configuration errors (scene, robot files);
+/// planning / feasibility failures are reported in the result.
+WalkReport runWalk(const WalkOptions& options);
+
+}  // namespace overstep::runtime

@@ -1,0 +1,252 @@
+#include "overstep/runtime/pipeline.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "overstep/control/robot_costs.hpp"
+#include "overstep/control/sim_robot.hpp"
+
+namespace overstep::runtime {
+
+using planning::FootstepGoal;
+using planning::FootstepPlan;
+using planning::Foothold;
+using planning::PatternRequest;
+using planning::Stance;
+using planning::StepEvaluation;
+using planning::StepParameters;
+using planning::WalkingPattern;
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+WalkOptions withControlFile(const WalkOptions& o) {
+  WalkOptions r = o;
+  if (!r.control_file.empty()) loadControlFile(r.control_file, r);
+  if (r.evaluation_time_budget > 0.0) r.evaluation.time_budget = r.evaluation_time_budget;
+  return r;
+}
+
+planning::WalkingConfig walkingConfigOf(const model::Model& m, const WalkOptions& o) {
+  planning::WalkingConfig c =
+      planning::loadWalkingConfig(o.walking_file.empty() ? m.robotDirectory() + "/walking.yaml" : o.walking_file);
+  if (o.planner_time_budget > 0.0) c.planner.time_budget = o.planner_time_budget;
+  return c;
+}
+
+// The costs reference the world, which is never changed after this.
+bool fillControlWorld(model::CollisionWorld& cw, const World& world) {
+  for (const auto& o : world.control_obstacles) cw.setObstacle(o);
+  return true;
+}
+}  // namespace
+
+World sceneWorld(const model::Scene& scene) {
+  World w;
+  w.surfaces = scene.stepSurfaces();
+  w.obstacles = scene.obstacles();
+  for (std::size_t i = 0; i < w.obstacles.size() && i < scene.objects.size(); ++i)
+    if (!scene.objects[i].steppable) w.control_obstacles.push_back(w.obstacles[i]);
+  return w;
+}
+
+std::vector<model::Ssv> footCollisionModel(const model::Model& model, const model::TaskSpace& tasks,
+                                           const model::CollisionModel& cmodel, const planning::WalkingConfig& config) {
+  const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(tasks);
+  const int sole = tasks.frameOf(map.left_foot);
+  if (sole < 0) throw std::runtime_error("foot collision model: the left-foot task has no frame");
+  std::vector<model::Ssv> foot = planning::footSsvsFromCollisionModel(model, cmodel, sole, model.qComfort());
+  return foot.empty() ? planning::defaultFootSsvs(config.foot) : foot;
+}
+
+// ---------------------------------------------------------------------------------------------
+Stance stanceAfter(const Stance& start, const std::vector<StepParameters>& steps) {
+  // Yaw kept continuous (the planner's footholds are wrapped to (-pi, pi]; a robot that turned
+  // round must not see its feet 2 pi apart, the torso heading is their mean).
+  auto wrap = [](double a) { return std::remainder(a, 2.0 * std::numbers::pi); };
+  Stance s = start;
+  for (const auto& st : steps) {
+    Foothold f = st.target;
+    const Foothold& prev = s.of(f.foot);
+    f.yaw = prev.yaw + wrap(f.yaw - prev.yaw);
+    s.of(f.foot) = f;
+    s.next_swing = other(f.foot);
+  }
+  s.right.yaw = s.left.yaw + wrap(s.right.yaw - s.left.yaw);
+  return s;
+}
+
+WalkPipeline::WalkPipeline(const WalkOptions& options, World world)
+    : opt_(withControlFile(options)),
+      model_(model::loadRobot(opt_.robot)),
+      tasks_(model_),
+      cmodel_(model::CollisionModel::load(model_)),
+      wcfg_(walkingConfigOf(model_, opt_)),
+      world_(std::move(world)),
+      world_filled_(fillControlWorld(control_world_, world_)),
+      costs_(control::makeRobotCosts(model_, &cmodel_, &control_world_, opt_.costs, 128)),
+      planner_(wcfg_, footCollisionModel(model_, tasks_, cmodel_, wcfg_)),
+      generator_(wcfg_),
+      evaluator_(model_, tasks_, costs_, opt_.feedback, generator_, opt_.evaluation) {
+  planner_.setWorld(world_.surfaces, world_.obstacles);
+}
+
+Stance WalkPipeline::standingAt(double x, double y, double yaw, double z) const {
+  return planning::standingStance(wcfg_, x, y, yaw, z);
+}
+
+std::shared_ptr<const WalkingPattern> WalkPipeline::standing(const Stance& stance) const {
+  PatternRequest r;
+  r.start = stance;
+  return std::make_shared<const WalkingPattern>(generator_.generate(r));
+}
+
+Eigen::VectorXd WalkPipeline::initialPosture(const WalkingPattern& pattern, const Eigen::VectorXd& q_guess) {
+  Eigen::VectorXd guess = q_guess;
+  if (guess.size() != model_.nq()) {
+    guess = model_.qComfort();
+    if (model_.nBaseJoints() == 6) {
+      const Stance& st = pattern.start();
+      const Eigen::Vector3d mid = 0.5 * (st.left.position + st.right.position);
+      guess[0] += mid.x();
+      guess[1] += mid.y();
+      guess[2] += std::min(st.left.position.z(), st.right.position.z());
+      guess[3] += 0.5 * (st.left.yaw + st.right.yaw);
+    }
+  }
+  return evaluator_.initialPosture(pattern, 0.0, guess);
+}
+
+FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget) {
+  planning::FootstepRequest req;
+  req.start = from;
+  req.goal = goal;
+  req.time_budget = time_budget;
+  return planner_.plan(req);
+}
+
+WalkingPattern WalkPipeline::generatePattern(const PatternRequest& request) const { return generator_.generate(request); }
+
+StepEvaluation WalkPipeline::evaluateStep(PatternRequest& request, WalkingPattern& pattern, int k,
+                                          const Eigen::VectorXd& q) {
+  return evaluator_.evaluateStep(request, pattern, k, q);
+}
+
+void WalkPipeline::integrateInitialShift(const WalkingPattern& pattern, Eigen::VectorXd& q) {
+  if (!pattern.timing().empty()) evaluator_.integrate(pattern, 0.0, pattern.timing().front().t_begin, q);
+}
+
+planning::ZmpFeedbackResult WalkPipeline::balance(const PatternRequest& request, const Eigen::VectorXd& q0) {
+  return planning::generateWithZmpFeedback(generator_, request, model_, tasks_, {}, q0);
+}
+
+LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, const Eigen::Vector3d& initial_com,
+                              const Eigen::VectorXd& q_guess, const std::function<bool()>& cancel) {
+  LegOptions leg;
+  leg.evaluate = opt_.evaluate;
+  return planLeg(from, goal, initial_com, q_guess, leg, nullptr, cancel);
+}
+
+LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, const Eigen::Vector3d& initial_com,
+                              const Eigen::VectorXd& q_guess, const LegOptions& leg, PipelineObserver* observer,
+                              const std::function<bool()>& cancel) {
+  LegPlan out;
+  auto cancelled = [&] {
+    if (cancel && cancel()) {
+      out.cancelled = true;
+      out.message = "cancelled";
+      return true;
+    }
+    return false;
+  };
+  try {
+    // 1. Footstep plan.
+    out.plan = planFootsteps(from, goal, leg.time_budget);
+    const FootstepPlan& plan = out.plan;
+    if (observer) observer->footstepsPlanned(plan);
+    out.plan_status = toString(plan.status);
+    out.planning_time = plan.stats.time;
+    out.partial = plan.status == planning::PlanStatus::Partial && !plan.steps.empty();
+    if ((!plan.ok() && !out.partial) || plan.steps.empty()) {
+      out.failed_stage = "plan";
+      out.message = plan.steps.empty() && plan.ok() ? "already at the goal (no steps planned)"
+                                                    : "plan " + out.plan_status + ": " + plan.message;
+      return out;
+    }
+    if (cancelled()) return out;
+    // 2. Walking pattern.
+    const auto tg = Clock::now();
+    PatternRequest& preq = out.request;
+    preq.start = plan.start;
+    preq.steps = plan.steps;
+    preq.initial_com = initial_com;
+    WalkingPattern pattern = generatePattern(preq);
+    out.generation_time = since(tg);
+    // 3. Kinematic evaluation with re-initialisation.
+    const auto te = Clock::now();
+    Eigen::VectorXd q;
+    if (leg.evaluate) {
+      q = initialPosture(pattern, q_guess);
+      integrateInitialShift(pattern, q);
+      for (std::size_t k = 0; k < preq.steps.size(); ++k) {
+        if (cancelled()) return out;
+        const StepParameters planned = preq.steps[k];
+        StepEvaluation e = evaluateStep(preq, pattern, static_cast<int>(k), q);
+        if (e.verdicts.size() > 1) ++out.reinitialised_steps;
+        if (!e.feasible) ++out.infeasible_steps;
+        q = e.q_end;
+        if (observer) observer->stepEvaluated(k, planned, e);
+      }
+    }
+    out.evaluation_time = since(te);
+    // 4. The evaluated parameters' pattern with the multi-body ZMP fed back into the simplified
+    //    model, so that the full robot's ZMP follows the CoP reference.
+    if (cancelled()) return out;
+    if (leg.balance) {
+      const auto tz = Clock::now();
+      out.q_start = initialPosture(pattern, q_guess);
+      out.balance = balance(preq, out.q_start);
+      pattern = std::move(out.balance.pattern);
+      out.balance.pattern = WalkingPattern();
+      out.balanced = true;
+      out.balance_time = since(tz);
+    }
+    if (!leg.evaluate) q = out.q_start;
+    out.steps = static_cast<int>(preq.steps.size());
+    out.final_stance = stanceAfter(preq.start, preq.steps);
+    planning::PatternSample s;
+    pattern.evaluate(pattern.duration(), s);
+    out.final_com = s.com;
+    out.q_end = q;
+    out.pattern = std::make_shared<const WalkingPattern>(std::move(pattern));
+    out.ok = true;
+    out.message = out.infeasible_steps > 0 ? std::to_string(out.infeasible_steps) + " infeasible step(s)" : "ok";
+  } catch (const std::exception& e) {
+    out.ok = false;
+    if (out.failed_stage.empty()) out.failed_stage = out.plan_status.empty() ? "plan" : "evaluation";
+    out.message = std::string("leg failed: ") + e.what();
+  }
+  if (observer) observer->legPlanned(out);
+  return out;
+}
+
+std::unique_ptr<control::ControlStage> WalkPipeline::makeControlStage(const Eigen::VectorXd& q0,
+                                                                      const control::RtParams& rt) const {
+  const auto joints = control::actuatedJointSpecs(model_);
+  const int na = model_.nq() - model_.nBaseJoints();
+  control::ControlStageConfig scfg;
+  scfg.feedback = opt_.feedback;
+  scfg.safety = opt_.safety;
+  scfg.rt = rt;
+  auto stage = std::make_unique<control::ControlStage>(
+      model_, tasks_, costs_, std::make_unique<control::SimRobot>(joints, opt_.servo, q0.tail(na)), scfg);
+  if (stage->configure() != control::HardwareStatus::Ok) throw std::runtime_error("walk: sim hardware configure failed");
+  stage->setInitialState(q0);
+  return stage;
+}
+
+}  // namespace overstep::runtime

@@ -1,0 +1,270 @@
+#include "overstep/runtime/walk_report.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <thread>
+
+#include "overstep/model/dynamics.hpp"
+#include "overstep/model/kinematics.hpp"
+#include "overstep/model/scene.hpp"
+#include "overstep/runtime/pattern_handover.hpp"
+
+namespace overstep::runtime {
+
+using planning::StepMetrics;
+using planning::WalkingPattern;
+
+WalkRecorder::WalkRecorder(const model::Model& model, double series_interval, double settle)
+    : model_(&model), interval_(series_interval), settle_(settle) {}
+
+void WalkRecorder::footstepsPlanned(const planning::FootstepPlan& plan) {
+  plan_ = plan;
+  step_reports_.assign(plan.steps.size(), {});
+  for (std::size_t k = 0; k < plan.steps.size(); ++k) step_reports_[k].initial = plan.steps[k];
+}
+
+void WalkRecorder::stepEvaluated(std::size_t k, const planning::StepParameters& planned,
+                                 const planning::StepEvaluation& e) {
+  if (k >= step_reports_.size()) return;
+  step_reports_[k].initial = planned;
+  step_reports_[k].verdicts = e.verdicts;
+  step_reports_[k].evaluation_feasible = e.feasible;
+}
+
+void WalkRecorder::prepare(const WalkingPattern& p, int terms) {
+  const auto& tm = p.timing();
+  const double duration = p.duration() + settle_ + 0.1;
+  bounds_.clear();
+  bounds_.push_back(tm.empty() ? 0.0 : tm.front().t_begin);
+  for (std::size_t k = 0; k + 1 < tm.size(); ++k) bounds_.push_back(tm[k + 1].t_begin);
+  bounds_.push_back(tm.empty() ? 0.0 : tm.back().t_end);
+  metrics_.resize(bounds_.size() + 1);
+  for (auto& s : metrics_) s.reset(terms);
+  tracking_.assign(metrics_.size(), 0.0);
+  seg_ = 0;
+  const int cycles = static_cast<int>(std::ceil(duration / 1e-3)) + 10;
+  Q_.setZero(model_->nq(), cycles);
+  V_.setZero(model_->nq(), cycles);
+  times_.assign(static_cast<std::size_t>(cycles), 0.0);
+  n_ = 0;
+  next_sample_ = 0.0;
+  const auto samples = static_cast<std::size_t>(duration / interval_) + 10;
+  for (auto* v : {&t_, &L_, &self_, &obs_, &err_}) {
+    v->clear();
+    v->reserve(samples);
+  }
+  terms_.assign(static_cast<std::size_t>(terms), {});
+  for (auto& v : terms_) v.reserve(samples);
+}
+
+void WalkRecorder::onCycle(double t, bool has_ref, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
+                           const Eigen::VectorXd& qd, const control::JointState& meas,
+                           const control::JointCommand& sent) noexcept {
+  if (!has_ref || metrics_.empty()) return;
+  last_t_.store(t, std::memory_order_relaxed);
+  while (seg_ < bounds_.size() && t >= bounds_[seg_]) ++seg_;
+  metrics_[seg_].add(d, 1e-3);
+  if (meas.q.size() == sent.q_d.size())
+    tracking_[seg_] = std::max(tracking_[seg_], (meas.q - sent.q_d).cwiseAbs().maxCoeff());
+  if (n_ < Q_.cols()) {
+    Q_.col(n_) = q;
+    V_.col(n_) = qd;
+    times_[static_cast<std::size_t>(n_)] = t;
+    ++n_;
+  }
+  if (t + 1e-9 >= next_sample_ && t_.size() < t_.capacity()) {
+    next_sample_ = t + interval_;
+    t_.push_back(t);
+    L_.push_back(d.L_y);
+    self_.push_back(std::isfinite(d.min_self_distance) ? d.min_self_distance : NAN);
+    obs_.push_back(std::isfinite(d.min_obstacle_distance) ? d.min_obstacle_distance : NAN);
+    err_.push_back(d.task_error_position);
+    for (std::size_t i = 0; i < terms_.size() && static_cast<Eigen::Index>(i) < d.terms.size(); ++i)
+      terms_[i].push_back(d.terms[static_cast<Eigen::Index>(i)]);
+  }
+}
+
+WalkReport WalkRecorder::base(const LegPlan& leg) const {
+  WalkReport rep;
+  rep.plan_status = toString(plan_.status);
+  rep.planner = plan_.stats;
+  rep.planning_time = plan_.stats.time;
+  rep.evaluation_time = leg.evaluation_time;
+  rep.zmp_feedback_time = leg.balance_time;
+  if (leg.balanced) rep.pattern_min_zmp_margin = leg.balance.report.min_margin;
+  rep.reinitialised_steps = leg.reinitialised_steps;
+  rep.infeasible_steps = leg.infeasible_steps;
+  return rep;
+}
+
+WalkReport WalkRecorder::notExecuted(const LegPlan& leg) const {
+  WalkReport rep = base(leg);
+  rep.message = plan_.steps.empty() ? "no steps planned: " + plan_.message : leg.message;
+  return rep;
+}
+
+// Multi-body ZMP of the executed model motion (RNEA on q, q̇, q̈ by central differences), per segment.
+void WalkRecorder::executedZmp(const WalkingPattern& pattern, std::vector<double>& margin) const {
+  const model::Model& m = *model_;
+  model::Data data(m);
+  margin.assign(metrics_.size(), INFINITY);
+  for (Eigen::Index i = 1; i + 1 < n_; i += 5) {
+    const double t = times_[static_cast<std::size_t>(i)];
+    const Eigen::VectorXd a = (V_.col(i + 1) - V_.col(i - 1)) / 2e-3;
+    const model::Wrench w = model::contactWrench(m, data, Q_.col(i), V_.col(i), a);
+    planning::PatternSample s;
+    pattern.evaluate(t, s);
+    model::Vec3 zmp;
+    if (!model::zmpFromWrench(w, s.ground_z, zmp)) continue;
+    const double mg = planning::polygonMargin(pattern.supportPolygon(s), zmp.head<2>());
+    std::size_t seg = 0;
+    while (seg < bounds_.size() && t >= bounds_[seg]) ++seg;
+    margin[seg] = std::min(margin[seg], mg);
+  }
+}
+
+WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage& stage, double execution_wall_time,
+                                bool realtime) {
+  WalkReport rep = base(leg);
+  const WalkingPattern& pattern = *leg.pattern;
+  const model::Model& m = *model_;
+  rep.realtime = realtime;
+  rep.duration = pattern.duration();
+  rep.execution_wall_time = execution_wall_time;
+  rep.term_names = stage.termNames();
+  for (int j = 0; j < m.nq(); ++j) rep.joint_names.push_back(m.jointName(j));
+  rep.safety = stage.safety().counters();
+  const control::LoopStats& ls = stage.loopStats();
+  rep.missed_cycles = ls.missed_cycles.load();
+  rep.cycle_p50_us = static_cast<double>(ls.cycle_time_ns.quantile(0.5)) * 1e-3;
+  rep.cycle_p99_us = static_cast<double>(ls.cycle_time_ns.quantile(0.99)) * 1e-3;
+  rep.jitter_p99_us = static_cast<double>(ls.period_jitter_ns.quantile(0.99)) * 1e-3;
+
+  std::vector<double> zmp_margin;
+  executedZmp(pattern, zmp_margin);
+
+  // Per-segment reports.
+  const auto& tm = pattern.timing();
+  const auto& steps = leg.request.steps;
+  for (std::size_t seg = 0; seg < metrics_.size(); ++seg) {
+    WalkStepReport r;
+    if (seg == 0) {
+      r.index = -1;
+      r.kind = "initial_shift";
+      r.t_begin = 0.0;
+      r.t_end = bounds_.front();
+    } else if (seg - 1 < tm.size()) {
+      if (seg - 1 < step_reports_.size()) r = step_reports_[seg - 1];
+      r.index = static_cast<int>(seg - 1);
+      r.foot = toString(steps[seg - 1].target.foot);
+      r.kind = toString(steps[seg - 1].kind);
+      r.final_params = steps[seg - 1];
+      r.t_begin = tm[seg - 1].t_begin;
+      r.t_end = tm[seg - 1].t_end;
+    } else {
+      r.index = static_cast<int>(tm.size());
+      r.kind = "settle";
+      r.t_begin = bounds_.back();
+      r.t_end = rep.duration + settle_;
+    }
+    r.exec = metrics_[seg];
+    r.min_zmp_margin = zmp_margin[seg];
+    r.max_joint_tracking_error = tracking_[seg];
+    rep.min_self_distance = std::min(rep.min_self_distance, r.exec.min_self_distance);
+    rep.min_obstacle_distance = std::min(rep.min_obstacle_distance, r.exec.min_obstacle_distance);
+    rep.min_joint_margin = std::min(rep.min_joint_margin, r.exec.min_joint_margin);
+    rep.max_velocity_ratio = std::max(rep.max_velocity_ratio, r.exec.max_velocity_ratio);
+    if (seg > 0) rep.max_task_error = std::max(rep.max_task_error, r.exec.max_task_error);
+    else rep.max_task_error = std::max(rep.max_task_error, r.exec.samples > 1 ? r.exec.max_task_error : 0.0);
+    if (r.index >= 0 && r.index < static_cast<int>(tm.size()))
+      rep.min_zmp_margin = std::min(rep.min_zmp_margin, r.min_zmp_margin);
+    rep.steps.push_back(std::move(r));
+  }
+  // Final feet against the last planned footholds.
+  planning::Stance fin = leg.request.start;
+  for (const auto& s : steps) fin.of(s.target.foot) = s.target;
+  model::Data data(m);
+  model::forwardKinematics(m, data, stage.controller().q());
+  const model::TaskSpace& tasks = stage.controller().tasks();
+  const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(tasks);
+  const Eigen::Vector3d pl = model::framePose(m, data, tasks.frameOf(map.left_foot)).p;
+  const Eigen::Vector3d pr = model::framePose(m, data, tasks.frameOf(map.right_foot)).p;
+  rep.goal_error = std::max((pl - fin.left.position).norm(), (pr - fin.right.position).norm());
+  rep.collision = rep.min_self_distance <= 0.0 || rep.min_obstacle_distance <= 0.0;
+  rep.limit_exceeded = rep.min_joint_margin < 0.0 || rep.max_velocity_ratio > 1.0 ||
+                       rep.safety.position_clamps > 0 || rep.safety.velocity_clamps > 0;
+  rep.tracking_ok = rep.max_task_error <= 1e-3;
+  rep.t = std::move(t_);
+  rep.L_y = std::move(L_);
+  rep.min_self = std::move(self_);
+  rep.min_obstacle = std::move(obs_);
+  rep.task_error = std::move(err_);
+  rep.terms = std::move(terms_);
+  const bool planned = plan_.ok();
+  rep.ok = planned && !rep.collision && !rep.limit_exceeded && rep.tracking_ok && rep.goal_error < 0.01;
+  if (!planned) rep.message = "plan " + rep.plan_status + ": " + plan_.message;
+  else if (rep.collision) rep.message = "collision (an SSV distance <= 0)";
+  else if (rep.limit_exceeded) rep.message = "joint position or velocity limit exceeded";
+  else if (!rep.tracking_ok) rep.message = "task tracking error above 1 mm";
+  else if (rep.goal_error >= 0.01) rep.message = "final feet off the planned footholds";
+  else rep.message = "goal reached";
+  return rep;
+}
+
+namespace {
+
+/// Executes a planned leg from its start posture on a fresh control stage, with the pattern handed
+/// over as overstepd hands it to its running loop; returns the wall time.
+double executeLeg(WalkPipeline& p, const LegPlan& leg, WalkRecorder& rec, bool realtime, double settle,
+                  std::unique_ptr<control::ControlStage>& stage) {
+  const Eigen::VectorXd q0 = p.initialPosture(*leg.pattern);
+  control::RtParams rt;
+  rt.try_realtime = realtime;
+  rt.lock_memory = realtime;
+  stage = p.makeControlStage(q0, rt);
+  rec.prepare(*leg.pattern, static_cast<int>(stage->termNames().size()));
+  PatternHandover handover(p.tasks());
+  handover.publish(leg.pattern);
+  stage->setObserver(&rec);
+  stage->setReferenceSource(&handover);
+  const double end = leg.pattern->duration() + settle;
+  const auto tx0 = std::chrono::steady_clock::now();
+  if (stage->activate(nullptr, realtime) != control::HardwareStatus::Ok)
+    throw std::runtime_error("walk: sim hardware activate failed");
+  if (realtime) {
+    while (rec.lastTime() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  } else {
+    const auto cycles = static_cast<std::int64_t>(std::ceil(end / 1e-3));
+    for (std::int64_t k = 0; k <= cycles; ++k) stage->stepOnce(1'000'000'000 + k * 1'000'000);
+  }
+  stage->deactivate();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - tx0).count();
+}
+
+}  // namespace
+
+WalkReport runWalk(const WalkOptions& options) {
+  const model::Scene scene = model::loadScene(options.scene);
+  WalkPipeline p(options, sceneWorld(scene));
+  const planning::Stance start =
+      p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, scene.heightAt(scene.start.x, scene.start.y));
+  const planning::FootstepGoal goal = options.has_goal
+                                          ? planning::FootstepGoal::pose(options.goal_x, options.goal_y, options.goal_yaw)
+                                          : planning::FootstepGoal::pose(scene.goal.x, scene.goal.y, scene.goal.yaw);
+  const double settle = 0.3;
+  WalkRecorder rec(p.model(), p.options().series_interval, settle);
+  LegOptions lo;
+  lo.evaluate = p.options().evaluate;
+  const LegPlan leg = p.planLeg(start, goal, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()), {},
+                                lo, &rec);
+  if (!leg.pattern) return rec.notExecuted(leg);
+  std::unique_ptr<control::ControlStage> stage;
+  const double wall = executeLeg(p, leg, rec, p.options().realtime, settle, stage);
+  return rec.finish(leg, *stage, wall, p.options().realtime);
+}
+
+}  // namespace overstep::runtime
