@@ -1,7 +1,8 @@
 // Footstep planner on the shipped cluttered course (ground truth of config/scenes/cluttered_course.yaml):
 // a 10-step plan (goal 3.6 m ahead), first solution (one weighted-A* pass, w = 1.5) and the anytime
 // planner with its 50 ms budget; replanning from 3 committed steps against a changed world; the
-// whole 6.3 m course.
+// whole 6.3 m course; turning round on an empty floor (in place, and then 4 m back) with the
+// service's 50 ms budget — overstepd's out-and-back course turns round at each end.
 #include <benchmark/benchmark.h>
 
 #include <string>
@@ -111,6 +112,43 @@ void BM_ClutteredWholeCourse_Budget50ms(benchmark::State& state) {
   report(state, p);
 }
 BENCHMARK(BM_ClutteredWholeCourse_Budget50ms)->Unit(benchmark::kMillisecond);
+
+/// An empty 20 m x 20 m floor.
+FootstepPlanner emptyFloorPlanner() {
+  FootstepPlanner planner(setup().config, setup().foot);
+  model::StepSurface floor;
+  floor.id = 1;
+  floor.polygon = {{-10, -10, 0}, {10, -10, 0}, {10, 10, 0}, {-10, 10, 0}};
+  planner.setWorld({floor}, {});
+  return planner;
+}
+
+/// Turning round (goal yaw + pi), then `walk_back` metres. budget > 0: the plan's wall-clock
+/// budget; 0: no budget, every anytime pass runs (the time of the whole search).
+void turnRound(benchmark::State& state, double walk_back, double budget) {
+  FootstepPlanner planner = emptyFloorPlanner();
+  FootstepRequest req;
+  req.start = standingStance(setup().config, 0.0, 0.0, 0.0);
+  req.goal = FootstepGoal::pose(-walk_back, 0.0, 3.14159265358979323846);
+  req.time_budget = budget > 0.0 ? budget : 600.0;
+  FootstepPlan p;
+  for (auto _ : state) {
+    p = planner.plan(req);
+    benchmark::DoNotOptimize(p.steps.data());
+  }
+  report(state, p);
+  state.counters["cost"] = p.stats.cost;
+}
+
+// A complete plan within 10 ms (ok = 1: success, not partial), and the anytime search to w = 1.
+void BM_EmptyFloor_TurnInPlace_Budget10ms(benchmark::State& state) { turnRound(state, 0.0, 0.010); }
+BENCHMARK(BM_EmptyFloor_TurnInPlace_Budget10ms)->Unit(benchmark::kMillisecond);
+void BM_EmptyFloor_TurnAndWalk4m_Budget10ms(benchmark::State& state) { turnRound(state, 4.0, 0.010); }
+BENCHMARK(BM_EmptyFloor_TurnAndWalk4m_Budget10ms)->Unit(benchmark::kMillisecond);
+void BM_EmptyFloor_TurnInPlace_AnytimeToWeight1(benchmark::State& state) { turnRound(state, 0.0, 0.0); }
+BENCHMARK(BM_EmptyFloor_TurnInPlace_AnytimeToWeight1)->Unit(benchmark::kMillisecond);
+void BM_EmptyFloor_TurnAndWalk4m_AnytimeToWeight1(benchmark::State& state) { turnRound(state, 4.0, 0.0); }
+BENCHMARK(BM_EmptyFloor_TurnAndWalk4m_AnytimeToWeight1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

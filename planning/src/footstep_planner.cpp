@@ -786,16 +786,80 @@ class FootstepSearch {
     ybin_ = 2.0 * kPi / pc_.yaw_bins;
     max_fwd_ = std::max(0.05, *std::max_element(pc_.forward.begin(), pc_.forward.end()));
     half_w_ = 0.5 * P_.config_.limits.nominal_width;
+    // What one step can do on the lattice (the heuristic's rates): a yaw primitive p turns the
+    // swinging foot by round(p / bin) bins relative to the stance foot, within max_yaw_out away
+    // from it and max_yaw_in towards it; the longest step back and widest step sideways, each
+    // plus the grid snap.
+    const auto& l = P_.config_.limits;
+    turn_out_ = turn_in_ = 0.0;
+    for (double p : pc_.yaw) {
+      const double r = std::abs(std::round(p / ybin_) * ybin_);
+      if (r <= l.max_yaw_out + 1e-9) turn_out_ = std::max(turn_out_, r);
+      if (r <= l.max_yaw_in + 1e-9) turn_in_ = std::max(turn_in_, r);
+    }
+    if (turn_out_ + turn_in_ < 1e-6) turn_out_ = std::max(l.max_yaw_out, 1e-3);  // no turning primitive: bound by the limit
+    const double snap = res_ * std::sqrt(0.5);
+    double back = 0.0, wide = 0.0;
+    for (double f : pc_.forward) back = std::max(back, -f);
+    for (double w : pc_.lateral) wide = std::max(wide, w);
+    step_back_ = std::min(l.max_backward, back) + snap;
+    step_side_ = std::min(l.max_width - l.nominal_width, wide) + snap;
     P_.foothold_cache_.clear();
     nodes_.reserve(4096);
   }
 
-  /// Cost-to-go estimate from a node whose stance foot is `st`.
+  /// Cost-to-go estimate from a node whose stance foot is `st` (after IHMC's distance-and-yaw
+  /// heuristic, with the step count of turning): the midpoint distance d to the goal, the yaw cost
+  /// of the remaining heading change Δ, and step_cost times a lower bound of the steps still needed,
+  /// the larger of
+  ///  - the steps to turn by Δ (less the goal's yaw tolerance): on the lattice a step turns the
+  ///    stance heading by at most turn_out_ (the swinging foot turning away from the stance foot)
+  ///    and the next one by at most turn_in_ (towards it), see prepareLattice;
+  ///  - the steps to cover d while the heading turns towards the goal at that rate: a step moves
+  ///    the midpoint by at most the lattice's longest step ahead, its longest step back and its
+  ///    widest step sideways (plus the grid snap) in the stance frame, so a goal behind the robot
+  ///    costs the steps of turning round first.
+  /// Each part bounds terms of stepCost from below on the lattice (start feet parallel, as every
+  /// plan ends; up to the midpoint's shift when the feet's yaws differ and the forward grid snap,
+  /// as the plain distance term), so the anytime passes keep their bound; facing the goal within
+  /// ~50° far from it, the estimate is the former distance-and-yaw one. A turn in place used to be
+  /// estimated at its yaw cost alone, and the search expanded every foothold near the start before
+  /// turning (issue 12 point 8).
   double heuristic(const Foothold& st) const {
     // Distance of the stance foot's "robot midpoint" to the goal pose.
     const Vec2 m = st.position.head<2>() + rot(st.yaw, {0.0, -side(st.foot) * half_w_});
-    const double d = (m - Vec2(gx_, gy_)).norm();
-    return d * (1.0 + pc_.step_cost / max_fwd_) + pc_.yaw_cost * std::abs(wrapAngle(st.yaw - gyaw_));
+    const Vec2 to_goal = Vec2(gx_, gy_) - m;
+    const double d = to_goal.norm();
+    const double dyaw = std::abs(wrapAngle(st.yaw - gyaw_));
+    const double bearing = d > 1e-9 ? std::abs(wrapAngle(std::atan2(to_goal.y(), to_goal.x()) - st.yaw)) : 0.0;
+    const double steps = std::max(walkSteps(d, bearing), turnSteps(dyaw));
+    return d + pc_.step_cost * steps + pc_.yaw_cost * dyaw;
+  }
+
+  /// Lower bound of the steps that turn the heading by `dyaw`.
+  double turnSteps(double dyaw) const {
+    const double need = dyaw - pc_.goal_yaw_tolerance;
+    if (need <= 0.0) return 0.0;
+    // After k steps at most ceil(k/2) turn_out_ + floor(k/2) turn_in_ <= k (out+in)/2 + (out-in)/2.
+    return std::max(0.0, (2.0 * need - (turn_out_ - turn_in_)) / (turn_out_ + turn_in_));
+  }
+
+  /// Lower bound of the steps that move the midpoint by d towards a goal at `bearing` from the heading.
+  double walkSteps(double d, double bearing) const {
+    auto progress = [&](double th) {  // support of the per-step displacement box in direction th
+      const double c = std::cos(th);
+      return std::min(max_fwd_, (c >= 0.0 ? max_fwd_ * c : -step_back_ * c) + step_side_ * std::abs(std::sin(th)));
+    };
+    double covered = 0.0, turned = 0.0;
+    for (int k = 0; k < 128; ++k) {
+      const double th = std::max(0.0, bearing - turned);
+      const double v = std::max(progress(th), 1e-3);
+      if (th <= 0.0 || v >= max_fwd_) return k + (d - covered) / max_fwd_;
+      if (covered + v >= d) return k + (d - covered) / v;
+      covered += v;
+      turned += (k % 2 == 0) ? turn_out_ : turn_in_;
+    }
+    return 128.0 + (d - covered) / max_fwd_;
   }
 
   double stepCost(const Foothold& stance, const Foothold& target, const SwingCheck& sw) const {
@@ -1016,6 +1080,7 @@ class FootstepSearch {
   Stance start_, goal_;
   double gx_ = 0.0, gy_ = 0.0, gyaw_ = 0.0, yaw0_ = 0.0;
   double res_ = 0.05, ybin_ = 0.1, max_fwd_ = 0.4, half_w_ = 0.09;
+  double turn_out_ = 0.4, turn_in_ = 0.15, step_back_ = 0.2, step_side_ = 0.18;  ///< per-step rates (prepareLattice)
   // Search state.
   std::vector<Node> nodes_;
   std::priority_queue<OpenEntry> open_;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
 
@@ -379,6 +380,53 @@ TEST(Footstep, TurnInPlace) {
   ASSERT_EQ(p.status, PlanStatus::Success) << p.message;
   expectValidPlan(planner, p);
   EXPECT_NEAR(wrapAngle(p.steps.back().target.yaw - 1.5), 0.0, lolaConfig().planner.goal_yaw_tolerance + 1e-9);
+}
+
+// Turning round, as overstepd's out-and-back course does at each end: a turn in place and a turn
+// followed by 4 m back plan completely on an empty floor, every step valid, the robot turning
+// where it stands (no wandering). A single weighted-A* pass (w = 1.5) finds them within a few
+// hundred expansions (136 and 663) because the heuristic counts the steps a turn needs on the
+// lattice (overstepd's 50 ms budget ran out after 1546 expansions with the former estimate).
+TEST(Footstep, TurnRoundInPlaceAndWalkBack) {
+  const double pi = 3.14159265358979323846;
+  for (const double back : {0.0, 4.0}) {
+    SCOPED_TRACE("walk back " + std::to_string(back) + " m");
+    // One weighted pass (w = 1.5), the plan the service gets first; the later anytime passes only
+    // improve it (bench_planning_footstep measures both).
+    WalkingConfig one_pass = lolaConfig();
+    one_pass.planner.weight_decrement = 0.0;
+    FootstepPlanner planner(one_pass, lola().foot);
+    planner.setWorld({rectSurface(1, -10, 10, -10, 10, 0)}, {});
+    FootstepRequest req;
+    req.start = standingStance(lolaConfig(), 0, 0, 0);
+    req.goal = FootstepGoal::pose(-back, 0, pi);
+    req.time_budget = 600.0;  // results, not speed
+    const auto p = planner.plan(req);
+    ASSERT_EQ(p.status, PlanStatus::Success) << p.message;
+    expectValidPlan(planner, p);
+    const Eigen::Vector2d end = endMid(p);
+    EXPECT_LT((end - Eigen::Vector2d(-back, 0.0)).norm(), lolaConfig().planner.goal_tolerance + 0.1);
+    EXPECT_NEAR(std::abs(wrapAngle(p.steps.back().target.yaw)), pi, lolaConfig().planner.goal_yaw_tolerance + 1e-9);
+    // Turning costs steps: at least 2 pi / (max_yaw_out + max_yaw_in) of them; on the lattice the
+    // feet turn by whole yaw bins, two per pair of steps here (0.30 rounds to 2 bins, 0.15 is
+    // beyond max_yaw_in): about pi / bin steps, plus those of walking back, not many more.
+    const auto& l = lolaConfig().limits;
+    const double bin = 2.0 * pi / lolaConfig().planner.yaw_bins;
+    EXPECT_GE(static_cast<double>(p.steps.size()), 2.0 * pi / (l.max_yaw_out + l.max_yaw_in) - 1.0);
+    EXPECT_LE(static_cast<double>(p.steps.size()), pi / bin + 4.0 + back / 0.4);
+    // The midpoint never strays far from the line between start and goal (turning while walking
+    // back, the robot takes a U-turn about 0.7 m wide).
+    Stance st = p.start;
+    for (const auto& s : p.steps) {
+      st.of(s.target.foot) = s.target;
+      const Eigen::Vector2d mid = 0.5 * (st.left.position + st.right.position).head<2>();
+      EXPECT_LT(std::abs(mid.y()), back > 0.0 ? 1.0 : 0.6);
+      EXPECT_GT(mid.x(), -back - 0.6);
+      EXPECT_LT(mid.x(), 0.6);
+    }
+    std::printf("turn round, %.0f m back: %zu steps, %d expansions\n", back, p.steps.size(), p.stats.expansions);
+    EXPECT_LT(p.stats.expansions, 1000);
+  }
 }
 
 TEST(Footstep, ReplanFromCommittedStepsAgainstNewWorld) {

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numbers>
+#include <stdexcept>
 #include <string>
 
 #include "overstep/model/collision_model.hpp"
@@ -27,6 +28,21 @@ rt::WalkOptions lolaOptions() {
   o.planner_time_budget = 600.0;  // the expansion cap ends the anytime search: the same plan on any machine
   o.evaluation_time_budget = 100.0;  // every re-initialisation attempt runs, however loaded the machine
   return o;
+}
+
+/// lola's walking.yaml with `key: value` replaced (the key must be there), written to a temp file.
+std::string walkingFileWith(const std::string& name, const std::string& key, const std::string& value) {
+  const std::string dir = ::testing::TempDir() + "/overstep_pipeline_" + name;
+  std::filesystem::create_directories(dir);
+  std::ifstream in(source("config/robots/lola/walking.yaml"));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto at = text.find("  " + key + ":");
+  if (at == std::string::npos) throw std::runtime_error("walking.yaml has no key " + key);
+  const auto eol = text.find('\n', at);
+  text.replace(at, eol - at, "  " + key + ": " + value);
+  const std::string path = dir + "/walking.yaml";
+  std::ofstream(path) << text;
+  return path;
 }
 
 rt::World emptyFloor() {
@@ -109,8 +125,11 @@ TEST(Pipeline, PlansInTheWorldItIsGivenAndReportsEveryStage) {
   rt::World with_wall = emptyFloor();
   with_wall.obstacles = {wall()};
   with_wall.control_obstacles = with_wall.obstacles;
-  rt::WalkPipeline free_floor(lolaOptions(), emptyFloor());
-  rt::WalkPipeline walled(lolaOptions(), with_wall);
+  // One weighted-A* pass: the first plan around the wall (deterministic, and quick).
+  rt::WalkOptions o = lolaOptions();
+  o.walking_file = walkingFileWith("wall", "weight_decrement", "0.0");
+  rt::WalkPipeline free_floor(o, emptyFloor());
+  rt::WalkPipeline walled(o, with_wall);
   const pl::Stance start = free_floor.standingAt(0.0, 0.0, 0.0, 0.0);
   const pl::FootstepGoal goal = pl::FootstepGoal::pose(2.0, 0.0, 0.0);
   const Eigen::Vector3d nan = Eigen::Vector3d::Constant(NAN);
@@ -144,29 +163,18 @@ TEST(Pipeline, PlansInTheWorldItIsGivenAndReportsEveryStage) {
 // A planner that runs out of expansions hands on a partial plan (walked, then planned on), and
 // the rest of the leg is planned from where it ends — as overstepd's walking stage does.
 TEST(Pipeline, PartialPlansAreHandedOnAndTheRestIsPlannedFromTheirEnd) {
-  const std::string dir = ::testing::TempDir() + "/overstep_pipeline_partial";
-  std::filesystem::create_directories(dir);
-  std::ifstream in(source("config/robots/lola/walking.yaml"));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string key = "max_expansions: 200000";
-  const auto at = text.find(key);
-  ASSERT_NE(at, std::string::npos);
-  text.replace(at, key.size(), "max_expansions: 60");
-  const std::string walking = dir + "/walking.yaml";
-  std::ofstream(walking) << text;
-
   rt::WalkOptions o = lolaOptions();
-  o.walking_file = walking;
+  o.walking_file = walkingFileWith("partial", "max_expansions", "8");
   o.evaluate = false;
   rt::WalkPipeline p(o, emptyFloor());
-  EXPECT_EQ(p.walkingConfig().planner.max_expansions, 60);
+  EXPECT_EQ(p.walkingConfig().planner.max_expansions, 8);
   const Eigen::Vector3d nan = Eigen::Vector3d::Constant(NAN);
   const pl::FootstepGoal goal = pl::FootstepGoal::pose(5.0, 0.0, 0.0);
   pl::Stance at_stance = p.standingAt(0.0, 0.0, 0.0, 0.0);
   Eigen::Vector3d com = nan;
   Eigen::VectorXd q;
   int legs = 0, partial = 0;
-  for (; legs < 20; ++legs) {
+  for (; legs < 40; ++legs) {
     const rt::LegPlan leg = p.planLeg(at_stance, goal, com, q);
     ASSERT_TRUE(leg.ok) << leg.message;
     ASSERT_GE(leg.steps, 1);
@@ -177,7 +185,7 @@ TEST(Pipeline, PartialPlansAreHandedOnAndTheRestIsPlannedFromTheirEnd) {
     if (!leg.partial) break;
   }
   EXPECT_GE(partial, 1);
-  EXPECT_LT(legs, 20);
+  EXPECT_LT(legs, 40);
   const Eigen::Vector2d mid = 0.5 * (at_stance.left.position + at_stance.right.position).head<2>();
   EXPECT_LT((mid - Eigen::Vector2d(5.0, 0.0)).norm(), p.walkingConfig().planner.goal_tolerance + 0.1);
 }
