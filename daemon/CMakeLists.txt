@@ -1,5 +1,5 @@
 # The daemon library holds configuration, lifecycle and wiring; the two executables are thin mains.
-set(_daemon_deps model control sim planning web)
+set(_daemon_deps model control sim planning runtime web)
 if("perception" IN_LIST OVERSTEP_MODULES)
   list(APPEND _daemon_deps perception)
 endif()

@@ -9,8 +9,8 @@
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/kinematics.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
-#include "overstep/planning/walk_loop.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 
 namespace overstep::daemon::telemetry {
@@ -363,7 +363,7 @@ json footsteps(std::uint64_t ns, const planning::WalkingPattern& p, double t, co
 
 // ---- scene ---------------------------------------------------------------------------------------
 
-json obstacles(std::uint64_t ns, const model::Scene& scene) {
+json obstacles(std::uint64_t ns, const sim::Scene& scene) {
   json ents = json::array();
   for (const auto& o : scene.obstacles()) {
     json e = entity("obstacle/" + std::to_string(o.id), ns);
@@ -376,7 +376,7 @@ json obstacles(std::uint64_t ns, const model::Scene& scene) {
               {"entities", std::move(ents)}};
 }
 
-json surfaces(std::uint64_t ns, const model::Scene& scene) {
+json surfaces(std::uint64_t ns, const sim::Scene& scene) {
   json ents = json::array();
   for (const auto& s : scene.stepSurfaces()) {
     if (s.polygon.size() < 3) continue;

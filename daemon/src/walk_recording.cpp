@@ -6,16 +6,16 @@
 
 #include "overstep/daemon/telemetry_encode.hpp"
 #include "overstep/model/robot.hpp"
-#include "overstep/model/scene.hpp"
+#include "overstep/sim/scene.hpp"
 #include "overstep/planning/walking_config.hpp"
 #include "overstep/version.hpp"
 #include "overstep/web/mcap_writer.hpp"
 
 namespace overstep::daemon {
 
-void writeWalkMcap(const planning::WalkReport& r, const planning::WalkOptions& o, const std::string& file) {
+void writeWalkMcap(const runtime::WalkReport& r, const runtime::WalkOptions& o, const std::string& file) {
   namespace tm = telemetry;
-  const model::Scene scene = model::loadScene(o.scene);
+  const sim::Scene scene = sim::loadScene(o.scene);
   const model::Model m = model::loadRobot(o.robot);
   const planning::WalkingConfig wc = planning::loadWalkingConfig(m.robotDirectory() + "/walking.yaml");
   web::McapWriter w(file, std::string("overstep walk ") + kVersion);

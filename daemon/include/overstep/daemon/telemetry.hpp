@@ -64,9 +64,9 @@ class PostureTap final : public control::CycleObserver {
 /// What the walking stage shows and what the dashboard's commands do to it.
 struct WalkTelemetry {
   const model::Model* model = nullptr;
-  const model::Scene* scene = nullptr;
+  const sim::Scene* scene = nullptr;
   const control::ControlStage* control = nullptr;
-  const planning::PatternHandover* handover = nullptr;
+  const runtime::PatternHandover* handover = nullptr;
   PostureTap* posture = nullptr;
   const planning::WalkingConfig* walking_config = nullptr;  ///< foot geometry
   double planning_budget = 0.0;  ///< s per leg (footstep planner)

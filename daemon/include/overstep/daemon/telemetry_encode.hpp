@@ -89,8 +89,8 @@ class TimingView {
 json balance(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t);
 json footsteps(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t, const planning::WalkingConfig& wc,
                long leg);
-json obstacles(std::uint64_t unix_ns, const model::Scene& scene);
-json surfaces(std::uint64_t unix_ns, const model::Scene& scene);
+json obstacles(std::uint64_t unix_ns, const sim::Scene& scene);
+json surfaces(std::uint64_t unix_ns, const sim::Scene& scene);
 json status(std::uint64_t unix_ns, const Lifecycle& lifecycle, const WalkTelemetry* walk);
 
 }  // namespace overstep::daemon::telemetry

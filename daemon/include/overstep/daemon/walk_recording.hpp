@@ -6,11 +6,11 @@
 // footstep plan, the scene's obstacles and step surfaces. Times: now + the walk's own time.
 #include <string>
 
-#include "overstep/planning/walk_session.hpp"
+#include "overstep/runtime/walk_report.hpp"
 
 namespace overstep::daemon {
 
 /// Throws web::McapError / std::runtime_error naming the file.
-void writeWalkMcap(const planning::WalkReport& report, const planning::WalkOptions& options, const std::string& file);
+void writeWalkMcap(const runtime::WalkReport& report, const runtime::WalkOptions& options, const std::string& file);
 
 }  // namespace overstep::daemon
