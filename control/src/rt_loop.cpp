@@ -1,18 +1,13 @@
 #include "overstep/control/rt_loop.hpp"
 
-#include <pthread.h>
-#include <sched.h>
-#include <sys/mman.h>
-#include <sys/resource.h>
 #include <time.h>
-
-#include <alloca.h>
 
 #include <algorithm>
 #include <bit>
 #include <cerrno>
-#include <cstring>
 #include <stdexcept>
+
+#include "overstep/control/realtime.hpp"
 
 namespace overstep::control {
 
@@ -103,49 +98,17 @@ void LoopStats::reset() noexcept {
 
 // ---------------------------------------------------------------------------------------------
 RtSetupReport applyRealtime(const RtParams& p) {
+  // The steps are control/realtime.hpp's (shared with overstepd); this only collects the report.
   RtSetupReport r;
-  if (p.lock_memory) {
-    rlimit lim{};
-    getrlimit(RLIMIT_MEMLOCK, &lim);
-    // With a finite memlock limit, MCL_FUTURE would make later allocations fail once the limit
-    // is reached; only lock when the limit is unlimited (or we may raise it: CAP_IPC_LOCK).
-    if (lim.rlim_cur != RLIM_INFINITY) {
-      rlimit want{RLIM_INFINITY, RLIM_INFINITY};
-      if (setrlimit(RLIMIT_MEMLOCK, &want) == 0) lim = want;
-    }
-    if (lim.rlim_cur == RLIM_INFINITY) {
-      if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
-        r.memory_locked = true;
-      } else {
-        r.warnings.push_back(std::string("mlockall refused: ") + std::strerror(errno) +
-                             "; page faults may add latency");
-      }
-    } else {
-      r.warnings.push_back("memory not locked: RLIMIT_MEMLOCK is " + std::to_string(lim.rlim_cur / 1024) +
-                           " KiB (raise it or grant CAP_IPC_LOCK)");
-    }
-  }
-  if (p.prefault_stack_bytes > 0) {
-    // Touch the stack once so that the first cycles do not fault it in.
-    volatile unsigned char* buf = static_cast<volatile unsigned char*>(alloca(p.prefault_stack_bytes));
-    for (std::size_t i = 0; i < p.prefault_stack_bytes; i += 4096) buf[i] = 0;
-  }
-  if (p.cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(p.cpu, &set);
-    const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set);
-    if (rc == 0) r.pinned = true;
-    else r.warnings.push_back("cannot pin to CPU " + std::to_string(p.cpu) + ": " + std::strerror(rc));
-  }
-  if (p.try_realtime) {
-    sched_param sp{};
-    sp.sched_priority = p.fifo_priority;
-    const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    if (rc == 0) r.sched_fifo = true;
-    else r.warnings.push_back(std::string("SCHED_FIFO refused (") + std::strerror(rc) +
-                              "): running with the default scheduler, expect more jitter");
-  }
+  auto note = [&r](const RealtimeResult& res, bool& done, const char* consequence) {
+    done = res.applied;
+    if (!res.applied) r.warnings.push_back(res.message + consequence);
+  };
+  if (p.lock_memory) note(lockProcessMemory(), r.memory_locked, "");
+  if (p.prefault_stack_bytes > 0) prefaultStack(p.prefault_stack_bytes);
+  if (p.cpu >= 0) note(pinThreadToCpu(p.cpu), r.pinned, "");
+  if (p.try_realtime)
+    note(setThreadFifo(p.fifo_priority), r.sched_fifo, "; running with the default scheduler, expect more jitter");
   return r;
 }
 

@@ -18,6 +18,7 @@
 #include "overstep/daemon/config.hpp"
 #include "overstep/daemon/daemon_schema.hpp"
 #include "overstep/daemon/logging.hpp"
+#include "overstep/control/realtime.hpp"
 #include "overstep/daemon/realtime.hpp"
 #include "overstep/daemon/stage.hpp"
 #include "overstep/daemon/stages.hpp"
@@ -151,15 +152,15 @@ class Daemon {
 
   void applyRealtime() {
     if (realtime_.mlockall) {
-      const auto r = lockProcessMemory();
+      const auto r = control::lockProcessMemory();
       if (r.applied) {
         spdlog::info("realtime: {}", r.message);
       } else {
         spdlog::warn("realtime: {}", r.message);
       }
     }
-    const auto p = probeRealtimeScheduling(realtime_.control_priority);
-    const bool rt = realtimeKernel();
+    const auto p = control::probeRealtimeScheduling(realtime_.control_priority);
+    const bool rt = control::realtimeKernel();
     if (p.applied) {
       spdlog::info("realtime: control thread will run {} ({} kernel)", p.message,
                    rt ? "PREEMPT_RT" : "non-real-time");
