@@ -1,5 +1,5 @@
-// The geometry core: closest points, 2D hulls and SSV point queries, written once for the
-// robot model, the simulated world's ground truth and perception.
+// The geometry core: hulls, polygon areas and clipping, SSV point queries and volumes. The
+// closest-point kernels are inline in the header.
 #include "overstep/model/geometry.hpp"
 
 #include <algorithm>
@@ -7,54 +7,6 @@
 #include <limits>
 
 namespace overstep::model {
-
-namespace {
-double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
-  return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
-}
-}  // namespace
-
-/// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Vec3 closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double denom = va + vb + vc;
-  if (std::abs(denom) < 1e-300) {
-    // Degenerate triangle: closest point on its longest edge.
-    auto seg = [&](const Vec3& u, const Vec3& v) {
-      const Vec3 d = v - u;
-      const double l2 = d.squaredNorm();
-      const double s = l2 > 0 ? std::clamp((p - u).dot(d) / l2, 0.0, 1.0) : 0.0;
-      return Vec3(u + s * d);
-    };
-    Vec3 best = seg(a, b);
-    for (const Vec3& q : {seg(b, c), seg(a, c)})
-      if ((q - p).squaredNorm() < (best - p).squaredNorm()) best = q;
-    return best;
-  }
-  const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
-}
-
-Vec3 closestOnSegment(const Vec3& p, const Vec3& a, const Vec3& b) {
-  const Vec3 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double s = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return a + s * d;
-}
 
 std::vector<Vec2> convexHull2D(std::vector<Vec2> pts) {
   std::sort(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) {
@@ -65,11 +17,11 @@ std::vector<Vec2> convexHull2D(std::vector<Vec2> pts) {
   if (pts.size() < 3) return pts;
   std::vector<Vec2> h(2 * pts.size());
   std::size_t k = 0;
-  for (std::size_t i = 0; i < pts.size(); ++i) {
+  for (std::size_t i = 0; i < pts.size(); ++i) {  // lower hull
     while (k >= 2 && cross2(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
     h[k++] = pts[i];
   }
-  for (std::size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {
+  for (std::size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {  // upper hull
     while (k >= t && cross2(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
     h[k++] = pts[i - 1];
   }
@@ -78,44 +30,49 @@ std::vector<Vec2> convexHull2D(std::vector<Vec2> pts) {
 }
 
 double polygonArea(const std::vector<Vec2>& poly) {
+  if (poly.size() < 3) return 0.0;
   double a = 0;
   for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
-    const auto& p = poly[i];
-    const auto& q = poly[(i + 1) % n];
+    const Vec2& p = poly[i];
+    const Vec2& q = poly[(i + 1) % n];
     a += p.x() * q.y() - q.x() * p.y();
   }
   return 0.5 * a;
 }
 
-double convexIntersectionArea(const std::vector<Vec2>& a, const std::vector<Vec2>& b) {
-  // Sutherland–Hodgman: clip a by every edge of b.
-  std::vector<Vec2> out = a, in;
-  for (std::size_t i = 0, n = b.size(); i < n && !out.empty(); ++i) {
-    const Vec2& e0 = b[i];
-    const Vec2& e1 = b[(i + 1) % n];
-    in.swap(out);
-    out.clear();
-    for (std::size_t j = 0, m = in.size(); j < m; ++j) {
-      const Vec2& p = in[j];
-      const Vec2& q = in[(j + 1) % m];
+void clipConvex(const std::vector<Vec2>& subject, const std::vector<Vec2>& clip, std::vector<Vec2>& out,
+                std::vector<Vec2>& tmp) {
+  out = subject;
+  for (std::size_t i = 0, n = clip.size(); i < n && !out.empty(); ++i) {
+    const Vec2& e0 = clip[i];
+    const Vec2& e1 = clip[(i + 1) % n];
+    tmp.clear();
+    for (std::size_t j = 0, m = out.size(); j < m; ++j) {
+      const Vec2& p = out[j];
+      const Vec2& q = out[(j + 1) % m];
       const double sp = cross2(e0, e1, p), sq = cross2(e0, e1, q);
-      if (sp >= 0) out.push_back(p);
-      if ((sp >= 0) != (sq >= 0)) out.push_back(p + (q - p) * (sp / (sp - sq)));
+      if (sp >= 0.0) tmp.push_back(p);
+      if ((sp >= 0.0) != (sq >= 0.0)) tmp.push_back(p + (q - p) * (sp / (sp - sq)));
     }
+    out.swap(tmp);
   }
-  return out.size() >= 3 ? std::fabs(polygonArea(out)) : 0.0;
+}
+
+double convexIntersectionArea(const std::vector<Vec2>& a, const std::vector<Vec2>& b) {
+  std::vector<Vec2> out, tmp;
+  clipConvex(a, b, out, tmp);
+  return std::fabs(polygonArea(out));
 }
 
 double skeletonDistance(const Ssv& s, const Vec3& x) {
+  Vec3 q;
   switch (s.type) {
     case SsvType::Point: return (x - s.p[0]).norm();
-    case SsvType::Line: return (x - closestOnSegment(x, s.p[0], s.p[1])).norm();
-    case SsvType::Triangle: return (x - closestOnTriangle(x, s.p[0], s.p[1], s.p[2])).norm();
+    case SsvType::Line: return std::sqrt(closestPointSegment(x, s.p[0], s.p[1], q));
+    case SsvType::Triangle: return std::sqrt(closestPointTriangle(x, s.p[0], s.p[1], s.p[2], q));
   }
   return 0.0;
 }
-
-double ssvSignedDistance(const Ssv& s, const Vec3& x) { return skeletonDistance(s, x) - s.radius; }
 
 bool enclosed(const std::vector<Ssv>& parts, const Vec3& x, double tol) {
   for (const auto& s : parts)

@@ -2,7 +2,8 @@
 //
 // Every SSV is a skeleton (point, segment, triangle) grown by a radius, so the SSV distance is the
 // skeleton distance minus both radii. The skeleton distances reduce to four kernels:
-//   point–segment (projection, clamped), point–triangle (Voronoi regions of the triangle),
+//   point–segment (projection, clamped), point–triangle (Voronoi regions of the triangle) — both
+//   from the geometry core (geometry.hpp) —
 //   segment–segment (the 2x2 normal equations with clamping; parallel segments handled apart),
 //   segment–triangle (a crossing test, then the two endpoints against the face and the segment
 //   against the three edges).
@@ -16,6 +17,8 @@
 #include <cmath>
 
 #include "overstep/model/ssv.hpp"
+
+#include "overstep/model/geometry.hpp"
 
 namespace overstep::model {
 namespace {
@@ -46,15 +49,6 @@ inline Vec3 anyPerpendicular(const Vec3& u) {
 }
 
 // ---- skeleton kernels: return the squared distance, write the closest points ------------------
-
-inline double closestPointSegment(const Vec3& p, const Vec3& a, const Vec3& b, Vec3& on_seg) {
-  const Vec3 ab = b - a;
-  const double len2 = ab.squaredNorm();
-  double t = 0.0;
-  if (len2 > 0.0) t = clamp01((p - a).dot(ab) / len2);
-  on_seg = a + t * ab;
-  return (p - on_seg).squaredNorm();
-}
 
 /// Closest points between segments [p0,p1] and [q0,q1]. `parallel` reports whether the segments
 /// were treated as parallel (the closest pair is then not unique).
@@ -111,50 +105,6 @@ inline double closestSegmentSegment(const Vec3& p0, const Vec3& p1, const Vec3& 
   return (on_p - on_q).squaredNorm();
 }
 
-/// Closest point of triangle (a,b,c) to p. `face` reports whether it lies inside the face.
-/// Requires a non-degenerate triangle.
-inline double closestPointTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c,
-                                   Vec3& on_tri, bool& face) {
-  face = false;
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) {  // vertex region a
-    on_tri = a;
-    return ap.squaredNorm();
-  }
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) {  // vertex region b
-    on_tri = b;
-    return bp.squaredNorm();
-  }
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {  // edge region ab
-    on_tri = a + (d1 / (d1 - d3)) * ab;
-    return (p - on_tri).squaredNorm();
-  }
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) {  // vertex region c
-    on_tri = c;
-    return cp.squaredNorm();
-  }
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {  // edge region ac
-    on_tri = a + (d2 / (d2 - d6)) * ac;
-    return (p - on_tri).squaredNorm();
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {  // edge region bc
-    on_tri = b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-    return (p - on_tri).squaredNorm();
-  }
-  const double inv = 1.0 / (va + vb + vc);  // face region
-  on_tri = a + (vb * inv) * ab + (vc * inv) * ac;
-  face = true;
-  return (p - on_tri).squaredNorm();
-}
-
 /// Does segment [p,q] cross triangle (a,b,c) with (unnormalised) normal n? Writes the crossing point.
 inline bool segmentCrossesTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b,
                                    const Vec3& c, const Vec3& n, Vec3& x) {
@@ -187,11 +137,11 @@ inline bool segmentTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const V
   }
   Vec3 o1, o2;
   bool flag;
-  double d2 = closestPointTriangle(p, a, b, c, o2, flag);
+  double d2 = closestPointTriangle(p, a, b, c, o2);
   best.d2 = d2;
   best.wa = p;
   best.wb = o2;
-  d2 = closestPointTriangle(q, a, b, c, o2, flag);
+  d2 = closestPointTriangle(q, a, b, c, o2);
   if (d2 < best.d2) {
     best.d2 = d2;
     best.wa = q;
@@ -293,7 +243,7 @@ inline double skeletonOrdered(const Skel& a, const Skel& b, Vec3& wa, Vec3& wb, 
       return d2;
     }
     wa = a.q[0];
-    const double d2 = closestPointTriangle(a.q[0], b.q[0], b.q[1], b.q[2], wb, flag);
+    const double d2 = closestPointTriangle(a.q[0], b.q[0], b.q[1], b.q[2], wb);
     if (d2 <= kTouch * kTouch) fallback = -unitTriangleNormal(b.q[0], b.q[1], b.q[2]);
     return d2;
   }
@@ -335,13 +285,13 @@ inline double skeletonOrdered(const Skel& a, const Skel& b, Vec3& wa, Vec3& wb, 
   Vec3 o1, o2;
   for (int i = 0; i < 3; ++i) {
     // vertex of a against face b, vertex of b against face a
-    double d2 = closestPointTriangle(a.q[i], b.q[0], b.q[1], b.q[2], o2, flag);
+    double d2 = closestPointTriangle(a.q[i], b.q[0], b.q[1], b.q[2], o2);
     if (d2 < best) {
       best = d2;
       wa = a.q[i];
       wb = o2;
     }
-    d2 = closestPointTriangle(b.q[i], a.q[0], a.q[1], a.q[2], o1, flag);
+    d2 = closestPointTriangle(b.q[i], a.q[0], a.q[1], a.q[2], o1);
     if (d2 < best) {
       best = d2;
       wa = o1;
@@ -434,8 +384,7 @@ void aabb(const Ssv& s, Vec3& lo, Vec3& hi) {
 }
 
 bool contains(const Ssv& s, const Vec3& x, double tolerance) {
-  const Ssv probe = Ssv::point(x, 0.0);
-  return skeletonDistance(s, probe) <= s.radius + tolerance;
+  return skeletonDistance(s, x) <= s.radius + tolerance;
 }
 
 bool isValid(const Ssv& s) {

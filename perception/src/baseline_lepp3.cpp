@@ -153,7 +153,7 @@ bool Lepp3Baseline::process(const RgbdFrame& f, Lepp3Result& out) {
     std::vector<Eigen::Vector2d> xy;
     xy.reserve(inliers->indices.size());
     for (int i : inliers->indices) xy.emplace_back(work->points[static_cast<std::size_t>(i)].x, work->points[static_cast<std::size_t>(i)].y);
-    for (const auto& q : convexHull2d(std::move(xy)))
+    for (const auto& q : convexHull2D(std::move(xy)))
       s.polygon.emplace_back(q.x(), q.y(), (d - n.x() * q.x() - n.y() * q.y()) / n.z());
     out.surfaces.push_back(std::move(s));
     pcl::ExtractIndices<pcl::PointXYZ> ex;

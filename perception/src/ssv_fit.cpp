@@ -119,8 +119,7 @@ PieceFit fitOne(const std::vector<Vector3d>& pts, const SsvFitParams& p, std::ve
     case Rect: {
       const Vector3d p00 = c - best_a * e0 - best_b * e1, p10 = c + best_a * e0 - best_b * e1;
       const Vector3d p11 = c + best_a * e0 + best_b * e1, p01 = c - best_a * e0 + best_b * e1;
-      out.push_back(model::Ssv::triangle(p00, p10, p11, best_r));
-      out.push_back(model::Ssv::triangle(p00, p11, p01, best_r));
+      for (const auto& s : model::rectangleSsvs(p00, p10, p11, p01, best_r)) out.push_back(s);
       break;
     }
   }

@@ -9,9 +9,7 @@ namespace overstep::perception {
 
 namespace {
 constexpr double kDeg = M_PI / 180.0;
-inline double cross2(const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-  return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
-}
+using model::cross2;
 double segmentDistance2d(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   const Eigen::Vector2d ab = b - a;
   const double l2 = ab.squaredNorm();
@@ -20,26 +18,6 @@ double segmentDistance2d(const Eigen::Vector2d& p, const Eigen::Vector2d& a, con
   return (a + t * ab - p).norm();
 }
 }  // namespace
-
-std::vector<Eigen::Vector2d> convexHull2d(std::vector<Eigen::Vector2d> pts) {
-  std::sort(pts.begin(), pts.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
-  });
-  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
-  if (pts.size() < 3) return pts;
-  std::vector<Eigen::Vector2d> h(2 * pts.size());
-  std::size_t k = 0;
-  for (const auto& p : pts) {
-    while (k >= 2 && cross2(h[k - 2], h[k - 1], p) <= 0) --k;
-    h[k++] = p;
-  }
-  for (std::size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
-    while (k >= t && cross2(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
-    h[k++] = pts[i];
-  }
-  h.resize(k - 1);
-  return h;
-}
 
 double convexOutsideDistance(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
   const std::size_t n = poly.size();
@@ -103,7 +81,7 @@ void SurfaceSegmenter::hull(const OrganizedCloud& c, SurfaceRegion& r) {
       pts.emplace_back(p.x(), p.y());
     }
   }
-  std::vector<Eigen::Vector2d> h = convexHull2d(std::move(pts));
+  std::vector<Eigen::Vector2d> h = convexHull2D(std::move(pts));
   // Drop vertices that lie (almost) on the chord of their neighbours.
   bool changed = true;
   while (changed && h.size() > 3) {

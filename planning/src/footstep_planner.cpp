@@ -23,36 +23,8 @@ Vec2 rot(double yaw, const Vec2& v) {
   return {c * v.x() - s * v.y(), s * v.x() + c * v.y()};
 }
 
-double cross2(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
-
-double polygonArea(const std::vector<Vec2>& p) {
-  double a = 0.0;
-  for (std::size_t i = 0, n = p.size(); i < n; ++i) a += cross2(p[i], p[(i + 1) % n]);
-  return 0.5 * a;
-}
-
-/// Sutherland-Hodgman clipping of `subject` by the convex counter-clockwise `clip`.
-void clipConvex(const std::vector<Vec2>& subject, const std::vector<Vec2>& clip, std::vector<Vec2>& out,
-                std::vector<Vec2>& tmp) {
-  out = subject;
-  for (std::size_t i = 0, n = clip.size(); i < n && !out.empty(); ++i) {
-    const Vec2& a = clip[i];
-    const Vec2& b = clip[(i + 1) % n];
-    const Vec2 e = b - a;
-    tmp.clear();
-    for (std::size_t j = 0, m = out.size(); j < m; ++j) {
-      const Vec2& p = out[j];
-      const Vec2& q = out[(j + 1) % m];
-      const double dp = cross2(e, p - a), dq = cross2(e, q - a);
-      if (dp >= 0.0) tmp.push_back(p);
-      if ((dp >= 0.0) != (dq >= 0.0)) {
-        const double t = dp / (dp - dq);
-        tmp.push_back(p + t * (q - p));
-      }
-    }
-    out.swap(tmp);
-  }
-}
+using model::clipConvex;
+using model::polygonArea;
 
 std::uint64_t cellKey(long ix, long iy, long iyaw, long foot, long iz) {
   auto u = [](long v, int bits) { return static_cast<std::uint64_t>(v + (1L << (bits - 1))) & ((1ULL << bits) - 1); };
@@ -116,8 +88,8 @@ std::vector<model::Ssv> defaultFootSsvs(const FootGeometry& g) {
   const double r = std::max(1e-3, 0.5 * std::min(g.height, g.width));
   const double x0 = -g.heel_length + r, x1 = g.toe_length - r;
   const double y0 = -0.5 * g.width + r, y1 = 0.5 * g.width - r;
-  const Vec3 a(x0, y0, r), b(x1, y0, r), c(x1, y1, r), d(x0, y1, r);
-  return {model::Ssv::triangle(a, b, c, r), model::Ssv::triangle(a, c, d, r)};
+  const auto rect = model::rectangleSsvs(Vec3(x0, y0, r), Vec3(x1, y0, r), Vec3(x1, y1, r), Vec3(x0, y1, r), r);
+  return {rect.begin(), rect.end()};
 }
 
 std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, const model::CollisionModel& cmodel,
@@ -149,12 +121,6 @@ std::vector<Vec2> solePolygon(const FootGeometry& g, const Foothold& f) {
   const double hw = 0.5 * g.width;
   return {o + rot(f.yaw, {-g.heel_length, -hw}), o + rot(f.yaw, {g.toe_length, -hw}),
           o + rot(f.yaw, {g.toe_length, hw}), o + rot(f.yaw, {-g.heel_length, hw})};
-}
-
-double convexIntersectionArea(const std::vector<Vec2>& a, const std::vector<Vec2>& b) {
-  std::vector<Vec2> out, tmp;
-  clipConvex(a, b, out, tmp);
-  return out.size() < 3 ? 0.0 : std::abs(polygonArea(out));
 }
 
 Stance standingStance(const WalkingConfig& c, double x, double y, double yaw, double z, Foot first) {

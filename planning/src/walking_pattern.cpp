@@ -723,21 +723,7 @@ std::vector<Vec2> WalkingPattern::supportPolygon(const PatternSample& s) const {
   std::vector<Vec2> pts = sole(s.left, Foot::Left);
   const auto r = sole(s.right, Foot::Right);
   pts.insert(pts.end(), r.begin(), r.end());
-  // Convex hull (monotone chain), counter-clockwise.
-  std::sort(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) { return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y()); });
-  std::vector<Vec2> h(2 * pts.size());
-  std::size_t k = 0;
-  auto cr = [](const Vec2& o, const Vec2& a, const Vec2& b) { return (a - o).x() * (b - o).y() - (a - o).y() * (b - o).x(); };
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    while (k >= 2 && cr(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
-    h[k++] = pts[i];
-  }
-  for (std::size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {
-    while (k >= t && cr(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
-    h[k++] = pts[i - 1];
-  }
-  h.resize(k - 1);
-  return h;
+  return model::convexHull2D(std::move(pts));
 }
 
 }  // namespace overstep::planning

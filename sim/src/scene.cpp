@@ -7,7 +7,6 @@
 
 namespace overstep::sim {
 
-using model::closestOnSegment;
 using model::closestOnTriangle;
 using model::convexHull2D;
 
@@ -137,8 +136,7 @@ void slabCover(const Eigen::Isometry3d& T, const Vec3& lo, const Vec3& hi, const
       c[q][b] = (q >= 2) ? hi[b] : lo[b];
       c[q] = T * c[q];
     }
-    out.push_back(Ssv::triangle(c[0], c[1], c[2], r));
-    out.push_back(Ssv::triangle(c[0], c[2], c[3], r));
+    for (const Ssv& s : model::rectangleSsvs(c[0], c[1], c[2], c[3], r)) out.push_back(s);
   }
 }
 

@@ -67,9 +67,8 @@ class SurfaceSegmenter {
   std::vector<std::int32_t> row_min_, row_max_;
 };
 
-/// Convex hull of 2D points (Andrew's monotone chain), counter-clockwise, no repeated end point.
-std::vector<Eigen::Vector2d> convexHull2d(std::vector<Eigen::Vector2d> pts);
-// polygonArea and convexIntersectionArea are model's geometry core.
+// The 2D hull, polygon area and convex intersection are model's geometry core.
+using model::convexHull2D;
 using model::convexIntersectionArea;
 using model::polygonArea;
 /// Distance from point p to the convex polygon (0 inside).

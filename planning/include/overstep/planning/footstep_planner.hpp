@@ -20,6 +20,7 @@
 
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
+#include "overstep/model/geometry.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/model/ssv.hpp"
 #include "overstep/model/world.hpp"
@@ -130,8 +131,8 @@ std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, co
 /// The four corners of a sole (counter-clockwise from above, world xy) at a foothold.
 std::vector<Eigen::Vector2d> solePolygon(const FootGeometry& geometry, const Foothold& f);
 
-/// Area of the intersection of two convex polygons (counter-clockwise).
-double convexIntersectionArea(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
+/// Area of the intersection of two convex polygons (counter-clockwise): the geometry core's.
+using model::convexIntersectionArea;
 
 /// Nominal standing stance at a pose (midpoint x, y, heading yaw) at height z.
 Stance standingStance(const WalkingConfig& config, double x, double y, double yaw, double z = 0.0,
