@@ -18,7 +18,9 @@ TEST(Realtime, ProbeAgreesWithAThreadAskingForFifo) {
   const oc::RealtimeResult probe = oc::probeRealtimeScheduling(10);
   EXPECT_EQ(probe.applied, direct.applied);
   EXPECT_NE(probe.message.find("SCHED_FIFO priority 10"), std::string::npos) << probe.message;
-  if (!probe.applied) EXPECT_NE(probe.message.find("refused"), std::string::npos) << probe.message;
+  if (!probe.applied) {
+    EXPECT_NE(probe.message.find("refused"), std::string::npos) << probe.message;
+  }
 }
 
 TEST(Realtime, PinningToAMissingCpuIsRefusedWithItsNumber) {
