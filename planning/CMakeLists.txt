@@ -1,1 +1,1 @@
-overstep_module(NAME planning DEPENDS model control sim)
+overstep_module(NAME planning DEPENDS model control)
