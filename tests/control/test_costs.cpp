@@ -32,7 +32,7 @@ class AnalyticDistances final : public DistanceSet {
       const Eigen::Vector3d x = A_[k] * q - c_[k];
       const double nx = x.norm();
       d(k) = nx - r_[k];
-      grad.row(k) = (x / nx).transpose() * A_[k];
+      grad.row(k).noalias() = (x / nx).transpose() * A_[k];  // noalias: no temporary (heap) for the product
     }
     return 3;
   }
