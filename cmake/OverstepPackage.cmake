@@ -29,17 +29,19 @@ set(CPACK_PACKAGE_VENDOR "the overstep authors")
 set(CPACK_PACKAGE_CONTACT "${OVERSTEP_PACKAGE_MAINTAINER}")
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "humanoid walking service through unknown terrain")
 set(CPACK_PACKAGE_DESCRIPTION
-    "overstep lets a redundant humanoid robot walk through cluttered, unknown terrain\n"
-    "in real time: RGB-D frames are turned into step surfaces and swept-sphere\n"
-    "obstacles, footsteps are planned by A*, each step is optimised kinematically\n"
+    "overstep lets a redundant humanoid robot walk through cluttered, unknown\n"
+    "terrain in real time: RGB-D frames are turned into step surfaces and\n"
+    "swept-sphere obstacles, footsteps are planned by A*, each step is optimised\n"
+    "kinematically\n"
     "and a 1 kHz velocity-level controller streams joint targets to the robot\n"
     "(simulated, or real over UDP). The package holds the overstepd service\n"
     "(systemd, HTTP health and Prometheus metrics), the overstep command-line\n"
     "tool, the robot models, scenes and the default configuration.")
 string(REPLACE ";" "" CPACK_PACKAGE_DESCRIPTION "${CPACK_PACKAGE_DESCRIPTION}")
-set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 # The install runs with DESTDIR and the prefix /usr, so the install script sees the real prefix and
 # puts the unit and the conffile in /lib/systemd/system and /etc.
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_INSTALL_PREFIX /usr)
 set(CPACK_SET_DESTDIR ON)
 set(CPACK_STRIP_FILES ON)
 set(CPACK_INSTALL_DEFAULT_DIRECTORY_PERMISSIONS
@@ -51,7 +53,7 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)  # dpkg-shlibdeps: the libraries the binaries link
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser, init-system-helpers (>= 1.52)")
-set(CPACK_DEBIAN_COMPRESSION_TYPE xz)
+set(CPACK_DEBIAN_COMPRESSION_TYPE gzip)  # the payload is mostly PNG and code: xz gains little, costs time
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${PROJECT_SOURCE_DIR}/packaging/debian/postinst ${PROJECT_SOURCE_DIR}/packaging/debian/prerm
     ${PROJECT_SOURCE_DIR}/packaging/debian/postrm ${PROJECT_SOURCE_DIR}/packaging/debian/conffiles)
