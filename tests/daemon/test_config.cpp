@@ -54,7 +54,7 @@ TEST(Config, ShippedConfigurationIsValid) {
   EXPECT_EQ(c.getInt("http.limits.header_bytes"), 16384);
   EXPECT_EQ(c.getString("log.level"), "info");
   EXPECT_TRUE(c.isSet("http.port"));
-  EXPECT_EQ(c.entry("http.port").where.line, 12);
+  EXPECT_EQ(c.entry("http.port").where.line, 14);
   EXPECT_EQ(c.file(), file);
 }
 
