@@ -1,5 +1,6 @@
 #include "overstep/control/control_stage.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace overstep::control {
@@ -89,17 +90,26 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
     source_ = pending_source_.load(std::memory_order_acquire);
     source_t0_ = deadline_ns;
   }
+  // The state corresponds to model_time_ (= the previous deadline + one period): the wall time
+  // since the previous cycle's deadline is what the hardware lived through and how far the
+  // previous target lies behind the one this cycle sends.
+  const std::int64_t elapsed = std::max<std::int64_t>(deadline_ns - (model_time_ - period), period);
   // 1. read
   bool ok = true;
-  const std::int64_t elapsed = std::max<std::int64_t>(deadline_ns - (model_time_ - period), period);
   if (hw_->read(now_ns, elapsed, meas_) != HardwareStatus::Ok) {
     read_errors_.fetch_add(1, std::memory_order_relaxed);
     ok = false;
+  } else if (!safety_.checkMeasurement(meas_)) {
+    ok = false;  // NaN or out-of-range joint reading: e-stop latched, the filter holds below
   }
   if (reset_request_.exchange(false, std::memory_order_acq_rel))
     reset_result_.store(static_cast<int>(safety_.resetEStop(meas_)), std::memory_order_release);
 
-  // 2. update: catch up over skipped deadlines, then the step that produces the next target.
+  // 2. update. The reference follows the wall-clock deadline grid; the controller integrates the
+  // real elapsed time: first over the deadlines an overrun skipped (catch-up, see the header),
+  // then the step that produces the target for the next deadline.
+  const JointState* measured =
+      (meas_.fresh || meas_.stamp_ns != 0) && !safety_.estopLatched() ? &meas_ : nullptr;
   auto run = [&](std::int64_t t_ns, double step_dt) {
     const double t = static_cast<double>(t_ns - source_t0_) * 1e-9;
     bool have = source_ != nullptr && source_->reference(t, ref_);
@@ -115,11 +125,27 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
       ref_cycles_.fetch_add(1, std::memory_order_relaxed);
       ref_time_.store(t, std::memory_order_relaxed);
     }
-    return fc_.step(ref_, meas_.fresh || meas_.stamp_ns != 0 ? &meas_ : nullptr, step_dt);
+    return fc_.step(ref_, measured, step_dt);
   };
-  if (deadline_ns - model_time_ > period) {
-    const double gap = static_cast<double>(deadline_ns - model_time_ - period) * 1e-9;
-    if (!run(model_time_, gap)) ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+  const std::int64_t gap = deadline_ns - model_time_;
+  if (gap > 0) {
+    // Skipped deadlines: n steps over [model_time_, deadline_ns), one period each when the gap
+    // allows (exactly what the missed cycles would have computed), equal longer ones beyond
+    // max_catch_up_steps. No hardware I/O, no safety filter: they only advance the state.
+    const std::int64_t want = (gap + period - 1) / period;
+    const std::int64_t n = std::clamp<std::int64_t>(want, 1, std::max(1, cfg_.max_catch_up_steps));
+    catch_up_events_.fetch_add(1, std::memory_order_relaxed);
+    const std::int64_t t_begin = model_time_;
+    for (std::int64_t i = 0; i < n; ++i) {
+      const std::int64_t t_end = i + 1 == n ? deadline_ns : t_begin + gap / n * (i + 1);
+      const std::int64_t h = t_end - model_time_;
+      const double t_ref = static_cast<double>(model_time_ - source_t0_) * 1e-9;
+      if (!run(model_time_, static_cast<double>(h) * 1e-9)) ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+      catch_up_steps_.fetch_add(1, std::memory_order_relaxed);
+      if (observer_ != nullptr)
+        observer_->onCycle(t_ref, have_reference_, fc_.diagnostics(), fc_.q(), fc_.qdot(), meas_, out_);
+      model_time_ = t_end;
+    }
   }
   if (!run(deadline_ns, dt)) {
     ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
@@ -129,8 +155,9 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   fc_.actuatedTargets(cmd_, now_ns);
   if (!fc_.diagnostics().ok) cmd_.stamp_ns = 0;  // a failed step is stale: the watchdog holds
 
-  // 3. safety + write
-  const SafetyMode mode = safety_.filter(now_ns, dt, cmd_, out_);
+  // 3. safety + write. The filter's rate limit spans the time between the previous target and
+  // this one (elapsed): after an overrun the target has legitimately moved that far.
+  const SafetyMode mode = safety_.filter(now_ns, static_cast<double>(elapsed) * 1e-9, cmd_, out_);
   if (hw_->write(now_ns, out_) != HardwareStatus::Ok) {
     write_errors_.fetch_add(1, std::memory_order_relaxed);
     ok = false;
@@ -157,6 +184,7 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   sc_pos_.store(sc.position_clamps, std::memory_order_relaxed);
   sc_vel_.store(sc.velocity_clamps, std::memory_order_relaxed);
   sc_rate_.store(sc.rate_limits, std::memory_order_relaxed);
+  last_cycle_ns_.store(now_ns, std::memory_order_release);
   return ok;
 }
 
@@ -174,12 +202,15 @@ ControlStageStats ControlStage::stats() const noexcept {
   s.hardware_read_errors = read_errors_.load(std::memory_order_relaxed);
   s.hardware_write_errors = write_errors_.load(std::memory_order_relaxed);
   s.controller_failures = ctrl_failures_.load(std::memory_order_relaxed);
+  s.catch_up_events = catch_up_events_.load(std::memory_order_relaxed);
+  s.catch_up_steps = catch_up_steps_.load(std::memory_order_relaxed);
   s.watchdog_trips = sc_watchdog_.load(std::memory_order_relaxed);
   s.position_clamps = sc_pos_.load(std::memory_order_relaxed);
   s.velocity_clamps = sc_vel_.load(std::memory_order_relaxed);
   s.rate_limits = sc_rate_.load(std::memory_order_relaxed);
   s.reference_cycles = ref_cycles_.load(std::memory_order_relaxed);
   s.reference_time = ref_time_.load(std::memory_order_relaxed);
+  s.last_cycle_ns = last_cycle_ns_.load(std::memory_order_acquire);
   s.L_y = L_y_.load(std::memory_order_relaxed);
   s.term_count = std::min<int>(static_cast<int>(fc_.termNames().size()), kMaxReportedTerms);
   for (int i = 0; i < s.term_count; ++i) s.terms[static_cast<std::size_t>(i)] = terms_[static_cast<std::size_t>(i)].load(std::memory_order_relaxed);

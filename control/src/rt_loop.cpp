@@ -221,6 +221,8 @@ RtSetupReport RtLoop::start(CycleTask& task, std::uint64_t max_cycles) {
     ready.store(true, std::memory_order_release);
     loop(task, max_cycles);
   });
+  // Named, so that tools (top -H, perf, a debugger, the stall test) can tell it from the others.
+  pthread_setname_np(thread_.native_handle(), "overstep-rt");
   while (!ready.load(std::memory_order_acquire)) std::this_thread::yield();
   return report;
 }

@@ -34,6 +34,8 @@ SafetyFilter::SafetyFilter(const std::vector<JointSpec>& joints, const SafetyPar
     throw std::invalid_argument("safety: position_margin must be >= 0");
   if (!std::isfinite(params.reset_max_velocity) || params.reset_max_velocity <= 0.0)
     throw std::invalid_argument("safety: reset_max_velocity must be > 0");
+  if (!std::isfinite(params.measurement_tolerance) || params.measurement_tolerance < 0.0)
+    throw std::invalid_argument("safety: measurement_tolerance must be >= 0");
   const int n = static_cast<int>(joints.size());
   q_lo_.resize(n);
   q_hi_.resize(n);
@@ -137,6 +139,20 @@ SafetyMode SafetyFilter::filter(std::int64_t now_ns, double dt, const JointComma
   last_.stamp_ns = now_ns;
   mode_ = SafetyMode::Tracking;
   return mode_;
+}
+
+bool SafetyFilter::checkMeasurement(const JointState& m) noexcept {
+  const Eigen::Index n = q_lo_.size();
+  bool ok = m.q.size() == n && m.qd.size() == n && m.q.allFinite() && m.qd.allFinite();
+  for (Eigen::Index i = 0; ok && i < n; ++i) {
+    const double lo = q_lo_[i] - params_.position_margin - params_.measurement_tolerance;
+    const double hi = q_hi_[i] + params_.position_margin + params_.measurement_tolerance;
+    ok = m.q[i] >= lo && m.q[i] <= hi;
+  }
+  if (ok) return true;
+  ++counters_.invalid_measurements;
+  triggerEStop();
+  return false;
 }
 
 EStopResetResult SafetyFilter::resetEStop(const JointState& measured) noexcept {

@@ -246,7 +246,10 @@ WalkReport runWalk(const WalkOptions& options) {
   std::vector<double> zmp_margin(rec.metrics_.size(), INFINITY);
   for (Eigen::Index i = 1; i + 1 < rec.n_; i += 5) {
     const double t = rec.times_[static_cast<std::size_t>(i)];
-    const Eigen::VectorXd a = (rec.V_.col(i + 1) - rec.V_.col(i - 1)) / 2e-3;
+    // (the samples' own times: after an overrun's catch-up a step may be longer than 1 ms)
+    const double span = rec.times_[static_cast<std::size_t>(i + 1)] - rec.times_[static_cast<std::size_t>(i - 1)];
+    if (!(span > 0.0)) continue;
+    const Eigen::VectorXd a = (rec.V_.col(i + 1) - rec.V_.col(i - 1)) / span;
     const model::Wrench w = model::contactWrench(m, data, rec.Q_.col(i), rec.V_.col(i), a);
     PatternSample s;
     shared->evaluate(t, s);

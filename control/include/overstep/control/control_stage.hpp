@@ -13,11 +13,24 @@
 //   stage.estop(); stage.resetEStop(); // latched e-stop; reset only in a safe state
 //   stage.deactivate();                // loop stopped and joined, hardware deactivated
 //
-// Timing: the controller's model time follows the loop's deadline grid. After skipped deadlines
-// (overruns) the model first catches up over the missed interval, so the reference never jumps
-// ahead of the integrated state. Without a reference (or when the source returns false) the
-// stage keeps commanding the current model posture at rest; the safety filter's watchdog holds
-// the robot if the loop itself stops producing targets.
+// Timing and overruns (the catch-up policy). Cycle k runs at deadline D_k of the loop's
+// absolute grid (D_k = t0 + k * period) and integrates the controller from D_k to D_k + period:
+// the target it sends is the one for the next deadline. When a cycle overruns, the loop skips the
+// deadlines already past (RtLoop) and the next cycle runs at a later D_j. Then:
+//  - the reference advances with wall time: it is evaluated at D_j (the source's clock never
+//    stops or slows down because the loop was late);
+//  - the integration covers the real elapsed time: before the regular step, the controller
+//    catches up over the skipped interval [D_{k+1}, D_j) in steps of one period, each with the
+//    reference at its own start (what the missed cycles would have computed), at most
+//    max_catch_up_steps of them (longer gaps: that many equal, longer steps). The model state
+//    therefore never lags the reference, and the task error does not grow with misses;
+//  - the hardware is read with the elapsed time D_j - D_k (the sim servo lives through it), and
+//    the safety filter's rate limit spans the same elapsed time, because the new target lies that
+//    much later than the previous one: the filter sees a continuous command, no jump.
+// Catch-up steps do no hardware I/O and pass no safety filter; the observer sees each of them.
+// Without a reference (or when the source returns false) the stage keeps commanding the current
+// model posture at rest; the safety filter's watchdog holds the robot if the loop itself stops
+// producing targets.
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -43,8 +56,9 @@ class ReferenceSource {
   virtual bool finished(double /*t*/) const noexcept { return false; }
 };
 
-/// Called on the control thread after every cycle (must not block, allocate or throw). For
-/// recorders such as `overstep walk`; set before activate().
+/// Called on the control thread after every controller step — each cycle's, and each catch-up
+/// step after an overrun (must not block, allocate or throw). For recorders such as
+/// `overstep walk`; set before activate().
 class CycleObserver {
  public:
   virtual ~CycleObserver() = default;
@@ -58,6 +72,10 @@ struct ControlStageConfig {
   FeedbackConfig feedback;
   SafetyParams safety;
   RtParams rt;
+  /// Most catch-up steps one cycle runs after an overrun (>= 1; see the timing notes above). Each
+  /// costs one controller step (about 17 us for lola, BENCHMARKS.md), so the default (a stall of
+  /// up to 16 ms is integrated exactly) keeps a catch-up within about a third of a period.
+  int max_catch_up_steps = 16;
 };
 
 inline constexpr int kMaxReportedTerms = 16;
@@ -71,8 +89,11 @@ struct ControlStageStats {
   std::uint64_t cycles = 0, missed_cycles = 0, overruns = 0, task_errors = 0;
   std::uint64_t hardware_read_errors = 0, hardware_write_errors = 0, controller_failures = 0;
   std::uint64_t watchdog_trips = 0, position_clamps = 0, velocity_clamps = 0, rate_limits = 0;
-  std::uint64_t reference_cycles = 0;  ///< cycles that had a reference
+  std::uint64_t catch_up_events = 0;   ///< cycles that caught up over skipped deadlines
+  std::uint64_t catch_up_steps = 0;    ///< controller steps run for skipped deadlines
+  std::uint64_t reference_cycles = 0;  ///< controller steps that had a reference
   double reference_time = 0.0;         ///< s, time of the source's clock at the last cycle
+  std::int64_t last_cycle_ns = 0;      ///< CLOCK_MONOTONIC wake time of the last cycle (0: none yet)
   double L_y = 0.0;
   int term_count = 0;
   std::array<double, kMaxReportedTerms> terms{};
@@ -149,6 +170,8 @@ class ControlStage final : public CycleTask {
 
   // published (relaxed atomics)
   std::atomic<std::uint64_t> read_errors_{0}, write_errors_{0}, ctrl_failures_{0}, ref_cycles_{0};
+  std::atomic<std::uint64_t> catch_up_events_{0}, catch_up_steps_{0};
+  std::atomic<std::int64_t> last_cycle_ns_{0};
   std::atomic<double> ref_time_{0.0}, L_y_{0.0}, min_self_{INFINITY}, min_obs_{INFINITY}, task_err_{0.0},
       task_err_max_{0.0}, joint_margin_{INFINITY}, rca_{0.0};
   std::array<std::atomic<double>, kMaxReportedTerms> terms_{};

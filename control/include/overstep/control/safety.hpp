@@ -24,6 +24,8 @@ struct SafetyParams {
   std::int64_t watchdog_timeout_ns = 20'000'000;  ///< targets older than this are stale (20 ms)
   double position_margin = 0.0;                   ///< rad kept away from each joint limit
   double reset_max_velocity = 0.05;               ///< rad/s: "at rest" bound for an e-stop reset
+  /// rad: a measured position this far beyond a joint limit is a faulty reading (checkMeasurement)
+  double measurement_tolerance = 0.02;
 };
 
 enum class SafetyMode : std::uint8_t {
@@ -53,6 +55,7 @@ struct SafetyCounters {
   std::uint64_t invalid_commands = 0;  ///< commands with non-finite values or wrong size
   std::uint64_t estops = 0;            ///< times the e-stop latched
   std::uint64_t estop_rejected_cycles = 0;  ///< cycles a command was overridden by the e-stop
+  std::uint64_t invalid_measurements = 0;   ///< joint readings rejected by checkMeasurement (e-stop)
 };
 
 class SafetyFilter {
@@ -64,6 +67,13 @@ class SafetyFilter {
 
   /// Filters `in` into `out` (out preallocated to numJoints()). dt = control period in seconds.
   SafetyMode filter(std::int64_t now_ns, double dt, const JointCommand& in, JointCommand& out) noexcept;
+
+  /// Checks a joint reading before anything is computed from it: a wrong size, a non-finite
+  /// position or velocity, or a position beyond a joint's limit by more than
+  /// params.measurement_tolerance is a sensor or link fault on which nothing can be commanded
+  /// safely, so it latches the e-stop (the last safe posture is held) and returns false. Counted
+  /// in invalid_measurements. Call on the thread that calls filter().
+  bool checkMeasurement(const JointState& measured) noexcept;
 
   /// Latches the emergency stop. Thread-safe, lock-free, async-signal-safe.
   void triggerEStop() noexcept { estop_request_.store(true, std::memory_order_release); }
