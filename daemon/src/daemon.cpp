@@ -191,6 +191,8 @@ class Daemon {
                                      {{"result", "failure"}});
     watchdog_ = &metrics_.counter("overstep_watchdog_notifications_total",
                                   "WATCHDOG=1 notifications sent to systemd");
+    withheld_ = &metrics_.counter("overstep_watchdog_withheld_total",
+                                  "WATCHDOG=1 notifications withheld because a stage was not live");
     metrics_.addCollector([this, t0, uptime, rss, ready, states] {
       uptime->set(std::chrono::duration<double>(Clock::now() - t0).count());
       rss->set(residentBytes());
@@ -232,6 +234,9 @@ class Daemon {
       if (lifecycle_.state() == DaemonState::Active && age.count() > 5.0) {
         return web::HttpResponse::text(
             503, "main loop stalled for " + std::to_string(age.count()) + " s\n");
+      }
+      if (std::string why; lifecycle_.state() == DaemonState::Active && !lifecycle_.live(&why)) {
+        return web::HttpResponse::text(503, why + "\n");
       }
       return web::HttpResponse::text(200, "ok\n");
     });
@@ -279,8 +284,20 @@ class Daemon {
     for (;;) {
       heartbeat();
       if (wd.count() > 0 && Clock::now() >= next_wd) {
-        notifier_.watchdog();
-        watchdog_->inc();
+        // The watchdog chain: WATCHDOG=1 only while this loop runs *and* every stage's threads
+        // are live (the control loop cycling); otherwise systemd's WatchdogSec= expires and it
+        // restarts the service.
+        std::string why;
+        if (lifecycle_.live(&why)) {
+          notifier_.watchdog();
+          watchdog_->inc();
+          if (withholding_) spdlog::warn("systemd: watchdog resumed");
+          withholding_ = false;
+        } else {
+          withheld_->inc();
+          if (!withholding_) spdlog::error("systemd: withholding WATCHDOG=1: {}", why);
+          withholding_ = true;
+        }
         next_wd = Clock::now() + wd;
       }
       pollfd pfd{sfd, POLLIN, 0};
@@ -350,6 +367,8 @@ class Daemon {
   web::Counter* reload_ok_ = nullptr;
   web::Counter* reload_fail_ = nullptr;
   web::Counter* watchdog_ = nullptr;
+  web::Counter* withheld_ = nullptr;
+  bool withholding_ = false;
 };
 
 }  // namespace

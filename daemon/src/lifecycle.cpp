@@ -203,6 +203,19 @@ bool Lifecycle::ready() const {
   return true;
 }
 
+bool Lifecycle::live(std::string* why) const {
+  std::lock_guard lk(mu_);
+  for (const auto& e : entries_) {
+    if (e.stage->state() != StageState::Active) continue;
+    std::string reason;
+    if (!e.stage->live(&reason)) {
+      if (why) *why = "stage '" + std::string(e.stage->name()) + "': " + reason;
+      return false;
+    }
+  }
+  return true;
+}
+
 std::vector<Lifecycle::StageInfo> Lifecycle::snapshot() const {
   std::lock_guard lk(mu_);
   std::vector<StageInfo> out;

@@ -81,6 +81,18 @@ void addWalkingSchema(Schema& s) {
             .range(0.05, 600.0)
             .inUnit("s")
             .describe("Wait after a leg failed to plan before trying it again."));
+  s.add(Key::number("walking.stop_timeout", 20.0)
+            .range(0.0, 600.0)
+            .inUnit("s")
+            .describe("On stop (SIGTERM) no new leg starts and the robot finishes the leg it walks\n"
+                      "and stands before the control loop stops; at most this long (then the loop\n"
+                      "stops where the robot is and the hardware holds). Keep the unit's\n"
+                      "TimeoutStopSec= above it."));
+  s.add(Key::number("walking.stall_timeout", 0.5)
+            .range(0.01, 60.0)
+            .inUnit("s")
+            .describe("The control loop counts as stalled (not live: systemd's watchdog is no longer\n"
+                      "fed, /healthz answers 503) when it has not run a cycle for this long."));
 }
 
 namespace {
@@ -131,6 +143,8 @@ class WalkingStage final : public Stage {
     turn_round_ = c.getString("walking.course") == "out_and_back";
     pause_ = c.getDouble("walking.pause");
     retry_delay_ = c.getDouble("walking.retry_delay");
+    stop_timeout_ = c.getDouble("walking.stop_timeout");
+    stall_timeout_ns_ = static_cast<std::int64_t>(c.getDouble("walking.stall_timeout") * 1e9);
     world_ = std::make_unique<planning::WalkWorld>(o);  // throws naming the file
 
     // Course points.
@@ -178,6 +192,21 @@ class WalkingStage final : public Stage {
     stop_ = true;
     if (thread_.joinable()) thread_.join();
     if (control_ && active_) {
+      // The planner starts no new leg now; the robot finishes the one it walks and stands before
+      // the loop stops (bounded by walking.stop_timeout).
+      if (!handover_->idle()) {
+        spdlog::info("walking: stopping: finishing leg {} before the control loop stops (at most {:.1f} s)",
+                     leg_.load(), stop_timeout_);
+        const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(stop_timeout_);
+        while (!handover_->idle() && control_->stats().running && std::chrono::steady_clock::now() < end)
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        if (handover_->idle())
+          spdlog::info("walking: stopping: leg finished, the robot stands ({} steps)", handover_->stepsCompleted());
+        else
+          spdlog::warn("walking: stopping: the leg did not finish within {:.1f} s; stopping mid-leg", stop_timeout_);
+      } else {
+        spdlog::info("walking: stopping: the robot stands");
+      }
       control_->deactivate();
       const auto s = control_->stats();
       spdlog::info("walking: control loop stopped after {} cycles ({} missed), {} steps, {} legs",
@@ -189,6 +218,18 @@ class WalkingStage final : public Stage {
   // The loop is stopped; the objects themselves stay until destruction, because status() and
   // ready() may still be called from the HTTP thread until the server stops.
   void shutdown() override { removeCollector(); }
+
+  bool live(std::string* why) const override {
+    if (!active_.load() || !control_) return true;
+    const control::ControlStageStats st = control_->stats();
+    const std::int64_t age = control::monotonicNowNs() - st.last_cycle_ns;
+    if (st.running && st.last_cycle_ns != 0 && age <= stall_timeout_ns_) return true;
+    if (st.last_cycle_ns == 0 && st.running) return true;  // starting: the first cycle is due
+    if (why)
+      *why = st.running ? "control loop stalled: no cycle for " + std::to_string(age / 1'000'000) + " ms"
+                        : "control loop not running";
+    return false;
+  }
 
   bool ready() const override {
     return active_.load() && control_ && control_->stats().running && handover_->patternsStarted() > 0;
@@ -422,7 +463,8 @@ class WalkingStage final : public Stage {
   std::atomic<std::uint64_t> legs_done_{0};
   std::atomic<int> phase_{kStanding};
   bool reject_infeasible_ = false, turn_round_ = true;
-  double pause_ = 1.0, retry_delay_ = 2.0;
+  double pause_ = 1.0, retry_delay_ = 2.0, stop_timeout_ = 20.0;
+  std::int64_t stall_timeout_ns_ = 500'000'000;
   planning::FootstepGoal start_goal_, far_goal_;
   // Planner thread state: where the robot stands after the last handed-over leg.
   planning::Stance stance_;

@@ -199,6 +199,12 @@ class NotifySocket {
     }
   }
   const std::vector<std::string>& messages() const { return messages_; }
+  /// Forgets what arrived so far (drained first): later waitFor() see only newer messages.
+  void skipPending() {
+    char buf[4096];
+    for (ssize_t n; (n = ::recv(fd_, buf, sizeof buf, 0)) > 0;) messages_.emplace_back(buf, static_cast<std::size_t>(n));
+    seen_ = messages_.size();
+  }
 
  private:
   std::filesystem::path path_;

@@ -3,7 +3,13 @@
 // no timing assertions.
 #include <gtest/gtest.h>
 
+#include <sys/ptrace.h>
+#include <sys/wait.h>
+
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <regex>
 #include <thread>
 
@@ -164,7 +170,7 @@ TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
   EXPECT_EQ(m.type.at("overstep_walk_planning_seconds"), "histogram");
 
   d.signal(SIGTERM);
-  const auto code = d.wait(Millis(5000));
+  const auto code = d.wait(Millis(30000));  // the robot first finishes the leg it walks (walking.stop_timeout)
   ASSERT_TRUE(code.has_value()) << "did not stop with the walking stage running";
   EXPECT_EQ(*code, 0) << d.err();
   EXPECT_NE(d.err().find("walking: control loop stopped after"), std::string::npos) << d.err();
@@ -190,4 +196,92 @@ TEST(Overstepd, WalkingStageWithAMissingSceneIsReportedNotFatal) {
   const auto code = d.wait(Millis(5000));
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 0) << d.err();
+}
+
+namespace {
+
+/// The thread of `pid` named `comm` (0 when there is none).
+pid_t threadNamed(pid_t pid, const std::string& comm) {
+  const std::filesystem::path task = "/proc/" + std::to_string(pid) + "/task";
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(task, ec)) {
+    std::ifstream f(e.path() / "comm");
+    std::string name;
+    std::getline(f, name);
+    if (name == comm) return static_cast<pid_t>(std::stol(e.path().filename().string()));
+  }
+  return 0;
+}
+
+}  // namespace
+
+// The watchdog chain: with the control thread stopped (ptrace stops that one thread; the rest of
+// overstepd runs on) the daemon withholds WATCHDOG=1 — systemd's WatchdogSec= then restarts the
+// service — and /healthz answers 503 naming the stalled loop. Once the thread runs again both
+// recover.
+TEST(Overstepd, StalledControlThreadIsNoLongerFedToTheWatchdog) {
+  t::TempDir dir;
+  t::NotifySocket sock(dir.path() / "notify");
+  ASSERT_TRUE(sock.ok());
+  const std::uint16_t port = t::freePort();
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", walkingConfig(port)).string()}, dir,
+             {{"NOTIFY_SOCKET", sock.path().string()}, {"WATCHDOG_USEC", "200000"}});
+  ASSERT_TRUE(sock.waitFor("READY=1", 60s)) << d.err();
+  ASSERT_TRUE(sock.waitFor("WATCHDOG=1", 5s));
+  EXPECT_EQ(t::get(port, "/healthz", Millis(2000)).status, 200);
+  pid_t rt = 0;
+  ASSERT_TRUE(waitUntil([&] { return (rt = threadNamed(d.pid(), "overstep-rt")) != 0; }, Millis(5000)));
+
+  ASSERT_EQ(::ptrace(PTRACE_SEIZE, rt, nullptr, nullptr), 0) << std::strerror(errno);
+  ASSERT_EQ(::ptrace(PTRACE_INTERRUPT, rt, nullptr, nullptr), 0) << std::strerror(errno);
+  int st = 0;
+  ASSERT_EQ(::waitpid(rt, &st, __WALL), rt);
+  // walking.stall_timeout is 0.5 s; after it, no more WATCHDOG=1 (one may be in flight).
+  std::this_thread::sleep_for(800ms);
+  sock.skipPending();
+  EXPECT_FALSE(sock.waitFor("WATCHDOG=1", 1500ms)) << "watchdog still fed with the control thread stopped";
+  const t::Reply h = t::get(port, "/healthz", Millis(2000));
+  EXPECT_EQ(h.status, 503);
+  EXPECT_NE(h.body.find("control loop stalled"), std::string::npos) << h.body;
+  EXPECT_TRUE(d.running());
+
+  ASSERT_EQ(::ptrace(PTRACE_DETACH, rt, nullptr, nullptr), 0) << std::strerror(errno);
+  EXPECT_TRUE(sock.waitFor("WATCHDOG=1", 5s));
+  EXPECT_TRUE(waitUntil([&] { return t::get(port, "/healthz", Millis(1000)).status == 200; }, Millis(5000)));
+  const t::Exposition m = scrape(port);
+  EXPECT_GE(m.value("overstep_watchdog_withheld_total"), 1);
+  EXPECT_NE(d.err().find("withholding WATCHDOG=1: stage 'walking': control loop stalled"), std::string::npos) << d.err();
+  d.signal(SIGTERM);
+  ASSERT_TRUE(d.wait(Millis(30000)).has_value());
+}
+
+// SIGTERM while a leg is being walked: the robot finishes the leg and stands before the control
+// loop stops and the process exits (cleanly, within walking.stop_timeout).
+TEST(Overstepd, SigtermWhileWalkingStandsBeforeExiting) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", walkingConfig(port)).string()}, dir);
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 120s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    const t::Reply r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200) {
+      m = t::parseExposition(r.body);
+      if (m.value("overstep_walk_walking") == 1 && m.value("overstep_walk_steps_completed_total") >= 1) break;
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_EQ(m.value("overstep_walk_walking"), 1) << d.err();
+  const double planned = m.value("overstep_walk_leg_steps");
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value()) << d.err();
+  EXPECT_EQ(*code, 0) << d.err();
+  const std::string err = d.err();
+  EXPECT_NE(err.find("walking: stopping: finishing leg"), std::string::npos) << err;
+  EXPECT_NE(err.find("walking: stopping: leg finished, the robot stands"), std::string::npos) << err;
+  // The steps of the leg were all walked (the count in the final log line).
+  std::smatch sm;
+  ASSERT_TRUE(std::regex_search(err, sm, std::regex(R"(stopped after \d+ cycles \(\d+ missed\), (\d+) steps)")));
+  EXPECT_GE(std::stod(sm[1].str()), planned);
 }

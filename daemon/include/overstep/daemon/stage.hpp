@@ -52,7 +52,8 @@ class Stage {
   virtual void configure(const StageContext& ctx) = 0;
   /// Start the stage's thread(s).
   virtual void activate() = 0;
-  /// Stop the thread(s), promptly (well under a second): SIGTERM must finish within 2 s.
+  /// Stop the thread(s), promptly (well under a second): SIGTERM must finish within 2 s. A stage
+  /// that moves the robot first brings it to rest (bounded by its own stop timeout, see there).
   virtual void deactivate() = 0;
   /// Release what configure() acquired.
   virtual void shutdown() {}
@@ -66,6 +67,13 @@ class Stage {
 
   /// Active and doing its job (e.g. a first frame processed). Thread-safe. Default: true.
   virtual bool ready() const { return true; }
+  /// The stage's threads are alive (not stalled). Polled by the main loop before every systemd
+  /// WATCHDOG=1 and by /healthz: a stage that is not live withholds the watchdog, so systemd
+  /// restarts the service. `why` receives the reason. Thread-safe. Default: true.
+  virtual bool live(std::string* why) const {
+    (void)why;
+    return true;
+  }
   /// One line for /readyz and the log ("frame 1204, 29.8 Hz"). Thread-safe. Default: empty.
   virtual std::string status() const { return {}; }
 
@@ -115,6 +123,8 @@ class Lifecycle {
 
   /// Every stage active and ready, and the daemon itself active.
   bool ready() const;
+  /// Every active stage live (Stage::live); `why` names the first that is not and its reason.
+  bool live(std::string* why = nullptr) const;
   DaemonState state() const { return state_.load(std::memory_order_acquire); }
 
   struct StageInfo {
