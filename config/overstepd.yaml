@@ -15,8 +15,10 @@ http:
   limits:
     header_bytes: 16384
     body_bytes: 65536
-    idle_timeout: 5.0    # s
-    max_connections: 64
+    idle_timeout: 5.0    # s to the first byte of a request
+    header_timeout: 2.0  # s from the first byte to the complete request
+    max_connections: 64  # at the limit, idle and slow connections yield their slot
+    max_connections_per_address: 32
 
 realtime:
   mlockall: true

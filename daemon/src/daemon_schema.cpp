@@ -44,12 +44,25 @@ void addHttpSchema(Schema& s) {
   s.add(Key::number("http.limits.idle_timeout", 5.0)
             .range(0.05, 3600.0)
             .inUnit("s")
-            .describe("A connection must deliver a complete request header within this time\n"
-                      "(also the keep-alive idle time); otherwise it is closed.")
+            .describe("A connection may wait this long for the first byte of a request\n"
+                      "(new connections and keep-alive alike); otherwise it is closed.")
+            .reloadable());
+  s.add(Key::number("http.limits.header_timeout", 2.0)
+            .range(0.05, 3600.0)
+            .inUnit("s")
+            .describe("From a request's first byte, the whole request must arrive within this\n"
+                      "time; slower clients are closed.")
             .reloadable());
   s.add(Key::integer("http.limits.max_connections", 64)
             .range(1, 10000)
-            .describe("Open connections beyond this are closed at accept.")
+            .describe("Open connections at most. At the limit a new connection takes the slot of\n"
+                      "the longest-waiting idle or slow one; it is refused only when every\n"
+                      "connection is being answered.")
+            .reloadable());
+  s.add(Key::integer("http.limits.max_connections_per_address", 32)
+            .range(0, 10000)
+            .describe("Open connections at most from one peer address (0: max_connections);\n"
+                      "beyond it that address's own longest-waiting connection yields.")
             .reloadable());
 }
 
@@ -92,6 +105,9 @@ web::HttpLimits httpLimits(const Config& c) {
   l.idle_timeout = std::chrono::milliseconds(
       static_cast<std::int64_t>(c.getDouble("http.limits.idle_timeout") * 1000.0 + 0.5));
   l.max_connections = static_cast<std::size_t>(c.getInt("http.limits.max_connections"));
+  l.max_connections_per_address = static_cast<std::size_t>(c.getInt("http.limits.max_connections_per_address"));
+  l.header_timeout = std::chrono::milliseconds(
+      static_cast<std::int64_t>(c.getDouble("http.limits.header_timeout") * 1000.0 + 0.5));
   return l;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// Test helpers: a plain-socket HTTP client (127.0.0.1 only) and a Prometheus text-format 0.0.4
+// Test helpers: a plain-socket HTTP client (loopback only) and a Prometheus text-format 0.0.4
 // parser that checks the format while it reads. Header-only, shared by tests/web and tests/daemon.
 // Every wait is bounded by a deadline.
 #include <arpa/inet.h>
@@ -73,9 +73,17 @@ class Socket {
 };
 
 /// Connects to 127.0.0.1:port (blocking connect on loopback; the socket is then non-blocking).
-inline Socket connectLocal(std::uint16_t port) {
+/// `source` (another loopback address such as "127.0.0.2") is the peer address the server sees.
+inline Socket connectLocal(std::uint16_t port, const char* source = nullptr) {
   Socket s(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
   if (!s.valid()) return s;
+  if (source != nullptr) {
+    sockaddr_in b{};
+    b.sin_family = AF_INET;
+    if (::inet_pton(AF_INET, source, &b.sin_addr) != 1 ||
+        ::bind(s.fd(), reinterpret_cast<sockaddr*>(&b), sizeof b) != 0)
+      return Socket();
+  }
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);

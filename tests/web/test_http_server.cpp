@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
 #include <thread>
 
 #include "overstep/web/http_server.hpp"
@@ -199,30 +200,181 @@ TEST_F(HttpServerTest, ManyConcurrentClients) {
   EXPECT_EQ(ok.load(), kThreads * kEach);
 }
 
-TEST_F(HttpServerTest, ConnectionsBeyondTheLimitAreClosedAtAccept) {
+namespace {
+// Open descriptors of this process.
+int openFds() {
+  int n = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) ++n;
+  return n;
+}
+// The server closed `s` (EOF or reset) within the timeout.
+bool closedByServer(const t::Socket& s, Millis timeout = Millis(3000)) { return t::readToClose(s, timeout).closed; }
+bool served(const t::Socket& s) {
+  if (!t::sendAll(s, "GET /hello HTTP/1.1\r\nHost: x\r\n\r\n")) return false;
+  const auto r = t::parseReply(t::readUntil(s, Millis(3000), t::completeReply).data);
+  return r && r->status == 200;
+}
+}  // namespace
+
+// At max_connections the longest-waiting idle connection yields its slot: a new client (a
+// liveness probe) is served at once instead of waiting for the idle timeout.
+TEST_F(HttpServerTest, AtTheLimitTheLongestIdleConnectionYields) {
+  HttpLimits l;
+  l.max_connections = 2;
+  l.idle_timeout = Millis(60000);
+  startWith(l);
+  t::Socket a = t::connectLocal(port_), b = t::connectLocal(port_);
+  ASSERT_TRUE(served(a));  // both accepted and kept alive; a has waited longer since
+  ASSERT_TRUE(served(b));
+  t::Socket c = t::connectLocal(port_);
+  EXPECT_TRUE(served(c));
+  EXPECT_TRUE(closedByServer(a));
+  EXPECT_TRUE(served(b));  // b was not the victim
+  EXPECT_GE(metrics_.counter("overstep_http_connections_evicted_total", "").value(), 1u);
+  EXPECT_EQ(metrics_.counter("overstep_http_connections_rejected_total", "").value(), 0u);
+}
+
+// An idle connection yields before one that has started its request; among clients that trickle
+// their header, the one that started first yields first.
+TEST_F(HttpServerTest, IdleConnectionsYieldBeforeSlowOnes) {
+  HttpLimits l;
+  l.max_connections = 2;
+  l.idle_timeout = Millis(60000);
+  l.header_timeout = Millis(60000);
+  startWith(l);
+  t::Socket slow = t::connectLocal(port_);
+  ASSERT_TRUE(t::sendAll(slow, "GET /hello HTTP/1.1\r\nHo"));
+  std::this_thread::sleep_for(Millis(50));
+  t::Socket idle = t::connectLocal(port_);
+  std::this_thread::sleep_for(Millis(50));
+  t::Socket probe = t::connectLocal(port_);
+  EXPECT_TRUE(served(probe));
+  EXPECT_TRUE(closedByServer(idle));
+  // The slow one is still open: it may finish its request.
+  ASSERT_TRUE(t::sendAll(slow, "st: x\r\n\r\n"));
+  const auto r = t::parseReply(t::readUntil(slow, Millis(3000), t::completeReply).data);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+// Connections being answered are never evicted; when every connection is, the new one is closed at
+// accept, and once they are done new clients are served again.
+TEST_F(HttpServerTest, ConnectionsBeingAnsweredAreNotEvicted) {
   HttpLimits l;
   l.max_connections = 2;
   l.idle_timeout = Millis(5000);
   startWith(l);
+  // Handlers are registered before start: a second server with a large route.
+  server_.reset();
+  HttpOptions o;
+  o.port = 0;
+  o.limits = l;
+  server_ = std::make_unique<HttpServer>(o, &metrics_);
+  const std::string big(16u << 20, 'x');  // more than the socket buffers hold (the clients' are small)
+  server_->route("/big", {"GET"}, [&big](const HttpRequest&) { return HttpResponse::text(200, big); });
+  server_->route("/hello", {"GET"}, [](const HttpRequest&) { return HttpResponse::text(200, "hello\n"); });
+  server_->start();
+  port_ = server_->port();
   t::Socket a = t::connectLocal(port_), b = t::connectLocal(port_);
-  // Make sure both are accepted (served once, kept alive) before the third arrives.
   for (auto* s : {&a, &b}) {
-    ASSERT_TRUE(t::sendAll(*s, "GET /hello HTTP/1.1\r\nHost: x\r\n\r\n"));
-    ASSERT_TRUE(t::parseReply(t::readUntil(*s, Millis(3000), t::completeReply).data));
+    const int small = 4096;  // no receive-buffer autotuning: the answer cannot be absorbed
+    ::setsockopt(s->fd(), SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+    ASSERT_TRUE(t::sendAll(*s, "GET /big HTTP/1.1\r\nHost: x\r\n\r\n"));  // never read
   }
+  std::this_thread::sleep_for(Millis(500));  // both are answering (writes blocked)
   t::Socket c = t::connectLocal(port_);
   t::sendAll(c, "GET /hello HTTP/1.1\r\nHost: x\r\n\r\n");
-  const auto rc = t::readToClose(c, Millis(3000));
+  const auto rc = t::readToClose(c, Millis(4500));  // before the answers' own 5 s write deadline
   EXPECT_TRUE(rc.closed);
   EXPECT_FALSE(t::parseReply(rc.data));
+  EXPECT_GE(metrics_.counter("overstep_http_connections_rejected_total", "").value(), 1u);
   a.reset();
   b.reset();
-  // Once the others are gone, new clients are served again (the server notices the closes).
   int status = 0;
   const auto deadline = t::SteadyClock::now() + std::chrono::seconds(5);
   while (status != 200 && t::SteadyClock::now() < deadline) status = t::get(port_, "/hello").status;
   EXPECT_EQ(status, 200);
-  EXPECT_GE(metrics_.counter("overstep_http_connections_rejected_total", "").value(), 1u);
+}
+
+// One peer address cannot take more than max_connections_per_address: its own oldest waiting
+// connection yields, the other address's connections stay.
+TEST_F(HttpServerTest, PerAddressCapEvictsOnlyThatAddress) {
+  HttpLimits l;
+  l.max_connections = 8;
+  l.max_connections_per_address = 3;
+  l.idle_timeout = Millis(60000);
+  startWith(l);
+  t::Socket other = t::connectLocal(port_, "127.0.0.1");
+  ASSERT_TRUE(served(other));
+  std::vector<t::Socket> hog;
+  for (int i = 0; i < 3; ++i) {
+    hog.push_back(t::connectLocal(port_, "127.0.0.2"));
+    ASSERT_TRUE(hog.back().valid());
+    ASSERT_TRUE(served(hog.back()));  // accepted, in order
+  }
+  t::Socket fourth = t::connectLocal(port_, "127.0.0.2");
+  ASSERT_TRUE(served(fourth));
+  EXPECT_TRUE(closedByServer(hog[0]));
+  EXPECT_TRUE(served(hog[1]));
+  EXPECT_TRUE(served(other));  // the other address kept its connection
+}
+
+// 100 idle connections (more than max_connections = 64) and 100 that trickle a header: /healthz
+// is answered at once, every time, and the slow ones are closed by the header timeout.
+TEST_F(HttpServerTest, IdleAndSlowCrowdsCannotLockOutAProbe) {
+  HttpLimits l;
+  l.idle_timeout = Millis(60000);
+  l.header_timeout = Millis(1500);
+  l.max_connections_per_address = 0;  // all from 127.0.0.1: the total cap is what is tested
+  startWith(l);
+  server_.reset();
+  HttpOptions o;
+  o.port = 0;
+  o.limits = l;
+  server_ = std::make_unique<HttpServer>(o, &metrics_);
+  server_->route("/healthz", {"GET"}, [](const HttpRequest&) { return HttpResponse::text(200, "ok\n"); });
+  server_->start();
+  port_ = server_->port();
+  std::vector<t::Socket> crowd;
+  for (int i = 0; i < 100; ++i) crowd.push_back(t::connectLocal(port_));
+  for (int i = 0; i < 100; ++i) {
+    crowd.push_back(t::connectLocal(port_));
+    t::sendAll(crowd.back(), "GET /healthz HTTP/1.1\r\nX-Slow: ");
+  }
+  for (int i = 0; i < 20; ++i) {
+    const auto r = t::get(port_, "/healthz", Millis(1000));
+    EXPECT_EQ(r.status, 200) << "probe " << i;
+  }
+  // The header timeout closes every trickling client that was not evicted yet.
+  int slow_closed = 0;
+  for (int i = 100; i < 200; ++i) slow_closed += closedByServer(crowd[static_cast<std::size_t>(i)], Millis(4000)) ? 1 : 0;
+  EXPECT_EQ(slow_closed, 100);
+}
+
+// 10 000 connections, served, idle-evicted or closed by the client in every phase: afterwards the
+// server holds no more descriptors than before.
+TEST_F(HttpServerTest, NoDescriptorLeakAfterTenThousandConnections) {
+  HttpLimits l;
+  l.max_connections = 16;
+  l.idle_timeout = Millis(200);
+  l.header_timeout = Millis(200);
+  startWith(l);
+  const int before = openFds();
+  for (int i = 0; i < 10000; ++i) {
+    t::Socket s = t::connectLocal(port_);
+    ASSERT_TRUE(s.valid()) << i;
+    switch (i % 4) {
+      case 0: served(s); break;                                   // a request, then client close
+      case 1: break;                                              // connect and leave
+      case 2: t::sendAll(s, "GET /hello HTTP/1.1\r\nHo"); break;  // half a request, then leave
+      case 3: t::sendAll(s, "BAD\r\n\r\n"); t::readToClose(s, Millis(1000)); break;  // 400
+    }
+  }
+  // The server notices the last closes within its timeouts.
+  const auto deadline = t::SteadyClock::now() + std::chrono::seconds(5);
+  while (openFds() > before && t::SteadyClock::now() < deadline) std::this_thread::sleep_for(Millis(20));
+  EXPECT_LE(openFds(), before);
+  EXPECT_EQ(t::get(port_, "/hello").status, 200);
 }
 
 TEST_F(HttpServerTest, LimitsChangeWhileRunning) {

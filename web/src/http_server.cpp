@@ -62,6 +62,66 @@ HttpResponse HttpResponse::json(unsigned status, std::string body) {
   return r;
 }
 
+// ---- request parsing (shared by the connections and parseRequest) -----------------------------
+
+namespace {
+using RequestParser = http::request_parser<http::string_body>;
+
+void configureParser(RequestParser& p, std::size_t header_bytes, std::size_t body_bytes) {
+  p.header_limit(static_cast<std::uint32_t>(std::min<std::size_t>(header_bytes, UINT32_MAX)));
+  p.body_limit(body_bytes);
+}
+
+/// The answer to a request that could not be parsed (0: not a protocol error of the request).
+unsigned parseErrorStatus(error_code ec) {
+  if (ec == http::error::header_limit) return 431;
+  if (ec == http::error::body_limit) return 413;
+  if (ec && ec.category() == http::make_error_code(http::error::bad_method).category() &&
+      ec != http::error::end_of_stream && ec != http::error::partial_message && ec != http::error::need_more)
+    return 400;
+  return 0;
+}
+
+HttpRequest toRequest(http::request<http::string_body>& req) {
+  HttpRequest r;
+  r.method = std::string(req.method_string());
+  r.target = std::string(req.target());
+  const auto q = r.target.find('?');
+  r.path = r.target.substr(0, q);
+  if (q != std::string::npos) r.query = r.target.substr(q + 1);
+  for (const auto& f : req) r.headers.emplace_back(std::string(f.name_string()), std::string(f.value()));
+  r.body = std::move(req.body());
+  return r;
+}
+}  // namespace
+
+unsigned parseRequest(std::string_view bytes, const HttpLimits& limits, HttpRequest& out, std::size_t* consumed) {
+  RequestParser p;
+  configureParser(p, limits.header_bytes, limits.body_bytes);
+  p.eager(true);
+  error_code ec;
+  std::size_t used = 0;
+  while (!p.is_done()) {
+    used += p.put(asio::buffer(bytes.data() + used, bytes.size() - used), ec);
+    if (ec == http::error::need_more) {
+      if (used >= bytes.size()) {
+        if (consumed) *consumed = used;
+        return 1;
+      }
+      ec = {};
+      continue;
+    }
+    if (ec) {
+      if (consumed) *consumed = used;
+      const unsigned status = parseErrorStatus(ec);
+      return status != 0 ? status : 400;
+    }
+  }
+  if (consumed) *consumed = used;
+  out = toRequest(p.get());
+  return 0;
+}
+
 // ---- server internals ----------------------------------------------------------------------------
 
 namespace {
@@ -81,17 +141,19 @@ struct HttpServer::Impl {
   UpgradeHandler* upgrade = nullptr;  // WebSocket upgrades (the dashboard stream), may be null
 
   // Limits are read by the server thread at every request and written by reload.
-  std::atomic<std::size_t> header_bytes{0}, body_bytes{0}, max_connections{0};
-  std::atomic<std::int64_t> idle_ms{0};
+  std::atomic<std::size_t> header_bytes{0}, body_bytes{0}, max_connections{0}, max_per_address{0};
+  std::atomic<std::int64_t> idle_ms{0}, header_ms{0};
 
   // Touched on the server thread only. Declared before the io_context so that handlers (which own
   // sessions) are destroyed while the set still exists.
-  std::unordered_set<Session*> sessions;
+  std::unordered_set<Session*> sessions;             ///< open and counted (evicted ones leave at once)
+  std::map<asio::ip::address, std::size_t> per_address;  ///< open connections by peer address
   std::map<unsigned, Counter*> status_counters;
   Gauge* open_gauge = nullptr;
   Counter* accepted = nullptr;
   Counter* rejected = nullptr;
   Counter* timeouts = nullptr;
+  Counter* evicted = nullptr;
 
   asio::io_context ioc{1};
   std::optional<tcp::acceptor> acceptor;
@@ -119,6 +181,10 @@ struct HttpServer::Impl {
 
   void doAccept();
   void onAccept(error_code ec, tcp::socket socket);
+  /// Makes room for a new connection from `peer`: closes the waiting connection (idle, or still
+  /// sending its request) that has waited longest, among that address's when it is the address
+  /// cap that is reached. False when every candidate is busy answering a request.
+  bool makeRoom(const asio::ip::address& peer);
   void closeAll();
 };
 
@@ -126,15 +192,17 @@ namespace {
 
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  Session(tcp::socket socket, HttpServer::Impl& server)
-      : stream_(std::move(socket)), server_(server) {
+  /// Where the connection is: waiting for a request (nothing of it received yet), receiving one,
+  /// or answering one (handler and write).
+  enum class Phase { Idle, Receiving, Answering };
+
+  Session(tcp::socket socket, asio::ip::address peer, HttpServer::Impl& server)
+      : stream_(std::move(socket)), server_(server), peer_(std::move(peer)) {
     server_.sessions.insert(this);
+    ++server_.per_address[peer_];
     if (server_.open_gauge) server_.open_gauge->add(1);
   }
-  ~Session() {
-    server_.sessions.erase(this);
-    if (server_.open_gauge) server_.open_gauge->add(-1);
-  }
+  ~Session() { release(); }
 
   void start() { doRead(); }
 
@@ -144,19 +212,61 @@ class Session : public std::enable_shared_from_this<Session> {
     stream_.socket().close(ec);
   }
 
+  /// Closed to make room for a new connection: leaves the counts at once (its handlers finish
+  /// later, when the aborted operations complete).
+  void evict() {
+    release();
+    close();
+  }
+
+  Phase phase() const { return phase_; }
+  std::chrono::steady_clock::time_point since() const { return since_; }
+  const asio::ip::address& peer() const { return peer_; }
+
  private:
+  void release() {
+    if (!counted_) return;
+    counted_ = false;
+    server_.sessions.erase(this);
+    auto it = server_.per_address.find(peer_);
+    if (it != server_.per_address.end() && --it->second == 0) server_.per_address.erase(it);
+    if (server_.open_gauge) server_.open_gauge->add(-1);
+  }
+
+  void enter(Phase p) {
+    phase_ = p;
+    since_ = std::chrono::steady_clock::now();
+  }
+
   std::chrono::milliseconds idle() const {
     return std::chrono::milliseconds(server_.idle_ms.load(std::memory_order_relaxed));
   }
+  std::chrono::milliseconds headerTime() const {
+    const std::int64_t ms = server_.header_ms.load(std::memory_order_relaxed);
+    return ms > 0 ? std::chrono::milliseconds(ms) : idle();
+  }
 
+  // Two deadlines: a connection may wait idle_timeout for the first byte of a request (a new
+  // connection, or keep-alive between requests); from that byte on, the whole request must
+  // arrive within header_timeout. A client that connects and sends nothing, or trickles bytes,
+  // is closed when its deadline passes — and sooner when a new connection needs its slot.
   void doRead() {
     parser_.emplace();
-    parser_->header_limit(static_cast<std::uint32_t>(
-        std::min<std::size_t>(server_.header_bytes.load(), UINT32_MAX)));
-    parser_->body_limit(server_.body_bytes.load());
-    // The deadline covers the whole request header: a client that connects and sends nothing, or
-    // trickles bytes, is closed when it passes.
+    configureParser(*parser_, server_.header_bytes.load(), server_.body_bytes.load());
+    if (buffer_.size() > 0) return readRequest();  // pipelined: the next request has begun
+    enter(Phase::Idle);
     stream_.expires_after(idle());
+    stream_.async_read_some(buffer_.prepare(kFirstRead),
+                            [self = shared_from_this()](error_code ec, std::size_t n) {
+                              self->buffer_.commit(n);
+                              if (ec) return self->onRead(ec);
+                              self->readRequest();
+                            });
+  }
+
+  void readRequest() {
+    enter(Phase::Receiving);
+    stream_.expires_after(headerTime());
     http::async_read(stream_, buffer_, *parser_,
                      [self = shared_from_this()](error_code ec, std::size_t) { self->onRead(ec); });
   }
@@ -168,39 +278,30 @@ class Session : public std::enable_shared_from_this<Session> {
       if (server_.timeouts) server_.timeouts->inc();
       return close();
     }
-    if (ec == http::error::header_limit) {
-      return sendError(431, "request header larger than " +
-                                std::to_string(server_.header_bytes.load()) + " bytes\n");
-    }
-    if (ec == http::error::body_limit) {
-      return sendError(413, "request body larger than " +
-                                std::to_string(server_.body_bytes.load()) + " bytes\n");
-    }
     if (ec == http::error::partial_message) return close();  // peer went away mid-request
-    if (ec && ec.category() == http::make_error_code(http::error::bad_method).category()) {
+    if (const unsigned status = parseErrorStatus(ec); status != 0) {
+      if (status == 431)
+        return sendError(431, "request header larger than " + std::to_string(server_.header_bytes.load()) + " bytes\n");
+      if (status == 413)
+        return sendError(413, "request body larger than " + std::to_string(server_.body_bytes.load()) + " bytes\n");
       return sendError(400, "malformed request: " + ec.message() + "\n");
     }
     if (ec) return close();  // connection reset and other transport errors
+    enter(Phase::Answering);
     dispatch();
   }
 
   void dispatch() {
     auto& req = parser_->get();
     if (server_.upgrade && boost::beast::websocket::is_upgrade(req)) {
-      // The connection now belongs to the upgrade handler (foxglove_server.cpp).
+      // The connection now belongs to the upgrade handler (foxglove_server.cpp); it leaves this
+      // server's connection counts when this session ends right after.
       stream_.expires_never();
       return server_.upgrade->upgrade(stream_.release_socket(), parser_->release(), std::move(buffer_));
     }
-    HttpRequest r;
-    r.method = std::string(req.method_string());
-    r.target = std::string(req.target());
-    const auto q = r.target.find('?');
-    r.path = r.target.substr(0, q);
-    if (q != std::string::npos) r.query = r.target.substr(q + 1);
-    for (const auto& f : req) r.headers.emplace_back(std::string(f.name_string()), std::string(f.value()));
-    r.body = std::move(req.body());
     const bool keep_alive = req.keep_alive();
     const unsigned version = req.version();
+    HttpRequest r = toRequest(req);
 
     HttpResponse out;
     bool head = false;
@@ -293,10 +394,16 @@ class Session : public std::enable_shared_from_this<Session> {
                             });
   }
 
+  static constexpr std::size_t kFirstRead = 4096;
+
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_;
-  std::optional<http::request_parser<http::string_body>> parser_;
+  std::optional<RequestParser> parser_;
   HttpServer::Impl& server_;
+  asio::ip::address peer_;
+  Phase phase_ = Phase::Idle;
+  std::chrono::steady_clock::time_point since_ = std::chrono::steady_clock::now();
+  bool counted_ = true;
   std::array<char, 4096> scratch_{};
   std::size_t drained_ = 0;
 };
@@ -318,15 +425,48 @@ void HttpServer::Impl::onAccept(error_code ec, tcp::socket socket) {
     });
     return;
   }
-  if (sessions.size() >= max_connections.load()) {
+  error_code pe;
+  const asio::ip::address peer = socket.remote_endpoint(pe).address();
+  if (pe) {  // gone before we looked
+    error_code ignored;
+    socket.close(ignored);
+    return doAccept();
+  }
+  if (makeRoom(peer)) {
+    if (accepted) accepted->inc();
+    std::make_shared<Session>(std::move(socket), peer, *this)->start();
+  } else {
     if (rejected) rejected->inc();
     error_code ignored;
     socket.close(ignored);
-  } else {
-    if (accepted) accepted->inc();
-    std::make_shared<Session>(std::move(socket), *this)->start();
   }
   doAccept();
+}
+
+bool HttpServer::Impl::makeRoom(const asio::ip::address& peer) {
+  const std::size_t total_cap = std::max<std::size_t>(max_connections.load(), 1);
+  std::size_t addr_cap = max_per_address.load();
+  if (addr_cap == 0 || addr_cap > total_cap) addr_cap = total_cap;
+  const auto it = per_address.find(peer);
+  const std::size_t from_peer = it == per_address.end() ? 0 : it->second;
+  const bool addr_full = from_peer >= addr_cap;
+  if (!addr_full && sessions.size() < total_cap) return true;
+  // A victim: waiting idle longest first, then receiving (slowest) longest; never one answering.
+  Session* victim = nullptr;
+  for (Session* s : sessions) {
+    if (s->phase() == Session::Phase::Answering) continue;
+    if (addr_full && s->peer() != peer) continue;
+    if (victim == nullptr) {
+      victim = s;
+      continue;
+    }
+    const bool s_idle = s->phase() == Session::Phase::Idle, v_idle = victim->phase() == Session::Phase::Idle;
+    if (s_idle != v_idle ? s_idle : s->since() < victim->since()) victim = s;
+  }
+  if (victim == nullptr) return false;
+  victim->evict();
+  if (evicted) evicted->inc();
+  return sessions.size() < total_cap;
 }
 
 void HttpServer::Impl::closeAll() {
@@ -354,6 +494,8 @@ HttpServer::HttpServer(HttpOptions options, MetricsRegistry* metrics)
                                         "HTTP connections closed at accept (max_connections)");
     impl_->timeouts = &metrics->counter("overstep_http_timeouts_total",
                                         "HTTP connections closed for not sending a request in time");
+    impl_->evicted = &metrics->counter("overstep_http_connections_evicted_total",
+                                       "Waiting HTTP connections (idle or slow) closed to make room for a new one");
   }
 }
 
@@ -420,7 +562,9 @@ void HttpServer::setLimits(const HttpLimits& l) {
   impl_->header_bytes = l.header_bytes;
   impl_->body_bytes = l.body_bytes;
   impl_->max_connections = l.max_connections;
+  impl_->max_per_address = l.max_connections_per_address;
   impl_->idle_ms = l.idle_timeout.count();
+  impl_->header_ms = l.header_timeout.count();
   impl_->options.limits = l;  // informational copy (limits())
 }
 
@@ -429,7 +573,9 @@ HttpLimits HttpServer::limits() const {
   l.header_bytes = impl_->header_bytes;
   l.body_bytes = impl_->body_bytes;
   l.max_connections = impl_->max_connections;
+  l.max_connections_per_address = impl_->max_per_address;
   l.idle_timeout = std::chrono::milliseconds(impl_->idle_ms.load());
+  l.header_timeout = std::chrono::milliseconds(impl_->header_ms.load());
   return l;
 }
 

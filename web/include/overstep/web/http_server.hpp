@@ -4,10 +4,19 @@
 // Routes are exact paths with their allowed methods; a GET route answers HEAD as well. The server
 // answers on its own: 400 to a malformed request, 431 to a request header larger than
 // limits.header_bytes, 413 to a body larger than limits.body_bytes, 404 to an unknown path, 405 (with
-// Allow) to a method the route does not take, 500 when a handler throws. A connection that does not
-// deliver a complete request header within limits.idle_timeout (also the keep-alive idle time) is
-// closed; connections beyond limits.max_connections are closed at accept. Every response is counted
+// Allow) to a method the route does not take, 500 when a handler throws. Every response is counted
 // in `overstep_http_requests_total{code}` of the registry given to the constructor.
+//
+// Hostile or broken clients cannot lock the server out (a liveness probe must always get in):
+//  - deadlines: a connection may wait limits.idle_timeout for the first byte of a request (new
+//    connections and keep-alive alike); from that byte on the whole request must arrive within
+//    limits.header_timeout. Connections that miss them are closed (overstep_http_timeouts_total);
+//  - capacity is kept for clients that make progress: at limits.max_connections open connections
+//    (or limits.max_connections_per_address from one peer address), a new connection takes the
+//    slot of the waiting connection — idle first, then the one receiving its request for the
+//    longest — which is closed (overstep_http_connections_evicted_total). Connections that are
+//    being answered are never evicted; only when every candidate is answering is the new one
+//    closed at accept (overstep_http_connections_rejected_total).
 //
 // Handlers run on the server thread: keep them short (render a snapshot, never wait on a stage).
 // A WebSocket upgrade request is handed to the UpgradeHandler, if one is set (upgrade.hpp).
@@ -29,8 +38,10 @@ class UpgradeHandler;
 struct HttpLimits {
   std::size_t header_bytes = 16 * 1024;  ///< request line + header fields
   std::size_t body_bytes = 64 * 1024;
-  std::chrono::milliseconds idle_timeout{5000};
+  std::chrono::milliseconds idle_timeout{5000};   ///< wait for a request's first byte
+  std::chrono::milliseconds header_timeout{2000}; ///< first byte -> complete request (0: idle_timeout)
   std::size_t max_connections = 64;
+  std::size_t max_connections_per_address = 32;  ///< 0: max_connections
 };
 
 struct HttpOptions {
@@ -61,6 +72,13 @@ struct HttpResponse {
 };
 
 using HttpHandler = std::function<HttpResponse(const HttpRequest&)>;
+
+/// Parses one HTTP/1.x request from `bytes` with the parser and limits a connection uses.
+/// Returns 0 and fills `out` for a complete request; 1 when more bytes are needed; otherwise
+/// the status the server answers (400 malformed, 413 body too large, 431 header too large).
+/// `consumed` (optional) receives the bytes used. For fuzzing and tests.
+unsigned parseRequest(std::string_view bytes, const HttpLimits& limits, HttpRequest& out,
+                      std::size_t* consumed = nullptr);
 
 /// Start-up failures: bad address, port in use, permission denied.
 class HttpError : public std::runtime_error {
