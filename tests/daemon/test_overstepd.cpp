@@ -300,7 +300,8 @@ TEST(Overstepd, ShippedConfigurationStartsAndServes) {
     EXPECT_NE(r.body.find("not found"), std::string::npos) << r.body;
   }
   d.signal(SIGTERM);
-  const auto code = d.wait(Millis(2000));
+  // The shipped configuration walks: a leg in progress is finished first (walking.stop_timeout).
+  const auto code = d.wait(Millis(25000));
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 0) << d.err();
 }
