@@ -37,3 +37,16 @@ overstep_fuzzer(fuzz_obj
   SOURCES fuzz_obj.cpp ${_scene_srcs}
   INCLUDES ${PROJECT_SOURCE_DIR}/model/include ${PROJECT_SOURCE_DIR}/sim/include
   LIBS Eigen3::Eigen yaml-cpp)
+
+
+# UDP datagrams of the hardware link (control/UDP_PROTOCOL.md).
+overstep_fuzzer(fuzz_udp
+  SOURCES fuzz_udp.cpp ${PROJECT_SOURCE_DIR}/control/src/udp_protocol.cpp
+  INCLUDES ${PROJECT_SOURCE_DIR}/control/include
+  LIBS Eigen3::Eigen)
+
+# HTTP requests through the server's own parser and limits (web/src/http_server.cpp).
+overstep_fuzzer(fuzz_http
+  SOURCES fuzz_http.cpp ${PROJECT_SOURCE_DIR}/web/src/http_server.cpp ${PROJECT_SOURCE_DIR}/web/src/metrics.cpp
+  INCLUDES ${PROJECT_SOURCE_DIR}/web/include
+  LIBS Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
