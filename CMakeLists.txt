@@ -18,6 +18,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(OVERSTEP_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(OVERSTEP_SANITIZE_THREAD "Build with ThreadSanitizer (scripts/tsan)" OFF)
 # Which modules to build. The sanitizer tree builds a subset to stay inside the CI budget.
 set(OVERSTEP_MODULES "model;control;sim;perception;planning;runtime;viz;web;daemon" CACHE STRING "Modules to build")
 option(OVERSTEP_BUILD_TESTS "Build the GoogleTest suites" ON)
@@ -34,6 +35,13 @@ if(OVERSTEP_SANITIZE)
   # once the sanitizers' instrumentation changes inlining; the release tree keeps the warning.
   add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(OVERSTEP_SANITIZED=1)
+endif()
+if(OVERSTEP_SANITIZE_THREAD)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
+  add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-tsan>)  # GCC: atomic_thread_fence is not modelled
+  add_link_options(-fsanitize=thread)
   add_compile_definitions(OVERSTEP_SANITIZED=1)
 endif()
 
@@ -61,7 +69,7 @@ if(OVERSTEP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
-if(OVERSTEP_BUILD_BENCH AND NOT OVERSTEP_SANITIZE)
+if(OVERSTEP_BUILD_BENCH AND NOT OVERSTEP_SANITIZE AND NOT OVERSTEP_SANITIZE_THREAD)
   add_subdirectory(bench)
 endif()
 
