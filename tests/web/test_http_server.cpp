@@ -234,27 +234,30 @@ TEST_F(HttpServerTest, AtTheLimitTheLongestIdleConnectionYields) {
   EXPECT_EQ(metrics_.counter("overstep_http_connections_rejected_total", "").value(), 0u);
 }
 
-// An idle connection yields before one that has started its request; among clients that trickle
-// their header, the one that started first yields first.
-TEST_F(HttpServerTest, IdleConnectionsYieldBeforeSlowOnes) {
+// Waiting connections yield in the order they began to wait, whether idle or trickling a header:
+// first the idle one, then the slow one; the probes that made room are served.
+TEST_F(HttpServerTest, WaitingConnectionsYieldLongestWaitingFirst) {
   HttpLimits l;
   l.max_connections = 2;
   l.idle_timeout = Millis(60000);
   l.header_timeout = Millis(60000);
   startWith(l);
+  t::Socket idle = t::connectLocal(port_);
+  std::this_thread::sleep_for(Millis(50));
   t::Socket slow = t::connectLocal(port_);
   ASSERT_TRUE(t::sendAll(slow, "GET /hello HTTP/1.1\r\nHo"));
   std::this_thread::sleep_for(Millis(50));
-  t::Socket idle = t::connectLocal(port_);
-  std::this_thread::sleep_for(Millis(50));
-  t::Socket probe = t::connectLocal(port_);
-  EXPECT_TRUE(served(probe));
+  t::Socket probe1 = t::connectLocal(port_);
+  EXPECT_TRUE(served(probe1));
   EXPECT_TRUE(closedByServer(idle));
   // The slow one is still open: it may finish its request.
-  ASSERT_TRUE(t::sendAll(slow, "st: x\r\n\r\n"));
-  const auto r = t::parseReply(t::readUntil(slow, Millis(3000), t::completeReply).data);
-  ASSERT_TRUE(r);
-  EXPECT_EQ(r->status, 200);
+  ASSERT_TRUE(t::sendAll(slow, "st: x\r\n"));
+  std::this_thread::sleep_for(Millis(50));
+  // probe1 is idle again since its answer, later than slow began its request: slow yields next.
+  t::Socket probe2 = t::connectLocal(port_);
+  EXPECT_TRUE(served(probe2));
+  EXPECT_TRUE(closedByServer(slow));
+  EXPECT_TRUE(served(probe1));
 }
 
 // Connections being answered are never evicted; when every connection is, the new one is closed at

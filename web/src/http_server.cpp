@@ -181,9 +181,9 @@ struct HttpServer::Impl {
 
   void doAccept();
   void onAccept(error_code ec, tcp::socket socket);
-  /// Makes room for a new connection from `peer`: closes the waiting connection (idle, or still
-  /// sending its request) that has waited longest, among that address's when it is the address
-  /// cap that is reached. False when every candidate is busy answering a request.
+  /// Makes room for a new connection from `peer`: closes the connection that has waited longest
+  /// (idle, or still sending its request), among that address's when it is the address cap that
+  /// is reached. False when every candidate is being answered.
   bool makeRoom(const asio::ip::address& peer);
   void closeAll();
 };
@@ -451,17 +451,14 @@ bool HttpServer::Impl::makeRoom(const asio::ip::address& peer) {
   const std::size_t from_peer = it == per_address.end() ? 0 : it->second;
   const bool addr_full = from_peer >= addr_cap;
   if (!addr_full && sessions.size() < total_cap) return true;
-  // A victim: waiting idle longest first, then receiving (slowest) longest; never one answering.
+  // A victim: the connection that has waited longest — idle since its accept or its last answer,
+  // or receiving since its request began (a slow client) — never one being answered. A client
+  // that has just connected has waited least, so a crowd cannot push a new probe out.
   Session* victim = nullptr;
   for (Session* s : sessions) {
     if (s->phase() == Session::Phase::Answering) continue;
     if (addr_full && s->peer() != peer) continue;
-    if (victim == nullptr) {
-      victim = s;
-      continue;
-    }
-    const bool s_idle = s->phase() == Session::Phase::Idle, v_idle = victim->phase() == Session::Phase::Idle;
-    if (s_idle != v_idle ? s_idle : s->since() < victim->since()) victim = s;
+    if (victim == nullptr || s->since() < victim->since()) victim = s;
   }
   if (victim == nullptr) return false;
   victim->evict();

@@ -13,10 +13,12 @@
 //    limits.header_timeout. Connections that miss them are closed (overstep_http_timeouts_total);
 //  - capacity is kept for clients that make progress: at limits.max_connections open connections
 //    (or limits.max_connections_per_address from one peer address), a new connection takes the
-//    slot of the waiting connection — idle first, then the one receiving its request for the
-//    longest — which is closed (overstep_http_connections_evicted_total). Connections that are
-//    being answered are never evicted; only when every candidate is answering is the new one
-//    closed at accept (overstep_http_connections_rejected_total).
+//    slot of the connection that has waited longest — idle since its accept or its last answer,
+//    or receiving since its request began — which is closed
+//    (overstep_http_connections_evicted_total). A client that has just connected has waited
+//    least, so no crowd can push a fresh probe out. Connections being answered are never
+//    evicted; only when every candidate is answering is the new one closed at accept
+//    (overstep_http_connections_rejected_total).
 //
 // Handlers run on the server thread: keep them short (render a snapshot, never wait on a stage).
 // A WebSocket upgrade request is handed to the UpgradeHandler, if one is set (upgrade.hpp).
