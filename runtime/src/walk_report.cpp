@@ -114,7 +114,10 @@ void WalkRecorder::executedZmp(const WalkingPattern& pattern, std::vector<double
   margin.assign(metrics_.size(), INFINITY);
   for (Eigen::Index i = 1; i + 1 < n_; i += 5) {
     const double t = times_[static_cast<std::size_t>(i)];
-    const Eigen::VectorXd a = (V_.col(i + 1) - V_.col(i - 1)) / 2e-3;
+    // (the samples' own times: after an overrun's catch-up a step may be longer than 1 ms)
+    const double span = times_[static_cast<std::size_t>(i + 1)] - times_[static_cast<std::size_t>(i - 1)];
+    if (!(span > 0.0)) continue;
+    const Eigen::VectorXd a = (V_.col(i + 1) - V_.col(i - 1)) / span;
     const model::Wrench w = model::contactWrench(m, data, Q_.col(i), V_.col(i), a);
     planning::PatternSample s;
     pattern.evaluate(t, s);
