@@ -93,6 +93,12 @@ class PerceptionStage final : public Stage {
     rewinds_ = &m.counter("overstep_perception_rewinds_total", "Times the recording restarted");
     obstacles_ = &m.gauge("overstep_perception_obstacles", "Obstacles in the latest snapshot");
     surfaces_ = &m.gauge("overstep_perception_surfaces", "Step surfaces in the latest snapshot");
+    confirmations_ = &m.gauge("overstep_perception_confirmations",
+                              "Obstacles confirmed (published) since the pipeline started");
+    confirm_mean_ = &m.gauge("overstep_perception_confirmation_latency_mean_seconds",
+                             "Mean time from an obstacle's first detection to its publication");
+    confirm_max_ = &m.gauge("overstep_perception_confirmation_latency_max_seconds",
+                            "Longest time from an obstacle's first detection to its publication");
     processing_ = &m.histogram("overstep_perception_frame_seconds",
                                "Pipeline time per frame (frame to world snapshot)",
                                web::exponentialBuckets(0.001, 1.6, 14));
@@ -159,6 +165,10 @@ class PerceptionStage final : public Stage {
         obstacles_->set(static_cast<double>(snap->obstacles.size()));
         surfaces_->set(static_cast<double>(snap->surfaces.size()));
         processing_->observe(snap->timing.total / 1000.0);
+        confirmations_->set(static_cast<double>(snap->confirmations));
+        if (snap->confirmations)
+          confirm_mean_->set(snap->confirmation_latency_sum_s / static_cast<double>(snap->confirmations));
+        confirm_max_->set(snap->confirmation_latency_max_s);
       }
       next += period_;
       const auto now = Clock::now();
@@ -182,6 +192,7 @@ class PerceptionStage final : public Stage {
   bool loop_ = true;
   web::Counter *frames_ = nullptr, *skipped_ = nullptr, *snapshots_ = nullptr, *rewinds_ = nullptr;
   web::Gauge *obstacles_ = nullptr, *surfaces_ = nullptr;
+  web::Gauge *confirmations_ = nullptr, *confirm_mean_ = nullptr, *confirm_max_ = nullptr;
   web::Histogram* processing_ = nullptr;
 };
 

@@ -7,8 +7,8 @@ namespace overstep::perception {
 
 ObstacleExtractor::ObstacleExtractor(ObstacleParams p) : p_(p) {}
 
-double ObstacleExtractor::cutHeight(double z, double cos_ray) const {
-  return std::clamp(p_.noise_sigmas * p_.noise.sigma(z) * cos_ray, p_.min_keep_height, p_.keep_height);
+double ObstacleExtractor::cutHeight(double z, double cos_ray, double fx) const {
+  return std::max(p_.noise_sigmas * p_.noise.sigma(z, fx) * cos_ray, p_.min_keep_height);
 }
 
 int ObstacleExtractor::support(const std::vector<SurfaceRegion>& s, const Eigen::Vector3d& x, double& height,
@@ -58,24 +58,42 @@ void ObstacleExtractor::compute(const OrganizedCloud& c, const std::vector<Surfa
     const double m = std::max(p_.support_margin, p_.riser_margin);
     boxes_.emplace_back(b[0] - m, b[1] - m, b[2] + m, b[3] + m);
   }
-  // A surface can only hold obstacle points when some other surface lies below it.
+  const double fx = static_cast<double>(c.fx) * c.stride;
+  const Eigen::Vector3d cam = c.origin.cast<double>(), axis = c.R.col(2).cast<double>();
+  // A surface can only hold obstacle points when some other surface lies below it by more than
+  // the noise at that surface's distance (a far floor patch fitted a little higher is floor).
   std::vector<char> raised(surfaces.size(), 0);
-  for (std::size_t a = 0; a < surfaces.size(); ++a)
+  for (std::size_t a = 0; a < surfaces.size(); ++a) {
+    const Eigen::Vector3d& ca = surfaces[a].centroid;
+    const double z = std::max(0.0, (ca - cam).dot(axis));
+    const double cut = cutHeight(z, std::fabs((ca - cam).normalized().dot(surfaces[a].normal)), fx);
     for (std::size_t b = 0; b < surfaces.size(); ++b)
-      if (a != b && surfaces[b].heightAt(surfaces[a].centroid.x(), surfaces[a].centroid.y()) <
-                        surfaces[a].centroid.z() - p_.min_keep_height)
-        raised[a] = 1;
+      if (a != b && surfaces[b].heightAt(ca.x(), ca.y()) < ca.z() - cut) raised[a] = 1;
+  }
   for (std::size_t i = 0; i < n; ++i) {
     if (!c.valid(i)) continue;
     const int own = surface_labels[i];
     if (own >= 0 && !raised[static_cast<std::size_t>(own)]) continue;
     const Eigen::Vector3d x = c.points[i].cast<double>();
+    const Eigen::Vector3d ray_i = (x - cam).normalized();
+    // On a surface that holds no obstacle points (the floor), within the noise at this range and
+    // incidence: floor, whatever a tilted or higher surface nearby says (a far floor point just
+    // below the floor plane is noise, not an obstacle on the next surface).
+    bool on_floor = false;
+    for (std::size_t k = 0; k < surfaces.size() && !on_floor; ++k) {
+      if (raised[k]) continue;
+      const Eigen::Vector4d& b = boxes_[k];
+      if (x.x() < b[0] || x.x() > b[2] || x.y() < b[1] || x.y() > b[3]) continue;
+      const double d = surfaces[k].signedDistance(x);
+      if (std::fabs(d) > cutHeight(c.depth[i], std::fabs(ray_i.dot(surfaces[k].normal)), fx)) continue;
+      on_floor = surfaces[k].outsideDistance(x.x(), x.y()) <= p_.support_margin;
+    }
+    if (on_floor) continue;
     double h = 0;
     const int sup = support(surfaces, x, h, own);
     if (sup < 0 && !surfaces.empty()) continue;  // below every surface: noise or a hole
     if (sup >= 0) {
-      const Eigen::Vector3d ray = (x - c.origin.cast<double>()).normalized();
-      const double cut = cutHeight(c.depth[i], std::fabs(ray.dot(surfaces[static_cast<std::size_t>(sup)].normal)));
+      const double cut = cutHeight(c.depth[i], std::fabs(ray_i.dot(surfaces[static_cast<std::size_t>(sup)].normal)), fx);
       if (h < cut || h > p_.max_height) continue;
       // Risers: the front faces of higher surfaces (platform sides, stair risers) belong to them.
       bool riser = false;
@@ -175,7 +193,7 @@ void ObstacleExtractor::collectPoints(const RgbdFrame& f, const OrganizedCloud& 
         if (sup) {
           const Eigen::Vector3d x = w.cast<double>();
           const Eigen::Vector3d ray = (x - c.origin.cast<double>()).normalized();
-          const double cut = cutHeight(z, std::fabs(ray.dot(sup->normal)));
+          const double cut = cutHeight(z, std::fabs(ray.dot(sup->normal)), k.fx);
           if (sup->signedDistance(x) < cut) continue;
         }
         pts.push_back(w);

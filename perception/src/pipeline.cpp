@@ -130,9 +130,15 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
     info.seen_now = t.seen_now;
     info.map_confirmed = t.map_confirmed;
     info.last_seen_ns = t.last_seen_ns;
+    info.first_seen_ns = t.first_seen_ns;
+    info.confirmed_ns = t.confirmed_ns;
     info.support_surface = t.support_surface;
     out.obstacle_info.push_back(info);
   }
+  const ConfirmationStats& cs = obstacle_tracker_.confirmation();
+  out.confirmations = cs.confirmed;
+  out.confirmation_latency_sum_s = cs.latency_sum_s;
+  out.confirmation_latency_max_s = cs.latency_max_s;
   out.surfaces.clear();
   for (const auto& t : surface_tracker_.tracks())
     if (surface_tracker_.confirmed(t)) out.surfaces.push_back(t.surface);

@@ -44,13 +44,15 @@ std::vector<Section> table(PipelineParams& p) {
         {"min_points", &s.min_points}, {"min_area", &s.min_area}, {"merge_angle_deg", &s.merge_angle_deg},
         {"merge_offset", &s.merge_offset}, {"merge_gap", &s.merge_gap},
         {"simplify_tolerance", &s.simplify_tolerance}, {"noise_a", &s.noise.a}, {"noise_b", &s.noise.b},
-        {"noise_z0", &s.noise.z0}}},
+        {"noise_z0", &s.noise.z0},
+        {"noise_disparity_step", &s.noise.disparity_step}, {"noise_baseline", &s.noise.baseline}}},
       {"obstacles",
-       {{"keep_height", &o.keep_height}, {"min_keep_height", &o.min_keep_height}, {"noise_sigmas", &o.noise_sigmas},
+       {{"min_keep_height", &o.min_keep_height}, {"noise_sigmas", &o.noise_sigmas},
         {"max_height", &o.max_height}, {"support_margin", &o.support_margin}, {"riser_margin", &o.riser_margin},
         {"cluster_distance", &o.cluster_distance}, {"neighbourhood", &o.neighbourhood},
         {"min_points", &o.min_points}, {"max_points", &o.max_points}, {"noise_a", &o.noise.a},
-        {"noise_b", &o.noise.b}, {"noise_z0", &o.noise.z0}}},
+        {"noise_b", &o.noise.b}, {"noise_z0", &o.noise.z0},
+        {"noise_disparity_step", &o.noise.disparity_step}, {"noise_baseline", &o.noise.baseline}}},
       {"fit",
        {{"margin", &f.margin}, {"split_ratio", &f.split_ratio}, {"split_fill", &f.split_fill}, {"split_gain", &f.split_gain},
         {"max_depth", &f.max_depth}, {"min_split_extent", &f.min_split_extent},
@@ -101,8 +103,9 @@ void validate(const PipelineParams& p, const std::string& name, const YAML::Node
       "must be greater than min_range >= 0");
   chk(p.surfaces.max_tilt_deg > 0 && p.surfaces.max_tilt_deg < 90, "surfaces.max_tilt_deg", "must be in (0, 90)");
   chk(p.surfaces.max_plane_distance > 0, "surfaces.max_plane_distance", "must be > 0");
-  chk(p.obstacles.keep_height >= p.obstacles.min_keep_height && p.obstacles.min_keep_height >= 0,
-      "obstacles.keep_height", "must be >= min_keep_height >= 0");
+  chk(p.obstacles.min_keep_height >= 0, "obstacles.min_keep_height", "must be >= 0");
+  chk(p.obstacles.noise.disparity_step >= 0 && p.obstacles.noise.baseline > 0, "obstacles.noise_baseline",
+      "must be > 0 (and noise_disparity_step >= 0)");
   chk(p.obstacles.cluster_distance > 0, "obstacles.cluster_distance", "must be > 0");
   chk(p.obstacles.min_points >= 1, "obstacles.min_points", "must be >= 1");
   chk(p.fit.margin >= 0, "fit.margin", "must be >= 0");

@@ -63,7 +63,7 @@ SurfaceSegmenter::SurfaceSegmenter(SurfaceParams p) : p_(p) {}
 double SurfaceSegmenter::band(const OrganizedCloud& c, std::size_t i, const Eigen::Vector3d& n) const {
   const Eigen::Vector3f ray = (c.points[i] - c.origin).normalized();
   const double along = std::fabs(ray.cast<double>().dot(n));
-  const double b = std::max(p_.min_plane_distance, p_.noise_sigmas * p_.noise.sigma(c.depth[i]) * along);
+  const double b = std::max(p_.min_plane_distance, p_.noise_sigmas * p_.noise.sigma(c.depth[i], static_cast<double>(c.fx) * c.stride) * along);
   return std::min(b, p_.max_plane_distance);
 }
 

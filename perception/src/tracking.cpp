@@ -38,6 +38,17 @@ bool ObstacleTracker::lookedAt(const ObstacleTrack& t, const OrganizedCloud& c) 
   return votes > 0 && 2 * looked > votes;
 }
 
+void ObstacleTracker::confirm(ObstacleTrack& t, std::int64_t stamp) {
+  if (t.confirmed) return;
+  t.confirmed = true;
+  t.confirmed_ns = stamp;
+  const double lat = 1e-9 * static_cast<double>(stamp - t.first_seen_ns);
+  ++confirmation_.confirmed;
+  confirmation_.latency_sum_s += lat;
+  confirmation_.latency_max_s = std::max(confirmation_.latency_max_s, lat);
+  confirmation_.latency_last_s = lat;
+}
+
 void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, const OrganizedCloud* view,
                              const std::vector<std::uint32_t>& support_ids) {
   std::vector<std::tuple<double, std::size_t, std::size_t>> pairs;
@@ -63,7 +74,7 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     tr.misses = 0;
     tr.seen_now = true;
     tr.last_seen_ns = stamp;
-    if (static_cast<int>(tr.hits) >= p_.confirm_hits) tr.confirmed = true;
+    if (static_cast<int>(tr.hits) >= p_.confirm_hits) confirm(tr, stamp);
     tr.support_surface = dets[d].support >= 0 && static_cast<std::size_t>(dets[d].support) < support_ids.size()
                              ? static_cast<std::int32_t>(support_ids[static_cast<std::size_t>(dets[d].support)])
                              : -1;
@@ -84,7 +95,7 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     tr.hits = 1;
     tr.seen_now = true;
     tr.first_seen_ns = tr.last_seen_ns = stamp;
-    tr.confirmed = p_.confirm_hits <= 1;
+    if (p_.confirm_hits <= 1) confirm(tr, stamp);
     tr.support_surface = dets[d].support >= 0 && static_cast<std::size_t>(dets[d].support) < support_ids.size()
                              ? static_cast<std::int32_t>(support_ids[static_cast<std::size_t>(dets[d].support)])
                              : -1;

@@ -26,6 +26,34 @@ double heightAt(const model::StepSurface& s, double x, double y) {
 }
 }  // namespace
 
+double ObjectStats::volumeSpread() const {
+  if (volume_ratios.size() < 2) return 0.0;
+  std::vector<double> v = volume_ratios;
+  std::sort(v.begin(), v.end());
+  const double med = v[v.size() / 2];
+  return med > 0 ? (v.back() - v.front()) / med : 0.0;
+}
+
+double AccuracyReport::enclosureAfterConfirmation() const {
+  std::uint64_t p = 0, e = 0;
+  for (const auto& o : objects) { p += o.points_after; e += o.enclosed_after; }
+  return p ? static_cast<double>(e) / static_cast<double>(p) : 1.0;
+}
+
+double AccuracyReport::detectionAfterConfirmation() const {
+  int r = 0, d = 0;
+  for (const auto& o : objects) { r += o.required_after; d += o.detected_after; }
+  return r ? static_cast<double>(d) / r : 1.0;
+}
+
+std::vector<double> AccuracyReport::latencies() const {
+  std::vector<double> v;
+  for (const auto& o : objects)
+    if (o.latencyS() >= 0) v.push_back(o.latencyS());
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
 double AccuracyReport::volumeRatio(const std::string& kind) const {
   auto it = volume_ratio_by_kind.find(kind);
   return it == volume_ratio_by_kind.end() || it->second.second == 0 ? 0.0 : it->second.first / it->second.second;
@@ -46,6 +74,31 @@ std::string AccuracyReport::summary(const std::string& label) const {
                 label.c_str(), 1e3 * max_height_error, 1e3 * mean_height_error, max_normal_error_deg,
                 surface_samples, iou_samples ? min_iou : 0.0, mean_iou, iou_samples);
   os << buf;
+  {
+    std::uint64_t pb = 0, eb = 0, pa = 0, ea = 0;
+    int never = 0, in_view = 0;
+    for (const auto& o : objects) {
+      pb += o.points_before; eb += o.enclosed_before; pa += o.points_after; ea += o.enclosed_after;
+      if (o.first_in_view_ns >= 0) { ++in_view; if (!o.confirmed()) ++never; }
+    }
+    const std::vector<double> lat = latencies();
+    std::snprintf(buf, sizeof buf,
+                  "%s: after confirmation: detected %.1f %%, points enclosed %.2f %% of %llu | before: enclosed %.2f %% "
+                  "of %llu | latency first view -> published: median %.0f ms, max %.0f ms (%zu objects; %d of %d in "
+                  "view never published) | phantom frames %.1f per 100\n",
+                  label.c_str(), 100 * detectionAfterConfirmation(), 100 * (pa ? double(ea) / double(pa) : 1.0),
+                  static_cast<unsigned long long>(pa), 100 * (pb ? double(eb) / double(pb) : 1.0),
+                  static_cast<unsigned long long>(pb), lat.empty() ? 0.0 : 1e3 * lat[lat.size() / 2],
+                  lat.empty() ? 0.0 : 1e3 * lat.back(), lat.size(), never, in_view, phantomFramesPer100());
+    os << buf;
+  }
+  os << label << ": SSV volume spread (max-min)/median per object:";
+  for (const auto& o : objects)
+    if (o.volume_ratios.size() >= 2) {
+      std::snprintf(buf, sizeof buf, " %s %.0f%%", o.name.c_str(), 100 * o.volumeSpread());
+      os << buf;
+    }
+  os << "\n";
   os << label << ": SSV/true volume by kind:";
   for (const auto& [k, v] : volume_ratio_by_kind)
     if (v.second) {
@@ -80,7 +133,7 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
   std::vector<model::Ssv> all;
   for (const auto& o : obstacles) all.insert(all.end(), o.parts.begin(), o.parts.end());
   // Observed points per object, and which obstacle encloses each.
-  std::vector<int> observed(nobj, 0), covered(nobj, 0);
+  std::vector<int> observed(nobj, 0), covered(nobj, 0), seen(nobj, 0);
   std::vector<double> nearest(nobj, 1e300);
   std::vector<std::map<std::uint32_t, int>> votes(nobj);
   const double floor_z = scene_.floor.z;
@@ -99,6 +152,7 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
         if (!scene_.insideObject(i, x, tol)) continue;
         const double d = (x - cam).norm();
         nearest[i] = std::min(nearest[i], d);
+        if (d <= p_.view_range) ++seen[i];
         if (d > p_.max_distance) break;
         ++observed[i];
         ++report_.points;
@@ -111,6 +165,9 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
           }
         }
         if (in) { ++report_.enclosed; ++covered[i]; }
+        ObjectStats& os = report_.objects[i];
+        if (os.confirmed()) { ++os.points_after; os.enclosed_after += in; }
+        else { ++os.points_before; os.enclosed_before += in; }
         break;
       }
     }
@@ -126,10 +183,22 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
       for (const auto& [oid, n] : votes[i])
         if (n > best) { best = n; id = oid; }
     }
+    // In view: enough of it observed within the pipeline's range (the latency counts from here).
+    if (height >= p_.min_height && seen[i] >= p_.min_observed && st.first_in_view_ns < 0) st.first_in_view_ns = f.stamp_ns;
+    if (detected && !st.confirmed()) {
+      if (st.first_in_view_ns < 0) st.first_in_view_ns = f.stamp_ns;  // seen (not required) and detected
+      st.first_detected_ns = f.stamp_ns;
+      // This frame's points counted as "before"; they belong after (the object is published).
+      st.points_after += static_cast<std::uint64_t>(observed[i]);
+      st.enclosed_after += static_cast<std::uint64_t>(covered[i]);
+      st.points_before -= static_cast<std::uint64_t>(observed[i]);
+      st.enclosed_before -= static_cast<std::uint64_t>(covered[i]);
+    }
     if (required) {
       ++st.frames_required;
       ++report_.required;
       if (detected) { ++st.frames_detected; ++report_.detected; }
+      if (st.confirmed()) { ++st.required_after; st.detected_after += detected; }
     }
     if (detected) {
       if (st.last_detected) {
@@ -142,6 +211,7 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
           double vol = 0;
           for (const auto& part : o.parts) vol += ssvVolume(part);
           st.volume_ratio_sum += vol / st.true_volume;
+          st.volume_ratios.push_back(vol / st.true_volume);
           ++st.volume_samples;
           auto& kv = report_.volume_ratio_by_kind[toString(st.kind)];
           kv.first += vol / st.true_volume;
@@ -152,6 +222,7 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
     st.last_id = id;
   }
   // Phantoms: obstacles not near any object.
+  const int phantoms_before = report_.phantoms;
   for (const auto& o : obstacles) {
     bool near = false;
     for (const auto& part : o.parts) {
@@ -160,8 +231,25 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
           if (scene_.insideObject(i, part.p[static_cast<std::size_t>(q)], part.radius + p_.phantom_tolerance)) near = true;
       if (near) break;
     }
-    if (!near) ++report_.phantoms;
+    if (!near) {
+      ++report_.phantoms;
+      if (report_.phantom_list.size() < 200) {
+        PhantomInfo ph;
+        ph.frame = report_.frames - 1;
+        ph.id = o.id;
+        ph.lo = Eigen::Vector3d::Constant(1e300);
+        ph.hi = Eigen::Vector3d::Constant(-1e300);
+        for (const auto& part : o.parts)
+          for (int q = 0; q < part.pointCount(); ++q) {
+            ph.lo = ph.lo.cwiseMin(part.p[static_cast<std::size_t>(q)] - Eigen::Vector3d::Constant(part.radius));
+            ph.hi = ph.hi.cwiseMax(part.p[static_cast<std::size_t>(q)] + Eigen::Vector3d::Constant(part.radius));
+          }
+        ph.distance = (0.5 * (ph.lo + ph.hi) - cam).norm();
+        report_.phantom_list.push_back(ph);
+      }
+    }
   }
+  if (report_.phantoms > phantoms_before) ++report_.phantom_frames;
   // Surfaces.
   for (const auto& ts : true_surfaces_) {
     const std::vector<Eigen::Vector2d> tp = xy(ts.polygon);

@@ -357,11 +357,15 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   const auto end = t::SteadyClock::now() + 20s;
   do {
     m = t::parseExposition(t::get(port, "/metrics").body);
-    if (m.value("overstep_perception_snapshots_total") >= 1) break;
+    if (m.value("overstep_perception_snapshots_total") >= 1 && m.value("overstep_perception_confirmations") >= 1) break;
     std::this_thread::sleep_for(20ms);
   } while (t::SteadyClock::now() < end);
   ASSERT_TRUE(m.errors.empty()) << m.errors.front();
   EXPECT_GE(m.value("overstep_perception_snapshots_total"), 1);
+  // Obstacles of the recording get published, with their latency from first detection.
+  EXPECT_GE(m.value("overstep_perception_confirmations"), 1);
+  EXPECT_GT(m.value("overstep_perception_confirmation_latency_max_seconds"), 0.0);
+  EXPECT_LT(m.value("overstep_perception_confirmation_latency_max_seconds"), 1.0);
   EXPECT_GE(m.value("overstep_perception_frames_total"), 1);
   EXPECT_GE(m.value("overstep_perception_frame_seconds_count"), 1);
   d.signal(SIGTERM);

@@ -25,6 +25,8 @@ struct ObstacleInfo {
   bool seen_now = false;           ///< detected in this snapshot's frame
   bool map_confirmed = false;      ///< the OctoMap holds occupied voxels inside it
   std::int64_t last_seen_ns = 0;
+  std::int64_t first_seen_ns = 0;  ///< capture time of its first detection
+  std::int64_t confirmed_ns = 0;   ///< capture time of the frame that published it first
   std::int32_t support_surface = -1;  ///< id of the surface it stands on, -1 = none
 };
 
@@ -39,6 +41,11 @@ struct WorldSnapshot {
   std::vector<ObstacleInfo> obstacle_info;  ///< parallel to obstacles
   std::vector<StepSurface> surfaces; ///< step surfaces with stable ids (floor included)
   StageTiming timing;
+  /// Since the pipeline started: obstacles confirmed, and their latency from first detection
+  /// to publication (capture-time difference; seconds). Cumulative, so a reader that skips
+  /// snapshots loses nothing.
+  std::uint64_t confirmations = 0;
+  double confirmation_latency_sum_s = 0, confirmation_latency_max_s = 0;
 };
 
 using WorldSnapshotPtr = std::shared_ptr<const WorldSnapshot>;

@@ -3,6 +3,7 @@
 // decimated), then normals from grid neighbours. No kd-tree: the image grid is the neighbourhood.
 #include <Eigen/Core>
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -10,12 +11,24 @@
 
 namespace overstep::perception {
 
-/// Axial depth noise of a Kinect/Xtion-class camera: sigma(z) = a + b (z - z0)^2 (Nguyen 2012).
+/// Depth noise of a Kinect/Xtion-class camera along the ray: the axial noise
+/// sigma(z) = a + b (z - z0)^2 (Nguyen 2012) and the disparity quantisation of a structured-light
+/// camera (steps of disparity_step px, i.e. z^2 step / (fx baseline) in depth for an Xtion: 2.9 mm at
+/// 1 m, 4.7 cm at 4 m), taken as uniform (sigma step/sqrt(12)).
 struct DepthNoiseModel {
   double a = 0.0012;  ///< m
   double b = 0.0019;  ///< m per m^2
   double z0 = 0.4;    ///< m
+  double disparity_step = 0.125;  ///< px; 0 = no quantisation
+  double baseline = 0.075;        ///< m, projector to camera
   double sigma(double z) const { return a + b * (z - z0) * (z - z0); }
+  /// Axial sigma with quantisation for a camera of focal length fx (px, full resolution).
+  double sigma(double z, double fx) const {
+    const double s = sigma(z);
+    if (disparity_step <= 0 || baseline <= 0 || fx <= 0) return s;
+    const double q = z * z * disparity_step / (fx * baseline);
+    return std::sqrt(s * s + q * q / 12.0);
+  }
 };
 
 /// Parameters of DepthProjector.

@@ -1,7 +1,10 @@
 #pragma once
 // Obstacle points: everything that stands at least the cut height above its supporting surface
-// (the highest surface below it), clustered on the grid. The cut is noise-adaptive and never
-// above keep_height (3 cm), so low obstacles survive surface removal. Points of a raised surface
+// (the highest surface below it), clustered on the grid. The cut follows the camera's noise
+// along the surface normal: k σ(z) |cos(ray, normal)| with σ the axial noise and disparity
+// quantisation at depth z, never below min_keep_height. Near the camera that is 1.2–2 cm, so low
+// obstacles survive surface removal; far away it grows (3 cm at about 3.5 m for an Xtion at
+// 1.6 m), so far or grazing floor is floor: a low obstacle is found once it is near enough. Points of a raised surface
 // (a platform or box top) are obstacle points of the object below that surface as well: the
 // object is both a step surface and an obstacle; floor points never are.
 #include <Eigen/Core>
@@ -16,9 +19,8 @@ namespace overstep::perception {
 
 /// Parameters of ObstacleExtractor.
 struct ObstacleParams {
-  double keep_height = 0.03;      ///< m; points this high above their support are always kept
   double min_keep_height = 0.012; ///< m; points lower than this are never obstacle points
-  double noise_sigmas = 3.0;      ///< cut height = clamp(k σ(z) |cos|, min_keep, keep)
+  double noise_sigmas = 3.0;      ///< cut height = max(min_keep, k σ(z) |cos|)
   double max_height = 2.2;        ///< m above the support; higher points are ignored
   double support_margin = 0.10;   ///< m; a surface supports points this far outside its polygon
   /// m; when > 0, points this close to a higher surface and below its top count as that
@@ -56,8 +58,9 @@ class ObstacleExtractor {
   /// `exclude` is a surface index to ignore (the point's own surface), -1 for none.
   int support(const std::vector<SurfaceRegion>& surfaces, const Eigen::Vector3d& x, double& height,
               int exclude = -1) const;
-  /// Cut height at a point of depth z seen along `ray` (unit) above a surface with normal n.
-  double cutHeight(double z, double cos_ray) const;
+  /// Cut height at a point of depth z seen along a ray at |cos| `cos_ray` to the surface normal,
+  /// by a camera of focal length fx (px, full resolution).
+  double cutHeight(double z, double cos_ray, double fx) const;
   const ObstacleParams& params() const { return p_; }
 
  private:

@@ -50,7 +50,15 @@ struct ObstacleTrack {
   bool seen_now = false;
   bool map_confirmed = false;
   std::int64_t first_seen_ns = 0, last_seen_ns = 0;
+  std::int64_t confirmed_ns = 0;      ///< stamp of the frame that confirmed it (0 = not yet)
   std::int32_t support_surface = -1;  ///< stable id of the supporting surface
+};
+
+/// Confirmation latency: time from an obstacle's first detection to the frame that published it.
+struct ConfirmationStats {
+  std::uint64_t confirmed = 0;  ///< obstacles confirmed so far
+  double latency_sum_s = 0, latency_max_s = 0, latency_last_s = 0;
+  double meanS() const { return confirmed ? latency_sum_s / static_cast<double>(confirmed) : 0.0; }
 };
 
 class ObstacleTracker {
@@ -67,11 +75,14 @@ class ObstacleTracker {
   void applyMap(std::uint32_t id, bool occupied, bool seen_free, std::int64_t map_stamp_ns);
   const std::vector<ObstacleTrack>& tracks() const { return tracks_; }
   void clear() { tracks_.clear(); }
+  const ConfirmationStats& confirmation() const { return confirmation_; }
 
  private:
   bool lookedAt(const ObstacleTrack& t, const OrganizedCloud& view) const;
+  void confirm(ObstacleTrack& t, std::int64_t stamp);
   TrackingParams p_;
   std::vector<ObstacleTrack> tracks_;
+  ConfirmationStats confirmation_;
   std::uint32_t next_id_ = 1;
 };
 

@@ -13,7 +13,13 @@
 //    the true polygon's centroid, normal error, and polygon IoU when the true polygon is in view;
 //  - id stability: per object, the fraction of consecutive frame pairs (both detected) in which
 //    the obstacle covering most of its points kept its id;
-//  - volume ratio: sum of the matched obstacle's SSV volumes over the object's true volume.
+//  - volume ratio: sum of the matched obstacle's SSV volumes over the object's true volume;
+//  - before / after confirmation: an object's frames up to its first detection (it is in view
+//    but not yet published) and from then on. The "after" figures are what the planner gets;
+//    latency = capture time of the first detection − that of the first frame in which at least
+//    min_observed of its points were observed within view_range;
+//  - volume spread: per object, (max − min) / median of its volume ratio over the frames from
+//    its first detection on (how steady the SSVs of a static object are).
 #include <array>
 #include <cstdint>
 #include <map>
@@ -28,6 +34,7 @@ namespace overstep::sim {
 
 struct AccuracyParams {
   double max_distance = 3.0;       ///< m, camera to the object's nearest observed point
+  double view_range = 4.2;         ///< m; "in view" (latency start) counts points this near (pipeline range)
   double min_height = 0.05;        ///< m, objects lower than this are not required
   double min_point_height = 0.05;  ///< m above the floor for the enclosure figure
   int min_observed = 30;           ///< observed points (evaluation grid) to count as in view
@@ -46,6 +53,25 @@ struct ObjectStats {
   int volume_samples = 0;
   std::uint32_t last_id = 0;
   bool last_detected = false;
+  std::int64_t first_in_view_ns = -1, first_detected_ns = -1;  ///< -1: never
+  std::uint64_t points_before = 0, enclosed_before = 0, points_after = 0, enclosed_after = 0;
+  int required_after = 0, detected_after = 0;
+  std::vector<double> volume_ratios;  ///< per detected frame
+  bool confirmed() const { return first_detected_ns >= 0; }
+  /// Seconds from first in view to first detection; negative when never detected or never in view.
+  double latencyS() const {
+    return first_in_view_ns >= 0 && first_detected_ns >= 0 ? 1e-9 * static_cast<double>(first_detected_ns - first_in_view_ns)
+                                                           : -1.0;
+  }
+  /// (max − min) / median of the volume ratio; 0 with fewer than two samples.
+  double volumeSpread() const;
+};
+
+struct PhantomInfo {
+  int frame = 0;
+  std::uint32_t id = 0;
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();  ///< of its SSV points
+  double distance = 0;  ///< camera to the box centre (m)
 };
 
 struct AccuracyReport {
@@ -53,6 +79,8 @@ struct AccuracyReport {
   int required = 0, detected = 0;          ///< object-frames
   std::uint64_t points = 0, enclosed = 0;  ///< observed object points
   int phantoms = 0;                        ///< obstacle-frames
+  int phantom_frames = 0;                  ///< frames with at least one phantom
+  std::vector<PhantomInfo> phantom_list;   ///< the first 200
   int id_pairs = 0, id_kept = 0;
   double max_height_error = 0, mean_height_error = 0;  ///< m
   double max_normal_error_deg = 0;
@@ -64,6 +92,12 @@ struct AccuracyReport {
 
   double detectionRate() const { return required ? static_cast<double>(detected) / required : 1.0; }
   double enclosureRate() const { return points ? static_cast<double>(enclosed) / static_cast<double>(points) : 1.0; }
+  /// Enclosure and detection of objects from their first detection on (what the planner gets).
+  double enclosureAfterConfirmation() const;
+  double detectionAfterConfirmation() const;
+  /// Latencies (s) from first in view to first detection, over objects in view and detected.
+  std::vector<double> latencies() const;
+  double phantomFramesPer100() const { return frames ? 100.0 * phantom_frames / frames : 0.0; }
   double idStability() const { return id_pairs ? static_cast<double>(id_kept) / id_pairs : 1.0; }
   double volumeRatio(const std::string& kind) const;
   std::string summary(const std::string& label) const;

@@ -1,0 +1,204 @@
+// overstep perception-bench: perception accuracy on rendered scenes (shipped files or generated
+// ones), aggregated per object kind: detection and enclosure after confirmation, phantom frames,
+// confirmation latency, SSV volume ratio and its frame-to-frame spread.
+#ifdef OVERSTEP_HAVE_PERCEPTION
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "command.hpp"
+#include "overstep/sim/scene.hpp"
+#include "overstep/sim/scene_random.hpp"
+#include "overstep/sim/accuracy.hpp"
+#include "overstep/perception/pipeline.hpp"
+#include "overstep/sim/render.hpp"
+
+namespace {
+using namespace overstep;
+using namespace overstep::perception;
+using namespace overstep::sim;
+
+void usage(FILE* out) {
+  std::fprintf(out,
+               "usage: overstep perception-bench [--scene FILE.yaml ...] [--random N] [--first-seed S]\n"
+               "                                 [--difficulty easy|medium|hard] [--frames N] [--params FILE]\n"
+               "                                 [--per-scene]\n"
+               "  Renders each scene along its camera path (Xtion-like noise, N frames evenly in time,\n"
+               "  default 60; 0: every pose at the path's rate, 30 Hz), runs the perception pipeline and reports, over all scenes: detection and\n"
+               "  enclosure from confirmation on, phantom frames per 100 frames, latency from first view\n"
+               "  to publication, SSV/true volume and its spread per object kind.\n"
+               "  --random N   N generated scenes with seeds S..S+N-1 (`overstep scene --random`)\n");
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+struct KindAgg {
+  int objects = 0, confirmed = 0;
+  int required_after = 0, detected_after = 0;
+  std::uint64_t points_after = 0, enclosed_after = 0;
+  std::vector<double> latency, ratio, spread;
+};
+
+int runBench(int argc, char** argv) {
+  std::vector<std::string> scene_files;
+  int random = 0;
+  unsigned long long first_seed = 1, frames = 60;
+  std::string params_file;
+  bool per_scene = false;
+  sim::SceneDifficulty difficulty = sim::SceneDifficulty::Medium;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
+    auto number = [&](unsigned long long& dst) {
+      const char* s = value();
+      char* end = nullptr;
+      if (!s || !*s || *s == '-') return false;
+      dst = std::strtoull(s, &end, 10);
+      return end && *end == '\0';
+    };
+    if (a == "-h" || a == "--help") { usage(stdout); return 0; }
+    if (a == "--scene") {
+      const char* s = value();
+      if (!s) { std::fprintf(stderr, "overstep perception-bench: --scene needs a file\n"); return 2; }
+      scene_files.emplace_back(s);
+    } else if (a == "--random") {
+      unsigned long long n = 0;
+      if (!number(n) || n > 10000) { std::fprintf(stderr, "overstep perception-bench: --random needs a count\n"); return 2; }
+      random = static_cast<int>(n);
+    } else if (a == "--first-seed") {
+      if (!number(first_seed)) { std::fprintf(stderr, "overstep perception-bench: --first-seed needs a number\n"); return 2; }
+    } else if (a == "--frames") {
+      if (!number(frames)) { std::fprintf(stderr, "overstep perception-bench: --frames needs N (0: every pose)\n"); return 2; }
+    } else if (a == "--difficulty") {
+      const char* s = value();
+      try {
+        difficulty = sim::parseSceneDifficulty(s ? s : "");
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "overstep perception-bench: --difficulty: %s\n", e.what());
+        return 2;
+      }
+    } else if (a == "--params") {
+      const char* s = value();
+      if (!s) { std::fprintf(stderr, "overstep perception-bench: --params needs a file\n"); return 2; }
+      params_file = s;
+    } else if (a == "--per-scene") {
+      per_scene = true;
+    } else {
+      std::fprintf(stderr, "overstep perception-bench: unknown argument '%s'\n", a.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  if (scene_files.empty() && random == 0) {
+    std::fprintf(stderr, "overstep perception-bench: give --scene FILE or --random N\n");
+    return 2;
+  }
+  PipelineParams params;
+  std::vector<sim::Scene> scenes;
+  try {
+    if (!params_file.empty()) params = loadPipelineParams(params_file);
+    for (const auto& f : scene_files) scenes.push_back(sim::loadScene(f));
+    for (int k = 0; k < random; ++k) {
+      sim::RandomSceneOptions o;
+      o.seed = first_seed + static_cast<unsigned long long>(k);
+      o.difficulty = difficulty;
+      scenes.push_back(sim::parseScene(sim::generateRandomScene(o), "random seed " + std::to_string(o.seed)));
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "overstep perception-bench: %s\n", e.what());
+    return 2;
+  }
+  params.fusion.threaded = false;
+  std::map<std::string, KindAgg> kinds;
+  int total_frames = 0, phantom_frames = 0, phantoms = 0;
+  std::uint64_t pts_before = 0, enc_before = 0;
+  int never = 0, in_view = 0;
+  double max_height_error = 0;
+  std::uint64_t conf_n = 0;
+  double conf_sum = 0, conf_max = 0;
+  for (const auto& scene : scenes) {
+    SceneRenderer renderer(scene);
+    const CameraTrajectory path = trajectoryFromPath(scene.camera, scene.floor.z);
+    const CameraTrajectory traj = frames ? resampleTrajectory(path, frames) : path;
+    Pipeline pl(params);
+    AccuracyEvaluator acc(scene);
+    WorldSnapshot snap;
+    for (std::size_t i = 0; i < traj.size(); ++i) {
+      std::mt19937_64 rng(1000 + i);
+      RgbdFrame f = renderFrame(renderer, traj[i].world_T_camera, CameraIntrinsics::xtion(), DepthNoise{}, rng);
+      f.sequence = i;
+      f.stamp_ns = static_cast<std::int64_t>(traj[i].stamp * 1e9);
+      if (pl.process(f, snap) != FrameStatus::Ok) continue;
+      acc.addFrame(f, snap.obstacles, snap.surfaces);
+    }
+    conf_n += snap.confirmations;
+    conf_sum += snap.confirmation_latency_sum_s;
+    conf_max = std::max(conf_max, snap.confirmation_latency_max_s);
+    const AccuracyReport& r = acc.report();
+    if (per_scene) std::printf("%s", r.summary(scene.name).c_str());
+    if (per_scene)
+      for (const auto& ph : r.phantom_list)
+        std::printf("  phantom: frame %d id %u at %.2f m, box [%.2f %.2f %.2f]..[%.2f %.2f %.2f]\n", ph.frame, ph.id,
+                    ph.distance, ph.lo.x(), ph.lo.y(), ph.lo.z(), ph.hi.x(), ph.hi.y(), ph.hi.z());
+    total_frames += r.frames;
+    phantom_frames += r.phantom_frames;
+    phantoms += r.phantoms;
+    max_height_error = std::max(max_height_error, r.max_height_error);
+    for (const auto& o : r.objects) {
+      pts_before += o.points_before;
+      enc_before += o.enclosed_before;
+      if (o.first_in_view_ns < 0) continue;
+      ++in_view;
+      KindAgg& k = kinds[sim::toString(o.kind)];
+      ++k.objects;
+      if (!o.confirmed()) { ++never; continue; }
+      ++k.confirmed;
+      k.required_after += o.required_after;
+      k.detected_after += o.detected_after;
+      k.points_after += o.points_after;
+      k.enclosed_after += o.enclosed_after;
+      k.latency.push_back(o.latencyS());
+      if (!o.volume_ratios.empty()) k.ratio.push_back(median(o.volume_ratios));
+      if (o.volume_ratios.size() >= 2) k.spread.push_back(o.volumeSpread());
+    }
+  }
+  std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene\n", scenes.size(), total_frames, frames);
+  std::printf("phantoms: %d obstacle-frames, %d frames with a phantom = %.1f per 100 frames\n", phantoms,
+              phantom_frames, total_frames ? 100.0 * phantom_frames / total_frames : 0.0);
+  std::printf("tracker: %llu obstacles confirmed, first detection -> published: mean %.0f ms, max %.0f ms\n",
+              static_cast<unsigned long long>(conf_n), conf_n ? 1e3 * conf_sum / static_cast<double>(conf_n) : 0.0,
+              1e3 * conf_max);
+  std::printf("surfaces: max height error %.1f mm\n", 1e3 * max_height_error);
+  std::printf("objects in view: %d, never published: %d; points before confirmation enclosed: %.2f %% of %llu\n",
+              in_view, never, pts_before ? 100.0 * static_cast<double>(enc_before) / static_cast<double>(pts_before) : 100.0,
+              static_cast<unsigned long long>(pts_before));
+  std::printf("%-9s %4s %4s %9s %9s %11s %11s %9s %9s %9s\n", "kind", "objs", "conf", "detect%", "enclose%",
+              "lat_med_ms", "lat_max_ms", "vol_med", "vol_max", "spread");
+  for (const auto& [name, k] : kinds) {
+    std::vector<double> lat = k.latency;
+    std::sort(lat.begin(), lat.end());
+    std::vector<double> ratio = k.ratio;
+    std::sort(ratio.begin(), ratio.end());
+    std::printf("%-9s %4d %4d %9.1f %9.2f %11.0f %11.0f %9.2f %9.2f %8.0f%%\n", name.c_str(), k.objects, k.confirmed,
+                k.required_after ? 100.0 * k.detected_after / k.required_after : 100.0,
+                k.points_after ? 100.0 * static_cast<double>(k.enclosed_after) / static_cast<double>(k.points_after) : 100.0,
+                lat.empty() ? 0.0 : 1e3 * median(lat), lat.empty() ? 0.0 : 1e3 * lat.back(),
+                ratio.empty() ? 0.0 : median(ratio), ratio.empty() ? 0.0 : ratio.back(), 100 * median(k.spread));
+  }
+  return 0;
+}
+
+}  // namespace
+
+OVERSTEP_COMMAND("perception-bench", "perception accuracy on rendered shipped or generated scenes, per object kind",
+                 runBench);
+#endif
