@@ -88,11 +88,11 @@ TEST(GeneratedScenes, RenderAndPerceiveWithoutPhantoms) {
       EXPECT_GT(floor, f.depth.size() / 4) << "seed " << seed;
       EXPECT_GT(objects, 100u) << "seed " << seed;
     }
-    const AccuracyReport r = perceive(scene, 16);
+    const AccuracyReport r = perceive(scene, 24);
     EXPECT_EQ(r.phantom_frames, 0) << "seed " << seed;
     EXPECT_GT(r.required, 10) << "seed " << seed;
     EXPECT_GE(r.detectionAfterConfirmation(), 0.95) << "seed " << seed;
-    EXPECT_GE(r.enclosureAfterConfirmation(), 0.99) << "seed " << seed;
+    EXPECT_GE(r.enclosureAfterConfirmation(), 0.995) << "seed " << seed;
   }
 }
 
