@@ -17,13 +17,18 @@ class Model;
 struct Data;
 class CollisionModel;
 struct CollisionData;
-struct Scene;
 }  // namespace overstep::model
+namespace overstep::sim {
+class Scene;
+}  // namespace overstep::sim
 namespace overstep::planning {
 class WalkingPattern;
-class PatternHandover;
 struct WalkingConfig;
 }  // namespace overstep::planning
+
+namespace overstep::runtime {
+class PatternHandover;
+}  // namespace overstep::runtime
 
 namespace overstep::daemon {
 class Lifecycle;
