@@ -19,7 +19,7 @@ endfunction()
 # TUM RGB-D rgb.txt / depth.txt / groundtruth.txt parsers.
 overstep_fuzzer(fuzz_tum_index
   SOURCES fuzz_tum_index.cpp ${PROJECT_SOURCE_DIR}/perception/src/tum_index.cpp
-  INCLUDES ${PROJECT_SOURCE_DIR}/perception/include
+  INCLUDES ${PROJECT_SOURCE_DIR}/perception/include ${PROJECT_SOURCE_DIR}/model/include
   LIBS Eigen3::Eigen)
 
 # Scene files (YAML) and the OBJ meshes they reference.

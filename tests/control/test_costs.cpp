@@ -39,7 +39,7 @@ class AnalyticDistances final : public DistanceSet {
   std::unique_ptr<DistanceSet> clone() const override { return std::make_unique<AnalyticDistances>(*this); }
 
  private:
-  std::vector<Eigen::MatrixXd> A_;
+  std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> A_;  // 3 fixed rows: A q is a stack temporary
   std::vector<Eigen::Vector3d> c_;
   std::vector<double> r_;
 };
