@@ -372,8 +372,10 @@ TEST_F(FoxgloveServerTest, AHugeFrameClosesTheConnection) {
     if (!c.read(Millis(3000))) break;
   }
   const auto e = c.error();
+  // (operation_aborted: the client's pending read was cancelled as the socket closed under it —
+  // seen once in a full run; the server-side count below is what proves the close)
   EXPECT_TRUE(e == websocket::error::closed || e == asio::error::broken_pipe || e == asio::error::connection_reset ||
-              e == asio::error::eof)
+              e == asio::error::eof || e == asio::error::operation_aborted)
       << e.message();
   const auto end = t::SteadyClock::now() + Millis(3000);
   while (fox_->stats().clients != 0 && t::SteadyClock::now() < end) std::this_thread::sleep_for(Millis(5));
