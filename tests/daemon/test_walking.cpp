@@ -31,6 +31,16 @@ std::string walkingConfig(std::uint16_t port) {
 
 t::Exposition scrape(std::uint16_t port) { return t::parseExposition(t::get(port, "/metrics", Millis(2000)).body); }
 
+template <class Pred>
+bool waitUntil(Pred pred, Millis timeout) {
+  const auto end = t::SteadyClock::now() + timeout;
+  while (t::SteadyClock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return pred();
+}
+
 }  // namespace
 
 // overstepd walks the course: /readyz names the active walking stage, /metrics shows control
