@@ -41,7 +41,11 @@ bool allocationsCountedByHook() {
 }  // namespace overstep::test
 
 #ifdef OVERSTEP_ALLOC_HOOKS
-#include <sanitizer/allocator_interface.h>
+// The sanitizer runtime's hook interface (compiler-rt, in GCC's libasan and clang's alike). Its
+// header, <sanitizer/allocator_interface.h>, ships with clang only, so the one function is
+// declared here.
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 
 namespace {
 void onMalloc(const volatile void*, std::size_t) { countOne(); }
