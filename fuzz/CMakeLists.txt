@@ -50,3 +50,14 @@ overstep_fuzzer(fuzz_http
   SOURCES fuzz_http.cpp ${PROJECT_SOURCE_DIR}/web/src/http_server.cpp ${PROJECT_SOURCE_DIR}/web/src/metrics.cpp
   INCLUDES ${PROJECT_SOURCE_DIR}/web/include
   LIBS Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
+
+# The robot's files (URDF, robot.yaml, collision.yaml, walking.yaml, control.yaml) and the
+# service's overstepd.yaml, through the real loaders. These link the module libraries, which the
+# fuzz tree builds instrumented (see OVERSTEP_BUILD_FUZZ in the top-level CMakeLists.txt).
+if(TARGET overstep_runtime)
+  overstep_fuzzer(fuzz_robot_files SOURCES fuzz_robot_files.cpp LIBS overstep_runtime)
+  target_compile_definitions(fuzz_robot_files PRIVATE OVERSTEP_FUZZ_ROBOT="${PROJECT_SOURCE_DIR}/config/robots/lola")
+endif()
+if(TARGET overstep_daemon)
+  overstep_fuzzer(fuzz_service_config SOURCES fuzz_service_config.cpp LIBS overstep_daemon)
+endif()

@@ -2,6 +2,7 @@
 // 127.0.0.1 with a temporary configuration, driven over HTTP and with signals.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <regex>
 
 #include "daemon/daemon_process.hpp"
@@ -18,6 +19,20 @@ std::string config(std::uint16_t port, const std::string& level = "info",
   return "log:\n  level: " + level + "\n  format: text\nhttp:\n  port: " + std::to_string(port) +
          "\n  limits:\n    idle_timeout: 0.5\nrealtime:\n  mlockall: false\nperception:\n"
          "  enabled: false\nwalking:\n  enabled: false\n" + extra;
+}
+
+// The capture-time span of a TUM recording folder (first to last stamp of depth.txt), seconds.
+double recordingSpanSeconds(const std::string& folder) {
+  std::ifstream in(folder + "/depth.txt");
+  std::string line;
+  double first = -1, last = -1;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const double stamp = std::stod(line);
+    if (first < 0) first = stamp;
+    last = stamp;
+  }
+  return last - first;
 }
 
 // Polls GET path until it answers `status` (bounded); returns the last reply.
@@ -365,8 +380,12 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   EXPECT_GE(m.value("overstep_perception_snapshots_total"), 1);
   // Obstacles of the recording get published, with their latency from first detection.
   EXPECT_GE(m.value("overstep_perception_confirmations"), 1);
+  // The latency is measured in capture time. Its value per frame is pinned by perception's own
+  // test (test_issue19: two frame periods at 30 Hz); here the replay drops frames whenever the
+  // pipeline is slower than the source (a loaded machine), so each dropped frame adds a period and
+  // only the recording's own span bounds it.
   EXPECT_GT(m.value("overstep_perception_confirmation_latency_max_seconds"), 0.0);
-  EXPECT_LT(m.value("overstep_perception_confirmation_latency_max_seconds"), 1.0);
+  EXPECT_LT(m.value("overstep_perception_confirmation_latency_max_seconds"), recordingSpanSeconds(rec));
   EXPECT_GE(m.value("overstep_perception_frames_total"), 1);
   EXPECT_GE(m.value("overstep_perception_frame_seconds_count"), 1);
   d.signal(SIGTERM);
