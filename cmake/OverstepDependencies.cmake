@@ -40,7 +40,7 @@ endif()
 
 # perception/
 if("perception" IN_LIST _mods)
-  overstep_find_cmake(PCL libpcl-dev 1.12 COMPONENTS common filters segmentation search kdtree sample_consensus)
+  overstep_find_cmake(PCL libpcl-dev 1.12 COMPONENTS common features filters segmentation search kdtree sample_consensus)
   overstep_find_cmake(OpenCV libopencv-dev COMPONENTS core imgcodecs imgproc)
   overstep_find_cmake(octomap liboctomap-dev)
   pkg_check_modules(OPENNI2 QUIET IMPORTED_TARGET libopenni2)

@@ -161,6 +161,8 @@ void RtLoop::loop(CycleTask& task, std::uint64_t max_cycles) noexcept {
     stats_.cycle_time_ns.record(end - wake);
     stats_.cycles.fetch_add(1, std::memory_order_relaxed);
     ++done;
+    // The last cycle has no next deadline: an overrun of it misses nothing.
+    if (max_cycles != 0 && done >= max_cycles) break;
     deadline += period;
     if (end > deadline) {
       // Overran into the next period(s): skip the deadlines already past, stay on the grid.
