@@ -7,6 +7,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -63,6 +65,13 @@ void addDashboardSchema(Schema& s) {
             .describe("Message data queued per client; a slower client loses the oldest messages."));
   s.add(Key::string("dashboard.mcap", "")
             .describe("Record every channel to this MCAP file while overstepd runs; empty: no recording."));
+  s.add(Key::string("dashboard.recordings", "")
+            .describe("Folder of MCAP recordings the page can replay (GET /api/recordings, /?replay=NAME);\n"
+                      "empty: the folder of dashboard.mcap (none when that is empty too)."));
+  s.add(Key::integer("dashboard.cloud_points", 3000).range(100, 100000)
+            .describe("Points of the decimated depth cloud (/perception/depth), at most."));
+  s.add(Key::number("dashboard.cloud_rate", 5.0).range(0.2, 30.0).inUnit("Hz")
+            .describe("Rate of the depth cloud and the camera frustum (only while a client subscribes)."));
 }
 
 namespace {
@@ -168,6 +177,7 @@ struct Dashboard::Impl {
   double rate = 30.0;
   std::string token;
   std::vector<std::string> allowed_origins;
+  fs::path recordings;  ///< folder served by /api/recordings (empty: none)
   std::map<std::string, std::pair<std::string, std::string>> assets;  // path -> (type, body)
   TelemetryHub hub;
   std::unique_ptr<web::FoxgloveServer> fox;
@@ -215,7 +225,10 @@ struct Dashboard::Impl {
   }
 
   void run();
+  json stepReport(std::uint64_t now, const StepCostSample& st, const WalkTelemetry& w) const;
   web::HttpResponse command(const web::HttpRequest& r, const std::string& what);
+  web::HttpResponse listRecordings() const;
+  web::HttpResponse recording(const web::HttpRequest& r) const;
 };
 
 Dashboard::Dashboard(const Config& config, web::MetricsRegistry& metrics, const Lifecycle& lifecycle)
@@ -258,6 +271,16 @@ Dashboard::Dashboard(const Config& config, web::MetricsRegistry& metrics, const 
   if (const auto& f = config.getString("dashboard.mcap"); !f.empty()) {
     d.mcap = std::make_unique<web::McapWriter>(f, std::string("overstepd ") + kVersion);  // throws naming the file
     spdlog::info("dashboard: recording every channel to {}", f);
+  }
+  if (const auto& r = config.getString("dashboard.recordings"); !r.empty()) {
+    const fs::path base = config.file().empty() ? fs::path() : config.file().parent_path();
+    d.recordings = fs::path(r).is_absolute() || base.empty() ? fs::path(r) : base / r;
+    std::error_code ec;
+    if (!fs::is_directory(d.recordings, ec)) {
+      throw std::runtime_error("dashboard.recordings: '" + d.recordings.string() + "' is not a folder");
+    }
+  } else if (const auto& f = config.getString("dashboard.mcap"); !f.empty()) {
+    d.recordings = fs::absolute(fs::path(f)).parent_path();
   }
   for (const auto& c : telemetry::channelList()) d.addChannel(c.topic, c.schema_name, c.schema);
   d.warnings = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(20);
@@ -340,6 +363,86 @@ web::HttpResponse Dashboard::Impl::command(const web::HttpRequest& r, const std:
   return web::HttpResponse::json(200, out.dump() + "\n");
 }
 
+namespace {
+// The value of `key` in a request target's query (percent-decoded), empty when absent.
+std::string queryValue(const std::string& target, std::string_view key) {
+  const auto q = target.find('?');
+  if (q == std::string::npos) return {};
+  std::string_view rest = std::string_view(target).substr(q + 1);
+  while (!rest.empty()) {
+    const auto amp = rest.find('&');
+    const std::string_view kv = rest.substr(0, amp);
+    rest = amp == std::string_view::npos ? std::string_view() : rest.substr(amp + 1);
+    const auto eq = kv.find('=');
+    if (kv.substr(0, eq) != key || eq == std::string_view::npos) continue;
+    std::string out;
+    const std::string_view v = kv.substr(eq + 1);
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (v[i] == '%' && i + 2 < v.size() && std::isxdigit(static_cast<unsigned char>(v[i + 1])) &&
+          std::isxdigit(static_cast<unsigned char>(v[i + 2]))) {
+        out.push_back(static_cast<char>(std::stoi(std::string(v.substr(i + 1, 2)), nullptr, 16)));
+        i += 2;
+      } else {
+        out.push_back(v[i] == '+' ? ' ' : v[i]);
+      }
+    }
+    return out;
+  }
+  return {};
+}
+
+constexpr std::uintmax_t kMaxReplayBytes = 256u << 20;
+}  // namespace
+
+web::HttpResponse Dashboard::Impl::listRecordings() const {
+  json list = json::array();
+  std::error_code ec;
+  if (!recordings.empty()) {
+    for (const auto& e : fs::directory_iterator(recordings, ec)) {
+      if (!e.is_regular_file(ec) || e.path().extension() != ".mcap") continue;
+      const auto mtime = std::chrono::duration_cast<std::chrono::seconds>(
+                             std::chrono::file_clock::to_sys(e.last_write_time(ec)).time_since_epoch())
+                             .count();
+      list.push_back({{"name", e.path().filename().string()}, {"size", e.file_size(ec)}, {"mtime", mtime},
+                      {"recording_now", mcap != nullptr && fs::equivalent(e.path(), mcap->path(), ec)}});
+    }
+  }
+  std::sort(list.begin(), list.end(), [](const json& a, const json& b) { return a["name"] < b["name"]; });
+  return web::HttpResponse::json(200, json{{"recordings", std::move(list)}}.dump() + "\n");
+}
+
+web::HttpResponse Dashboard::Impl::recording(const web::HttpRequest& r) const {
+  auto fail = [](unsigned code, const std::string& msg) {
+    return web::HttpResponse::json(code, json{{"ok", false}, {"error", msg}}.dump() + "\n");
+  };
+  const std::string name = queryValue(r.target, "name");
+  if (name.empty()) return fail(400, "expected ?name=FILE.mcap (GET /api/recordings lists them)");
+  if (name.find('/') != std::string::npos || name.find('\\') != std::string::npos || name.front() == '.' ||
+      fs::path(name).extension() != ".mcap") {
+    return fail(400, "'" + name + "' is not the name of an .mcap file in the recordings folder");
+  }
+  if (recordings.empty()) return fail(404, "no recordings folder (dashboard.recordings)");
+  const fs::path file = recordings / name;
+  std::error_code ec;
+  const auto size = fs::file_size(file, ec);
+  if (ec || !fs::is_regular_file(file, ec)) return fail(404, "no recording '" + name + "'");
+  if (size > kMaxReplayBytes) {
+    return fail(413, "'" + name + "' is " + std::to_string(size >> 20) + " MiB; the page replays up to " +
+                         std::to_string(kMaxReplayBytes >> 20) + " MiB (open it in Foxglove instead)");
+  }
+  std::ifstream in(file, std::ios::binary);
+  std::string body(static_cast<std::size_t>(size), '\0');
+  if (!in.read(body.data(), static_cast<std::streamsize>(size))) {
+    // Being written: the file may have grown or shrunk; take what was read.
+    body.resize(static_cast<std::size_t>(std::max<std::streamsize>(0, in.gcount())));
+  }
+  web::HttpResponse res;
+  res.content_type = "application/octet-stream";
+  res.body = std::move(body);
+  res.headers.emplace_back("Cache-Control", "no-store");
+  return res;
+}
+
 void Dashboard::install(web::HttpServer& http) {
   auto& d = *impl_;
   if (!d.enabled) return;
@@ -371,6 +474,9 @@ void Dashboard::install(web::HttpServer& http) {
       return r;
     });
   }
+  // Viewing needs no token: the recordings are read like the stream.
+  http.route("/api/recordings", {"GET"}, [this](const web::HttpRequest&) { return impl_->listRecordings(); });
+  http.route("/api/recording", {"GET"}, [this](const web::HttpRequest& r) { return impl_->recording(r); });
   for (const char* what : {"estop", "reset", "walk", "goal", "auth"}) {
     http.route(std::string("/api/") + what, {"POST"},
                [this, w = std::string(what)](const web::HttpRequest& r) { return impl_->command(r, w); });
@@ -396,6 +502,38 @@ void Dashboard::stop() {
 
 // ---- the telemetry thread ------------------------------------------------------------------------
 
+// One executed step with its plan: the leg, kind and foot from the pattern it ran in, the
+// evaluation's prediction and time, the leg's planning time.
+json Dashboard::Impl::stepReport(std::uint64_t now, const StepCostSample& st, const WalkTelemetry& w) const {
+  telemetry::StepCostReport r;
+  r.step = st.step;
+  r.duration = st.duration;
+  r.cost = st.cost;
+  r.peak = st.peak;
+  r.terms.assign(st.terms.begin(), st.terms.begin() + std::clamp(st.term_count, 0, control::kMaxReportedTerms));
+  r.planning_budget = w.planning_budget;
+  PlanRecord plan;
+  if (hub.plan(st.pattern, plan) && plan.pattern) {
+    r.leg = plan.leg;
+    r.planning_time = plan.planning_time;
+    const auto k = static_cast<std::size_t>(st.step);
+    if (k < plan.pattern->steps().size()) {
+      const auto& sp = plan.pattern->steps()[k];
+      r.kind = planning::toString(sp.kind);
+      r.foot = planning::toString(sp.target.foot);
+    }
+    if (k < plan.evaluations.size()) {
+      const auto& e = plan.evaluations[k];
+      r.predicted_planned = e.cost_planned;
+      r.predicted_run = e.cost_run;
+      r.evaluation_attempts = e.attempts;
+      r.evaluation_time = e.wall_time;
+      r.evaluation_budget = e.budget;
+    }
+  }
+  return telemetry::stepCost(now, r, w.control->termNames());
+}
+
 void Dashboard::Impl::run() {
   using Clock = std::chrono::steady_clock;
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
@@ -405,6 +543,9 @@ void Dashboard::Impl::run() {
   Eigen::VectorXd q;
   double q_t = 0.0;
   bool have_q = false;
+  std::vector<StepCostSample> steps;
+  std::uint64_t snapshot_seen = 0;
+  std::shared_ptr<const DepthPreview> depth_seen;
   std::uint64_t tick = 0;
   auto next = Clock::now();
   for (;;) {
@@ -440,7 +581,36 @@ void Dashboard::Impl::run() {
           if (wanted("/scene/obstacles")) emit("/scene/obstacles", now, telemetry::obstacles(now, *w.scene));
           if (wanted("/scene/step_surfaces")) emit("/scene/step_surfaces", now, telemetry::surfaces(now, *w.scene));
         }
+        // Steps finished since the last tick (drained always, so the ring never laps).
+        steps.clear();
+        if (w.posture) w.posture->readSteps(steps);
+        for (const auto& st : steps) {
+          if (!wanted("/overstep/steps")) break;
+          emit("/overstep/steps", now, stepReport(now, st, w));
+        }
       }
+      // Perception: each new snapshot (at most 5 Hz), the camera and the depth cloud as offered.
+      hub.withPerception([&](const PerceptionTelemetry& p) {
+        const bool want_depth = wanted("/perception/depth");
+        if (p.depth) p.depth->want(want_depth);
+        model::WorldSnapshotPtr snap;
+        if (tick % static_cast<std::uint64_t>(std::max(1, per_second / 5)) == 0) snap = p.snapshots->latest();
+        if (snap && snap->version != snapshot_seen) {
+          snapshot_seen = snap->version;
+          if (wanted("/perception/obstacles"))
+            emit("/perception/obstacles", now, telemetry::obstacles(now, snap->obstacles, &snap->obstacle_info));
+          if (wanted("/perception/step_surfaces"))
+            emit("/perception/step_surfaces", now, telemetry::surfaces(now, snap->surfaces));
+        }
+        const auto depth = p.depth ? p.depth->latest() : nullptr;
+        if (depth && depth != depth_seen) {
+          depth_seen = depth;
+          if (wanted("/perception/camera"))
+            emit("/perception/camera", now, telemetry::cameraFrustum(now, depth->intrinsics, depth->world_T_camera, 1.0));
+          if (wanted("/tf")) emit("/tf", now, telemetry::cameraTransform(now, depth->world_T_camera));
+          if (want_depth && !depth->xyz.empty()) emit("/perception/depth", now, telemetry::pointCloud(now, depth->xyz));
+        }
+      });
       if (tick % static_cast<std::uint64_t>(std::max(1, per_second / 2)) == 0 && wanted("/overstep/status")) {
         json st = telemetry::status(now, lifecycle, v.attached ? &v.walk : nullptr);
         st["warnings"] = warnings->last_formatted(10);

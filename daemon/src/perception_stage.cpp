@@ -11,6 +11,7 @@
 #include <chrono>
 #include <thread>
 
+#include "overstep/daemon/telemetry.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/perception/source.hpp"
@@ -59,6 +60,9 @@ std::string resolveSource(const Config& cfg, const std::string& spec, std::strin
 
 class PerceptionStage final : public Stage {
  public:
+  ~PerceptionStage() override {
+    if (hub_) hub_->detachPerception();
+  }
   std::string_view name() const override { return "perception"; }
 
   void configure(const StageContext& ctx) override {
@@ -102,6 +106,11 @@ class PerceptionStage final : public Stage {
     processing_ = &m.histogram("overstep_perception_frame_seconds",
                                "Pipeline time per frame (frame to world snapshot)",
                                web::exponentialBuckets(0.001, 1.6, 14));
+    // dashboard: the latest snapshot and a decimated depth cloud (telemetry.hpp)
+    preview_ = std::make_unique<DepthPreviewSlot>(static_cast<int>(c.getInt("dashboard.cloud_points")),
+                                                  c.getDouble("dashboard.cloud_rate"));
+    hub_ = ctx.telemetry;
+    if (hub_) hub_->attachPerception({&channel_, preview_.get()});
   }
 
   void activate() override {
@@ -119,6 +128,8 @@ class PerceptionStage final : public Stage {
   }
 
   void shutdown() override {
+    if (hub_) hub_->detachPerception();
+    hub_ = nullptr;
     source_.reset();
     pipeline_.reset();
   }
@@ -146,6 +157,7 @@ class PerceptionStage final : public Stage {
       if (status == perception::SourceStatus::Ok) {
         delivered_.fetch_add(1, std::memory_order_relaxed);
         frames_->inc();
+        preview_->offer(frame);  // dashboard: decimated only while wanted, at most cloud_rate Hz
         runner_->input().push(frame);
       } else if (status == perception::SourceStatus::EndOfStream) {
         auto* tum = dynamic_cast<perception::TumSource*>(source_.get());
@@ -185,6 +197,8 @@ class PerceptionStage final : public Stage {
   std::unique_ptr<perception::Pipeline> pipeline_;
   std::unique_ptr<perception::PerceptionRunner> runner_;
   perception::SnapshotChannel channel_;
+  std::unique_ptr<DepthPreviewSlot> preview_;
+  TelemetryHub* hub_ = nullptr;
   std::thread thread_;
   std::atomic<bool> stop_{false}, ended_{false};
   std::atomic<std::uint64_t> delivered_{0};

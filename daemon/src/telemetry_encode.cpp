@@ -115,6 +115,25 @@ const std::vector<ChannelInfo>& channelList() {
                               "Lifecycle and stage states, e-stop, walking, current leg and step, latest warnings",
                               {{"timestamp", "object"}, {"daemon", "string"}, {"stages", "array"},
                                {"estop", "boolean"}, {"walking", "object"}, {"warnings", "array"}})});
+    l.push_back({"/overstep/steps", "overstep.StepCost",
+                 objectSchema("overstep.StepCost",
+                              "One executed step: its integrated cost (the 1 kHz loop, from the previous "
+                              "touch-down to its own) with each term, the kinematic evaluation's predicted cost "
+                              "with the planner's parameters and with those run (after re-initialisation), the "
+                              "evaluation time against the step's budget and the leg's planning time",
+                              {{"timestamp", "object"}, {"leg", "integer"}, {"step", "integer"},
+                               {"kind", "string"}, {"foot", "string"}, {"duration", "number"},
+                               {"cost", "number"}, {"cost_peak", "number"}, {"terms", "object"},
+                               {"predicted_planned", "number"}, {"predicted_run", "number"},
+                               {"evaluation_time", "number"}, {"evaluation_budget", "number"},
+                               {"planning_time", "number"}, {"planning_budget", "number"}})});
+    l.push_back({"/perception/obstacles", "foxglove.SceneUpdate", scene});
+    l.push_back({"/perception/step_surfaces", "foxglove.SceneUpdate", scene});
+    l.push_back({"/perception/camera", "foxglove.SceneUpdate", scene});
+    l.push_back({"/perception/depth", "foxglove.PointCloud",
+                 objectSchema("foxglove.PointCloud", "A collection of N-dimensional points",
+                              {{"timestamp", "object"}, {"frame_id", "string"}, {"pose", "object"},
+                               {"point_stride", "integer"}, {"fields", "array"}, {"data", "string"}})});
     return l;
   }();
   return list;
@@ -363,22 +382,51 @@ json footsteps(std::uint64_t ns, const planning::WalkingPattern& p, double t, co
 
 // ---- scene ---------------------------------------------------------------------------------------
 
-json obstacles(std::uint64_t ns, const sim::Scene& scene) {
-  json ents = json::array();
-  for (const auto& o : scene.obstacles()) {
-    json e = entity("obstacle/" + std::to_string(o.id), ns);
-    const json color = colorOf(o.id);
-    for (const auto& part : o.parts) appendSsv(e, part, color);
-    e["metadata"].push_back({{"key", "id"}, {"value", std::to_string(o.id)}});
-    ents.push_back(std::move(e));
-  }
+namespace {
+json replaceAll(std::uint64_t ns, json ents) {
   return json{{"deletions", json::array({{{"timestamp", timestamp(ns)}, {"type", 1}, {"id", ""}}})},
               {"entities", std::move(ents)}};
 }
 
-json surfaces(std::uint64_t ns, const sim::Scene& scene) {
+std::string base64(const unsigned char* p, std::size_t n) {
+  static constexpr char k[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((n + 2) / 3 * 4);
+  for (std::size_t i = 0; i < n; i += 3) {
+    const std::uint32_t v = (std::uint32_t{p[i]} << 16) | (i + 1 < n ? std::uint32_t{p[i + 1]} << 8 : 0u) |
+                            (i + 2 < n ? std::uint32_t{p[i + 2]} : 0u);
+    out.push_back(k[(v >> 18) & 63]);
+    out.push_back(k[(v >> 12) & 63]);
+    out.push_back(i + 1 < n ? k[(v >> 6) & 63] : '=');
+    out.push_back(i + 2 < n ? k[v & 63] : '=');
+  }
+  return out;
+}
+}  // namespace
+
+json obstacles(std::uint64_t ns, const std::vector<model::Obstacle>& list, const std::vector<model::ObstacleInfo>* info) {
   json ents = json::array();
-  for (const auto& s : scene.stepSurfaces()) {
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    const auto& o = list[k];
+    json e = entity("obstacle/" + std::to_string(o.id), ns);
+    const json color = colorOf(o.id);
+    for (const auto& part : o.parts) appendSsv(e, part, color);
+    e["metadata"].push_back({{"key", "id"}, {"value", std::to_string(o.id)}});
+    if (info && k < info->size()) {
+      const auto& i = (*info)[k];
+      e["metadata"].push_back({{"key", "hits"}, {"value", std::to_string(i.hits)}});
+      e["metadata"].push_back({{"key", "seen_now"}, {"value", i.seen_now ? "true" : "false"}});
+    }
+    ents.push_back(std::move(e));
+  }
+  return replaceAll(ns, std::move(ents));
+}
+
+json obstacles(std::uint64_t ns, const sim::Scene& scene) { return obstacles(ns, scene.obstacles(), nullptr); }
+
+json surfaces(std::uint64_t ns, const std::vector<model::StepSurface>& list) {
+  json ents = json::array();
+  for (const auto& s : list) {
     if (s.polygon.size() < 3) continue;
     json e = entity("surface/" + std::to_string(s.id), ns);
     json tri{{"pose", pose(Eigen::Vector3d::Zero())}, {"points", json::array()}, {"color", rgba(0.3, 0.75, 0.45, 0.35)},
@@ -391,10 +439,83 @@ json surfaces(std::uint64_t ns, const sim::Scene& scene) {
     json outline = json::array();
     for (const auto& v : s.polygon) outline.push_back(vec3(v + lift));
     e["lines"].push_back(lineLoop(std::move(outline), rgba(0.2, 0.6, 0.35, 1.0), 0.006));
+    e["metadata"].push_back({{"key", "id"}, {"value", std::to_string(s.id)}});
     ents.push_back(std::move(e));
   }
-  return json{{"deletions", json::array({{{"timestamp", timestamp(ns)}, {"type", 1}, {"id", ""}}})},
-              {"entities", std::move(ents)}};
+  return replaceAll(ns, std::move(ents));
+}
+
+json surfaces(std::uint64_t ns, const sim::Scene& scene) { return surfaces(ns, scene.stepSurfaces()); }
+
+// ---- perception ----------------------------------------------------------------------------------
+
+json cameraFrustum(std::uint64_t ns, const model::CameraIntrinsics& in, const Eigen::Isometry3d& world_T_camera,
+                   double range) {
+  json e = entity("camera", ns);
+  const Eigen::Vector3d apex = world_T_camera.translation();
+  Eigen::Vector3d c[4];
+  const double us[4] = {0.0, static_cast<double>(in.width), static_cast<double>(in.width), 0.0};
+  const double vs[4] = {0.0, 0.0, static_cast<double>(in.height), static_cast<double>(in.height)};
+  for (int i = 0; i < 4; ++i) {
+    // Optical frame: z forward, x right, y down.
+    const Eigen::Vector3d ray((us[i] - in.cx) / in.fx, (vs[i] - in.cy) / in.fy, 1.0);
+    c[i] = world_T_camera * (ray * range);
+  }
+  json pts = json::array();
+  for (int i = 0; i < 4; ++i) {
+    pts.push_back(vec3(apex));
+    pts.push_back(vec3(c[i]));
+    pts.push_back(vec3(c[i]));
+    pts.push_back(vec3(c[(i + 1) % 4]));
+  }
+  json lines = lineLoop(std::move(pts), rgba(0.95, 0.95, 0.3, 1.0), 0.005);
+  lines["type"] = 2;  // LINE_LIST
+  e["lines"].push_back(std::move(lines));
+  sphere(e, apex, 0.025, rgba(0.95, 0.95, 0.3, 1.0));
+  e["metadata"].push_back({{"key", "range"}, {"value", std::to_string(range)}});
+  return json{{"deletions", json::array()}, {"entities", json::array({std::move(e)})}};
+}
+
+json cameraTransform(std::uint64_t ns, const Eigen::Isometry3d& world_T_camera) {
+  const Eigen::Quaterniond q(world_T_camera.linear());
+  return json{{"timestamp", timestamp(ns)}, {"parent_frame_id", "world"}, {"child_frame_id", "camera"},
+              {"translation", vec3(world_T_camera.translation())}, {"rotation", quat(q.normalized())}};
+}
+
+json pointCloud(std::uint64_t ns, const std::vector<float>& xyz) {
+  static_assert(sizeof(float) == 4);
+  const auto* bytes = reinterpret_cast<const unsigned char*>(xyz.data());  // little-endian float32 (x86, ARM)
+  return json{{"timestamp", timestamp(ns)},
+              {"frame_id", "world"},
+              {"pose", pose(Eigen::Vector3d::Zero())},
+              {"point_stride", 12},
+              {"fields", json::array({{{"name", "x"}, {"offset", 0}, {"type", 7}},
+                                      {{"name", "y"}, {"offset", 4}, {"type", 7}},
+                                      {{"name", "z"}, {"offset", 8}, {"type", 7}}})},
+              {"data", base64(bytes, xyz.size() * sizeof(float))}};
+}
+
+// ---- per step ------------------------------------------------------------------------------------
+
+json stepCost(std::uint64_t ns, const StepCostReport& r, const std::vector<std::string>& names) {
+  json terms = json::object();
+  for (std::size_t i = 0; i < r.terms.size() && i < names.size(); ++i) terms[names[i]] = finiteOrNull(r.terms[i]);
+  return json{{"timestamp", timestamp(ns)},
+              {"leg", r.leg},
+              {"step", r.step},
+              {"kind", r.kind},
+              {"foot", r.foot},
+              {"duration", finiteOrNull(r.duration)},
+              {"cost", finiteOrNull(r.cost)},
+              {"cost_peak", finiteOrNull(r.peak)},
+              {"terms", std::move(terms)},
+              {"predicted_planned", finiteOrNull(r.predicted_planned)},
+              {"predicted_run", finiteOrNull(r.predicted_run)},
+              {"evaluation_attempts", r.evaluation_attempts},
+              {"evaluation_time", finiteOrNull(r.evaluation_time)},
+              {"evaluation_budget", finiteOrNull(r.evaluation_budget)},
+              {"planning_time", finiteOrNull(r.planning_time)},
+              {"planning_budget", finiteOrNull(r.planning_budget)}};
 }
 
 // ---- status --------------------------------------------------------------------------------------

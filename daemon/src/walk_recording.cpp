@@ -46,6 +46,34 @@ void writeWalkMcap(const runtime::WalkReport& r, const runtime::WalkOptions& o, 
     put("/overstep/costs", t,
         tm::costs(at(t), r.L_y[k], r.term_names, terms, r.min_self[k], r.min_obstacle[k], NAN, r.task_error[k]));
   }
+  // The evaluation budget as the pipeline read it (the control file over the options).
+  runtime::WalkOptions oc = o;
+  if (!oc.control_file.empty()) runtime::loadControlFile(oc.control_file, oc);
+  const double eval_budget = oc.evaluation_time_budget > 0 ? oc.evaluation_time_budget : oc.evaluation.time_budget;
+  const double budget = o.planner_time_budget > 0 ? o.planner_time_budget : wc.planner.time_budget;
+  for (const auto& s : r.steps) {
+    if (s.index < 0 || s.kind == "settle") continue;  // the initial weight shift, the settling
+    tm::StepCostReport sr;
+    sr.leg = 0;
+    sr.step = s.index;
+    sr.kind = s.kind;
+    sr.foot = s.foot;
+    sr.duration = s.t_end - s.t_begin;
+    sr.cost = s.exec.integrated_L;
+    sr.peak = s.exec.max_L;
+    sr.terms.assign(s.exec.integrated_terms.data(), s.exec.integrated_terms.data() + s.exec.integrated_terms.size());
+    if (!s.verdicts.empty()) {
+      sr.predicted_planned = s.verdicts.front().metrics.integrated_L;
+      sr.predicted_run = s.verdicts.back().metrics.integrated_L;
+      sr.evaluation_time = 0.0;
+      for (const auto& v : s.verdicts) sr.evaluation_time += v.metrics.wall_time;
+    }
+    sr.evaluation_attempts = static_cast<int>(s.verdicts.size());
+    sr.evaluation_budget = eval_budget > 0 ? eval_budget : s.initial.t_step;
+    sr.planning_time = r.planning_time;
+    sr.planning_budget = budget;
+    put("/overstep/steps", s.t_end, tm::stepCost(at(s.t_end), sr, r.term_names));
+  }
   const double end = r.t.empty() ? 0.0 : r.t.back();
   tm::json timing{{"timestamp", tm::timestamp(at(end))},
                   {"window", end},
@@ -53,7 +81,7 @@ void writeWalkMcap(const runtime::WalkReport& r, const runtime::WalkOptions& o, 
                   {"period_jitter", {{"p99", r.jitter_p99_us * 1e-6}}},
                   {"missed_cycles", r.missed_cycles},
                   {"planning_time", r.planning_time},
-                  {"planning_budget", o.planner_time_budget > 0 ? o.planner_time_budget : wc.planner.time_budget}};
+                  {"planning_budget", budget}};
   put("/overstep/timing", end, timing);
   tm::json status{{"timestamp", tm::timestamp(at(end))}, {"daemon", "overstep walk"}, {"stages", tm::json::array()},
                   {"estop", false}, {"walking", {{"ok", r.ok}, {"message", r.message}, {"steps", r.steps.size()}}},

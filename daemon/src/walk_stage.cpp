@@ -322,7 +322,10 @@ class WalkingStage final : public Stage {
       const bool outbound = leg % 2 == 0;
       const planning::FootstepGoal& goal = outbound ? far_goal_ : start_goal_;
       const auto t0 = std::chrono::steady_clock::now();
-      runtime::LegPlan lp = pipeline_->planLeg(stance_, goal, com_, q_, [this] { return stop_.load(std::memory_order_acquire); });
+      runtime::LegOptions lo;
+      lo.evaluate = pipeline_->options().evaluate;
+      runtime::LegPlan lp = pipeline_->planLeg(stance_, goal, com_, q_, lo, hub_,  // hub_: the dashboard's per-step view
+                                               [this] { return stop_.load(std::memory_order_acquire); });
       if (lp.cancelled) break;
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (lp.planning_time > 0) planning_s_->observe(lp.planning_time);
@@ -342,11 +345,12 @@ class WalkingStage final : public Stage {
         spdlog::warn("walking: leg {}: {} step(s) still infeasible after re-initialisation; running it", leg,
                      lp.infeasible_steps);
       }
-      // Hand over; the loop picked up the previous pattern (it is idle), so this is accepted.
+      // Hand over; the loop picked up the previous pattern (it is idle), so this is accepted. The
+      // dashboard hears of it first (it will run as the handover's next pattern).
+      if (hub_) hub_->planPublished(lp.pattern, leg, lp.planning_time);
       while (!handover_->publish(lp.pattern)) {
         if (!sleepFor(0.001)) return;
       }
-      if (hub_) hub_->planPublished(lp.pattern, leg, lp.planning_time);  // dashboard
       walking = true;
       partial = lp.partial;
       if (partial) partial_plans_->inc();
@@ -373,7 +377,7 @@ class WalkingStage final : public Stage {
   void attachTelemetry(TelemetryHub* hub) {
     if (!hub) return;
     hub_ = hub;
-    tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10);  // 100 Hz samples of q_M
+    tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10, handover_.get());  // q_M at 100 Hz, step costs
     control_->setObserver(tap_.get());
     WalkTelemetry w;
     w.model = &pipeline_->model();
@@ -383,6 +387,7 @@ class WalkingStage final : public Stage {
     w.posture = tap_.get();
     w.walking_config = &pipeline_->walkingConfig();
     w.planning_budget = pipeline_->walkingConfig().planner.time_budget;
+    w.evaluation_budget = pipeline_->options().evaluation.time_budget;
     w.estop = [this] { control_->estop(); };
     w.reset_estop = [this] { return static_cast<int>(control_->resetEStop()); };
     w.set_walking = [this](bool on) { walk_enabled_ = on; };

@@ -1,5 +1,6 @@
 // The 3D view: foxglove.SceneUpdate entities (spheres, cylinders, cubes, lines, triangles) per
-// topic, world z up, orbit and follow cameras, a floor that reports clicks (new goal).
+// topic, foxglove.PointCloud (float32 x, y, z; coloured by height), world z up, orbit and follow
+// cameras, a floor that reports clicks (new goal).
 import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 
@@ -98,21 +99,29 @@ export class SceneView {
     this.scene.add(this.floor);
     this.topics = new Map(); // topic -> { root, entities: Map }
     this.pending = new Map(); // topic -> SceneUpdate not yet applied
+    this.pendingClouds = new Map(); // topic -> PointCloud not yet applied
     this.follow = false;
     this.base = null;
     this.raycaster = new THREE.Raycaster();
     new ResizeObserver(() => this.resize()).observe(canvas);
     this.resize();
-    // Redraw when something changed, at most ~30 times a second (a software renderer must not
-    // starve the page's message handling).
+    // Redraw when something changed, at most ~30 times a second and leaving the page at least
+    // twice a frame's render time for everything else (a software renderer must not starve the
+    // message handling: the stream would queue up in the browser).
     this.dirty = true;
     this.controls.addEventListener("change", () => { this.dirty = true; });
-    let last = 0;
+    let last = 0, cost = 0;
+    this.frames = 0;
+    this.renderMs = 0; // total time spent drawing
     const loop = (now) => {
-      if ((this.dirty || this.pending.size) && now - last > 30) {
-        last = now;
+      if ((this.dirty || this.pending.size || this.pendingClouds.size) && now - last > Math.max(30, 3 * cost)) {
         this.dirty = false;
+        const t0 = performance.now();
         this.render();
+        last = performance.now();
+        cost = 0.7 * cost + 0.3 * (last - t0);
+        this.frames++;
+        this.renderMs += last - t0;
       }
       requestAnimationFrame(loop);
     };
@@ -177,7 +186,61 @@ export class SceneView {
     }
   }
 
+  // foxglove.PointCloud with FLOAT32 x, y, z fields (base64 data in JSON), in its pose's frame.
+  pointCloud(name, msg) {
+    this.pendingClouds.set(name, msg);
+  }
+
+  applyCloud(name, msg) {
+    const t = this.topic(name);
+    const bytes = Uint8Array.from(atob(msg.data), (c) => c.charCodeAt(0));
+    const view = new DataView(bytes.buffer);
+    const off = Object.fromEntries(msg.fields.filter((f) => f.type === 7).map((f) => [f.name, f.offset]));
+    if (off.x === undefined || off.y === undefined || off.z === undefined || !msg.point_stride) return;
+    const n = Math.floor(bytes.length / msg.point_stride);
+    const pos = new Float32Array(n * 3), col = new Float32Array(n * 3);
+    const c = new THREE.Color();
+    for (let i = 0; i < n; i++) {
+      const b = i * msg.point_stride;
+      const z = view.getFloat32(b + off.z, true);
+      pos[3 * i] = view.getFloat32(b + off.x, true);
+      pos[3 * i + 1] = view.getFloat32(b + off.y, true);
+      pos[3 * i + 2] = z;
+      c.setHSL(0.66 - 0.66 * Math.min(1, Math.max(0, z / 1.5)), 0.85, 0.55); // blue (floor) .. red (1.5 m)
+      col.set([c.r, c.g, c.b], 3 * i);
+    }
+    let pts = t.entities.get("cloud");
+    if (!pts) {
+      pts = new THREE.Points(new THREE.BufferGeometry(), new THREE.PointsMaterial({ size: 0.025, vertexColors: true }));
+      pts.userData.owned = true;
+      t.root.add(pts);
+      t.entities.set("cloud", pts);
+    }
+    pts.geometry.dispose();
+    pts.geometry = new THREE.BufferGeometry();
+    pts.geometry.setAttribute("position", new THREE.BufferAttribute(pos, 3));
+    pts.geometry.setAttribute("color", new THREE.BufferAttribute(col, 3));
+    if (msg.pose) applyPose(pts, msg.pose);
+    t.points = n;
+  }
+
+  // Removes everything drawn (replay: before seeking).
+  clear() {
+    for (const t of this.topics.values()) {
+      for (const g of t.entities.values()) {
+        t.root.remove(g);
+        disposeGroup(g);
+      }
+      t.entities.clear();
+    }
+    this.pending.clear();
+    this.pendingClouds.clear();
+    this.base = null;
+    this.dirty = true;
+  }
+
   frameTransform(msg) {
+    if (msg.child_frame_id !== "base") return; // the camera's frame is drawn by its frustum
     const p = msg.translation;
     const prev = this.base;
     this.base = new THREE.Vector3(p.x, p.y, p.z);
@@ -210,6 +273,8 @@ export class SceneView {
   render() {
     for (const [name, msg] of this.pending) this.applyUpdate(name, msg);
     this.pending.clear();
+    for (const [name, msg] of this.pendingClouds) this.applyCloud(name, msg);
+    this.pendingClouds.clear();
     this.controls.update();
     this.renderer.render(this.scene, this.camera);
   }

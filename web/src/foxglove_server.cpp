@@ -153,6 +153,11 @@ class Client : public std::enable_shared_from_this<Client> {
     t.idle_timeout = std::chrono::seconds(60);  // no frame (pong included) for 60 s: gone
     t.keep_alive_pings = true;
     ws_.set_option(t);
+    if (core_->options.socket_send_buffer > 0) {
+      boost::system::error_code ec;  // best effort: the queue bounds the client anyway
+      beast::get_lowest_layer(ws_).socket().set_option(
+          boost::asio::socket_base::send_buffer_size(core_->options.socket_send_buffer), ec);
+    }
     beast::get_lowest_layer(ws_).expires_never();  // the websocket stream's own timeouts apply
     ws_.read_message_max(core_->options.max_incoming_bytes);
     ws_.set_option(websocket::stream_base::decorator([p = std::move(subprotocol)](websocket::response_type& res) {

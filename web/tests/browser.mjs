@@ -1,7 +1,7 @@
 // The page in headless Debian chromium (playwright-core, no browser download): loads without
 // console errors, draws the robot, plots advance, the e-stop latches (checked on /metrics), and
 // the page reconnects when overstepd restarts. Screenshots go to docs/images/.
-import { mkdirSync, mkdtempSync, rmSync } from "node:fs";
+import { copyFileSync, mkdirSync, mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
@@ -34,8 +34,8 @@ async function robotPixels(page) {
 }
 
 export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, test, assert }) {
-  test("the dashboard in chromium: robot drawn, plots advance, e-stop latches, reconnects after a restart", async () => {
-    const d = new Overstepd({ port: await freePort() });
+  test("the dashboard in chromium: robot drawn, plots advance, e-stop latches, reconnects after a restart, replays the recording", async () => {
+    const d = new Overstepd({ port: await freePort(), mcap: true, perception: true });
     const profile = mkdtempSync(join(tmpdir(), "overstep-chromium-"));
     let context;
     try {
@@ -57,6 +57,10 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       const samples = () => page.evaluate(() => window.overstep.plots.cost.samples + window.overstep.plots.cycle.samples);
       const s0 = await samples();
       await until("plots advancing", async () => (await samples()) > s0 + 10, 10000);
+      await until("the recording offered for replay", async () => (await page.textContent("#recordings")).includes("recording.mcap"), 10000);
+      // Perception draws too (the cloud, the camera), and a walked step lands on the per-step plots.
+      await until("depth cloud drawn", () => page.evaluate(() => (window.overstep.view.topics.get("/perception/depth")?.points || 0) > 100), 60000, 250);
+      await until("a step's cost plotted", () => page.evaluate(() => window.overstep.plots.stepCost.samples > 0), 120000, 250);
       await sleep(1500);
       mkdirSync(join(root, "docs", "images"), { recursive: true });
       await page.screenshot({ path: join(root, "docs", "images", "dashboard.png") });
@@ -69,7 +73,8 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       assert.equal(await d.metric("overstep_control_estop"), 0);
       await page.click("#estop");
       await until("e-stop latched on /metrics", async () => (await d.metric("overstep_control_estop")) === 1, 5000);
-      await until("status shows the e-stop", async () => (await page.textContent("#status")).includes("LATCHED"), 20000);
+      // The page shows it once the stream has caught up (a loaded machine's software renderer lags).
+      await until("status shows the e-stop", async () => (await page.textContent("#status")).includes("LATCHED"), 90000, 250);
       await page.screenshot({ path: join(root, "docs", "images", "dashboard-estop.png") });
 
       assert.deepEqual(problems, [], `console errors: ${problems.join("\n")}`);
@@ -77,14 +82,44 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       // overstepd restarts: the page reconnects by itself and the stream resumes. While it is
       // down, chromium reports each refused reconnection attempt on the console: expected.
       assert.equal(await d.stop(), 0, d.log);
-      await until("page shows the disconnect", async () => (await page.textContent("#conn")).includes("disconnected"), 20000);
+      await until("page shows the disconnect", async () => (await page.textContent("#conn")).includes("disconnected"), 90000, 250);
+      // The restart records anew: keep this run's recording for the replay below.
+      copyFileSync(d.mcap, join(d.dir, "first-run.mcap"));
       await d.start();
       const m0 = await page.evaluate(() => window.overstep.stats.messages);
-      await until("page live again", async () => (await page.textContent("#conn")).startsWith("live"), 20000);
-      await until("messages after the restart", async () => (await page.evaluate(() => window.overstep.stats.messages)) > m0 + 30, 20000);
+      await until("page live again", async () => (await page.textContent("#conn")).startsWith("live"), 60000, 250);
+      await until("messages after the restart", async () => (await page.evaluate(() => window.overstep.stats.messages)) > m0 + 30, 60000, 250);
       await until("robot drawn again", async () => (await robotPixels(page)) > 200, 20000, 250);
       const unexpected = problems.filter((p) => !/WebSocket connection to .* failed|ERR_CONNECTION_REFUSED/.test(p));
       assert.deepEqual(unexpected, [], `console errors: ${unexpected.join("\n")}`);
+
+      // Replay: the page lists the recordings; the first run's plays on a timeline in the same page.
+      const listed = await (await fetch(d.url("/api/recordings"))).json();
+      assert.ok(listed.recordings.some((r) => r.name === "first-run.mcap"), JSON.stringify(listed));
+      problems.length = 0;
+      await page.goto(d.url("/?replay=first-run.mcap"));
+      await until("recording loaded", () => page.evaluate(() => (window.overstep.replay?.delivered || 0) > 0), 30000, 250);
+      assert.match(await page.textContent("#conn"), /^replay: first-run\.mcap/);
+      assert.equal(await page.isHidden("#estop"), true, "no commands in replay mode");
+      const channels = await page.evaluate(() => window.overstep.replay.channels);
+      for (const t of ["/robot/collision_model", "/overstep/costs", "/overstep/steps", "/perception/depth"]) assert.ok(channels.includes(t), t);
+      await until("replayed robot on the canvas", async () => (await robotPixels(page)) > 200, 20000, 250);
+      const r0 = await samples();
+      await until("replayed plots advancing", async () => (await samples()) > r0 + 10, 20000);
+      // Seek with the timeline to the middle: the state there is drawn, the plots restart there.
+      const mid = await page.evaluate(() => {
+        const r = window.overstep.replay, tl = document.getElementById("timeline");
+        r.pause();
+        tl.value = "500";
+        tl.dispatchEvent(new Event("input"));
+        return { t: r.t - r.t0, half: (r.t1 - r.t0) / 2 };
+      });
+      assert.ok(Math.abs(mid.t - mid.half) < 0.05 * 2 * mid.half + 0.1, `seek to ${mid.t} of ${2 * mid.half} s`);
+      await until("robot drawn after the seek", async () => (await robotPixels(page)) > 200, 20000, 250);
+      await page.click("#play");
+      await until("playing on from the middle", () => page.evaluate((t) => window.overstep.replay.t - window.overstep.replay.t0 > t + 0.5, mid.t), 20000, 250);
+      await page.screenshot({ path: join(root, "docs", "images", "dashboard-replay.png") });
+      assert.deepEqual(problems, [], `console errors in replay: ${problems.join("\n")}`);
     } finally {
       if (context) await context.close();
       rmSync(profile, { recursive: true, force: true });

@@ -8,13 +8,25 @@ import { McapIndexedReader, McapStreamReader } from "@mcap/core";
 
 export function mcapTests({ Overstepd, freePort, until, sleep, test, assert }) {
   test("overstepd records every channel to MCAP, readable by @mcap/core", async () => {
-    const d = new Overstepd({ port: await freePort(), mcap: true });
+    const d = new Overstepd({ port: await freePort(), mcap: true, perception: true });
     const file = d.mcap;
     try {
       await d.start();
-      // Every channel has something to say once the first leg is walked: wait for it.
-      await until("a walking pattern handed over", async () => (await d.metric("overstep_walk_patterns_total")) >= 1, 60000, 200);
+      // Every channel has something to say once a step is walked and perception published: wait.
+      await until("a step walked", async () => (await d.metric("overstep_walk_steps_completed_total")) >= 1, 120000, 200);
+      await until("perception snapshots", async () => (await d.metric("overstep_perception_snapshots_total")) >= 3, 60000, 200);
       await sleep(2500);
+      // The page's replay source: the folder of dashboard.mcap, the file being written included.
+      const list = await (await fetch(d.url("/api/recordings"))).json();
+      assert.deepEqual(list.recordings.map((r) => [r.name, r.recording_now]), [["recording.mcap", true]]);
+      const part = await fetch(d.url("/api/recording?name=recording.mcap"));
+      assert.equal(part.status, 200);
+      assert.ok((await part.arrayBuffer()).byteLength > 8);
+      for (const [q, code] of [["", 400], ["?name=..%2Fx.mcap", 400], ["?name=overstepd.yaml", 400], ["?name=nope.mcap", 404]]) {
+        const r = await fetch(d.url(`/api/recording${q}`));
+        assert.equal(r.status, code, q);
+        assert.ok((await r.json()).error.length > 10);
+      }
       assert.equal(await d.stop(), 0, d.log);
       assert.ok(statSync(file).size > 1000);
 
@@ -29,7 +41,8 @@ export function mcapTests({ Overstepd, freePort, until, sleep, test, assert }) {
       };
       const reader = await McapIndexedReader.Initialize({ readable });
       const topics = [...reader.channelsById.values()].map((c) => c.topic).sort();
-      for (const t of ["/robot/collision_model", "/tf", "/robot/balance", "/scene/obstacles", "/scene/step_surfaces", "/plan/footsteps", "/overstep/costs", "/overstep/timing", "/overstep/status"]) {
+      for (const t of ["/robot/collision_model", "/tf", "/robot/balance", "/scene/obstacles", "/scene/step_surfaces", "/plan/footsteps", "/overstep/costs", "/overstep/timing", "/overstep/status",
+        "/overstep/steps", "/perception/obstacles", "/perception/step_surfaces", "/perception/camera", "/perception/depth"]) {
         assert.ok(topics.includes(t), `channel ${t} in ${topics}`);
       }
       for (const c of reader.channelsById.values()) {

@@ -40,8 +40,10 @@ export async function until(what, fn, timeoutMs = 20000, stepMs = 100) {
 }
 
 export class Overstepd {
-  // mcap: true records to this.mcap (in the daemon's temporary folder).
-  constructor({ port, mcap = false, extra = "" } = {}) {
+  // mcap: true records to this.mcap (in the daemon's temporary folder, which is also the folder of
+  // recordings the page can replay). perception: run the perception stage on the bundled recording
+  // (slowly: 2 frames a second).
+  constructor({ port, mcap = false, perception = false, extra = "" } = {}) {
     this.dir = mkdtempSync(join(tmpdir(), "overstep-web-"));
     this.mcap = mcap ? join(this.dir, "recording.mcap") : "";
     this.port = port;
@@ -51,8 +53,8 @@ export class Overstepd {
       `http: {address: 127.0.0.1, port: ${port}}`,
       "realtime: {mlockall: false}",
       "systemd: {notify: false, watchdog: false}",
-      "perception: {enabled: false}",
-      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, realtime: false, pause: 0.2}`,
+      perception ? "perception: {enabled: true, rate: 2}" : "perception: {enabled: false}",
+      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, realtime: false, pause: 0.2, stop_timeout: 5}`,
       `dashboard: {token: ${TOKEN}, mcap: "${this.mcap}"}`,
       extra,
     ].join("\n") + "\n");
@@ -80,7 +82,7 @@ export class Overstepd {
   async stop() {
     if (!this.proc || this.proc.exitCode !== null) return this.proc?.exitCode;
     this.proc.kill("SIGTERM");
-    const t = setTimeout(() => this.proc.kill("SIGKILL"), 10000);
+    const t = setTimeout(() => this.proc.kill("SIGKILL"), 30000);  // walking.stop_timeout is 5 s
     const code = await this.exited;
     clearTimeout(t);
     return code;

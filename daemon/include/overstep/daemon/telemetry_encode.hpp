@@ -2,6 +2,9 @@
 // JSON encoding of the dashboard's channels (Foxglove schemas where one exists, overstep.* of our
 // own otherwise). Runs on the telemetry thread (allocates).
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <cmath>
 
 #include <cstdint>
 #include <memory>
@@ -10,7 +13,10 @@
 #include <vector>
 
 #include "overstep/control/control_stage.hpp"
+#include "overstep/model/rgbd.hpp"
 #include "overstep/model/ssv.hpp"
+#include "overstep/model/world.hpp"
+#include "overstep/model/world_snapshot.hpp"
 
 namespace overstep::model {
 class Model;
@@ -94,8 +100,32 @@ class TimingView {
 json balance(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t);
 json footsteps(std::uint64_t unix_ns, const planning::WalkingPattern& p, double t, const planning::WalkingConfig& wc,
                long leg);
+/// Obstacles as their SSVs, coloured by id (a scene's object or perception's track id); info,
+/// when given, is parallel to the list (perception's hits and whether seen in the last frame).
+json obstacles(std::uint64_t unix_ns, const std::vector<model::Obstacle>& list,
+               const std::vector<model::ObstacleInfo>* info = nullptr);
 json obstacles(std::uint64_t unix_ns, const sim::Scene& scene);
+json surfaces(std::uint64_t unix_ns, const std::vector<model::StepSurface>& list);
 json surfaces(std::uint64_t unix_ns, const sim::Scene& scene);
+/// The camera's viewing frustum (apex to the image corners at `range` m) in the world frame.
+json cameraFrustum(std::uint64_t unix_ns, const model::CameraIntrinsics& in, const Eigen::Isometry3d& world_T_camera,
+                   double range);
+json cameraTransform(std::uint64_t unix_ns, const Eigen::Isometry3d& world_T_camera);
+/// foxglove.PointCloud of world-frame points (x, y, z float32, base64 in JSON).
+json pointCloud(std::uint64_t unix_ns, const std::vector<float>& xyz);
+
+/// One executed step with what planned it (overstep.StepCost).
+struct StepCostReport {
+  long leg = -1;
+  int step = 0;
+  std::string kind, foot;
+  double duration = 0.0, cost = NAN, peak = NAN;
+  std::vector<double> terms;
+  double predicted_planned = NAN, predicted_run = NAN;
+  int evaluation_attempts = 0;
+  double evaluation_time = NAN, evaluation_budget = NAN, planning_time = NAN, planning_budget = NAN;
+};
+json stepCost(std::uint64_t unix_ns, const StepCostReport& r, const std::vector<std::string>& names);
 json status(std::uint64_t unix_ns, const Lifecycle& lifecycle, const WalkTelemetry* walk);
 
 }  // namespace overstep::daemon::telemetry

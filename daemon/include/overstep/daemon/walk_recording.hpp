@@ -3,7 +3,8 @@
 // stream (dashboard.hpp), so the dashboard, Foxglove or Lichtblick replay it. Written after the
 // walk from its report (the walk itself runs faster than real time): the robot's posed collision
 // model and /tf at WalkOptions::posture_interval, the costs at series_interval, the balance and
-// footstep plan, the scene's obstacles and step surfaces. Times: now + the walk's own time.
+// footstep plan, the scene's obstacles and step surfaces, and each step's integrated cost with the
+// evaluation's prediction (/overstep/steps). Times: now + the walk's own time.
 #include <string>
 
 #include "overstep/runtime/walk_report.hpp"

@@ -55,6 +55,10 @@ struct FoxgloveOptions {
   std::size_t queue_per_channel = 4;           ///< messages of one channel queued per client
   std::size_t control_queue_bytes = 4u << 20;  ///< JSON control messages queued per client
   std::size_t max_clients = 32;
+  /// Kernel send buffer of a client's socket (SO_SNDBUF; 0: the system's, which grows to megabytes
+  /// on loopback). Small, so that what a slow client has not taken yet waits in the bounded queue
+  /// above, where newer messages replace it, rather than in the kernel, where it only gets older.
+  int socket_send_buffer = 256 << 10;
   std::size_t max_incoming_bytes = 64u << 10;  ///< largest frame a client may send
   std::chrono::milliseconds write_stall{10000};
   std::chrono::milliseconds handshake_timeout{5000};
