@@ -4,7 +4,9 @@
 // time p99 / max and wake latency p99 (the loop's own histograms on /metrics, over the whole run
 // of each daemon: every run starts the same way), WebSocket bytes per second per client (the
 // server's count and what the clients received) and messages dropped by the bounded queues.
-//   node web/bench/load.mjs [--clients 20] [--seconds 20] [--repeats 2] [--perception]
+//   node web/bench/load.mjs [--clients 20] [--seconds 20] [--repeats 2] [--perception] [--no-realtime]
+// The control thread runs SCHED_FIFO as shipped (walking.realtime: true) where the system permits
+// it (see the daemon's log), SCHED_OTHER with --no-realtime.
 // The clients run in this node process, on the same machine as overstepd (a browser elsewhere
 // costs the robot's computer nothing but the sending).
 import { createRequire } from "node:module";
@@ -20,10 +22,12 @@ const arg = (name, def) => {
 };
 const N = arg("clients", 20), SECONDS = arg("seconds", 20), REPEATS = arg("repeats", 2);
 const PERCEPTION = process.argv.includes("--perception");
+const REALTIME = !process.argv.includes("--no-realtime");
 
 async function run(clients) {
-  const d = new Overstepd({ port: await freePort(), perception: PERCEPTION });
+  const d = new Overstepd({ port: await freePort(), perception: PERCEPTION, realtime: REALTIME });
   await d.start();
+  const sched = /control loop running at 1 kHz \((SCHED_\w+)/.exec(d.log)?.[1] || "?";
   const conns = [];
   let bytes = 0;
   for (let i = 0; i < clients; i++) {
@@ -52,6 +56,7 @@ async function run(clients) {
     recv_kB_s_client: clients ? Math.round(bytes / SECONDS / clients / 100) / 10 : 0,
     dropped: (await metric("overstep_ws_messages_dropped_total")) - m0.dropped,
     load: `${load0.toFixed(1)}..${loadavg()[0].toFixed(1)}`,
+    sched,
   };
   for (const c of conns) c.close();
   await d.stop();

@@ -43,7 +43,8 @@ export class Overstepd {
   // mcap: true records to this.mcap (in the daemon's temporary folder, which is also the folder of
   // recordings the page can replay). perception: run the perception stage on the bundled recording
   // (slowly: 2 frames a second).
-  constructor({ port, mcap = false, perception = false, extra = "" } = {}) {
+  // realtime: the control thread SCHED_FIFO as shipped (walking.realtime), where permitted.
+  constructor({ port, mcap = false, perception = false, realtime = false, extra = "" } = {}) {
     this.dir = mkdtempSync(join(tmpdir(), "overstep-web-"));
     this.mcap = mcap ? join(this.dir, "recording.mcap") : "";
     this.port = port;
@@ -54,7 +55,7 @@ export class Overstepd {
       "realtime: {mlockall: false}",
       "systemd: {notify: false, watchdog: false}",
       perception ? "perception: {enabled: true, rate: 2}" : "perception: {enabled: false}",
-      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, realtime: false, pause: 0.2, stop_timeout: 5}`,
+      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, realtime: ${realtime}, pause: 0.2, stop_timeout: 5}`,
       `dashboard: {token: ${TOKEN}, mcap: "${this.mcap}"}`,
       extra,
     ].join("\n") + "\n");
