@@ -54,3 +54,6 @@ dashboard:
   token: ""              # command token; "": the token file (created at first start, mode 0600)
   allowed_origins: []    # pages of other sites that may connect, e.g. ["https://app.foxglove.dev"]
   mcap: ""               # record every channel to this MCAP file; "": no recording
+  recordings: ""         # folder of MCAP files the page can replay; "": the folder of mcap
+  cloud_points: 3000     # points of the decimated depth cloud (/perception/depth), at most
+  cloud_rate: 5.0        # Hz of the depth cloud and the camera frustum

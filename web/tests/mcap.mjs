@@ -1,12 +1,59 @@
 // overstepd's MCAP recording (dashboard.mcap) read back with @mcap/core: the indexed reader (as
 // Foxglove opens a file) finds every channel and yields messages in time order; the stream reader
 // checks every CRC front to back.
-import { readFileSync, statSync } from "node:fs";
+import { execFileSync } from "node:child_process";
+import { mkdtempSync, readFileSync, rmSync, statSync } from "node:fs";
+import { tmpdir } from "node:os";
 import { open } from "node:fs/promises";
 import { join } from "node:path";
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
 
-export function mcapTests({ Overstepd, freePort, until, sleep, test, assert }) {
+async function indexedReader(file) {
+  const fh = await open(file, "r");
+  const readable = {
+    size: async () => BigInt((await fh.stat()).size),
+    read: async (offset, length) => {
+      const buf = Buffer.alloc(Number(length));
+      await fh.read(buf, 0, Number(length), Number(offset));
+      return buf;
+    },
+  };
+  return { reader: await McapIndexedReader.Initialize({ readable }), close: () => fh.close() };
+}
+
+export function mcapTests({ Overstepd, freePort, until, sleep, root, test, assert }) {
+  test("overstep walk --mcap records the walk with every step's integrated cost", async () => {
+    const dir = mkdtempSync(join(tmpdir(), "overstep-walk-mcap-"));
+    try {
+      const file = join(dir, "walk.mcap");
+      const overstep = join(process.env.OVERSTEP_BUILD_DIR || join(root, "build"), "daemon", "overstep");
+      execFileSync(overstep, ["walk", "--scene", join(root, "config/scenes/flat_floor.yaml"), "--goal", "0.6,0,0", "--mcap", file],
+        { stdio: "ignore", timeout: 300000 });
+      const { reader, close } = await indexedReader(file);
+      const counts = new Map();
+      const steps = [];
+      for await (const m of reader.readMessages()) {
+        const topic = reader.channelsById.get(m.channelId).topic;
+        counts.set(topic, (counts.get(topic) || 0) + 1);
+        if (topic === "/overstep/steps") steps.push(JSON.parse(new TextDecoder().decode(m.data)));
+      }
+      await close();
+      for (const t of ["/robot/collision_model", "/tf", "/robot/balance", "/plan/footsteps", "/overstep/costs", "/overstep/steps", "/scene/step_surfaces"]) {
+        assert.ok(counts.get(t) > 0, `messages on ${t}`);
+      }
+      assert.ok(steps.length >= 2, `steps: ${steps.length}`);
+      steps.forEach((s, k) => {
+        assert.equal(s.step, k);
+        assert.ok(s.duration > 0 && s.cost > 0, JSON.stringify(s));
+        assert.ok(typeof s.predicted_planned === "number" && typeof s.predicted_run === "number");
+        assert.ok(s.evaluation_attempts >= 1 && s.evaluation_budget > 0);
+      });
+    } finally {
+      rmSync(dir, { recursive: true, force: true });
+    }
+  });
+
+
   test("overstepd records every channel to MCAP, readable by @mcap/core", async () => {
     const d = new Overstepd({ port: await freePort(), mcap: true, perception: true });
     const file = d.mcap;
