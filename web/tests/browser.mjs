@@ -64,6 +64,11 @@ export function browserTests({ Overstepd, freePort, until, sleep, TOKEN, root, t
       await sleep(1500);
       mkdirSync(join(root, "docs", "images"), { recursive: true });
       await page.screenshot({ path: join(root, "docs", "images", "dashboard.png") });
+      // The plots below the status: timing, the per-step costs and evaluation times.
+      await page.evaluate(() => { document.querySelector("aside").scrollTop = 1e6; });
+      await sleep(500);
+      await page.locator("aside").screenshot({ path: join(root, "docs", "images", "dashboard-plots.png") });
+      await page.evaluate(() => { document.querySelector("aside").scrollTop = 0; });
 
       // Commands need the token: locked until it is given.
       assert.equal(await page.isDisabled("#estop"), true);
