@@ -1,14 +1,19 @@
 // The dashboard's telemetry pieces on their own: the per-step cost integration of the posture tap
 // (driven cycle by cycle through the real PatternHandover, allocation-free on the control thread),
 // the hub's plan records, the decimated depth preview, and the JSON of the perception channels
-// (foxglove.PointCloud bytes, the camera frustum) and of a step's cost.
+// (foxglove.PointCloud bytes, the camera frustum) and of a step's cost; a bad recordings folder.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
 
+#include "overstep/daemon/config.hpp"
+#include "overstep/daemon/daemon_schema.hpp"
+#include "overstep/daemon/dashboard.hpp"
+#include "overstep/daemon/stage.hpp"
 #include "overstep/daemon/telemetry.hpp"
 #include "overstep/daemon/telemetry_encode.hpp"
+#include "overstep/web/metrics.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
@@ -255,4 +260,20 @@ TEST(TelemetryJson, StepCostNamesTheTerms) {
   EXPECT_EQ(j["predicted_planned"], 0.75);
   EXPECT_TRUE(j["predicted_run"].is_null());  // not evaluated
   EXPECT_EQ(j["leg"], 2);
+}
+
+// dashboard.recordings must name a folder; the error names the key and the path.
+TEST(Dashboard, RecordingsThatAreNotAFolderAreAConfigurationError) {
+  const overstep::daemon::Schema s = overstep::daemon::overstepdSchema();
+  const auto c = overstep::daemon::parseConfig(
+      s, "dashboard:\n  token: 0123456789abcdef0123\n  recordings: /nonexistent/overstep-recordings\n", "t.yaml");
+  overstep::web::MetricsRegistry metrics;
+  overstep::daemon::Lifecycle lifecycle;
+  try {
+    overstep::daemon::Dashboard d(c, metrics, lifecycle);
+    FAIL() << "accepted a missing recordings folder";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("dashboard.recordings"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/overstep-recordings"), std::string::npos) << e.what();
+  }
 }
