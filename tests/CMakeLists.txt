@@ -23,6 +23,17 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
   endif()
 endforeach()
 
+# The stand-alone robot peer of the UDP joint stream (written from control/UDP_PROTOCOL.md alone,
+# with fault injection), run as a child process by the control and runtime tests.
+add_executable(overstep_udp_peer ${CMAKE_CURRENT_SOURCE_DIR}/support/udp_peer.cpp)
+overstep_warnings(overstep_udp_peer)
+foreach(t IN ITEMS test_control test_runtime)
+  if(TARGET ${t})
+    add_dependencies(${t} overstep_udp_peer)
+    target_compile_definitions(${t} PRIVATE OVERSTEP_UDP_PEER="$<TARGET_FILE:overstep_udp_peer>")
+  endif()
+endforeach()
+
 # The Debian package, tested as installed (tests/package/test_installed.sh): cpack on this tree,
 # lintian, then the unpacked programs run with the source and build trees out of reach. Only in a
 # full release tree (the package needs every module and the bundled recording).

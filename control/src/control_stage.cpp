@@ -1,6 +1,7 @@
 #include "overstep/control/control_stage.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace overstep::control {
@@ -18,10 +19,21 @@ ControlStage::ControlStage(const model::Model& model, const model::TaskSpace& ta
   if (hw_->numJoints() != fc_.numActuated())
     throw std::invalid_argument("control stage: hardware has " + std::to_string(hw_->numJoints()) +
                                 " joints, the model " + std::to_string(fc_.numActuated()) + " actuated joints");
+  if (config.state_hold_timeout_ns <= 0 || config.state_estop_timeout_ns < config.state_hold_timeout_ns)
+    throw std::invalid_argument("control stage: needs 0 < state_hold_timeout <= state_estop_timeout");
+  if (!(config.approach_speed_fraction > 0.0 && config.approach_speed_fraction <= 1.0) ||
+      !(config.approach_min_duration >= 0.0) || !(config.approach_tolerance >= 0.0))
+    throw std::invalid_argument("control stage: approach speed fraction in (0, 1], duration and tolerance >= 0");
   ref_ = fc_.makeReference();
-  meas_.resize(hw_->numJoints());
-  cmd_.resize(hw_->numJoints());
-  out_.resize(hw_->numJoints());
+  const int na = hw_->numJoints();
+  meas_.resize(na);
+  cmd_.resize(na);
+  out_.resize(na);
+  q_init_ = fc_.q();
+  approach_from_.setZero(na);
+  approach_to_.setZero(na);
+  approach_q_.setZero(na);
+  approach_qd_.setZero(na);
 }
 
 ControlStage::~ControlStage() {
@@ -35,6 +47,7 @@ HardwareStatus ControlStage::configure() { return hw_->configure(); }
 void ControlStage::setInitialState(const Eigen::VectorXd& q) {
   if (loop_.running()) return;
   fc_.reset(q);
+  q_init_ = fc_.q();
 }
 
 HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) {
@@ -45,7 +58,14 @@ HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) 
     hw_->deactivate();
     return HardwareStatus::Error;
   }
+  // Start from the measured posture; approach the initial state when it lies elsewhere.
+  fc_.reset(q_init_);
   fc_.setActuatedFromMeasurement(meas_);
+  const int na = hw_->numJoints();
+  approach_to_ = q_init_.tail(na);
+  approaching_ = false;
+  if ((approach_to_ - fc_.q().tail(na)).cwiseAbs().maxCoeff() > cfg_.approach_tolerance) beginApproach();
+  link_hold_ = link_estop_ = robot_estop_ = false;
   safety_.start(meas_.q, now);
   first_cycle_ = true;
   loop_.join();
@@ -79,11 +99,29 @@ bool ControlStage::update(std::int64_t now_ns, std::int64_t deadline_ns, std::in
   return cycle(now_ns, deadline_ns);
 }
 
+void ControlStage::beginApproach() noexcept {
+  const int na = hw_->numJoints();
+  approach_from_ = fc_.q().tail(na);
+  // Minimum-jerk path: peak speed 1.875 * |d| / T <= fraction * qd_max for every joint.
+  double T = cfg_.approach_min_duration;
+  const auto& js = hw_->joints();
+  for (int j = 0; j < na; ++j) {
+    const double d = std::abs(approach_to_[j] - approach_from_[j]);
+    T = std::max(T, 1.875 * d / (cfg_.approach_speed_fraction * js[static_cast<std::size_t>(j)].qd_max));
+  }
+  approach_ns_ = std::max<std::int64_t>(static_cast<std::int64_t>(T * 1e9), 1);
+  approach_t0_ = -1;  // set by the first cycle
+  approaching_ = true;
+  approaches_.fetch_add(1, std::memory_order_relaxed);
+  approach_s_.store(T, std::memory_order_relaxed);
+}
+
 bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept {
   const std::int64_t period = cfg_.rt.period_ns;
   const double dt = static_cast<double>(period) * 1e-9;
   if (first_cycle_) {
     model_time_ = deadline_ns;
+    last_deadline_ = deadline_ns - period;
     first_cycle_ = false;
   }
   if (source_changed_.exchange(false, std::memory_order_acq_rel)) {
@@ -102,62 +140,133 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   } else if (!safety_.checkMeasurement(meas_)) {
     ok = false;  // NaN or out-of-range joint reading: e-stop latched, the filter holds below
   }
-  if (reset_request_.exchange(false, std::memory_order_acq_rel))
-    reset_result_.store(static_cast<int>(safety_.resetEStop(meas_)), std::memory_order_release);
+  // The robot's own e-stop: its rising edge latches ours; while the robot reports it, nothing is
+  // tracked (the robot moves no joint); when it is released the controller re-seeds from the
+  // measured posture and approaches the posture where it stopped (once our e-stop is reset too).
+  if (meas_.estop != robot_estop_) {
+    robot_estop_ = meas_.estop;
+    if (robot_estop_) {
+      robot_estops_.fetch_add(1, std::memory_order_relaxed);
+      safety_.triggerEStop();
+    } else if (!safety_.estopLatched()) {
+      const int na = hw_->numJoints();
+      approach_to_ = fc_.q().tail(na);
+      fc_.setActuatedFromMeasurement(meas_);
+      beginApproach();
+    }
+  }
+  // State watchdog: the measurement's age on this clock (a failed read keeps the old stamp).
+  const std::int64_t age = now_ns - meas_.stamp_ns;
+  const bool stale = age > cfg_.state_hold_timeout_ns;
+  if (stale && !link_hold_) state_holds_.fetch_add(1, std::memory_order_relaxed);
+  link_hold_ = stale;
+  if (age > cfg_.state_estop_timeout_ns) {
+    if (!link_estop_) {
+      safety_.triggerEStop();
+      state_estops_.fetch_add(1, std::memory_order_relaxed);
+      link_estop_ = true;
+    }
+  } else {
+    link_estop_ = false;
+  }
+  if (reset_request_.exchange(false, std::memory_order_acq_rel)) {
+    EStopResetResult r = EStopResetResult::NotLatched;
+    if (safety_.estopLatched() && stale) r = EStopResetResult::NoFreshState;
+    else r = safety_.resetEStop(meas_);
+    reset_result_.store(static_cast<int>(r), std::memory_order_release);
+    if (r == EStopResetResult::Ok) {
+      // Recovery: from the measured posture back to where the controller stopped, then resume.
+      const int na = hw_->numJoints();
+      approach_to_ = fc_.q().tail(na);
+      fc_.setActuatedFromMeasurement(meas_);
+      beginApproach();
+    }
+  }
+  const bool latched = safety_.estopLatched();
 
   // 2. update. The reference follows the wall-clock deadline grid; the controller integrates the
   // real elapsed time: first over the deadlines an overrun skipped (catch-up, see the header),
-  // then the step that produces the target for the next deadline.
-  const JointState* measured =
-      (meas_.fresh || meas_.stamp_ns != 0) && !safety_.estopLatched() ? &meas_ : nullptr;
-  auto run = [&](std::int64_t t_ns, double step_dt) {
-    const double t = static_cast<double>(t_ns - source_t0_) * 1e-9;
-    bool have = source_ != nullptr && source_->reference(t, ref_);
-    have_reference_ = have;
-    if (!have) {
-      // Hold: track the current task value at rest.
-      fc_.law().update(fc_.q());
-      ref_.w = fc_.law().taskValue();
-      ref_.wdot.setZero();
-      ref_.swing_task = -1;
-      ref_.has_u_opt = false;
+  // then the step that produces the target for the next deadline. While the state watchdog
+  // holds, the e-stop is latched or an approach runs, the controller and the reference clock
+  // stand still (the source's time 0 moves with the wall clock).
+  const bool frozen = link_hold_ || latched || approaching_ || robot_estop_;
+  if (frozen) {
+    source_t0_ += deadline_ns - last_deadline_;
+    have_reference_ = false;
+    model_time_ = deadline_ns + period;
+    if (approaching_ && !link_hold_ && !latched && !robot_estop_) {
+      if (approach_t0_ < 0) approach_t0_ = deadline_ns;
+      const double T = static_cast<double>(approach_ns_) * 1e-9;
+      const double x = std::clamp(static_cast<double>(deadline_ns + period - approach_t0_) / static_cast<double>(approach_ns_), 0.0, 1.0);
+      const double s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+      const double ds = 30.0 * x * x * (1.0 - x) * (1.0 - x) / T;
+      approach_q_ = approach_from_ + s * (approach_to_ - approach_from_);
+      approach_qd_ = ds * (approach_to_ - approach_from_);
+      fc_.setActuated(approach_q_, approach_qd_);
+      if (x >= 1.0) {
+        approach_qd_.setZero();
+        fc_.setActuated(approach_to_, approach_qd_);
+        approaching_ = false;
+      }
+      fc_.actuatedTargets(cmd_, now_ns);
     } else {
-      ref_cycles_.fetch_add(1, std::memory_order_relaxed);
-      ref_time_.store(t, std::memory_order_relaxed);
+      fc_.actuatedTargets(cmd_, now_ns);
+      cmd_.stamp_ns = 0;  // stale on purpose: the safety filter holds the last posture
     }
-    return fc_.step(ref_, measured, step_dt);
-  };
-  const std::int64_t gap = deadline_ns - model_time_;
-  if (gap > 0) {
-    // Skipped deadlines: n steps over [model_time_, deadline_ns), one period each when the gap
-    // allows (exactly what the missed cycles would have computed), equal longer ones beyond
-    // max_catch_up_steps. No hardware I/O, no safety filter: they only advance the state.
-    const std::int64_t want = (gap + period - 1) / period;
-    const std::int64_t n = std::clamp<std::int64_t>(want, 1, std::max(1, cfg_.max_catch_up_steps));
-    catch_up_events_.fetch_add(1, std::memory_order_relaxed);
-    const std::int64_t t_begin = model_time_;
-    for (std::int64_t i = 0; i < n; ++i) {
-      const std::int64_t t_end = i + 1 == n ? deadline_ns : t_begin + gap / n * (i + 1);
-      const std::int64_t h = t_end - model_time_;
-      const double t_ref = static_cast<double>(model_time_ - source_t0_) * 1e-9;
-      if (!run(model_time_, static_cast<double>(h) * 1e-9)) ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
-      catch_up_steps_.fetch_add(1, std::memory_order_relaxed);
-      if (observer_ != nullptr)
-        observer_->onCycle(t_ref, have_reference_, fc_.diagnostics(), fc_.q(), fc_.qdot(), meas_, out_);
-      model_time_ = t_end;
+  } else {
+    const JointState* measured = (meas_.fresh || meas_.stamp_ns != 0) ? &meas_ : nullptr;
+    auto run = [&](std::int64_t t_ns, double step_dt) {
+      const double t = static_cast<double>(t_ns - source_t0_) * 1e-9;
+      bool have = source_ != nullptr && source_->reference(t, ref_);
+      have_reference_ = have;
+      if (!have) {
+        // Hold: track the current task value at rest.
+        fc_.law().update(fc_.q());
+        ref_.w = fc_.law().taskValue();
+        ref_.wdot.setZero();
+        ref_.swing_task = -1;
+        ref_.has_u_opt = false;
+      } else {
+        ref_cycles_.fetch_add(1, std::memory_order_relaxed);
+        ref_time_.store(t, std::memory_order_relaxed);
+      }
+      return fc_.step(ref_, measured, step_dt);
+    };
+    const std::int64_t gap = deadline_ns - model_time_;
+    if (gap > 0) {
+      // Skipped deadlines: n steps over [model_time_, deadline_ns), one period each when the gap
+      // allows (exactly what the missed cycles would have computed), equal longer ones beyond
+      // max_catch_up_steps. No hardware I/O, no safety filter: they only advance the state.
+      const std::int64_t want = (gap + period - 1) / period;
+      const std::int64_t n = std::clamp<std::int64_t>(want, 1, std::max(1, cfg_.max_catch_up_steps));
+      catch_up_events_.fetch_add(1, std::memory_order_relaxed);
+      const std::int64_t t_begin = model_time_;
+      for (std::int64_t i = 0; i < n; ++i) {
+        const std::int64_t t_end = i + 1 == n ? deadline_ns : t_begin + gap / n * (i + 1);
+        const std::int64_t h = t_end - model_time_;
+        const double t_ref = static_cast<double>(model_time_ - source_t0_) * 1e-9;
+        if (!run(model_time_, static_cast<double>(h) * 1e-9)) ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+        catch_up_steps_.fetch_add(1, std::memory_order_relaxed);
+        if (observer_ != nullptr)
+          observer_->onCycle(t_ref, have_reference_, fc_.diagnostics(), fc_.q(), fc_.qdot(), meas_, out_);
+        model_time_ = t_end;
+      }
     }
+    if (!run(deadline_ns, dt)) {
+      ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
+      ok = false;
+    }
+    model_time_ = deadline_ns + period;
+    fc_.actuatedTargets(cmd_, now_ns);
+    if (!fc_.diagnostics().ok) cmd_.stamp_ns = 0;  // a failed step is stale: the watchdog holds
   }
-  if (!run(deadline_ns, dt)) {
-    ctrl_failures_.fetch_add(1, std::memory_order_relaxed);
-    ok = false;
-  }
-  model_time_ = deadline_ns + period;
-  fc_.actuatedTargets(cmd_, now_ns);
-  if (!fc_.diagnostics().ok) cmd_.stamp_ns = 0;  // a failed step is stale: the watchdog holds
+  last_deadline_ = deadline_ns;
 
   // 3. safety + write. The filter's rate limit spans the time between the previous target and
   // this one (elapsed): after an overrun the target has legitimately moved that far.
   const SafetyMode mode = safety_.filter(now_ns, static_cast<double>(elapsed) * 1e-9, cmd_, out_);
+  out_.estop = mode == SafetyMode::EStop;
+  out_.hold = mode == SafetyMode::Hold;
   if (hw_->write(now_ns, out_) != HardwareStatus::Ok) {
     write_errors_.fetch_add(1, std::memory_order_relaxed);
     ok = false;
@@ -184,6 +293,10 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   sc_pos_.store(sc.position_clamps, std::memory_order_relaxed);
   sc_vel_.store(sc.velocity_clamps, std::memory_order_relaxed);
   sc_rate_.store(sc.rate_limits, std::memory_order_relaxed);
+  pub_hold_.store(link_hold_, std::memory_order_relaxed);
+  pub_robot_estop_.store(robot_estop_, std::memory_order_relaxed);
+  pub_approaching_.store(approaching_, std::memory_order_relaxed);
+  state_age_.store(static_cast<double>(age) * 1e-9, std::memory_order_relaxed);
   last_cycle_ns_.store(now_ns, std::memory_order_release);
   return ok;
 }
@@ -220,6 +333,15 @@ ControlStageStats ControlStage::stats() const noexcept {
   s.task_error_max = task_err_max_.load(std::memory_order_relaxed);
   s.joint_margin = joint_margin_.load(std::memory_order_relaxed);
   s.rca_offset = rca_.load(std::memory_order_relaxed);
+  s.state_holds = state_holds_.load(std::memory_order_relaxed);
+  s.state_estops = state_estops_.load(std::memory_order_relaxed);
+  s.robot_estops = robot_estops_.load(std::memory_order_relaxed);
+  s.approaches = approaches_.load(std::memory_order_relaxed);
+  s.state_hold = pub_hold_.load(std::memory_order_relaxed);
+  s.robot_estop = pub_robot_estop_.load(std::memory_order_relaxed);
+  s.approaching = pub_approaching_.load(std::memory_order_relaxed);
+  s.state_age = state_age_.load(std::memory_order_relaxed);
+  s.approach_duration = approach_s_.load(std::memory_order_relaxed);
   return s;
 }
 

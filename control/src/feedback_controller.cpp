@@ -210,6 +210,14 @@ void FeedbackController::setActuatedFromMeasurement(const JointState& measured) 
   (void)nb;
 }
 
+void FeedbackController::setActuated(const Eigen::VectorXd& q, const Eigen::VectorXd& qdot) noexcept {
+  const int na = numActuated();
+  if (q.size() != na || qdot.size() != na || !q.allFinite() || !qdot.allFinite()) return;
+  q_.tail(na) = q;
+  qdot_.setZero();
+  qdot_.tail(na) = qdot;
+}
+
 void FeedbackController::actuatedTargets(JointCommand& out, std::int64_t stamp_ns) const noexcept {
   const int na = numActuated();
   if (out.q_d.size() != na || out.qd_d.size() != na) return;

@@ -23,6 +23,7 @@ const char* toString(EStopResetResult r) {
     case EStopResetResult::InputAsserted: return "e-stop input still asserted";
     case EStopResetResult::RobotMoving: return "robot not at rest";
     case EStopResetResult::OutsideLimits: return "measured posture outside joint limits";
+    case EStopResetResult::NoFreshState: return "no fresh state from the robot";
   }
   return "?";
 }

@@ -2,11 +2,13 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <stdexcept>
 
@@ -71,7 +73,9 @@ UdpHardware::UdpHardware(std::vector<JointSpec> joints, const UdpParams& params)
   remote_ip_be_ = parseIpv4(params.remote.host, "remote host").s_addr;
   if (params.remote.port == 0) throw std::invalid_argument("udp: remote port must be set");
   remote_port_ = params.remote.port;
-  if (params.state_timeout_ns < 0) throw std::invalid_argument("udp: state_timeout_ns must be >= 0");
+  if (params.state_timeout_ns <= 0) throw std::invalid_argument("udp: the state watchdog timeout must be > 0");
+  if (params.activation_timeout_ns <= 0) throw std::invalid_argument("udp: the activation timeout must be > 0");
+  if (params.hello_interval_ns <= 0) throw std::invalid_argument("udp: the start-up packet interval must be > 0");
   q_last_.setZero(numJoints());
   qd_last_.setZero(numJoints());
 }
@@ -83,20 +87,54 @@ UdpHardware::~UdpHardware() {
 HardwareStatus UdpHardware::onConfigure() {
   try {
     fd_ = openUdpSocket(params_.local);
-  } catch (const std::exception&) {
-    return fail("udp: cannot open/bind the local socket");
+  } catch (const std::exception& e) {
+    error_ = e.what();
+    return fail(error_.c_str());
   }
   local_port_ = boundPort(fd_);
   return HardwareStatus::Ok;
 }
 
+// Start-up (UDP_PROTOCOL.md "Start-up"): discard what queued while inactive, then send command
+// packets with the hold bit (no targets: the robot holds where it stands and learns our address)
+// every hello_interval until the first valid state arrives, at most activation_timeout.
 HardwareStatus UdpHardware::onActivate() {
-  // Discard anything queued while inactive: it is old.
   while (::recv(fd_, rx_buf_.data(), rx_buf_.size(), MSG_DONTWAIT) >= 0) {
   }
-  seq_ = {};
+  seq_.have_last = false;
   have_state_ = false;
-  activated_ns_ = 0;
+  timed_out_ = false;
+  rx_at_activation_ = false;
+  last_rx_ns_ = 0;
+  tx_seq_ = 0;
+  const int n = numJoints();
+  std::array<double, udp::kMaxJoints> zero{};
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto deadline = t0 + std::chrono::nanoseconds(params_.activation_timeout_ns);
+  auto next_hello = t0;
+  for (;;) {
+    const auto now = std::chrono::steady_clock::now();
+    if (drain()) break;
+    if (now >= deadline) {
+      error_ = "udp: no valid state from the robot at " + params_.remote.host + ":" +
+               std::to_string(params_.remote.port) + " within " +
+               std::to_string(params_.activation_timeout_ns / 1'000'000) + " ms (listening on port " +
+               std::to_string(local_port_) + "; " + std::to_string(rx_.datagrams.load()) + " datagrams received, " +
+               std::to_string(rx_.malformed.load() + rx_.wrong_type.load()) + " rejected)";
+      return fail(error_.c_str());
+    }
+    if (now >= next_hello) {
+      const std::int64_t stamp =
+          std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+      sendCommand(stamp, zero.data(), zero.data(), static_cast<std::uint8_t>(udp::kFlagHold | cmd_flags_));
+      next_hello = now + std::chrono::nanoseconds(params_.hello_interval_ns);
+    }
+    pollfd p{fd_, POLLIN, 0};
+    ::poll(&p, 1, 1);
+  }
+  (void)n;
+  have_state_ = true;
+  rx_at_activation_ = true;
   return HardwareStatus::Ok;
 }
 
@@ -109,13 +147,12 @@ HardwareStatus UdpHardware::onCleanup() {
   return HardwareStatus::Ok;
 }
 
-HardwareStatus UdpHardware::onRead(std::int64_t now_ns, std::int64_t, JointState& out) noexcept {
-  if (activated_ns_ == 0) activated_ns_ = now_ns;
+bool UdpHardware::drain() noexcept {
   bool got = false;
   const int n = numJoints();
   for (;;) {
     const ssize_t len = ::recv(fd_, rx_buf_.data(), rx_buf_.size(), MSG_DONTWAIT | MSG_TRUNC);
-    if (len < 0) break;  // EAGAIN: drained (other errors: treat as drained, counted by timeout)
+    if (len < 0) break;  // EAGAIN: drained (other errors: treat as drained; the watchdog sees silence)
     rx_.datagrams.fetch_add(1, std::memory_order_relaxed);
     const std::size_t size = static_cast<std::size_t>(len);
     if (size > rx_buf_.size()) {  // truncated: longer than any valid packet
@@ -132,48 +169,58 @@ HardwareStatus UdpHardware::onRead(std::int64_t now_ns, std::int64_t, JointState
       rx_.wrong_type.fetch_add(1, std::memory_order_relaxed);
       continue;
     }
+    if (!seq_.have_last && seq_.accepted > 0) rx_.restarts.fetch_add(1, std::memory_order_relaxed);
     if (!seq_.accept(h.sequence)) continue;  // reordered / duplicate: older than what we have
     for (int j = 0; j < n; ++j) {
       q_last_[j] = a_[j];
       qd_last_[j] = b_[j];
     }
-    last_ack_ = h.ack;
-    peer_flags_ = h.flags;
+    last_ack_.store(h.ack, std::memory_order_relaxed);
+    ack_lag_.store(tx_seq_ - h.ack, std::memory_order_relaxed);
+    peer_flags_.store(h.flags, std::memory_order_relaxed);
     got = true;
   }
   publishSeq(rx_, seq_);
+  return got;
+}
+
+HardwareStatus UdpHardware::onRead(std::int64_t now_ns, std::int64_t, JointState& out) noexcept {
+  if (rx_at_activation_) {  // the state activate() received counts as received now (this clock)
+    last_rx_ns_ = now_ns;
+    rx_at_activation_ = false;
+  }
+  const bool got = drain();
   if (got) {
     last_rx_ns_ = now_ns;
     have_state_ = true;
+    timed_out_ = false;
+  } else if (!timed_out_ && now_ns - last_rx_ns_ > params_.state_timeout_ns) {
+    // Silence beyond the watchdog: counted once per silence; the next valid packet starts a new
+    // sequence (the robot may have restarted and counts from 1 again).
+    timed_out_ = true;
+    rx_.timeouts.fetch_add(1, std::memory_order_relaxed);
+    seq_.have_last = false;
   }
+  const std::uint8_t f = peer_flags_.load(std::memory_order_relaxed);
   out.q = q_last_;
   out.qd = qd_last_;
   out.stamp_ns = last_rx_ns_;
   out.fresh = got;
-  if (params_.state_timeout_ns > 0) {
-    const std::int64_t since = have_state_ ? now_ns - last_rx_ns_ : now_ns - activated_ns_;
-    if (since > params_.state_timeout_ns) {
-      rx_.timeouts.fetch_add(1, std::memory_order_relaxed);
-      return fail(have_state_ ? "udp: state stream timed out" : "udp: no state received from the peer");
-    }
-  }
+  out.estop = (f & udp::kFlagEStop) != 0;
+  out.hold = (f & udp::kFlagHold) != 0;
   return HardwareStatus::Ok;
 }
 
-HardwareStatus UdpHardware::onWrite(std::int64_t now_ns, const JointCommand& cmd) noexcept {
-  const int n = numJoints();
-  for (int j = 0; j < n; ++j) {
-    a_[j] = cmd.q_d[j];
-    b_[j] = cmd.qd_d[j];
-  }
+HardwareStatus UdpHardware::sendCommand(std::int64_t stamp_ns, const double* a, const double* b,
+                                        std::uint8_t flags) noexcept {
   udp::PacketHeader h;
   h.type = udp::PacketType::Command;
-  h.flags = cmd_flags_;
+  h.flags = flags;
   h.sequence = ++tx_seq_;
   h.ack = 0;
-  h.stamp_ns = now_ns;
-  h.joints = static_cast<std::uint16_t>(n);
-  const std::size_t size = udp::encode(h, a_.data(), b_.data(), tx_buf_);
+  h.stamp_ns = stamp_ns;
+  h.joints = static_cast<std::uint16_t>(numJoints());
+  const std::size_t size = udp::encode(h, a, b, tx_buf_);
   if (size == 0) return fail("udp: encode failed");
   const sockaddr_in sa = makeAddr(remote_ip_be_, remote_port_);
   const ssize_t sent = ::sendto(fd_, tx_buf_.data(), size, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&sa),
@@ -184,6 +231,17 @@ HardwareStatus UdpHardware::onWrite(std::int64_t now_ns, const JointCommand& cmd
   }
   sent_.fetch_add(1, std::memory_order_relaxed);
   return HardwareStatus::Ok;
+}
+
+HardwareStatus UdpHardware::onWrite(std::int64_t now_ns, const JointCommand& cmd) noexcept {
+  const int n = numJoints();
+  for (int j = 0; j < n; ++j) {
+    a_[j] = cmd.q_d[j];
+    b_[j] = cmd.qd_d[j];
+  }
+  const std::uint8_t flags = static_cast<std::uint8_t>(cmd_flags_ | (cmd.estop ? udp::kFlagEStop : 0) |
+                                                       (cmd.hold ? udp::kFlagHold : 0));
+  return sendCommand(now_ns, a_.data(), b_.data(), flags);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -209,9 +267,14 @@ int UdpTestPeer::poll(std::int64_t now_ns, double dt) {
     safety_.start(servo_.q(), now_ns);
     started_ = true;
   }
+  // A command stream silent beyond the watchdog is over: the next one may start from 1 again.
+  if (seq_.have_last && now_ns - last_cmd_ns_ > safety_.params().watchdog_timeout_ns) seq_.have_last = false;
   int accepted = 0;
   for (;;) {
-    const ssize_t len = ::recv(fd_, buf_.data(), buf_.size(), MSG_DONTWAIT | MSG_TRUNC);
+    sockaddr_in from{};
+    socklen_t from_len = sizeof from;
+    const ssize_t len = ::recvfrom(fd_, buf_.data(), buf_.size(), MSG_DONTWAIT | MSG_TRUNC,
+                                   reinterpret_cast<sockaddr*>(&from), &from_len);
     if (len < 0) break;
     rx_.datagrams.fetch_add(1, std::memory_order_relaxed);
     const std::size_t size = static_cast<std::size_t>(len);
@@ -230,12 +293,18 @@ int UdpTestPeer::poll(std::int64_t now_ns, double dt) {
       continue;
     }
     if (!seq_.accept(h.sequence)) continue;
-    for (int j = 0; j < n; ++j) {
-      requested_.q_d[j] = a_[j];
-      requested_.qd_d[j] = b_[j];
+    controller_port_ = ntohs(from.sin_port);  // states go where the newest command came from
+    if (!(h.flags & udp::kFlagHold)) {  // a hold command carries no targets
+      for (int j = 0; j < n; ++j) {
+        requested_.q_d[j] = a_[j];
+        requested_.qd_d[j] = b_[j];
+      }
+    } else {
+      requested_.qd_d.setZero();
     }
     // The peer's watchdog runs on its own clock: a command is fresh when it arrived now.
     requested_.stamp_ns = now_ns;
+    last_cmd_ns_ = now_ns;
     if (h.flags & udp::kFlagEStop) safety_.triggerEStop();
     ++accepted;
   }

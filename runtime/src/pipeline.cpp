@@ -234,17 +234,29 @@ LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, cons
   return out;
 }
 
-std::unique_ptr<control::ControlStage> WalkPipeline::makeControlStage(const Eigen::VectorXd& q0,
-                                                                      const control::RtParams& rt) const {
+control::HardwareConfig WalkPipeline::hardwareConfig() const {
+  control::HardwareConfig h;
+  h.backend = opt_.hardware;
+  h.servo = opt_.servo;
+  h.udp = opt_.udp;
+  return h;
+}
+
+std::unique_ptr<control::ControlStage> WalkPipeline::makeControlStage(
+    const Eigen::VectorXd& q0, const control::RtParams& rt, std::unique_ptr<control::HardwareComponent> hardware) const {
   const auto joints = control::actuatedJointSpecs(model_);
   const int na = model_.nq() - model_.nBaseJoints();
   control::ControlStageConfig scfg;
   scfg.feedback = opt_.feedback;
   scfg.safety = opt_.safety;
   scfg.rt = rt;
-  auto stage = std::make_unique<control::ControlStage>(
-      model_, tasks_, costs_, std::make_unique<control::SimRobot>(joints, opt_.servo, q0.tail(na)), scfg);
-  if (stage->configure() != control::HardwareStatus::Ok) throw std::runtime_error("walk: sim hardware configure failed");
+  scfg.state_hold_timeout_ns = opt_.state_hold_timeout_ns;
+  scfg.state_estop_timeout_ns = opt_.state_estop_timeout_ns;
+  if (!hardware) hardware = control::makeHardware(hardwareConfig(), joints, q0.tail(na));
+  auto stage = std::make_unique<control::ControlStage>(model_, tasks_, costs_, std::move(hardware), scfg);
+  if (stage->configure() != control::HardwareStatus::Ok)
+    throw std::runtime_error(std::string("walk: ") + stage->hardware().backendName() +
+                             " hardware: configure failed: " + stage->hardware().lastError());
   stage->setInitialState(q0);
   return stage;
 }

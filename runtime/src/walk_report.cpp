@@ -248,9 +248,12 @@ double executeLeg(WalkPipeline& p, const LegPlan& leg, WalkRecorder& rec, bool r
   const double end = leg.pattern->duration() + settle;
   const auto tx0 = std::chrono::steady_clock::now();
   if (stage->activate(nullptr, realtime) != control::HardwareStatus::Ok)
-    throw std::runtime_error("walk: sim hardware activate failed");
+    throw std::runtime_error(std::string("walk: ") + stage->hardware().backendName() +
+                             " hardware: activation failed: " + stage->hardware().lastError());
   if (realtime) {
-    while (rec.lastTime() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    // An e-stop (the robot's, or the state watchdog's) freezes the reference clock: stop there.
+    while (rec.lastTime() < end && !stage->stats().estop_latched)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
   } else {
     const auto cycles = static_cast<std::int64_t>(std::ceil(end / 1e-3));
     for (std::int64_t k = 0; k <= cycles; ++k) stage->stepOnce(1'000'000'000 + k * 1'000'000);
@@ -262,6 +265,8 @@ double executeLeg(WalkPipeline& p, const LegPlan& leg, WalkRecorder& rec, bool r
 }  // namespace
 
 WalkReport runWalk(const WalkOptions& options) {
+  if (options.hardware != "sim" && !options.realtime)
+    throw std::invalid_argument("walk: the " + options.hardware + " hardware runs on the wall clock: use --realtime");
   const sim::Scene scene = sim::loadScene(options.scene);
   WalkPipeline p(options, sceneWorld(scene));
   const planning::Stance start =
@@ -279,6 +284,12 @@ WalkReport runWalk(const WalkOptions& options) {
   std::unique_ptr<control::ControlStage> stage;
   const double wall = executeLeg(p, leg, rec, p.options().realtime, settle, stage);
   WalkReport rep = rec.finish(leg, *stage, wall, p.options().realtime);
+  if (const control::ControlStageStats st = stage->stats(); st.estop_latched) {
+    rep.ok = false;
+    rep.message = st.robot_estop    ? "e-stop: the robot reported its e-stop"
+                  : st.state_estops ? "e-stop: the robot's state stream stopped (state watchdog)"
+                                    : "e-stop latched";
+  }
   rep.pattern = leg.pattern;
   rec.postures(p.options().posture_interval, rep.posture_t, rep.posture_q);
   return rep;

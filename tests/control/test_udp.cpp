@@ -7,7 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
+#include <thread>
 #include <cstring>
 #include <vector>
 
@@ -220,26 +222,54 @@ TEST(UdpProtocol, SequenceTrackerCountsLossReorderAndWrap) {
   EXPECT_FALSE(w.accept(0xFFFFFFFFu));
 }
 
+// Loopback parameters for the tests: ephemeral local port on 127.0.0.1.
+UdpParams loopback(std::uint16_t robot_port) {
+  UdpParams up;
+  up.local = {"127.0.0.1", 0};
+  up.remote = {"127.0.0.1", robot_port};
+  up.activation_timeout_ns = 5'000'000'000;  // generous: the machine is loaded
+  up.hello_interval_ns = 2 * kMs;
+  return up;
+}
+
+// Activates `hw` while `peer` is polled on another thread (activation waits for the first state).
+HardwareStatus activateWith(UdpHardware& hw, UdpTestPeer& peer) {
+  std::atomic<bool> done{false};
+  std::thread t([&] {
+    std::int64_t k = 0;
+    while (!done.load()) {
+      peer.poll(++k * kMs, 1e-3);
+      usleep(500);
+    }
+  });
+  const HardwareStatus s = hw.activate();
+  done = true;
+  t.join();
+  return s;
+}
+
 TEST(UdpHardwareTest, RoundTripWithTestPeerOnLoopback) {
   const int n = 24;
   Eigen::VectorXd q0 = Eigen::VectorXd::Constant(n, 0.1);
   ServoParams servo;
   SafetyParams safety;
-  safety.watchdog_timeout_ns = 20 * kMs;
+  safety.watchdog_timeout_ns = 1'000 * kMs;  // the peer is stepped with simulated times below
   UdpTestPeer peer(joints(n), servo, safety, q0);
-  UdpParams up;
-  up.remote.port = peer.port();
-  up.state_timeout_ns = 0;  // stepped by hand: no wall-clock timeout
-  UdpHardware hw(joints(n), up);
+  UdpHardware hw(joints(n), loopback(peer.port()));
   ASSERT_EQ(hw.configure(), HardwareStatus::Ok);
   ASSERT_NE(hw.localPort(), 0);
-  peer.setController(hw.localPort());
-  ASSERT_EQ(hw.activate(), HardwareStatus::Ok);
+  ASSERT_EQ(activateWith(hw, peer), HardwareStatus::Ok);
+  const std::uint64_t hellos = hw.sent();
+  EXPECT_GE(hellos, 1u);
 
   JointCommand cmd;
   cmd.resize(n);
   JointState st;
   st.resize(n);
+  // The first read after activation reports the state that activation received: the measured
+  // posture, not zeros.
+  ASSERT_EQ(hw.read(0, kMs, st), HardwareStatus::Ok);
+  EXPECT_NEAR(st.q[0], 0.1, 1e-9);
   int fresh = 0;
   for (int k = 1; k <= 400; ++k) {
     const std::int64_t now = k * kMs;
@@ -249,7 +279,7 @@ TEST(UdpHardwareTest, RoundTripWithTestPeerOnLoopback) {
     // Loopback delivery is immediate in practice; poll a few times to be robust.
     int got = 0;
     for (int tries = 0; tries < 100 && got == 0; ++tries) {
-      got = peer.poll(now, 1e-3);
+      got = peer.poll(1'000'000 * kMs + now, 1e-3);
       if (got == 0) usleep(50);
     }
     ASSERT_EQ(got, 1);
@@ -262,27 +292,52 @@ TEST(UdpHardwareTest, RoundTripWithTestPeerOnLoopback) {
   }
   EXPECT_EQ(fresh, 400);
   EXPECT_NEAR(st.q[0], 0.3, 1e-3);
-  EXPECT_EQ(hw.lastAck(), 400u);
-  EXPECT_EQ(hw.rx().lost.load(), 0u);
+  EXPECT_EQ(hw.lastAck(), hellos + 400u);  // the ack is the sequence of the newest command applied
+  EXPECT_EQ(hw.ackLag(), 0u);
   EXPECT_EQ(hw.rx().malformed.load(), 0u);
-  EXPECT_EQ(peer.rx().accepted.load(), 400u);
-  EXPECT_EQ(hw.sent(), 400u);
+  EXPECT_EQ(hw.sent(), hellos + 400u);
   EXPECT_EQ(hw.deactivate(), HardwareStatus::Ok);
   EXPECT_EQ(hw.cleanup(), HardwareStatus::Ok);
 }
 
+// A fake robot that sends raw state packets: the first (sequence 1) repeatedly until `stop`.
+class Announcer {
+ public:
+  Announcer(RawSender& s, int n, std::uint16_t port)
+      : t_([&s, n, port, this] {
+          const auto p = makePacket(udp::PacketType::State, 1, n, 0.05);
+          while (!stop_.load()) {
+            s.send(p, port);
+            usleep(1000);
+          }
+        }) {}
+  ~Announcer() { stop(); }
+  void stop() {
+    stop_ = true;
+    if (t_.joinable()) t_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread t_;
+};
+
 TEST(UdpHardwareTest, CountsMalformedReorderedAndLostStatePackets) {
   const int n = 3;
   RawSender fake_robot;
-  UdpParams up;
-  up.remote.port = fake_robot.port();
-  up.state_timeout_ns = 0;
-  UdpHardware hw(joints(n), up);
+  UdpHardware hw(joints(n), loopback(fake_robot.port()));
   ASSERT_EQ(hw.configure(), HardwareStatus::Ok);
-  ASSERT_EQ(hw.activate(), HardwareStatus::Ok);
   const std::uint16_t port = hw.localPort();
+  {
+    Announcer a(fake_robot, n, port);
+    ASSERT_EQ(hw.activate(), HardwareStatus::Ok);
+  }
+  usleep(3000);
+  JointState st;
+  st.resize(n);
+  ASSERT_EQ(hw.read(1 * kMs, kMs, st), HardwareStatus::Ok);  // drains the announcer's duplicates
+  const std::uint64_t d0 = hw.rx().datagrams.load(), s0 = hw.rx().stale.load();
 
-  fake_robot.send(makePacket(udp::PacketType::State, 1, n, 0.10), port);
   fake_robot.send(makePacket(udp::PacketType::State, 2, n, 0.20), port);
   fake_robot.send(makePacket(udp::PacketType::State, 5, n, 0.50), port);  // 3, 4 lost
   fake_robot.send(makePacket(udp::PacketType::State, 4, n, 0.40), port);  // late: reordered
@@ -295,76 +350,113 @@ TEST(UdpHardwareTest, CountsMalformedReorderedAndLostStatePackets) {
   fake_robot.send(makePacket(udp::PacketType::Command, 8, n, 0.8), port);   // wrong direction
   usleep(2000);
 
-  JointState st;
-  st.resize(n);
-  ASSERT_EQ(hw.read(10 * kMs, kMs, st), HardwareStatus::Ok);
+  ASSERT_EQ(hw.read(2 * kMs, kMs, st), HardwareStatus::Ok);
   EXPECT_TRUE(st.fresh);
   EXPECT_DOUBLE_EQ(st.q[0], 0.50);  // the newest valid packet wins, not the last one to arrive
-  EXPECT_EQ(hw.rx().datagrams.load(), 9u);
+  EXPECT_EQ(hw.rx().datagrams.load() - d0, 8u);
   EXPECT_EQ(hw.rx().accepted.load(), 3u);
   EXPECT_EQ(hw.rx().lost.load(), 2u);
   EXPECT_EQ(hw.rx().gaps.load(), 1u);
-  EXPECT_EQ(hw.rx().stale.load(), 2u);
+  EXPECT_EQ(hw.rx().stale.load() - s0, 2u);
   EXPECT_EQ(hw.rx().malformed.load(), 3u);
   EXPECT_EQ(hw.rx().by_error[static_cast<int>(udp::DecodeError::BadCrc)].load(), 1u);
   EXPECT_EQ(hw.rx().by_error[static_cast<int>(udp::DecodeError::TooShort)].load(), 1u);
   EXPECT_EQ(hw.rx().by_error[static_cast<int>(udp::DecodeError::BadJointCount)].load(), 1u);
   EXPECT_EQ(hw.rx().wrong_type.load(), 1u);
   // Nothing new: the last value is reported as not fresh.
-  ASSERT_EQ(hw.read(11 * kMs, kMs, st), HardwareStatus::Ok);
+  ASSERT_EQ(hw.read(3 * kMs, kMs, st), HardwareStatus::Ok);
   EXPECT_FALSE(st.fresh);
   EXPECT_DOUBLE_EQ(st.q[0], 0.50);
 }
 
-TEST(UdpHardwareTest, StateTimeoutIsAnError) {
-  RawSender silent;
-  UdpParams up;
-  up.remote.port = silent.port();
-  up.state_timeout_ns = 5 * kMs;
+TEST(UdpHardwareTest, ActivationFailsWithAClearErrorWhenNoRobotAnswers) {
+  RawSender silent;  // a socket that never answers
+  UdpParams up = loopback(silent.port());
+  up.activation_timeout_ns = 50 * kMs;
   UdpHardware hw(joints(2), up);
-  hw.configure();
-  hw.activate();
-  JointState st;
-  st.resize(2);
-  EXPECT_EQ(hw.read(100 * kMs, kMs, st), HardwareStatus::Ok);  // activation time = first read
-  EXPECT_EQ(hw.read(103 * kMs, kMs, st), HardwareStatus::Ok);
-  EXPECT_EQ(hw.read(106 * kMs, kMs, st), HardwareStatus::Error);
-  EXPECT_EQ(hw.rx().timeouts.load(), 1u);
+  ASSERT_EQ(hw.configure(), HardwareStatus::Ok);
+  EXPECT_EQ(hw.activate(), HardwareStatus::Error);
+  EXPECT_EQ(hw.state(), LifecycleState::Inactive);
+  const std::string err = hw.lastError();
+  EXPECT_NE(err.find("no valid state from the robot at 127.0.0.1:" + std::to_string(silent.port())), std::string::npos)
+      << err;
+  EXPECT_GE(hw.sent(), 1u);  // it asked (hold-bit start-up packets)
 }
 
-TEST(UdpHardwareTest, PeerWatchdogHoldsWhenCommandsStopAndEStopFlagLatches) {
+TEST(UdpHardwareTest, StateTimeoutIsCountedAndANewSequenceIsAcceptedAfterIt) {
+  const int n = 2;
+  RawSender robot;
+  UdpParams up = loopback(robot.port());
+  up.state_timeout_ns = 5 * kMs;
+  UdpHardware hw(joints(n), up);
+  hw.configure();
+  {
+    Announcer a(robot, n, hw.localPort());
+    ASSERT_EQ(hw.activate(), HardwareStatus::Ok);
+  }
+  usleep(3000);
+  JointState st;
+  st.resize(n);
+  EXPECT_EQ(hw.read(100 * kMs, kMs, st), HardwareStatus::Ok);
+  EXPECT_EQ(st.stamp_ns, 100 * kMs);  // the activation's state counts as received now
+  robot.send(makePacket(udp::PacketType::State, 50, n, 0.3), hw.localPort());
+  usleep(2000);
+  EXPECT_EQ(hw.read(103 * kMs, kMs, st), HardwareStatus::Ok);
+  EXPECT_EQ(st.stamp_ns, 103 * kMs);
+  EXPECT_EQ(hw.read(109 * kMs, kMs, st), HardwareStatus::Ok);
+  EXPECT_FALSE(st.fresh);
+  EXPECT_EQ(st.stamp_ns, 103 * kMs);  // stale: the stage sees its age
+  EXPECT_EQ(hw.rx().timeouts.load(), 1u);
+  EXPECT_EQ(hw.read(120 * kMs, kMs, st), HardwareStatus::Ok);
+  EXPECT_EQ(hw.rx().timeouts.load(), 1u);  // one silence, one timeout
+  // The robot restarted: its sequence begins at 1 again and is accepted after the timeout.
+  robot.send(makePacket(udp::PacketType::State, 1, n, 0.4), hw.localPort());
+  usleep(2000);
+  EXPECT_EQ(hw.read(121 * kMs, kMs, st), HardwareStatus::Ok);
+  EXPECT_TRUE(st.fresh);
+  EXPECT_DOUBLE_EQ(st.q[0], 0.4);
+  EXPECT_EQ(hw.rx().restarts.load(), 1u);
+}
+
+TEST(UdpHardwareTest, CommandFlagsCarryTheControllerEStopAndHold) {
   const int n = 2;
   SafetyParams safety;
   safety.watchdog_timeout_ns = 5 * kMs;
   UdpTestPeer peer(joints(n), {}, safety, Eigen::VectorXd::Zero(n));
-  UdpParams up;
-  up.remote.port = peer.port();
-  up.state_timeout_ns = 0;
-  UdpHardware hw(joints(n), up);
+  UdpHardware hw(joints(n), loopback(peer.port()));
   hw.configure();
-  peer.setController(hw.localPort());
-  hw.activate();
+  ASSERT_EQ(activateWith(hw, peer), HardwareStatus::Ok);
+  const std::int64_t t0 = 1'000'000 * kMs;
   JointCommand cmd;
   cmd.resize(n);
   cmd.q_d.setConstant(0.05);
   hw.write(1 * kMs, cmd);
   usleep(1000);
-  ASSERT_EQ(peer.poll(1 * kMs, 1e-3), 1);
+  ASSERT_EQ(peer.poll(t0 + 1 * kMs, 1e-3), 1);
   EXPECT_EQ(peer.safety().mode(), SafetyMode::Tracking);
-  for (int k = 2; k < 10; ++k) peer.poll(k * kMs, 1e-3);  // no commands for 8 ms
+  for (int k = 2; k < 10; ++k) peer.poll(t0 + k * kMs, 1e-3);  // no commands for 8 ms
   EXPECT_EQ(peer.safety().mode(), SafetyMode::Hold);
   EXPECT_EQ(peer.safety().counters().watchdog_trips, 1u);
-  // E-stop requested through the flag: latches on the robot side, later commands don't clear it.
-  hw.setCommandFlags(udp::kFlagEStop);
-  hw.write(10 * kMs, cmd);
+  // A hold command keeps the robot alive without new targets.
+  JointCommand far = cmd;
+  far.q_d.setConstant(1.5);
+  far.hold = true;
+  hw.write(10 * kMs, far);
   usleep(1000);
-  peer.poll(10 * kMs, 1e-3);
+  peer.poll(t0 + 10 * kMs, 1e-3);
+  EXPECT_LT(peer.servo().q()[0], 0.2);
+  // The controller's e-stop rides on the command: latches on the robot, later commands without
+  // the bit don't clear it.
+  JointCommand stop = cmd;
+  stop.estop = true;
+  hw.write(11 * kMs, stop);
+  usleep(1000);
+  peer.poll(t0 + 11 * kMs, 1e-3);
   EXPECT_TRUE(peer.safety().estopLatched());
-  hw.setCommandFlags(0);
-  for (int k = 11; k < 20; ++k) {
+  for (int k = 12; k < 20; ++k) {
     hw.write(k * kMs, cmd);
     usleep(200);
-    peer.poll(k * kMs, 1e-3);
+    peer.poll(t0 + k * kMs, 1e-3);
   }
   EXPECT_EQ(peer.safety().mode(), SafetyMode::EStop);
   usleep(1000);
@@ -372,6 +464,7 @@ TEST(UdpHardwareTest, PeerWatchdogHoldsWhenCommandsStopAndEStopFlagLatches) {
   st.resize(n);
   hw.read(20 * kMs, kMs, st);
   EXPECT_TRUE(hw.peerFlags() & udp::kFlagEStop);
+  EXPECT_TRUE(st.estop);  // the robot's e-stop reaches the controller in the state
 }
 
 TEST(UdpHardwareTest, BadConfigurationThrows) {
@@ -381,20 +474,18 @@ TEST(UdpHardwareTest, BadConfigurationThrows) {
   up.remote.port = 9;
   up.remote.host = "not-an-ip";
   EXPECT_THROW(UdpHardware(joints(2), up), std::invalid_argument);
-  EXPECT_THROW(UdpHardware(joints(udp::kMaxJoints + 1), UdpParams{{"127.0.0.1", 0}, {"127.0.0.1", 9}, 0}),
-               std::invalid_argument);
+  EXPECT_THROW(UdpHardware(joints(udp::kMaxJoints + 1), loopback(9)), std::invalid_argument);
+  UdpParams w = loopback(9);
+  w.state_timeout_ns = 0;
+  EXPECT_THROW(UdpHardware(joints(2), w), std::invalid_argument);
 }
 
 TEST(UdpHardwareTest, ReadWriteAllocateNothing) {
   const int n = 24;
   UdpTestPeer peer(joints(n), {}, {}, Eigen::VectorXd::Zero(n));
-  UdpParams up;
-  up.remote.port = peer.port();
-  up.state_timeout_ns = 0;
-  UdpHardware hw(joints(n), up);
+  UdpHardware hw(joints(n), loopback(peer.port()));
   hw.configure();
-  peer.setController(hw.localPort());
-  hw.activate();
+  ASSERT_EQ(activateWith(hw, peer), HardwareStatus::Ok);
   JointCommand cmd;
   cmd.resize(n);
   JointState st;
@@ -402,6 +493,7 @@ TEST(UdpHardwareTest, ReadWriteAllocateNothing) {
   overstep::test::AllocationCounter counter;
   for (int k = 1; k < 50; ++k) {
     hw.write(k * kMs, cmd);
+    peer.poll(k * kMs, 1e-3);
     hw.read(k * kMs, kMs, st);
   }
   EXPECT_EQ(counter.count(), 0u);

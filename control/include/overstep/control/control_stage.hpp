@@ -31,6 +31,27 @@
 // Without a reference (or when the source returns false) the stage keeps commanding the current
 // model posture at rest; the safety filter's watchdog holds the robot if the loop itself stops
 // producing targets.
+//
+// Start, faults and recovery (the robot side may be real: control/UDP_PROTOCOL.md).
+//  - Start: activate() seeds the controller with the measured posture. When it differs from the
+//    initial state (setInitialState, consistent with the reference at t = 0) by more than
+//    approach_tolerance, the stage first moves the actuated joints there along a minimum-jerk
+//    joint-space path (peak speed approach_speed_fraction * qd_max, at least
+//    approach_min_duration); the reference clock starts when the approach ends.
+//  - State watchdog: a measurement older than state_hold_timeout_ns (its stamp; a failed read
+//    keeps the old stamp) stops tracking: the controller and the reference clock stand still and
+//    the safety filter holds the last posture (commands carry the hold flag). Older than
+//    state_estop_timeout_ns: the e-stop latches. Fresh state within that time resumes tracking
+//    where it stopped.
+//  - The robot's e-stop (JointState::estop): its rising edge latches ours; while the robot
+//    reports it nothing is tracked (commands carry the hold flag once ours is reset).
+//  - While our e-stop is latched every command carries JointCommand::estop, the posture held at
+//    the stop is sent, and the controller and the reference clock stand still.
+//  - Recovery, in this order: resetEStop() (succeeds only with fresh state, the robot at rest and
+//    within its limits), then the robot's own reset (its e-stop would latch again on a command
+//    that still carries the flag). When both are clear the controller is re-seeded with the
+//    measured posture, approaches the posture where it stopped, and the reference resumes from the
+//    instant it stopped.
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -76,6 +97,13 @@ struct ControlStageConfig {
   /// costs one controller step (about 17 us for lola, BENCHMARKS.md), so the default (a stall of
   /// up to 16 ms is integrated exactly) keeps a catch-up within about a third of a period.
   int max_catch_up_steps = 16;
+  /// State watchdog (see the header): older measurements hold, then latch the e-stop.
+  std::int64_t state_hold_timeout_ns = 20'000'000;
+  std::int64_t state_estop_timeout_ns = 100'000'000;
+  /// Start-up approach from the measured posture to the initial state (see the header).
+  double approach_tolerance = 1e-3;      ///< rad: a larger joint difference is approached
+  double approach_speed_fraction = 0.2;  ///< peak joint speed as a fraction of its qd_max
+  double approach_min_duration = 0.5;    ///< s
 };
 
 inline constexpr int kMaxReportedTerms = 16;
@@ -101,6 +129,16 @@ struct ControlStageStats {
   double task_error = 0.0, task_error_max = 0.0;  ///< m, last and max since activation
   double joint_margin = INFINITY;
   double rca_offset = 0.0;  ///< |x_RCA| m
+  // State watchdog, robot e-stop and start-up approach.
+  std::uint64_t state_holds = 0;    ///< times the state watchdog stopped tracking
+  std::uint64_t state_estops = 0;   ///< times the state watchdog latched the e-stop
+  std::uint64_t robot_estops = 0;   ///< times the robot reported its e-stop (rising edges)
+  std::uint64_t approaches = 0;     ///< start-up / recovery approaches begun
+  bool state_hold = false;          ///< the state watchdog holds now
+  bool robot_estop = false;         ///< the robot reports its e-stop now
+  bool approaching = false;         ///< an approach is running
+  double state_age = 0.0;           ///< s, age of the measurement at the last cycle
+  double approach_duration = 0.0;   ///< s, of the last approach
 };
 
 class ControlStage final : public CycleTask {
@@ -146,6 +184,8 @@ class ControlStage final : public CycleTask {
 
  private:
   bool cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept;
+  /// Starts an approach from the current actuated model posture to approach_to_ (actuated).
+  void beginApproach() noexcept;
 
   const model::Model* model_;
   const model::TaskSpace* tasks_;
@@ -175,6 +215,13 @@ class ControlStage final : public CycleTask {
   std::atomic<double> ref_time_{0.0}, L_y_{0.0}, min_self_{INFINITY}, min_obs_{INFINITY}, task_err_{0.0},
       task_err_max_{0.0}, joint_margin_{INFINITY}, rca_{0.0};
   std::array<std::atomic<double>, kMaxReportedTerms> terms_{};
+  // start-up approach and the posture it leads to; watchdog and e-stop state (control thread)
+  Eigen::VectorXd q_init_, approach_from_, approach_to_, approach_q_, approach_qd_;
+  bool approaching_ = false, link_hold_ = false, link_estop_ = false, robot_estop_ = false;
+  std::int64_t approach_t0_ = 0, approach_ns_ = 0, last_deadline_ = 0;
+  std::atomic<std::uint64_t> state_holds_{0}, state_estops_{0}, robot_estops_{0}, approaches_{0};
+  std::atomic<bool> pub_hold_{false}, pub_robot_estop_{false}, pub_approaching_{false};
+  std::atomic<double> state_age_{0.0}, approach_s_{0.0};
   std::atomic<int> safety_mode_{0};
   std::atomic<std::uint64_t> sc_watchdog_{0}, sc_pos_{0}, sc_vel_{0}, sc_rate_{0};
 };

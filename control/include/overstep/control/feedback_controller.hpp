@@ -124,6 +124,8 @@ class FeedbackController {
   void actuatedTargets(JointCommand& out, std::int64_t stamp_ns) const noexcept;
   /// Sets the model state of the actuated joints from a measurement (e.g. at start-up).
   void setActuatedFromMeasurement(const JointState& measured) noexcept;
+  /// Sets the actuated part of q_M and q̇_M (e.g. along a start-up approach); sizes numActuated().
+  void setActuated(const Eigen::VectorXd& q, const Eigen::VectorXd& qdot) noexcept;
 
   const Eigen::VectorXd& q() const noexcept { return q_; }
   const Eigen::VectorXd& qdot() const noexcept { return qdot_; }

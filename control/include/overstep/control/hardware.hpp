@@ -41,6 +41,12 @@ struct JointCommand {
   Eigen::VectorXd q_d;
   Eigen::VectorXd qd_d;
   std::int64_t stamp_ns = 0;
+  /// The controller's e-stop is latched: q_d is the posture held since the stop (the UDP backend
+  /// sets the e-stop bit of every command while this is true).
+  bool estop = false;
+  /// The controller is not tracking (its watchdog holds, or it is starting): q_d is the held
+  /// posture (the UDP backend sets the hold bit).
+  bool hold = false;
 
   void resize(int n) {
     q_d.setZero(n);
@@ -55,6 +61,11 @@ struct JointState {
   Eigen::VectorXd qd;
   std::int64_t stamp_ns = 0;  ///< time of the measurement (steady clock of the reader)
   bool fresh = false;
+  /// The robot reports its own e-stop latched (the UDP state's e-stop bit): nothing it is sent
+  /// moves it; the controller latches its e-stop too.
+  bool estop = false;
+  /// The robot reports that its own watchdog holds its posture (the UDP state's hold bit).
+  bool hold = false;
 
   void resize(int n) {
     q.setZero(n);

@@ -42,6 +42,7 @@ enum class EStopResetResult : std::uint8_t {
   InputAsserted,      ///< the e-stop input (external) is still asserted
   RobotMoving,        ///< measured velocities above reset_max_velocity
   OutsideLimits,      ///< measured posture outside the joint limits
+  NoFreshState,       ///< the robot's state is older than the state watchdog (ControlStage)
 };
 const char* toString(EStopResetResult r);
 

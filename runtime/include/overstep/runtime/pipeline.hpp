@@ -146,9 +146,13 @@ class WalkPipeline {
   LegPlan planLeg(const planning::Stance& from, const planning::FootstepGoal& goal, const Eigen::Vector3d& initial_com,
                   const Eigen::VectorXd& q_guess, const std::function<bool()>& cancel = {});
 
-  /// A configured control stage on the `sim` robot starting at model state q0 (floating base
-  /// included), not yet activated.
-  std::unique_ptr<control::ControlStage> makeControlStage(const Eigen::VectorXd& q0, const control::RtParams& rt) const;
+  /// A configured control stage starting at model state q0 (floating base included), not yet
+  /// activated, on `hardware` (nullptr: the backend of options().hardware, control::makeHardware).
+  /// Throws std::runtime_error when the hardware cannot be configured (its reason).
+  std::unique_ptr<control::ControlStage> makeControlStage(const Eigen::VectorXd& q0, const control::RtParams& rt,
+                                                          std::unique_ptr<control::HardwareComponent> hardware = nullptr) const;
+  /// The hardware configuration of options() (backend, servo, udp).
+  control::HardwareConfig hardwareConfig() const;
 
  private:
   WalkOptions opt_;

@@ -6,6 +6,7 @@
 
 #include "overstep/control/control_stage.hpp"
 #include "overstep/control/costs.hpp"
+#include "overstep/control/hardware_factory.hpp"
 #include "overstep/control/sim_robot.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 
@@ -25,6 +26,12 @@ struct WalkOptions {
   planning::EvaluationConfig evaluation;
   control::ServoParams servo;
   control::SafetyParams safety;
+  /// The robot the control stage drives: "sim" (servo above) or "udp" (udp below).
+  std::string hardware = "sim";
+  control::UdpParams udp;
+  /// The control stage's state watchdog (ControlStageConfig): hold, then a latching e-stop.
+  std::int64_t state_hold_timeout_ns = 20'000'000;
+  std::int64_t state_estop_timeout_ns = 100'000'000;
   double series_interval = 0.01;     ///< [s] sampling of the time series for plots
   double posture_interval = 0.0;     ///< [s] sampling of WalkReport::posture_q (recordings); 0: none
   /// > 0: overrides the footstep planner's wall-clock budget (walking.yaml planner.time_budget);
