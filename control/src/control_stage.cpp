@@ -174,8 +174,9 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
     if (safety_.estopLatched() && stale) r = EStopResetResult::NoFreshState;
     else r = safety_.resetEStop(meas_);
     reset_result_.store(static_cast<int>(r), std::memory_order_release);
-    if (r == EStopResetResult::Ok) {
-      // Recovery: from the measured posture back to where the controller stopped, then resume.
+    if (r == EStopResetResult::Ok && !robot_estop_) {
+      // Recovery: from the measured posture back to where the controller stopped, then resume
+      // (while the robot still reports its e-stop, its release does this).
       const int na = hw_->numJoints();
       approach_to_ = fc_.q().tail(na);
       fc_.setActuatedFromMeasurement(meas_);

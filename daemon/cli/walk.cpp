@@ -7,6 +7,7 @@
 #include <cstdlib>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -29,6 +30,8 @@ using overstep::runtime::WalkReport;
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
        "                     [--control FILE] [--planner-budget SECONDS]\n"
+       "                     [--hardware sim|udp] [--robot HOST[:PORT]] [--local [HOST:]PORT]\n"
+       "                     [--watchdog-timeout S] [--estop-timeout S] [--activation-timeout S]\n"
        "                     [--json FILE] [--svg DIR] [--mcap FILE]\n"
        "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
        "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
@@ -41,6 +44,10 @@ void usage(std::ostream& o) {
        "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
        "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
        "  large one gives the same plan on any machine).\n"
+       "  --hardware udp drives a robot over the joint stream of control/UDP_PROTOCOL.md (implies\n"
+       "  --realtime): --robot its address (default 127.0.0.1:50100), --local the local port (default\n"
+       "  0.0.0.0:50101); activation waits --activation-timeout (1 s) for its first state. State older\n"
+       "  than --watchdog-timeout (0.02 s) holds, older than --estop-timeout (0.1 s) e-stops.\n"
        "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
 }
 
@@ -140,6 +147,30 @@ void writeSvg(const WalkReport& r, const std::string& dir) {
   dist.save(dir + "/walk_distances.svg");
 }
 
+// HOST[:PORT] or [HOST:]PORT into an endpoint (the part not given keeps its value).
+bool parseEndpoint(const char* s, overstep::control::UdpEndpoint& e, bool port_alone) {
+  std::string v = s;
+  const auto colon = v.rfind(':');
+  std::string host = colon == std::string::npos ? (port_alone ? "" : v) : v.substr(0, colon);
+  std::string port = colon == std::string::npos ? (port_alone ? v : "") : v.substr(colon + 1);
+  if (!port.empty()) {
+    char* end = nullptr;
+    const long p = std::strtol(port.c_str(), &end, 10);
+    if (end == port.c_str() || *end != '\0' || p < 0 || p > 65535) return false;
+    e.port = static_cast<std::uint16_t>(p);
+  }
+  if (!host.empty()) e.host = host;
+  return true;
+}
+
+bool parseSeconds(const char* v, double& out) {
+  char* end = nullptr;
+  const double d = v ? std::strtod(v, &end) : 0.0;
+  if (!v || end == v || *end != '\0' || !(d > 0.0) || !std::isfinite(d)) return false;
+  out = d;
+  return true;
+}
+
 bool parseGoal(const char* s, double& x, double& y, double& yaw) {
   return std::sscanf(s, "%lf,%lf,%lf", &x, &y, &yaw) == 3 && std::isfinite(x) && std::isfinite(y) && std::isfinite(yaw);
 }
@@ -179,6 +210,29 @@ int runWalkCmd(int argc, char** argv) {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;
       opt.control_file = v;
+    } else if (a == "--hardware") {
+      const char* v = value();
+      if (!v || (std::strcmp(v, "sim") != 0 && std::strcmp(v, "udp") != 0)) {
+        std::cerr << "overstep walk: --hardware needs sim or udp\n";
+        return 2;
+      }
+      opt.hardware = v;
+    } else if (a == "--robot" || a == "--local") {
+      const char* v = value();
+      if (!v || !parseEndpoint(v, a == "--robot" ? opt.udp.remote : opt.udp.local, a == "--local")) {
+        std::cerr << "overstep walk: " << a << " needs " << (a == "--robot" ? "HOST[:PORT]" : "[HOST:]PORT") << "\n";
+        return 2;
+      }
+    } else if (a == "--watchdog-timeout" || a == "--estop-timeout" || a == "--activation-timeout") {
+      double sec = 0.0;
+      if (!parseSeconds(value(), sec)) {
+        std::cerr << "overstep walk: " << a << " needs a time in seconds > 0\n";
+        return 2;
+      }
+      const auto ns = static_cast<std::int64_t>(sec * 1e9);
+      if (a == "--watchdog-timeout") opt.udp.state_timeout_ns = opt.state_hold_timeout_ns = ns;
+      else if (a == "--estop-timeout") opt.state_estop_timeout_ns = ns;
+      else opt.udp.activation_timeout_ns = ns;
     } else if (a == "--no-evaluate") {
       opt.evaluate = false;
     } else if (a == "--json") {
@@ -211,6 +265,11 @@ int runWalkCmd(int argc, char** argv) {
     usage(std::cerr);
     return 2;
   }
+  if (opt.state_estop_timeout_ns < opt.state_hold_timeout_ns) {
+    std::cerr << "overstep walk: --estop-timeout must not be shorter than --watchdog-timeout\n";
+    return 2;
+  }
+  if (opt.hardware == "udp") opt.realtime = true;  // a real robot lives on the wall clock
   WalkReport r;
   try {
     opt.scene = overstep::model::findData(opt.scene, "--scene").string();
@@ -268,4 +327,4 @@ int runWalkCmd(int argc, char** argv) {
 
 }  // namespace
 
-OVERSTEP_COMMAND("walk", "plan, evaluate and walk a scene with the sim robot at 1 kHz", runWalkCmd);
+OVERSTEP_COMMAND("walk", "plan, evaluate and walk a scene with the sim robot (or a udp robot) at 1 kHz", runWalkCmd);

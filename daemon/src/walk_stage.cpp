@@ -22,8 +22,10 @@
 
 #include "overstep/daemon/telemetry.hpp"
 
+#include <arpa/inet.h>
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -34,6 +36,7 @@
 #include <optional>
 #include <thread>
 
+#include "overstep/control/udp_hardware.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
@@ -94,6 +97,45 @@ void addWalkingSchema(Schema& s) {
                       "and stands before the control loop stops; at most this long (then the loop\n"
                       "stops where the robot is and the hardware holds). Keep the unit's\n"
                       "TimeoutStopSec= above it."));
+  s.section("walking.hardware",
+            "The robot the 1 kHz loop drives: `sim` (the simulated servo) or `udp` (the robot's joint\n"
+            "controllers over the joint stream of control/UDP_PROTOCOL.md). Every backend has the state\n"
+            "watchdog: state older than watchdog_timeout holds the last posture, older than\n"
+            "estop_timeout latches the e-stop (reset: POST /api/reset, then reset the robot).");
+  s.add(Key::choice("walking.hardware.backend", "sim", {"sim", "udp"}).describe("sim or udp."));
+  auto ipv4 = [](const Value& v) -> std::optional<std::string> {
+    in_addr a{};
+    if (inet_pton(AF_INET, std::get<std::string>(v).c_str(), &a) != 1)
+      return "'" + std::get<std::string>(v) + "' is not a numeric IPv4 address";
+    return std::nullopt;
+  };
+  s.add(Key::string("walking.hardware.robot_address", "127.0.0.1")
+            .describe("udp: the robot's IPv4 address (where commands go).")
+            .check(ipv4));
+  s.add(Key::integer("walking.hardware.robot_port", control::kDefaultRobotPort)
+            .range(1, 65535)
+            .describe("udp: the robot's UDP port."));
+  s.add(Key::string("walking.hardware.local_address", "0.0.0.0")
+            .describe("udp: the local IPv4 address the state packets arrive on (0.0.0.0: any).")
+            .check(ipv4));
+  s.add(Key::integer("walking.hardware.local_port", control::kDefaultControllerPort)
+            .range(0, 65535)
+            .describe("udp: the local UDP port (0: any free port; the robot answers to the source\n"
+                      "address of the commands)."));
+  s.add(Key::number("walking.hardware.watchdog_timeout", 0.02)
+            .range(0.002, 10.0)
+            .inUnit("s")
+            .describe("State older than this: the controller holds the last posture (the udp link\n"
+                      "counts a timeout)."));
+  s.add(Key::number("walking.hardware.estop_timeout", 0.1)
+            .range(0.002, 60.0)
+            .inUnit("s")
+            .describe("State older than this: the e-stop latches (>= watchdog_timeout)."));
+  s.add(Key::number("walking.hardware.activation_timeout", 1.0)
+            .range(0.01, 600.0)
+            .inUnit("s")
+            .describe("udp: activation waits this long for the robot's first valid state, then the\n"
+                      "stage fails."));
   s.add(Key::number("walking.stall_timeout", 0.5)
             .range(0.01, 60.0)
             .inUnit("s")
@@ -152,6 +194,7 @@ class WalkingStage final : public Stage {
     retry_delay_ = c.getDouble("walking.retry_delay");
     stop_timeout_ = c.getDouble("walking.stop_timeout");
     stall_timeout_ns_ = static_cast<std::int64_t>(c.getDouble("walking.stall_timeout") * 1e9);
+    hardwareOptions(c, o);
     scene_ = sim::loadScene(o.scene);  // throws naming the file
     const sim::Scene& scene = scene_;
     pipeline_ = std::make_unique<runtime::WalkPipeline>(o, runtime::sceneWorld(scene));
@@ -177,6 +220,7 @@ class WalkingStage final : public Stage {
     rt.cpu = ctx.realtime.control_cpu;
     rt.lock_memory = false;  // the daemon locks its memory itself (realtime.mlockall)
     control_ = pipeline_->makeControlStage(q_, rt);
+    udp_ = dynamic_cast<control::UdpHardware*>(&control_->hardware());
     control_->setReferenceSource(handover_.get());
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
@@ -189,19 +233,26 @@ class WalkingStage final : public Stage {
   void activate() override {
     control::RtSetupReport report;
     if (control_->activate(&report, true) != control::HardwareStatus::Ok) {
-      throw std::runtime_error("sim robot: activation failed");
+      throw std::runtime_error(std::string(control_->hardware().backendName()) +
+                               " robot: activation failed: " + control_->hardware().lastError());
     }
+    spdlog::info("walking: {} robot active{}", control_->hardware().backendName(),
+                 udp_ ? fmt::format(" ({}:{} from local port {})", udp_->params().remote.host,
+                                    udp_->params().remote.port, udp_->localPort())
+                      : std::string());
     for (const auto& w : report.warnings) spdlog::warn("walking: control loop: {}", w);
     spdlog::info("walking: control loop running at 1 kHz ({}{})", report.sched_fifo ? "SCHED_FIFO" : "SCHED_OTHER",
                  report.pinned ? ", pinned" : "");
     stop_ = false;
     active_ = true;
     thread_ = std::thread([this] { plannerLoop(); });
+    monitor_ = std::thread([this] { linkMonitor(); });
   }
 
   void deactivate() override {
     stop_ = true;
     if (thread_.joinable()) thread_.join();
+    if (monitor_.joinable()) monitor_.join();
     if (control_ && active_) {
       // The planner starts no new leg now; the robot finishes the one it walks and stands before
       // the loop stops (bounded by walking.stop_timeout).
@@ -274,6 +325,26 @@ class WalkingStage final : public Stage {
     }
   }
 
+  // walking.hardware: the backend and its settings (one place; the pipeline builds it with
+  // control::makeHardware).
+  static void hardwareOptions(const Config& c, runtime::WalkOptions& o) {
+    o.hardware = c.getString("walking.hardware.backend");
+    o.udp.remote = {c.getString("walking.hardware.robot_address"),
+                    static_cast<std::uint16_t>(c.getInt("walking.hardware.robot_port"))};
+    o.udp.local = {c.getString("walking.hardware.local_address"),
+                   static_cast<std::uint16_t>(c.getInt("walking.hardware.local_port"))};
+    const double wd = c.getDouble("walking.hardware.watchdog_timeout");
+    const double es = c.getDouble("walking.hardware.estop_timeout");
+    if (es < wd)
+      throw std::runtime_error(c.file().string() + ": walking.hardware.estop_timeout (" + std::to_string(es) +
+                               " s) must not be shorter than walking.hardware.watchdog_timeout (" +
+                               std::to_string(wd) + " s)");
+    o.udp.state_timeout_ns = static_cast<std::int64_t>(wd * 1e9);
+    o.udp.activation_timeout_ns = static_cast<std::int64_t>(c.getDouble("walking.hardware.activation_timeout") * 1e9);
+    o.state_hold_timeout_ns = static_cast<std::int64_t>(wd * 1e9);
+    o.state_estop_timeout_ns = static_cast<std::int64_t>(es * 1e9);
+  }
+
   // Sleeps up to `seconds` in short slices; false when the stage is being stopped.
   bool sleepFor(double seconds) {
     using Clock = std::chrono::steady_clock;
@@ -285,6 +356,78 @@ class WalkingStage final : public Stage {
       std::this_thread::sleep_for(std::min<Clock::duration>(end - now, std::chrono::milliseconds(10)));
     }
     return false;
+  }
+
+  // The hardware link in the log: state watchdog and e-stop transitions at once, counter changes
+  // at most once a second (the counters themselves are on /metrics).
+  struct LinkSnapshot {
+    std::uint64_t datagrams = 0, accepted = 0, rejected = 0, lost = 0, stale = 0, timeouts = 0, restarts = 0;
+    std::array<std::uint64_t, control::udp::kDecodeErrorCount> by_error{};
+    std::uint64_t wrong_type = 0;
+  };
+  LinkSnapshot linkSnapshot() const {
+    LinkSnapshot l;
+    if (!udp_) return l;
+    const control::UdpRxCounters& rx = udp_->rx();
+    l.datagrams = rx.datagrams.load();
+    l.accepted = rx.accepted.load();
+    l.wrong_type = rx.wrong_type.load();
+    l.rejected = rx.malformed.load() + l.wrong_type;
+    l.lost = rx.lost.load();
+    l.stale = rx.stale.load();
+    l.timeouts = rx.timeouts.load();
+    l.restarts = rx.restarts.load();
+    for (int i = 0; i < control::udp::kDecodeErrorCount; ++i) l.by_error[static_cast<std::size_t>(i)] = rx.by_error[static_cast<std::size_t>(i)].load();
+    return l;
+  }
+  void linkMonitor() {
+    using Clock = std::chrono::steady_clock;
+    control::ControlStageStats prev = control_->stats();
+    LinkSnapshot logged = linkSnapshot();
+    Clock::time_point last_log = Clock::now();
+    while (!stop_.load(std::memory_order_acquire)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      const control::ControlStageStats s = control_->stats();
+      const char* hw = control_->hardware().backendName();
+      if (s.state_hold != prev.state_hold) {
+        if (s.state_hold)
+          spdlog::warn("walking: {} robot: no fresh state for {:.0f} ms: holding the last posture", hw, s.state_age * 1e3);
+        else
+          spdlog::info("walking: {} robot: state stream back, tracking again", hw);
+      }
+      if (s.state_estops != prev.state_estops)
+        spdlog::error("walking: {} robot: state lost for longer than the e-stop timeout: E-STOP latched (reset: POST "
+                      "/api/reset, then reset the robot)", hw);
+      if (s.robot_estop != prev.robot_estop) {
+        if (s.robot_estop) spdlog::error("walking: {} robot reports its E-STOP: the controller stopped", hw);
+        else spdlog::info("walking: {} robot released its e-stop", hw);
+      }
+      if (s.estop_latched != prev.estop_latched)
+        spdlog::log(s.estop_latched ? spdlog::level::err : spdlog::level::info, "walking: e-stop {}",
+                    s.estop_latched ? "LATCHED" : "reset");
+      if (s.approaches != prev.approaches)
+        spdlog::info("walking: moving from the measured posture to the planned one ({:.2f} s)", s.approach_duration);
+      prev = s;
+      if (udp_ && Clock::now() - last_log >= std::chrono::seconds(1)) {
+        const LinkSnapshot l = linkSnapshot();
+        if (l.rejected != logged.rejected || l.lost != logged.lost || l.stale != logged.stale ||
+            l.timeouts != logged.timeouts || l.restarts != logged.restarts) {
+          std::string why;
+          for (int i = 1; i < control::udp::kDecodeErrorCount; ++i) {
+            const std::uint64_t d = l.by_error[static_cast<std::size_t>(i)] - logged.by_error[static_cast<std::size_t>(i)];
+            if (d > 0) why += fmt::format("{}{} {}", why.empty() ? "" : ", ", control::udp::toString(static_cast<control::udp::DecodeError>(i)), d);
+          }
+          if (l.wrong_type != logged.wrong_type) why += fmt::format("{}wrong_type {}", why.empty() ? "" : ", ", l.wrong_type - logged.wrong_type);
+          spdlog::warn("walking: udp link: +{} received, +{} accepted, +{} rejected{}, +{} lost, +{} stale, +{} timeouts, "
+                       "+{} restarts (totals: {} received, {} lost)",
+                       l.datagrams - logged.datagrams, l.accepted - logged.accepted, l.rejected - logged.rejected,
+                       why.empty() ? "" : " (" + why + ")", l.lost - logged.lost, l.stale - logged.stale,
+                       l.timeouts - logged.timeouts, l.restarts - logged.restarts, l.datagrams, l.lost);
+          logged = l;
+        }
+        last_log = Clock::now();
+      }
+    }
   }
 
   bool waitIdle() {
@@ -466,6 +609,32 @@ class WalkingStage final : public Stage {
     task_err_ = &m.gauge("overstep_control_task_error_meters", "Task-space position tracking error");
     task_err_max_ = &m.gauge("overstep_control_task_error_max_meters", "Largest task tracking error since activation");
 
+    state_holds_ = &m.counter("overstep_hardware_state_holds_total",
+                              "Times the state watchdog stopped tracking (state older than watchdog_timeout)");
+    state_estops_ = &m.counter("overstep_hardware_state_estops_total",
+                               "Times the state watchdog latched the e-stop (state older than estop_timeout)");
+    robot_estops_ = &m.counter("overstep_hardware_robot_estops_total", "Times the robot reported its e-stop");
+    approaches_ = &m.counter("overstep_hardware_approaches_total",
+                             "Moves from the measured posture to the planned one (start-up, recovery)");
+    state_age_ = &m.gauge("overstep_hardware_state_age_seconds", "Age of the robot's state at the last control cycle");
+    state_hold_g_ = &m.gauge("overstep_hardware_state_hold", "1 while the state watchdog holds");
+    robot_estop_g_ = &m.gauge("overstep_hardware_robot_estop", "1 while the robot reports its e-stop");
+    if (udp_) {
+      udp_c_[0] = &m.counter("overstep_udp_received_total", "State datagrams received");
+      udp_c_[1] = &m.counter("overstep_udp_accepted_total", "State packets accepted (valid, newest)");
+      udp_c_[2] = &m.counter("overstep_udp_lost_total", "State packets inferred lost from sequence gaps");
+      udp_c_[3] = &m.counter("overstep_udp_stale_total", "State packets dropped as duplicate or reordered");
+      udp_c_[4] = &m.counter("overstep_udp_timeouts_total", "Silences longer than the watchdog timeout");
+      udp_c_[5] = &m.counter("overstep_udp_restarts_total", "New state sequences accepted after a timeout");
+      udp_c_[6] = &m.counter("overstep_udp_sent_total", "Command packets sent");
+      udp_c_[7] = &m.counter("overstep_udp_send_errors_total", "Command packets that could not be sent");
+      for (int i = 1; i < control::udp::kDecodeErrorCount; ++i)
+        udp_rej_[static_cast<std::size_t>(i)] = &m.counter("overstep_udp_rejected_total", "State datagrams rejected, by reason",
+                                                           {{"reason", control::udp::toString(static_cast<control::udp::DecodeError>(i))}});
+      udp_rej_[0] = &m.counter("overstep_udp_rejected_total", "State datagrams rejected, by reason", {{"reason", "wrong_type"}});
+      udp_ack_lag_ = &m.gauge("overstep_udp_ack_lag", "Commands sent that the robot has not acknowledged yet");
+    }
+
     collector_ = m.addCollector([this] { collect(); });
   }
 
@@ -504,6 +673,28 @@ class WalkingStage final : public Stage {
     margin_->set(s.joint_margin);
     task_err_->set(s.task_error);
     task_err_max_->set(s.task_error_max);
+    bump(state_holds_, s.state_holds);
+    bump(state_estops_, s.state_estops);
+    bump(robot_estops_, s.robot_estops);
+    bump(approaches_, s.approaches);
+    state_age_->set(s.state_age);
+    state_hold_g_->set(s.state_hold ? 1 : 0);
+    robot_estop_g_->set(s.robot_estop ? 1 : 0);
+    if (udp_) {
+      const control::UdpRxCounters& rx = udp_->rx();
+      bump(udp_c_[0], rx.datagrams.load());
+      bump(udp_c_[1], rx.accepted.load());
+      bump(udp_c_[2], rx.lost.load());
+      bump(udp_c_[3], rx.stale.load());
+      bump(udp_c_[4], rx.timeouts.load());
+      bump(udp_c_[5], rx.restarts.load());
+      bump(udp_c_[6], udp_->sent());
+      bump(udp_c_[7], udp_->sendErrors());
+      for (int i = 1; i < control::udp::kDecodeErrorCount; ++i)
+        bump(udp_rej_[static_cast<std::size_t>(i)], rx.by_error[static_cast<std::size_t>(i)].load());
+      bump(udp_rej_[0], rx.wrong_type.load());
+      udp_ack_lag_->set(udp_->ackLag());
+    }
   }
 
   void removeCollector() {
@@ -543,6 +734,12 @@ class WalkingStage final : public Stage {
   web::Gauge *L_y_ = nullptr, *min_self_ = nullptr, *min_obs_ = nullptr, *margin_ = nullptr, *task_err_ = nullptr,
              *task_err_max_ = nullptr;
   std::vector<web::Gauge*> terms_;
+  web::Counter *state_holds_ = nullptr, *state_estops_ = nullptr, *robot_estops_ = nullptr, *approaches_ = nullptr;
+  web::Gauge *state_age_ = nullptr, *state_hold_g_ = nullptr, *robot_estop_g_ = nullptr, *udp_ack_lag_ = nullptr;
+  std::array<web::Counter*, 8> udp_c_{};
+  std::array<web::Counter*, control::udp::kDecodeErrorCount> udp_rej_{};
+  control::UdpHardware* udp_ = nullptr;  ///< the backend when it is `udp`
+  std::thread monitor_;
 
   // dashboard
   TelemetryHub* hub_ = nullptr;

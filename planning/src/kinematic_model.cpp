@@ -34,6 +34,8 @@ WaypointTrajectory::WaypointTrajectory(const model::TaskSpace& tasks, std::vecto
     }
   }
   row_.resize(m_);
+  pa_.resize(m_);
+  pb_.resize(m_);
 }
 
 Eigen::VectorXd WaypointTrajectory::waypoint(int i, const Eigen::VectorXd& p) const {
@@ -59,9 +61,14 @@ void WaypointTrajectory::evaluate(const CVecRef& p, double t, model::TaskValue& 
   }
   const auto& Ba = B_[static_cast<std::size_t>(seg)];
   const auto& Bb = B_[static_cast<std::size_t>(seg + 1)];
-  // w = a + s (b − a),  a = base_a + Ba p, b = base_b + Bb p
-  row_.noalias() = (1.0 - s) * (base_.col(seg) + Ba * p) + s * (base_.col(seg + 1) + Bb * p);
-  wdot.noalias() = sd * ((base_.col(seg + 1) + Bb * p) - (base_.col(seg) + Ba * p));
+  // w = a + s (b − a),  a = base_a + Ba p, b = base_b + Bb p. The products go into scratch
+  // vectors first: a product nested in a sum is evaluated into a heap temporary by Eigen.
+  pa_.noalias() = Ba * p;
+  pb_.noalias() = Bb * p;
+  pa_ += base_.col(seg);
+  pb_ += base_.col(seg + 1);
+  row_.noalias() = (1.0 - s) * pa_ + s * pb_;
+  wdot.noalias() = sd * (pb_ - pa_);
   dw_dp.noalias() = (1.0 - s) * Ba + s * Bb;
   dwdot_dp.noalias() = sd * (Bb - Ba);
   // scatter the rows into task values

@@ -108,8 +108,15 @@ void Shooting::adjointGradient(const Trajectory& traj, Eigen::MatrixXd* gU, Eige
   for (int k = N - 1; k >= 0; --k) {
     DifferentialData& d = *node_[static_cast<std::size_t>(k)];
     pb_.model->calcDiff(d, time(k), traj.q.col(k), traj.u.col(k), traj.p);
-    if (gU) gU->col(k).noalias() = dt * (d.Lu + d.Fu.transpose() * lambda_next_);
-    if (gp) gp->noalias() += dt * (d.Lp + d.Fp.transpose() * lambda_next_);
+    // A product inside a sum is evaluated into a heap temporary by Eigen: one term per statement.
+    if (gU) {
+      gU->col(k).noalias() = dt * d.Lu;
+      gU->col(k).noalias() += dt * (d.Fu.transpose() * lambda_next_);
+    }
+    if (gp) {
+      gp->noalias() += dt * d.Lp;
+      gp->noalias() += dt * (d.Fp.transpose() * lambda_next_);
+    }
     lambda_.noalias() = lambda_next_ + dt * d.Lq;
     lambda_.noalias() += dt * (d.Fq.transpose() * lambda_next_);
     lambda_next_.swap(lambda_);
@@ -127,7 +134,8 @@ void Shooting::sensitivityGradient(const Trajectory& traj, Eigen::VectorXd& gp) 
   for (int k = 0; k < N; ++k) {
     DifferentialData& d = *node_[static_cast<std::size_t>(k)];
     pb_.model->calcDiff(d, time(k), traj.q.col(k), traj.u.col(k), traj.p);
-    gp.noalias() += dt * (S_.transpose() * d.Lq + d.Lp);
+    gp.noalias() += dt * (S_.transpose() * d.Lq);  // one term per statement: no temporary
+    gp.noalias() += dt * d.Lp;
     S_next_ = S_;
     S_next_.noalias() += dt * (d.Fq * S_);
     S_next_.noalias() += dt * d.Fp;
@@ -135,7 +143,8 @@ void Shooting::sensitivityGradient(const Trajectory& traj, Eigen::VectorXd& gp) 
   }
   if (pb_.terminal) {
     pb_.terminal->calc(traj.q.col(N), traj.p, &gq_term_, &gp_term_);
-    gp.noalias() += S_.transpose() * gq_term_ + gp_term_;
+    gp.noalias() += S_.transpose() * gq_term_;
+    gp += gp_term_;
   }
   ++stats_.gradients;
   stats_.gradient_seconds += seconds(t_start, Clock::now());

@@ -122,11 +122,11 @@ TEST_P(KinematicModelModes, CalcDiffMatchesFiniteDifferences) {
   }
 }
 
-// DISABLED: the malloc-level allocation counter (tests/support/alloc_counter.cpp, new this session)
-// counts 8 allocations in this block that the operator-new counter never saw; a debugger with
-// breakpoints on the whole malloc family inside calc/calcDiff caught none, so where they come from
-// is open (closing note of 2026-12-15). Re-enable once found.
-TEST_P(KinematicModelModes, DISABLED_CalcAndCalcDiffDoNotAllocate) {
+// The 8 allocations the malloc-level counter found here were Eigen temporaries of
+// WaypointTrajectory::evaluate (`base + B * p` inside a sum: 4 per evaluation, made through
+// calloc, which is why breakpoints on malloc alone caught none); the products now go into
+// scratch vectors.
+TEST_P(KinematicModelModes, CalcAndCalcDiffDoNotAllocate) {
   Planar P;
   KinematicModel km(P.robot, P.tasks, *P.traj, P.costs, {}, GetParam());
   auto d = km.createData();

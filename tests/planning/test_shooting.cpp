@@ -151,11 +151,10 @@ TEST(Shooting, ThreeParameterGradientsAgree) {
   }
 }
 
-// DISABLED: the malloc-level allocation counter (new this session) counts 151 allocations here
-// (3 per node + 1) after the toy model's own temporaries were removed (451 before): the rollout
-// or the gradients allocate per node. Open finding of 2026-12-15 (see also the kinematic
-// model's no-allocation test); re-enable once found.
-TEST(Shooting, DISABLED_RolloutAndGradientDoNotAllocate) {
+// The malloc-level counter sees Eigen's own temporaries: a product nested in a sum
+// (`a + B * x`) is evaluated into a heap vector. The gradients used to make three per node (and
+// one for the terminal cost); they now add one term per statement.
+TEST(Shooting, RolloutAndGradientDoNotAllocate) {
   ToyProblem t;
   Shooting sh(t.pb);
   Eigen::MatrixXd U = randomInput(3, t.pb.nodes, 7), gU(3, t.pb.nodes);

@@ -65,7 +65,7 @@ class WaypointTrajectory final : public TaskTrajectory {
   Eigen::MatrixXd base_;
   std::vector<Eigen::MatrixXd> B_;
   int m_, np_;
-  mutable Eigen::VectorXd row_;  // scratch (m)
+  mutable Eigen::VectorXd row_, pa_, pb_;  // scratch (m)
 };
 
 enum class InputMode { OpenLoop, LocalFeedback };
