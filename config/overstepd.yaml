@@ -31,7 +31,8 @@ systemd:
 
 perception:
   enabled: true
-  source: recordings/cluttered_course   # the bundled synthetic recording (rendered by the build, packaged)
+  source: recordings/cluttered_course   # the bundled synthetic recording (rendered by the build, packaged);
+                                        # openni2: the first camera, openni2:URI, FILE.oni
   rate: 30.0             # Hz replay rate
   loop: true
 
@@ -47,6 +48,15 @@ walking:
   realtime: true         # SCHED_FIFO control thread when permitted
   pause: 1.0             # s standing between legs
   retry_delay: 2.0       # s after a leg failed to plan
+  hardware:
+    backend: sim         # sim: the simulated servo; udp: the robot over control/UDP_PROTOCOL.md
+    robot_address: 127.0.0.1   # udp: where the robot listens
+    robot_port: 50100
+    local_address: 0.0.0.0     # udp: where its state packets arrive
+    local_port: 50101
+    watchdog_timeout: 0.02     # s: older state holds the last posture
+    estop_timeout: 0.1         # s: older state latches the e-stop (reset: POST /api/reset, then the robot)
+    activation_timeout: 1.0    # s: udp activation waits this long for the robot's first state
 
 dashboard:
   enabled: true          # the page at /, the Foxglove WebSocket stream on this port, commands

@@ -20,6 +20,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     bool invalid = false;
     for (double t : {poses.front().stamp, 0.5 * (poses.front().stamp + poses.back().stamp), poses.back().stamp + 0.01}) {
       if (overstep::perception::interpolatePose(poses, t, 0.05, T, &invalid) && !T.matrix().allFinite()) std::abort();
+      bool gap = false;  // with the gap limit: never a pose across a longer gap
+      if (overstep::perception::interpolatePose(poses, t, 0.05, T, &invalid, 0.25, &gap) && (gap || !T.matrix().allFinite()))
+        std::abort();
     }
   }
   return 0;

@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cstdlib>
+#include <memory>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -13,6 +15,7 @@
 
 #include "command.hpp"
 #include "overstep/perception/pipeline.hpp"
+#include "overstep/perception/source.hpp"
 #include "overstep/perception/tum.hpp"
 #include "overstep/sim/accuracy.hpp"
 #include "overstep/sim/scene.hpp"
@@ -24,10 +27,18 @@ using namespace overstep::perception;
 
 void usage(FILE* out) {
   std::fprintf(out,
-               "usage: overstep perceive --input DIR [--json FILE] [--svg FILE] [--truth SCENE.yaml]\n"
-               "                         [--params FILE.yaml] [--quiet]\n"
+               "usage: overstep perceive --input SOURCE [--json FILE] [--svg FILE] [--truth SCENE.yaml]\n"
+               "                         [--params FILE.yaml] [--quiet] [--frames N]\n"
+               "                         [--camera fr1|fr2|fr3|ros] [--max-pose-gap S] [--no-poses]\n"
                "  Runs the perception pipeline over a TUM RGB-D recording (frames without a pose are\n"
-               "  skipped and counted) and prints per-frame timing.\n"
+               "  skipped and counted) or an OpenNI2 source and prints per-frame timing. SOURCE: a TUM\n"
+               "  folder (DIR or tum:DIR), FILE.oni, openni2 (the first camera) or openni2:URI.\n"
+               "  Exit code 1 when no frame was processed.\n"
+               "  --frames N     stop after N processed frames (a camera runs until then; 0: all)\n"
+               "  --camera NAME  TUM intrinsics preset (Freiburg 1/2/3, ros = 525/525/319.5/239.5) over\n"
+               "                 camera.yaml; without both the folder name (freiburg1/2/3) decides\n"
+               "  --max-pose-gap S  ground-truth samples further apart are not interpolated (0.25 s)\n"
+               "  --no-poses     read a TUM folder without groundtruth.txt (frames without poses)\n"
                "  --json FILE    every snapshot (obstacles with ids and SSVs, surfaces, timing) as JSON\n"
                "  --svg FILE     top-down drawing of the last snapshot (surfaces, SSVs, ground truth)\n"
                "  --truth SCENE  accuracy against the scene's ground truth (e.g. DIR/scene.yaml)\n"
@@ -82,6 +93,9 @@ nlohmann::json toJson(const WorldSnapshot& w) {
 int runPerceive(int argc, char** argv) {
   std::string input, json_file, svg_file, truth_file, params_file;
   bool quiet = false, print_params = false;
+  std::size_t max_frames = 0;
+  TumOptions topt;
+  topt.load_rgb = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* what) -> const char* {
@@ -95,7 +109,37 @@ int runPerceive(int argc, char** argv) {
     if (a == "-h" || a == "--help") { usage(stdout); return 0; }
     else if (a == "--quiet") quiet = true;
     else if (a == "--print-params") print_params = true;
-    else if (a == "--input") { if (!(v = value("a folder"))) return 2; input = v; }
+    else if (a == "--input") { if (!(v = value("a source"))) return 2; input = v; }
+    else if (a == "--camera") {
+      if (!(v = value("fr1, fr2, fr3 or ros"))) return 2;
+      try {
+        tumCameraPreset(v);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "overstep perceive: --camera: %s\n", e.what());
+        return 2;
+      }
+      topt.camera = v;
+    }
+    else if (a == "--max-pose-gap") {
+      if (!(v = value("seconds"))) return 2;
+      char* end = nullptr;
+      topt.max_interpolation_gap = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !(topt.max_interpolation_gap > 0.0)) {
+        std::fprintf(stderr, "overstep perceive: --max-pose-gap needs a time in seconds > 0\n");
+        return 2;
+      }
+    }
+    else if (a == "--no-poses") { topt.require_groundtruth = false; topt.require_pose = false; }
+    else if (a == "--frames") {
+      if (!(v = value("a count"))) return 2;
+      char* end = nullptr;
+      const long n = std::strtol(v, &end, 10);
+      if (end == v || *end != '\0' || n < 0) {
+        std::fprintf(stderr, "overstep perceive: --frames needs a count >= 0\n");
+        return 2;
+      }
+      max_frames = static_cast<std::size_t>(n);
+    }
     else if (a == "--json") { if (!(v = value("a file"))) return 2; json_file = v; }
     else if (a == "--svg") { if (!(v = value("a file"))) return 2; svg_file = v; }
     else if (a == "--truth") { if (!(v = value("a scene file"))) return 2; truth_file = v; }
@@ -122,17 +166,23 @@ int runPerceive(int argc, char** argv) {
   }
   PipelineParams params;
   sim::Scene scene;
-  TumOptions topt;
-  topt.load_rgb = false;
-  TumSource source(input, topt);
+  std::unique_ptr<FrameSource> source_ptr;
   try {
     if (!params_file.empty()) params = loadPipelineParams(params_file);
     if (!truth_file.empty()) scene = sim::loadScene(truth_file);
-    source.open();
+    const SourceSpec spec = parseSourceSpec(input);
+    if (spec.kind == SourceKind::Tum) source_ptr = std::make_unique<TumSource>(spec.target, topt);
+    else source_ptr = makeSource(input);
+    source_ptr->open();
+    if (const auto* tum = dynamic_cast<const TumSource*>(source_ptr.get())) {
+      for (const auto& w : tum->warnings()) std::fprintf(stderr, "overstep perceive: WARNING: %s\n", w.c_str());
+      std::printf("intrinsics: %s\n", tum->intrinsicsOrigin().c_str());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep perceive: %s\n", e.what());
     return 2;
   }
+  FrameSource& source = *source_ptr;
   params.fusion.threaded = false;  // replay: deterministic, the map integrates in line
   try {
     Pipeline pipeline(params);
@@ -146,7 +196,7 @@ int runPerceive(int argc, char** argv) {
     std::uint64_t skipped = 0;
     if (!quiet) std::printf("%6s %9s %7s %7s %7s %7s %7s %7s %5s %5s\n", "frame", "stamp_s", "total", "proj", "normal",
                             "surf", "obst", "fit", "obst", "surf");
-    while (true) {
+    while (max_frames == 0 || totals.size() < max_frames) {
       const SourceStatus st = source.next(frame);
       if (st == SourceStatus::EndOfStream) break;
       if (st == SourceStatus::Error) {
@@ -182,6 +232,9 @@ int runPerceive(int argc, char** argv) {
     std::printf("last snapshot: version %llu, %zu obstacles, %zu surfaces\n",
                 static_cast<unsigned long long>(snap.version), snap.obstacles.size(), snap.surfaces.size());
     if (acc) std::printf("%s", acc->report().summary("accuracy").c_str());
+    if (const auto* tum = dynamic_cast<const TumSource*>(&source); tum && tum->poseGapSkips() > 0)
+      std::printf("frames in ground-truth gaps (not interpolated): %llu\n",
+                  static_cast<unsigned long long>(tum->poseGapSkips()));
     if (!json_file.empty()) {
       std::ofstream out(json_file);
       out << nlohmann::json{{"input", input}, {"snapshots", frames}}.dump(1) << "\n";
@@ -197,6 +250,12 @@ int runPerceive(int argc, char** argv) {
       o.camera_path = path;
       viz::saveTopView(svg_file, snap, o);
     }
+    if (totals.empty()) {
+      std::fprintf(stderr, "overstep perceive: no frame was processed (%llu skipped by the source%s)\n",
+                   static_cast<unsigned long long>(ss.skippedTotal()),
+                   ss.last_error.empty() ? "" : (", last: " + ss.last_error).c_str());
+      return 1;
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "overstep perceive: %s\n", e.what());
     return 1;
@@ -205,5 +264,5 @@ int runPerceive(int argc, char** argv) {
 }
 }  // namespace
 
-OVERSTEP_COMMAND("perceive", "run the perception pipeline over a TUM recording", runPerceive);
+OVERSTEP_COMMAND("perceive", "run the perception pipeline over a TUM recording or an OpenNI2 source", runPerceive);
 #endif

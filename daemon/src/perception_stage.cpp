@@ -26,7 +26,8 @@ void addPerceptionSchema(Schema& s) {
   s.section("perception", "RGB-D perception: frames -> world snapshots (obstacles, step surfaces).");
   s.add(Key::boolean("perception.enabled", true).describe("Run the perception stage."));
   s.add(Key::string("perception.source", "recordings/cluttered_course")
-            .describe("Frame source: a TUM RGB-D folder (tum:DIR or DIR), oni:FILE.oni or openni2.\n"
+            .describe("Frame source: a TUM RGB-D folder (tum:DIR or DIR), FILE.oni (oni:FILE), openni2\n"
+                      "(the first OpenNI2 camera) or openni2:URI (that device).\n"
                       "A relative folder is looked up next to this file, in $OVERSTEP_DATA_DIR, then\n"
                       "in <prefix>/share/overstep (which holds the bundled recording)."));
   s.add(Key::number("perception.rate", 30.0)
@@ -42,19 +43,17 @@ void addPerceptionSchema(Schema& s) {
 #ifdef OVERSTEP_HAVE_PERCEPTION
 namespace {
 
-// Resolves a recording folder named relative through the data lookup (model/data_path.hpp) from
-// the configuration file's directory; returns the spec to open, or empty with the places tried.
+// Resolves the file or folder a source spec names through the data lookup (model/data_path.hpp)
+// from the configuration file's directory; a camera (openni2, openni2:URI) is taken as it is.
+// Returns the spec to open, or empty with the places tried.
 std::string resolveSource(const Config& cfg, const std::string& spec, std::string& tried) {
-  std::string kind, rest = spec;
-  if (const auto colon = spec.find(':'); colon != std::string::npos) {
-    kind = spec.substr(0, colon);
-    rest = spec.substr(colon + 1);
-  }
-  if (kind == "openni2" || rest.empty()) return spec;
-  const model::DataLookup found = model::lookupData(rest, cfg.file().parent_path());
+  perception::SourceSpec s = perception::parseSourceSpec(spec);
+  if (s.kind == perception::SourceKind::OpenNI2Device || s.target.empty()) return s.toString();
+  const model::DataLookup found = model::lookupData(s.target, cfg.file().parent_path());
   tried = found.triedList();
   if (!found.found()) return {};
-  return (kind.empty() ? std::string() : kind + ":") + found.path.string();
+  s.target = found.path.string();
+  return s.toString();
 }
 
 class PerceptionStage final : public Stage {
@@ -69,7 +68,7 @@ class PerceptionStage final : public Stage {
     if (resolved.empty()) {
       throw std::runtime_error("perception.source '" + spec + "' not found (looked in " + tried +
                                "); set perception.source to a recording folder (overstep render "
-                               "makes one)");
+                               "makes one), a FILE.oni, openni2 (the first camera) or openni2:URI");
     }
     period_ = std::chrono::nanoseconds(
         static_cast<std::int64_t>(1e9 / c.getDouble("perception.rate")));
@@ -80,7 +79,11 @@ class PerceptionStage final : public Stage {
       params = perception::loadPipelineParams(p);  // throws "file:line:col: key: message"
     }
     source_ = perception::makeSource(resolved);
-    source_->open();  // throws with the reason (missing index, unreadable folder)
+    source_->open();  // throws with the reason (missing index, unreadable folder, no camera)
+    if (const auto* tum = dynamic_cast<const perception::TumSource*>(source_.get())) {
+      for (const auto& w : tum->warnings()) spdlog::warn("perception: {}", w);
+      spdlog::info("perception: intrinsics from {}", tum->intrinsicsOrigin());
+    }
     pipeline_ = std::make_unique<perception::Pipeline>(params);
     spdlog::info("perception: source {} ({} frames), replay at {:.1f} Hz", source_->describe(),
                  source_->size(), c.getDouble("perception.rate"));

@@ -237,8 +237,8 @@ class WalkingStage final : public Stage {
                                " robot: activation failed: " + control_->hardware().lastError());
     }
     spdlog::info("walking: {} robot active{}", control_->hardware().backendName(),
-                 udp_ ? fmt::format(" ({}:{} from local port {})", udp_->params().remote.host,
-                                    udp_->params().remote.port, udp_->localPort())
+                 udp_ ? " (" + udp_->params().remote.host + ":" + std::to_string(udp_->params().remote.port) +
+                            " from local port " + std::to_string(udp_->localPort()) + ")"
                       : std::string());
     for (const auto& w : report.warnings) spdlog::warn("walking: control loop: {}", w);
     spdlog::info("walking: control loop running at 1 kHz ({}{})", report.sched_fifo ? "SCHED_FIFO" : "SCHED_OTHER",
@@ -260,7 +260,9 @@ class WalkingStage final : public Stage {
         spdlog::info("walking: stopping: finishing leg {} before the control loop stops (at most {:.1f} s)",
                      leg_.load(), stop_timeout_);
         const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(stop_timeout_);
-        while (!handover_->idle() && control_->stats().running && std::chrono::steady_clock::now() < end)
+        // (an e-stop freezes the pattern's clock: the leg cannot finish, so do not wait for it)
+        while (!handover_->idle() && control_->stats().running && !control_->stats().estop_latched &&
+               std::chrono::steady_clock::now() < end)
           std::this_thread::sleep_for(std::chrono::milliseconds(5));
         if (handover_->idle())
           spdlog::info("walking: stopping: leg finished, the robot stands ({} steps)", handover_->stepsCompleted());
@@ -415,9 +417,12 @@ class WalkingStage final : public Stage {
           std::string why;
           for (int i = 1; i < control::udp::kDecodeErrorCount; ++i) {
             const std::uint64_t d = l.by_error[static_cast<std::size_t>(i)] - logged.by_error[static_cast<std::size_t>(i)];
-            if (d > 0) why += fmt::format("{}{} {}", why.empty() ? "" : ", ", control::udp::toString(static_cast<control::udp::DecodeError>(i)), d);
+            if (d > 0)
+              why += (why.empty() ? "" : ", ") + std::string(control::udp::toString(static_cast<control::udp::DecodeError>(i))) +
+                     " " + std::to_string(d);
           }
-          if (l.wrong_type != logged.wrong_type) why += fmt::format("{}wrong_type {}", why.empty() ? "" : ", ", l.wrong_type - logged.wrong_type);
+          if (l.wrong_type != logged.wrong_type)
+            why += (why.empty() ? "" : ", ") + std::string("wrong_type ") + std::to_string(l.wrong_type - logged.wrong_type);
           spdlog::warn("walking: udp link: +{} received, +{} accepted, +{} rejected{}, +{} lost, +{} stale, +{} timeouts, "
                        "+{} restarts (totals: {} received, {} lost)",
                        l.datagrams - logged.datagrams, l.accepted - logged.accepted, l.rejected - logged.rejected,

@@ -45,11 +45,26 @@ void OpenNI2Source::open() {
   impl->initialised = true;
   is_file_ = uri_.size() > 4 && uri_.compare(uri_.size() - 4, 4, ".oni") == 0;
   const char* uri = uri_.empty() ? openni::ANY_DEVICE : uri_.c_str();
+  // What OpenNI2 sees, for the error messages: a missing camera is the common case.
+  std::string found;
+  if (!is_file_) {
+    openni::Array<openni::DeviceInfo> list;
+    openni::OpenNI::enumerateDevices(&list);
+    for (int i = 0; i < list.getSize(); ++i)
+      found += std::string(i ? ", " : "") + list[i].getUri() + " (" + list[i].getVendor() + " " + list[i].getName() + ")";
+    if (list.getSize() == 0) {
+      impl.reset();
+      openni::OpenNI::shutdown();
+      throw std::runtime_error(describe() + ": no OpenNI2 device attached (OpenNI2 found no device; is the camera "
+                               "plugged in and its driver installed?)");
+    }
+  }
   if (impl->device.open(uri) != openni::STATUS_OK) {
     const std::string err = openni::OpenNI::getExtendedError();
     impl.reset();
     openni::OpenNI::shutdown();
-    throw std::runtime_error(describe() + ": cannot open " + (is_file_ ? "recording" : "device") + ": " + err);
+    throw std::runtime_error(describe() + ": cannot open " + (is_file_ ? "recording" : "device") + ": " + err +
+                             (is_file_ ? std::string() : "; OpenNI2 found: " + found));
   }
   auto fail = [&](const std::string& what) {
     const std::string err = openni::OpenNI::getExtendedError();

@@ -70,6 +70,25 @@ void saveIntrinsics(const std::filesystem::path& file, const CameraIntrinsics& k
   out << buf;
 }
 
+CameraIntrinsics tumCameraPreset(const std::string& name) {
+  CameraIntrinsics k;
+  k.width = 640;
+  k.height = 480;
+  if (name == "fr1") k.fx = 517.3, k.fy = 516.5, k.cx = 318.6, k.cy = 255.3;
+  else if (name == "fr2") k.fx = 520.9, k.fy = 521.0, k.cx = 325.1, k.cy = 249.7;
+  else if (name == "fr3") k.fx = 535.4, k.fy = 539.2, k.cx = 320.1, k.cy = 247.6;
+  else if (name == "ros") k.fx = 525.0, k.fy = 525.0, k.cx = 319.5, k.cy = 239.5;
+  else throw std::invalid_argument("camera preset '" + name + "' is not one of fr1, fr2, fr3, ros");
+  return k;
+}
+
+std::string tumCameraFromFolderName(const std::string& folder) {
+  for (const char* n : {"1", "2", "3"}) {
+    if (folder.find(std::string("freiburg") + n) != std::string::npos) return std::string("fr") + n;
+  }
+  return {};
+}
+
 // ---------------------------------------------------------------------------------------------
 TumSource::TumSource(std::filesystem::path dir, TumOptions options) : dir_(std::move(dir)), options_(options) {}
 
@@ -90,12 +109,41 @@ void TumSource::open() {
     std::stable_sort(rgb_.begin(), rgb_.end(), [](const TumIndexEntry& a, const TumIndexEntry& b) { return a.stamp < b.stamp; });
   }
   issues.clear();
+  warnings_.clear();
   if (std::filesystem::exists(dir_ / "groundtruth.txt")) {
     poses_ = parseTumTrajectory(readFile(dir_ / "groundtruth.txt"), &issues);
     for (const auto& i : issues)
       skip(SkipReason::MalformedIndexLine, "groundtruth.txt:" + std::to_string(i.line) + ": " + i.message);
+    if (poses_.empty())
+      warnings_.push_back((dir_ / "groundtruth.txt").string() + ": no pose in the file: frames come without a camera pose");
+  } else if (options_.require_groundtruth) {
+    throw std::runtime_error((dir_ / "groundtruth.txt").string() +
+                             ": not found; the frames need camera poses (use a recording with ground truth, or "
+                             "read it without poses: overstep perceive --no-poses)");
+  } else {
+    warnings_.push_back(dir_.string() + ": no groundtruth.txt: frames are delivered without a camera pose");
   }
-  if (std::filesystem::exists(dir_ / "camera.yaml")) intrinsics_ = loadIntrinsics(dir_ / "camera.yaml");
+  // Intrinsics: an explicit preset, camera.yaml, the folder's name, else the ROS default (loudly).
+  const std::string folder = std::filesystem::absolute(dir_).lexically_normal().filename().string().empty()
+                                 ? std::filesystem::absolute(dir_).lexically_normal().parent_path().filename().string()
+                                 : std::filesystem::absolute(dir_).lexically_normal().filename().string();
+  if (!options_.camera.empty()) {
+    intrinsics_ = tumCameraPreset(options_.camera);
+    intrinsics_origin_ = "preset " + options_.camera + " (option)";
+  } else if (std::filesystem::exists(dir_ / "camera.yaml")) {
+    intrinsics_ = loadIntrinsics(dir_ / "camera.yaml");
+    intrinsics_origin_ = "camera.yaml";
+  } else if (const std::string preset = tumCameraFromFolderName(folder); !preset.empty()) {
+    intrinsics_ = tumCameraPreset(preset);
+    intrinsics_origin_ = "preset " + preset + " (folder name)";
+  } else {
+    intrinsics_ = tumCameraPreset("ros");
+    intrinsics_origin_ = "ROS default (no camera.yaml, folder name names no camera)";
+    warnings_.push_back(dir_.string() +
+                        ": no camera.yaml and the folder name names no TUM camera (freiburg1/2/3): using the ROS "
+                        "default intrinsics fx = fy = 525, cx = 319.5, cy = 239.5; name the camera (fr1, fr2, fr3, "
+                        "ros) or write camera.yaml");
+  }
   opened_ = true;
   cursor_ = 0;
 }
@@ -122,7 +170,14 @@ SourceStatus TumSource::next(RgbdFrame& frame) {
     bool has_pose = false;
     if (!poses_.empty()) {
       bool invalid = false;
-      has_pose = interpolatePose(poses_, e.stamp, options_.max_pose_gap, pose, &invalid);
+      bool gap = false;
+      has_pose = interpolatePose(poses_, e.stamp, options_.max_pose_gap, pose, &invalid, options_.max_interpolation_gap, &gap);
+      if (gap) {
+        ++pose_gap_skips_;
+        skip(SkipReason::NoPose, where + ": t=" + std::to_string(e.stamp) + " lies in a ground-truth gap longer than " +
+                                     std::to_string(options_.max_interpolation_gap) + " s (not interpolated)");
+        continue;
+      }
       if (invalid) {
         skip(SkipReason::InvalidPose, where + ": pose at t=" + std::to_string(e.stamp) + " is NaN or not a rotation");
         continue;

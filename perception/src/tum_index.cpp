@@ -110,8 +110,9 @@ std::vector<TumPoseSample> parseTumTrajectory(std::string_view text, std::vector
 }
 
 bool interpolatePose(const std::vector<TumPoseSample>& s, double t, double max_gap, Eigen::Isometry3d& pose,
-                     bool* invalid) {
+                     bool* invalid, double max_span, bool* gap) {
   if (invalid) *invalid = false;
+  if (gap) *gap = false;
   if (s.empty() || !std::isfinite(t)) return false;
   auto it = std::lower_bound(s.begin(), s.end(), t, [](const TumPoseSample& a, double x) { return a.stamp < x; });
   const TumPoseSample* a = nullptr;
@@ -133,6 +134,10 @@ bool interpolatePose(const std::vector<TumPoseSample>& s, double t, double max_g
     return false;
   }
   const double span = b->stamp - a->stamp;
+  if (max_span > 0.0 && span > max_span) {
+    if (gap) *gap = true;
+    return false;
+  }
   const double w = span > 0 ? std::clamp((t - a->stamp) / span, 0.0, 1.0) : 0.0;
   pose = Eigen::Isometry3d::Identity();
   pose.linear() = a->q.slerp(w, b->q).normalized().toRotationMatrix();

@@ -62,11 +62,25 @@ double AccuracyReport::volumeRatio(const std::string& kind) const {
 std::string AccuracyReport::summary(const std::string& label) const {
   std::ostringstream os;
   char buf[512];
+  // A rate over nothing measured is "n/a", never 100 %.
+  auto pct = [](bool measured, double rate) {
+    if (!measured) return std::string("n/a");
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f %%", 100 * rate);
+    return std::string(b);
+  };
+  auto pct2 = [](bool measured, double rate) {
+    if (!measured) return std::string("n/a");
+    char b[32];
+    std::snprintf(b, sizeof b, "%.2f %%", 100 * rate);
+    return std::string(b);
+  };
   std::snprintf(buf, sizeof buf,
-                "%s: frames %d | detected %d/%d (%.1f %%) | points enclosed %.2f %% of %llu | phantoms %d | "
-                "id kept %.1f %% of %d pairs\n",
-                label.c_str(), frames, detected, required, 100 * detectionRate(), 100 * enclosureRate(),
-                static_cast<unsigned long long>(points), phantoms, 100 * idStability(), id_pairs);
+                "%s: frames %d | detected %d/%d (%s) | points enclosed %s of %llu | phantoms %d | "
+                "id kept %s of %d pairs\n",
+                label.c_str(), frames, detected, required, pct(required > 0, detectionRate()).c_str(),
+                pct2(points > 0, enclosureRate()).c_str(), static_cast<unsigned long long>(points), phantoms,
+                pct(id_pairs > 0, idStability()).c_str(), id_pairs);
   os << buf;
   std::snprintf(buf, sizeof buf,
                 "%s: surfaces: height error max %.1f mm mean %.1f mm, normal error max %.2f deg (%d samples); "
@@ -83,11 +97,12 @@ std::string AccuracyReport::summary(const std::string& label) const {
     }
     const std::vector<double> lat = latencies();
     std::snprintf(buf, sizeof buf,
-                  "%s: after confirmation: detected %.1f %%, points enclosed %.2f %% of %llu | before: enclosed %.2f %% "
+                  "%s: after confirmation: detected %s, points enclosed %s of %llu | before: enclosed %s "
                   "of %llu | latency first view -> published: median %.0f ms, max %.0f ms (%zu objects; %d of %d in "
                   "view never published) | phantom frames %.1f per 100\n",
-                  label.c_str(), 100 * detectionAfterConfirmation(), 100 * (pa ? double(ea) / double(pa) : 1.0),
-                  static_cast<unsigned long long>(pa), 100 * (pb ? double(eb) / double(pb) : 1.0),
+                  label.c_str(), pct(required > 0, detectionAfterConfirmation()).c_str(),
+                  pct2(pa > 0, pa ? double(ea) / double(pa) : 0.0).c_str(), static_cast<unsigned long long>(pa),
+                  pct2(pb > 0, pb ? double(eb) / double(pb) : 0.0).c_str(),
                   static_cast<unsigned long long>(pb), lat.empty() ? 0.0 : 1e3 * lat[lat.size() / 2],
                   lat.empty() ? 0.0 : 1e3 * lat.back(), lat.size(), never, in_view, phantomFramesPer100());
     os << buf;

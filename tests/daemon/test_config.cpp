@@ -285,3 +285,25 @@ TEST(Config, RelativeConfigPathsResolveThroughTheDataLookup) {
   fs::current_path(old);
   fs::remove_all(tmp);
 }
+
+// walking.hardware selects the backend with its settings (documented defaults).
+TEST(Config, HardwareBackendIsSelectable) {
+  const Config d = parseConfig(schema(), "", "test.yaml");
+  EXPECT_EQ(d.getString("walking.hardware.backend"), "sim");
+  EXPECT_EQ(d.getInt("walking.hardware.robot_port"), 50100);
+  EXPECT_EQ(d.getInt("walking.hardware.local_port"), 50101);
+  EXPECT_DOUBLE_EQ(d.getDouble("walking.hardware.watchdog_timeout"), 0.02);
+  const Config c = parseConfig(schema(),
+                               "walking:\n  hardware:\n    backend: udp\n    robot_address: 10.0.0.7\n"
+                               "    robot_port: 7000\n    local_port: 0\n    watchdog_timeout: 0.05\n",
+                               "test.yaml");
+  EXPECT_EQ(c.getString("walking.hardware.backend"), "udp");
+  EXPECT_EQ(c.getString("walking.hardware.robot_address"), "10.0.0.7");
+  EXPECT_EQ(c.getInt("walking.hardware.robot_port"), 7000);
+  EXPECT_EQ(c.getInt("walking.hardware.local_port"), 0);
+  const auto bad = single("walking:\n  hardware:\n    backend: usb\n", 3, 14, "walking.hardware.backend");
+  EXPECT_NE(bad.message.find("sim, udp"), std::string::npos) << bad.str();
+  const auto host = single("walking:\n  hardware:\n    robot_address: lola.local\n", 3, 20,
+                           "walking.hardware.robot_address");
+  EXPECT_NE(host.message.find("IPv4"), std::string::npos) << host.str();
+}

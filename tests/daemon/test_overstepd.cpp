@@ -61,6 +61,18 @@ bool waitForMetric(std::uint16_t port, const std::string& name,
   return false;
 }
 
+// Polls /readyz until a stage reports an error (bounded); returns the last reply.
+t::Reply waitForStageError(std::uint16_t port, Millis timeout = Millis(20000)) {
+  const auto end = t::SteadyClock::now() + timeout;
+  t::Reply r;
+  while (t::SteadyClock::now() < end) {
+    r = t::get(port, "/readyz");
+    if (r.body.find("\"error\"") != std::string::npos) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  return r;
+}
+
 }  // namespace
 
 TEST(Overstepd, VersionHelpAndBadUsage) {
@@ -332,13 +344,7 @@ TEST(Overstepd, StageWithMissingDataIsReportedNotFatal) {
                             "perception:\n  enabled: true\n  source: no/such/recording\n");
   t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
   ASSERT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
-  t::Reply r;
-  const auto end = t::SteadyClock::now() + 20s;
-  while (t::SteadyClock::now() < end) {
-    r = t::get(port, "/readyz");
-    if (r.body.find("\"error\"") != std::string::npos) break;
-    std::this_thread::sleep_for(20ms);
-  }
+  const t::Reply r = waitForStageError(port);
   EXPECT_EQ(r.status, 503);
   EXPECT_NE(r.body.find("perception.source 'no/such/recording' not found"), std::string::npos)
       << r.body;
@@ -350,6 +356,59 @@ TEST(Overstepd, StageWithMissingDataIsReportedNotFatal) {
   const auto code = d.wait(Millis(2000));
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 0) << d.err();
+}
+
+// `perception.source: openni2` selects the live camera (it is not looked up as a folder); with no
+// camera attached the stage fails saying so, /readyz is not ready and /metrics shows it.
+TEST(Overstepd, Openni2SourceWithoutACameraFailsTheStageClearly) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = config(port);
+  text = std::regex_replace(text, std::regex("perception:\n  enabled: false\n"),
+                            "perception:\n  enabled: true\n  source: openni2\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  ASSERT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
+  const t::Reply r = waitForStageError(port);
+  EXPECT_EQ(r.status, 503);
+  EXPECT_EQ(r.body.find("not found (looked in"), std::string::npos) << r.body;
+  EXPECT_TRUE(r.body.find("no OpenNI2 device attached") != std::string::npos ||
+              r.body.find("without OpenNI2") != std::string::npos ||
+              r.body.find("OpenNI2 initialisation failed") != std::string::npos)
+      << r.body;
+  const auto m = t::parseExposition(t::get(port, "/metrics").body);
+  EXPECT_EQ(m.value("overstep_stage_state", {{"stage", "perception"}, {"state", "error"}}), 1);
+  EXPECT_EQ(m.value("overstep_ready"), 0);
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(2000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+}
+
+// walking.hardware.backend: udp with no robot answering: the walking stage fails at activation
+// with the reason; nothing walks.
+TEST(Overstepd, UdpHardwareWithoutARobotFailsTheWalkingStage) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = config(port);
+  text = std::regex_replace(text, std::regex("walking:\n  enabled: false\n"),
+                            "walking:\n  enabled: true\n  evaluate: false\n  realtime: false\n  hardware:\n"
+                            "    backend: udp\n    robot_port: " + std::to_string(t::freePort()) +
+                            "\n    local_address: 127.0.0.1\n    local_port: 0\n    activation_timeout: 0.2\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  ASSERT_EQ(waitForStatus(port, "/healthz", 200, d, Millis(60000)).status, 200) << d.err();
+  const t::Reply r = waitForStageError(port, Millis(60000));
+  EXPECT_EQ(r.status, 503);
+  EXPECT_NE(r.body.find("udp robot: activation failed: udp: no valid state from the robot at 127.0.0.1:"),
+            std::string::npos)
+      << r.body;
+  // The link counters are on /metrics: start-up packets went out, nothing came back.
+  const auto m = t::parseExposition(t::get(port, "/metrics").body);
+  EXPECT_GE(m.value("overstep_udp_sent_total"), 1);
+  EXPECT_EQ(m.value("overstep_udp_received_total"), 0);
+  EXPECT_EQ(m.value("overstep_udp_rejected_total", {{"reason", "bad_crc"}}), 0);
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(5000));
+  ASSERT_TRUE(code.has_value());
 }
 
 // The perception stage replays the bundled recording and publishes snapshots with live figures.
@@ -394,3 +453,43 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   EXPECT_EQ(*code, 0) << d.err();
 }
 #endif
+
+// overstep walk --hardware udp: bad options are usage errors; no robot is a clear error.
+TEST(OverstepCli, WalkOnTheUdpHardware) {
+  auto r = t::run(t::binary("overstep"), {"walk", "--scene", "scenes/flat_floor.yaml", "--hardware", "usb"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--hardware needs sim or udp"), std::string::npos) << r.err;
+  r = t::run(t::binary("overstep"), {"walk", "--scene", "scenes/flat_floor.yaml", "--robot", "1.2.3.4:99999"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--robot needs HOST[:PORT]"), std::string::npos) << r.err;
+  const std::string robot = "127.0.0.1:" + std::to_string(t::freePort());
+  r = t::run(t::binary("overstep"),
+             {"walk", "--scene", "scenes/flat_floor.yaml", "--goal", "0.3,0,0", "--no-evaluate", "--hardware", "udp",
+              "--robot", robot, "--local", "127.0.0.1:0", "--activation-timeout", "0.2"},
+             Millis(120000));
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("udp hardware: activation failed: udp: no valid state from the robot at " + robot + " within 200 ms"),
+            std::string::npos)
+      << r.err;
+}
+
+// overstep perceive: the camera spec is not a folder; a folder that yields no frame is an error;
+// a folder without ground truth is an error unless --no-poses.
+TEST(OverstepCli, PerceiveSourcesAndEmptyRuns) {
+  auto r = t::run(t::binary("overstep"), {"perceive", "--input", "openni2", "--frames", "1"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err.find("recording folder not found"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("openni2"), std::string::npos) << r.err;
+  t::TempDir dir;
+  const auto rec = dir.path() / "rec";
+  std::filesystem::create_directories(rec);
+  dir.write("rec/depth.txt", "# timestamp filename\n1.0 depth/1.0.png\n");  // the image is missing
+  dir.write("rec/camera.yaml", "width: 640\nheight: 480\nfx: 525\nfy: 525\ncx: 319.5\ncy: 239.5\n");
+  r = t::run(t::binary("overstep"), {"perceive", "--input", rec.string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("groundtruth.txt: not found"), std::string::npos) << r.err;
+  dir.write("rec/groundtruth.txt", "1.0 0 0 1 0 0 0 1\n");
+  r = t::run(t::binary("overstep"), {"perceive", "--input", rec.string(), "--quiet"});
+  EXPECT_EQ(r.code, 1) << r.out << r.err;
+  EXPECT_NE(r.err.find("no frame was processed"), std::string::npos) << r.err;
+}

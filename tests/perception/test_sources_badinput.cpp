@@ -6,9 +6,12 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <opencv2/imgcodecs.hpp>
 
 #include "overstep/perception/openni2.hpp"
+#include "overstep/perception/source.hpp"
+#include "overstep/sim/accuracy.hpp"
 #include "overstep/perception/tum.hpp"
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
@@ -242,3 +245,152 @@ TEST(OpenNI2, MissingRecordingIsAClearOpenError) {
   EXPECT_THROW(viaFactory->open(), std::runtime_error);
 }
 #endif
+
+// ---- published TUM folders as they are (issue #17) --------------------------------------------
+
+namespace {
+// Removes the ground-truth samples whose index (in time order) is in [from, to).
+void dropPoses(const fs::path& dir, int from, int to) {
+  std::string gt = readText(dir / "groundtruth.txt"), out;
+  std::istringstream in(gt);
+  std::string l;
+  int k = 0;
+  while (std::getline(in, l)) {
+    if (!l.empty() && l[0] != '#') {
+      const int i = k++;
+      if (i >= from && i < to) continue;
+    }
+    out += l + "\n";
+  }
+  writeText(dir / "groundtruth.txt", out);
+}
+}  // namespace
+
+TEST(BadInput, AGapInTheGroundTruthIsNotInterpolatedAcross) {
+  Recording r = makeRecording("gap", 8);  // frames 0.1 s apart, one pose each
+  dropPoses(r.dir, 2, 6);                 // 0.5 s without motion capture
+  {
+    op::TumSource s(r.dir);  // default limit 0.25 s
+    s.open();
+    EXPECT_EQ(drain(s).size(), 4u);
+    EXPECT_EQ(s.poseGapSkips(), 4u);
+    EXPECT_EQ(s.stats().skippedFor(SkipReason::NoPose), 4u);
+  }
+  {
+    op::TumOptions o;
+    o.max_interpolation_gap = 1.0;  // configurable: a 0.5 s gap is then accepted
+    op::TumSource s(r.dir, o);
+    s.open();
+    EXPECT_EQ(drain(s).size(), 8u);
+    EXPECT_EQ(s.poseGapSkips(), 0u);
+  }
+  fs::remove_all(r.dir);
+}
+
+TEST(BadInput, AMissingGroundTruthIsAnErrorUnlessPosesAreNotNeeded) {
+  Recording r = makeRecording("nogt", 3);
+  fs::remove(r.dir / "groundtruth.txt");
+  op::TumSource s(r.dir);
+  try {
+    s.open();
+    ADD_FAILURE() << "opened a folder without groundtruth.txt";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("groundtruth.txt: not found"), std::string::npos) << e.what();
+  }
+  op::TumOptions o;
+  o.require_groundtruth = false;
+  op::TumSource t(r.dir, o);
+  t.open();
+  ASSERT_FALSE(t.warnings().empty());
+  EXPECT_NE(t.warnings()[0].find("without a camera pose"), std::string::npos);
+  op::RgbdFrame f;
+  std::size_t n = 0;
+  while (t.next(f) == op::SourceStatus::Ok) {
+    ++n;
+    EXPECT_FALSE(f.has_pose);
+  }
+  EXPECT_EQ(n, 3u);
+  fs::remove_all(r.dir);
+}
+
+TEST(TumIntrinsics, CameraYamlPresetsFolderNameAndALoudDefault) {
+  Recording r = makeRecording("intr", 1);
+  {
+    op::TumSource s(r.dir);
+    s.open();
+    EXPECT_EQ(s.intrinsicsOrigin(), "camera.yaml");
+    EXPECT_DOUBLE_EQ(s.intrinsics().fx, 142.6);
+    EXPECT_TRUE(s.warnings().empty());
+  }
+  fs::remove(r.dir / "camera.yaml");
+  {
+    op::TumSource s(r.dir);  // the folder's name names no camera
+    s.open();
+    EXPECT_DOUBLE_EQ(s.intrinsics().fx, 525.0);
+    EXPECT_DOUBLE_EQ(s.intrinsics().cy, 239.5);
+    ASSERT_EQ(s.warnings().size(), 1u);
+    EXPECT_NE(s.warnings()[0].find("no camera.yaml"), std::string::npos) << s.warnings()[0];
+  }
+  {
+    op::TumOptions o;
+    o.camera = "fr1";
+    op::TumSource s(r.dir, o);
+    s.open();
+    EXPECT_DOUBLE_EQ(s.intrinsics().fx, 517.3);
+    EXPECT_EQ(s.intrinsicsOrigin(), "preset fr1 (option)");
+  }
+  const fs::path named = r.dir.parent_path() / ("rgbd_dataset_freiburg2_overstep_" + std::to_string(::getpid()));
+  fs::remove_all(named);
+  fs::rename(r.dir, named);
+  {
+    op::TumSource s(named);
+    s.open();
+    EXPECT_DOUBLE_EQ(s.intrinsics().fx, 520.9);
+    EXPECT_DOUBLE_EQ(s.intrinsics().cx, 325.1);
+    EXPECT_EQ(s.intrinsicsOrigin(), "preset fr2 (folder name)");
+    EXPECT_TRUE(s.warnings().empty());
+  }
+  EXPECT_DOUBLE_EQ(op::tumCameraPreset("fr3").fy, 539.2);
+  EXPECT_THROW(op::tumCameraPreset("kinect"), std::invalid_argument);
+  EXPECT_EQ(op::tumCameraFromFolderName("rgbd_dataset_freiburg3_long_office_household"), "fr3");
+  EXPECT_EQ(op::tumCameraFromFolderName("cluttered_course"), "");
+  fs::remove_all(named);
+}
+
+TEST(Sources, SpecsAreClassifiedBeforeAnyLookup) {
+  using op::SourceKind;
+  EXPECT_EQ(op::parseSourceSpec("openni2").kind, SourceKind::OpenNI2Device);
+  EXPECT_EQ(op::parseSourceSpec("openni2").target, "");
+  EXPECT_EQ(op::parseSourceSpec("openni2:1d27/0601@2/3").kind, SourceKind::OpenNI2Device);
+  EXPECT_EQ(op::parseSourceSpec("openni2:1d27/0601@2/3").target, "1d27/0601@2/3");
+  EXPECT_EQ(op::parseSourceSpec("take.oni").kind, SourceKind::OniFile);
+  EXPECT_EQ(op::parseSourceSpec("oni:take.oni").target, "take.oni");
+  EXPECT_EQ(op::parseSourceSpec("openni2:take.oni").kind, SourceKind::OniFile);
+  EXPECT_EQ(op::parseSourceSpec("tum:rec").kind, SourceKind::Tum);
+  EXPECT_EQ(op::parseSourceSpec("recordings/cluttered_course").kind, SourceKind::Tum);
+  EXPECT_EQ(op::parseSourceSpec("openni2:X").toString(), "openni2:X");
+  EXPECT_EQ(op::parseSourceSpec("rec").toString(), "tum:rec");
+}
+
+// With no camera attached, selecting the live camera fails and says so (OpenNI2 builds).
+TEST(Sources, Openni2WithoutADeviceSaysSo) {
+  if (!op::haveOpenNI2()) GTEST_SKIP() << "built without OpenNI2";
+  auto s = op::makeSource("openni2");
+  try {
+    s->open();
+    GTEST_SKIP() << "a camera is attached to this machine";
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_TRUE(m.find("no OpenNI2 device attached") != std::string::npos ||
+                m.find("OpenNI2 initialisation failed") != std::string::npos)
+        << m;
+    EXPECT_EQ(m.find("recording folder"), std::string::npos) << m;
+  }
+}
+
+TEST(Accuracy, NothingMeasuredIsNotAHundredPercent) {
+  os::AccuracyReport empty;
+  const std::string s = empty.summary("accuracy");
+  EXPECT_NE(s.find("detected 0/0 (n/a)"), std::string::npos) << s;
+  EXPECT_EQ(s.find("100.0 %"), std::string::npos) << s;
+}

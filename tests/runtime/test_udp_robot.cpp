@@ -185,6 +185,13 @@ TEST(UdpRobot, WalksALegOverALossyLinkFromTheMeasuredPosture) {
   EXPECT_GT(hw.rx().stale.load(), 0u);  // duplicates and reordered packets
   EXPECT_GT(hw.rx().by_error[static_cast<int>(ctl::udp::DecodeError::BadCrc)].load(), 0u);
   EXPECT_EQ(run.watch.estop_commands.load(), 0);
+  std::printf("udp walk: %llu states received, %llu accepted, %llu lost, %llu stale, %llu bad_crc; approach %.2f s; "
+              "max task error while tracking %.3f mm; %ld cycles\n",
+              static_cast<unsigned long long>(hw.rx().datagrams.load()),
+              static_cast<unsigned long long>(hw.rx().accepted.load()), static_cast<unsigned long long>(hw.rx().lost.load()),
+              static_cast<unsigned long long>(hw.rx().stale.load()),
+              static_cast<unsigned long long>(hw.rx().by_error[static_cast<int>(ctl::udp::DecodeError::BadCrc)].load()),
+              st.approach_duration, 1e3 * run.watch.max_task_error.load(), run.watch.cycles.load());
   EXPECT_EQ(run.stage->deactivate(), ctl::HardwareStatus::Ok);
   r.peer->signal(SIGTERM);
   r.peer->wait(10s);

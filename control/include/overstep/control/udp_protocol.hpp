@@ -9,7 +9,7 @@
 //    6     1     type (u8): 1 = command (controller -> robot), 2 = state (robot -> controller)
 //    7     1     flags (u8): bit0 e-stop, bit1 hold (watchdog), others 0
 //    8     4     sequence (u32), +1 per packet of this type from this sender, wraps
-//   12     4     ack (u32): state packets: sequence of the last command applied; command: 0
+//   12     4     ack (u32): state packets: sequence of the newest command accepted; command: 0
 //   16     8     timestamp (i64, ns, sender's steady clock)
 //   24     2     joint count n (u16), 1..kMaxJoints
 //   26     2     reserved (u16) = 0

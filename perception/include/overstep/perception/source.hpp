@@ -9,6 +9,19 @@
 
 namespace overstep::perception {
 
+/// What a source spec names (see makeSource), before anything is opened or looked up.
+enum class SourceKind { Tum, OniFile, OpenNI2Device };
+struct SourceSpec {
+  SourceKind kind = SourceKind::Tum;
+  /// Tum: the folder; OniFile: the .oni file; OpenNI2Device: the device URI ("" = first device).
+  std::string target;
+  /// The spec that opens it again (e.g. after `target` was resolved to a full path).
+  std::string toString() const;
+};
+/// Classifies a spec: "openni2", "openni2:URI" (a device), "oni:FILE" or "*.oni" (a recording
+/// file), "tum:DIR" or anything else (a TUM folder). Never throws.
+SourceSpec parseSourceSpec(const std::string& spec);
+
 /// Opens a source from a URI-like spec:
 ///   "tum:DIR" or a directory       → TumSource
 ///   "oni:FILE.oni" or "*.oni"       → OpenNI2 recording (when built with OpenNI2)

@@ -4,8 +4,11 @@
 // Layout of a recording folder:
 //   rgb/<t>.png      8-bit colour PNG        rgb.txt          "timestamp filename" per line
 //   depth/<t>.png    16-bit PNG, 5000 = 1 m  depth.txt        "timestamp filename" per line
-//   groundtruth.txt  "t tx ty tz qx qy qz qw" (camera optical frame in the world), optional
-//   camera.yaml      intrinsics (overstep extension, optional: default CameraIntrinsics::xtion())
+//   groundtruth.txt  "t tx ty tz qx qy qz qw" (camera optical frame in the world); required unless
+//                    TumOptions::require_groundtruth is false (then frames come without a pose)
+//   camera.yaml      intrinsics (overstep extension). Without it: TumOptions::camera (a preset of
+//                    the published cameras), else the preset the folder name names (freiburg1/2/3,
+//                    as the published sequences are named), else the ROS default with a warning.
 // Lines starting with '#' and blank lines are ignored. Each depth image is paired with the colour
 // image nearest in time (within max_pair_dt); the pose is interpolated at the depth timestamp.
 #include <Eigen/Geometry>
@@ -52,14 +55,31 @@ std::vector<TumPoseSample> parseTumTrajectory(std::string_view text,
 /// Pose at time t from samples sorted by time: linear in translation, slerp in rotation.
 /// Returns false when t lies further than `max_gap` outside the samples' time range, or when an
 /// involved sample is invalid (then *invalid, if given, is set to true).
+/// `max_span` > 0: two samples further apart than this are not interpolated across (false, and
+/// *gap, if given, set to true): motion capture that lost the markers is not a straight line.
 bool interpolatePose(const std::vector<TumPoseSample>& samples, double t, double max_gap,
-                     Eigen::Isometry3d& pose, bool* invalid = nullptr);
+                     Eigen::Isometry3d& pose, bool* invalid = nullptr, double max_span = 0.0, bool* gap = nullptr);
+
+/// Intrinsics of the published TUM RGB-D cameras (the dataset's calibration page): "fr1", "fr2",
+/// "fr3" (Freiburg 1/2/3) and "ros" (the ROS default 525/525/319.5/239.5 the dataset recommends
+/// for uncalibrated use), 640 x 480. Throws std::invalid_argument naming the presets otherwise.
+CameraIntrinsics tumCameraPreset(const std::string& name);
+/// The preset a folder name names ("rgbd_dataset_freiburg2_desk" -> "fr2"), or "".
+std::string tumCameraFromFolderName(const std::string& folder);
 
 struct TumOptions {
   double max_pair_dt = 0.02;     ///< s, colour-depth pairing tolerance (as TUM's associate.py)
   double max_pose_gap = 0.05;    ///< s, how far outside the ground-truth range a pose may be clamped
   bool require_pose = true;      ///< with groundtruth.txt present: skip frames without a pose
   bool load_rgb = true;          ///< false: deliver depth only (faster)
+  /// false: a folder without groundtruth.txt is read, its frames without a pose (has_pose false);
+  /// true: it is an error at open().
+  bool require_groundtruth = true;
+  /// s: ground-truth samples further apart than this are not interpolated across; frames in such
+  /// a gap are skipped (counted as NoPose and in TumSource::poseGapSkips()). <= 0: no limit.
+  double max_interpolation_gap = 0.25;
+  /// Intrinsics preset (tumCameraPreset) used over camera.yaml and the folder name; "": none.
+  std::string camera;
 };
 
 class TumSource final : public FrameSource {
@@ -75,6 +95,12 @@ class TumSource final : public FrameSource {
   void rewind();
   bool hasGroundTruth() const { return !poses_.empty(); }
   const std::vector<TumPoseSample>& groundTruth() const { return poses_; }
+  /// Where the intrinsics came from: "camera.yaml", "preset fr1 (option)", "preset fr2 (folder
+  /// name)" or "ROS default (no camera.yaml, folder name names no camera)".
+  const std::string& intrinsicsOrigin() const { return intrinsics_origin_; }
+  /// Things the caller must show the user (e.g. intrinsics that were guessed); set by open().
+  const std::vector<std::string>& warnings() const { return warnings_; }
+  std::uint64_t poseGapSkips() const { return pose_gap_skips_; }
 
  private:
   std::filesystem::path dir_;
@@ -87,6 +113,9 @@ class TumSource final : public FrameSource {
   double last_stamp_ = -1e300;
   bool opened_ = false;
   std::uint64_t sequence_ = 0;
+  std::string intrinsics_origin_;
+  std::vector<std::string> warnings_;
+  std::uint64_t pose_gap_skips_ = 0;
 };
 
 /// Writes a TUM-layout recording. Timestamps are written with microsecond precision.
