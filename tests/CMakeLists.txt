@@ -27,7 +27,7 @@ endforeach()
 # with fault injection), run as a child process by the control and runtime tests.
 add_executable(overstep_udp_peer ${CMAKE_CURRENT_SOURCE_DIR}/support/udp_peer.cpp)
 overstep_warnings(overstep_udp_peer)
-foreach(t IN ITEMS test_control test_runtime)
+foreach(t IN ITEMS test_control test_runtime test_daemon)
   if(TARGET ${t})
     add_dependencies(${t} overstep_udp_peer)
     target_compile_definitions(${t} PRIVATE OVERSTEP_UDP_PEER="$<TARGET_FILE:overstep_udp_peer>")

@@ -385,6 +385,7 @@ class WalkingStage final : public Stage {
   void linkMonitor() {
     using Clock = std::chrono::steady_clock;
     control::ControlStageStats prev = control_->stats();
+    prev.approaches = 0;  // the start-up approach (begun by activate()) is logged too
     LinkSnapshot logged = linkSnapshot();
     Clock::time_point last_log = Clock::now();
     while (!stop_.load(std::memory_order_acquire)) {

@@ -98,6 +98,57 @@ TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
   EXPECT_NE(d.err().find("walking: control loop stopped after"), std::string::npos) << d.err();
 }
 
+// walking.hardware.backend: udp against the stand-alone robot peer (tests/support/udp_peer.cpp,
+// standing with every joint at 0): activation waits for its state, the controller starts from
+// that measured posture and approaches the planned one, the course is walked, and the link's
+// counters are on /metrics and in the log.
+TEST(Overstepd, WalksOnTheUdpRobot) {
+  t::TempDir dir;
+  t::Child peer(OVERSTEP_UDP_PEER, {"--joints", "24", "--port", "0", "--watchdog-ms", "200", "--drop", "0.02"}, dir, {},
+                "peer");
+  std::uint16_t robot = 0;
+  ASSERT_TRUE(waitUntil(
+      [&] {
+        std::smatch mt;
+        const std::string out = peer.out();
+        if (!std::regex_search(out, mt, std::regex("listening 127\\.0\\.0\\.1:([0-9]+)"))) return false;
+        robot = static_cast<std::uint16_t>(std::stoi(mt[1]));
+        return true;
+      },
+      10s))
+      << peer.err();
+  const std::uint16_t port = t::freePort();
+  const std::string cfg = walkingConfig(port) + "  evaluate: false\n  realtime: false\n  hardware:\n    backend: udp\n"
+                          "    robot_port: " + std::to_string(robot) +
+                          "\n    local_address: 127.0.0.1\n    local_port: 0\n    watchdog_timeout: 0.2\n"
+                          "    estop_timeout: 1.0\n    activation_timeout: 10\n";
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", cfg).string()}, dir);
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 180s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    m = scrape(port);
+    if (m.value("overstep_walk_steps_completed_total") >= 1) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_GE(m.value("overstep_walk_steps_completed_total"), 1) << d.err();
+  EXPECT_EQ(m.value("overstep_hardware_approaches_total"), 1) << d.err();
+  EXPECT_EQ(m.value("overstep_control_estop"), 0) << d.err();
+  EXPECT_EQ(m.value("overstep_hardware_state_estops_total"), 0);
+  EXPECT_GT(m.value("overstep_udp_accepted_total"), 100);
+  EXPECT_GT(m.value("overstep_udp_sent_total"), 100);
+  EXPECT_GT(m.value("overstep_udp_lost_total"), 0);  // the peer drops 2 % of its states
+  EXPECT_EQ(m.type.at("overstep_udp_rejected_total"), "counter");
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+  EXPECT_NE(d.err().find("walking: udp robot active"), std::string::npos) << d.err();
+  EXPECT_NE(d.err().find("moving from the measured posture to the planned one"), std::string::npos) << d.err();
+  EXPECT_NE(d.err().find("walking: udp link:"), std::string::npos) << d.err();  // the losses, logged
+  peer.signal(SIGTERM);
+  peer.wait(Millis(5000));
+}
+
 // A scene that does not exist is a clear error of the stage on /readyz, not a crash.
 TEST(Overstepd, WalkingStageWithAMissingSceneIsReportedNotFatal) {
   t::TempDir dir;
