@@ -493,3 +493,23 @@ TEST(OverstepCli, PerceiveSourcesAndEmptyRuns) {
   EXPECT_EQ(r.code, 1) << r.out << r.err;
   EXPECT_NE(r.err.find("no frame was processed"), std::string::npos) << r.err;
 }
+
+// An e-stop timeout shorter than the watchdog timeout is a configuration error of the stage.
+TEST(Overstepd, EStopTimeoutShorterThanTheWatchdogIsAnError) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = config(port);
+  text = std::regex_replace(text, std::regex("walking:\n  enabled: false\n"),
+                            "walking:\n  enabled: true\n  hardware:\n    watchdog_timeout: 0.05\n"
+                            "    estop_timeout: 0.01\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  ASSERT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
+  const t::Reply r = waitForStageError(port);
+  EXPECT_EQ(r.status, 503);
+  EXPECT_NE(r.body.find("walking.hardware.estop_timeout (0.010000 s) must not be shorter than "
+                        "walking.hardware.watchdog_timeout (0.050000 s)"),
+            std::string::npos)
+      << r.body;
+  d.signal(SIGTERM);
+  d.wait(Millis(5000));
+}
