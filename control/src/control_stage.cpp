@@ -48,6 +48,7 @@ void ControlStage::setInitialState(const Eigen::VectorXd& q) {
   if (loop_.running()) return;
   fc_.reset(q);
   q_init_ = fc_.q();
+  have_initial_ = true;
 }
 
 HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) {
@@ -64,7 +65,9 @@ HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) 
   const int na = hw_->numJoints();
   approach_to_ = q_init_.tail(na);
   approaching_ = false;
-  if ((approach_to_ - fc_.q().tail(na)).cwiseAbs().maxCoeff() > cfg_.approach_tolerance) beginApproach();
+  // Without an initial state the controller simply starts where the robot stands.
+  if (have_initial_ && (approach_to_ - fc_.q().tail(na)).cwiseAbs().maxCoeff() > cfg_.approach_tolerance)
+    beginApproach();
   link_hold_ = link_estop_ = robot_estop_ = false;
   safety_.start(meas_.q, now);
   first_cycle_ = true;

@@ -282,3 +282,53 @@ TEST(UdpRobot, ActivationWithoutARobotFailsClearly) {
       << err;
   EXPECT_FALSE(run.stage->stats().running);
 }
+
+// The start-up approach on its own, deterministic (sim robot standing off the plan, cycles
+// stepped by hand): the controller starts at the measured posture, moves along a minimum-jerk
+// path no faster than the approach's speed bound, ends exactly at the planned posture, and only
+// then the pattern's clock starts.
+TEST(StartApproach, FromTheMeasuredPostureToThePlannedOneWithinTheSpeedBound) {
+  rt::WalkOptions o = udpWalk();
+  o.hardware = "sim";
+  const overstep::sim::Scene scene = overstep::sim::loadScene(o.scene);
+  rt::WalkPipeline w(o, rt::sceneWorld(scene));
+  const pl::Stance st = w.standingAt(scene.start.x, scene.start.y, scene.start.yaw, scene.heightAt(scene.start.x, scene.start.y));
+  const auto standing = w.standing(st);
+  const Eigen::VectorXd q0 = w.initialPosture(*standing);
+  const int na = w.model().nq() - w.model().nBaseJoints();
+  const auto joints = ctl::actuatedJointSpecs(w.model());
+  Eigen::VectorXd q_robot = q0.tail(na);
+  q_robot[3] += 0.2;  // one joint 0.2 rad off
+  ctl::RtParams rtp;
+  rtp.try_realtime = false;
+  rtp.lock_memory = false;
+  auto stage = w.makeControlStage(q0, rtp, std::make_unique<ctl::SimRobot>(joints, o.servo, q_robot));
+  rt::PatternHandover handover(w.tasks());
+  handover.publish(standing);
+  Watch watch;
+  stage->setObserver(&watch);
+  stage->setReferenceSource(&handover);
+  ASSERT_EQ(stage->activate(nullptr, false), ctl::HardwareStatus::Ok);
+  const double T = stage->stats().approach_duration;
+  EXPECT_EQ(stage->stats().approaches, 1u);
+  // 1.875 * 0.2 / (0.2 * qd_max), or the 0.5 s minimum.
+  EXPECT_NEAR(T, std::max(0.5, 1.875 * 0.2 / (0.2 * joints[3].qd_max)), 1e-9);
+  Eigen::VectorXd prev = q_robot, at_end;
+  double max_speed = 0.0;
+  const auto cycles = static_cast<std::int64_t>(std::ceil(T / 1e-3)) + 5;
+  for (std::int64_t k = 0; k < cycles; ++k) {
+    stage->stepOnce(1'000'000'000 + k * 1'000'000);
+    const Eigen::VectorXd q = stage->controller().q().tail(na);
+    max_speed = std::max(max_speed, std::abs(q[3] - prev[3]) / 1e-3);
+    prev = q;
+    if (at_end.size() == 0 && !stage->stats().approaching) at_end = q;
+  }
+  ASSERT_EQ(at_end.size(), na);
+  EXPECT_LT((at_end - q0.tail(na)).cwiseAbs().maxCoeff(), 1e-12);  // the approach ends exactly there
+  EXPECT_LT((watch.first_q.tail(na) - q_robot).cwiseAbs().maxCoeff(), 1e-3);  // started where the robot stood
+  EXPECT_LE(max_speed, 0.2 * joints[3].qd_max * 1.001);
+  EXPECT_FALSE(stage->stats().approaching);
+  EXPECT_GT(watch.tracking.load(), 0);  // the pattern runs after the approach
+  EXPECT_LT(stage->stats().reference_time, 0.01);  // ... and its clock started at the approach's end
+  EXPECT_EQ(stage->deactivate(), ctl::HardwareStatus::Ok);
+}

@@ -217,7 +217,7 @@ class ControlStage final : public CycleTask {
   std::array<std::atomic<double>, kMaxReportedTerms> terms_{};
   // start-up approach and the posture it leads to; watchdog and e-stop state (control thread)
   Eigen::VectorXd q_init_, approach_from_, approach_to_, approach_q_, approach_qd_;
-  bool approaching_ = false, link_hold_ = false, link_estop_ = false, robot_estop_ = false;
+  bool have_initial_ = false, approaching_ = false, link_hold_ = false, link_estop_ = false, robot_estop_ = false;
   std::int64_t approach_t0_ = 0, approach_ns_ = 0, last_deadline_ = 0;
   std::atomic<std::uint64_t> state_holds_{0}, state_estops_{0}, robot_estops_{0}, approaches_{0};
   std::atomic<bool> pub_hold_{false}, pub_robot_estop_{false}, pub_approaching_{false};
