@@ -42,11 +42,10 @@ walking:
   course: out_and_back   # turn round at each end; back_and_forth: walk back backwards
   robot: lola
   control_file: ""       # "": the robot's control.yaml (gains, cost weights, evaluation)
-  evaluate: true
-  reject_infeasible: false
+  evaluate: true         # infeasible steps are never run (replanned around, or the robot stops)
   realtime: true         # SCHED_FIFO control thread when permitted
   pause: 1.0             # s standing between legs
-  retry_delay: 2.0       # s after a leg failed to plan
+  retry_delay: 2.0       # s after a leg failed to plan or stopped safely
 
 dashboard:
   enabled: true          # the page at /, the Foxglove WebSocket stream on this port, commands

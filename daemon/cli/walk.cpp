@@ -1,6 +1,8 @@
-// overstep walk — plan a scene's course, evaluate every step kinematically (re-initialising the
-// infeasible ones), and drive the simulated robot with the 1 kHz feedback controller; per-step
-// report of costs, distances, limit margins, tracking and ZMP margin, with JSON and SVG output.
+// overstep walk — walk a scene's course step by step (receding horizon: each step is replanned,
+// generated and evaluated kinematically while the one before runs, re-initialising the infeasible
+// ones and planning around those that stay infeasible) and drive the simulated robot with the
+// 1 kHz feedback controller; per-step report of planning time against its budget, costs,
+// distances, limit margins, tracking and ZMP margin, with JSON and SVG output.
 // The logic is runtime::runWalk (runtime/walk_report.hpp); this file parses and prints.
 #include <nlohmann/json.hpp>
 
@@ -28,20 +30,27 @@ using overstep::runtime::WalkReport;
 
 void usage(std::ostream& o) {
   o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
-       "                     [--control FILE] [--planner-budget SECONDS]\n"
-       "                     [--json FILE] [--svg DIR] [--mcap FILE]\n"
-       "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
-       "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
-       "  at 1 kHz (faster than real time unless --realtime). Prints per step L_y and each cost term,\n"
-       "  min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
-       "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
+       "                     [--control FILE] [--planner-budget SECONDS] [--replan-budget SECONDS]\n"
+       "                     [--step-budget SECONDS] [--json FILE] [--svg DIR] [--mcap FILE]\n"
+       "  Walks the scene (goal: --goal or the scene's) step by step on the sim robot at 1 kHz: while\n"
+       "  step k runs, the footsteps are replanned, step k+1 is generated, evaluated with the\n"
+       "  feedback-control model (6x the control cycle, infeasible steps re-initialised, then planned\n"
+       "  around) and spliced in at the touch-down of step k. Its budget is T_step,k minus walking.yaml\n"
+       "  receding.margin (--step-budget: a fixed one); a step not ready in time is not run: the robot\n"
+       "  takes the safe stop and stands. Faster than real time unless --realtime (simulated time:\n"
+       "  the loop waits while a step is planned; a step is late when its planning took longer than\n"
+       "  its budget). Prints per step its planning time and budget, L_y and each cost term, min self /\n"
+       "  obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and the\n"
+       "  evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
        "  --mcap FILE records the walk with the channels of overstepd's live stream (posed collision\n"
        "  model, balance, plan, costs, scene) for the dashboard, Foxglove or Lichtblick.\n"
        "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
        "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
-       "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
-       "  large one gives the same plan on any machine).\n"
-       "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
+       "  wall-clock budget of the plan made while standing (default 2 s; a large one gives the same\n"
+       "  plan on any machine); --replan-budget: of each replanning while walking (default walking.yaml\n"
+       "  receding.replan_time_budget).\n"
+       "  Exit code 0 when the goal is reached step by step (no safe stop) without collision, limit\n"
+       "  violation, > 1 mm task error or the executed multi-body ZMP leaving the support polygon.\n";
 }
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
@@ -54,6 +63,44 @@ nlohmann::json toJson(const WalkReport& r) {
   j["message"] = r.message;
   j["plan_status"] = r.plan_status;
   j["planning_time_s"] = r.planning_time;
+  j["stopped"] = r.stopped;
+  j["stop_reason"] = r.stop_reason;
+  j["receding"] = {{"overruns", r.overruns},
+                   {"stop_steps", r.stop_steps},
+                   {"excluded_footholds", r.exclusions},
+                   {"step_planning_p50_s", r.step_planning_p50},
+                   {"step_planning_max_s", r.step_planning_max},
+                   {"step_budget_min_s", num(r.step_budget_min)}};
+  json planned = json::array();
+  for (const auto& p : r.planned_steps) {
+    json verdicts = json::array();
+    for (const auto& v : p.verdicts)
+      verdicts.push_back({{"attempt", v.attempt},
+                          {"reasons", overstep::planning::reasonsToString(v.reasons)},
+                          {"min_joint_margin", num(v.metrics.min_joint_margin)},
+                          {"min_margin_joint", v.metrics.min_margin_joint >= 0 &&
+                                                       v.metrics.min_margin_joint < static_cast<int>(r.joint_names.size())
+                                                   ? r.joint_names[static_cast<std::size_t>(v.metrics.min_margin_joint)]
+                                                   : std::string("-")},
+                          {"max_velocity_ratio", v.metrics.max_velocity_ratio},
+                          {"max_task_error", v.metrics.max_task_error},
+                          {"reinit", v.reinit}});
+    planned.push_back({{"index", p.index},
+                       {"verdicts", verdicts},
+                       {"planning_time_s", p.planning_time},
+                       {"budget_s", num(p.budget)},
+                       {"footsteps_s", p.footstep_time},
+                       {"generation_s", p.generation_time},
+                       {"zmp_feedback_s", p.balance_time},
+                       {"evaluation_s", p.evaluation_time},
+                       {"overrun", p.overrun},
+                       {"executed", p.executed},
+                       {"feasible", p.feasible},
+                       {"exclusions", p.exclusions},
+                       {"plan_status", p.plan_status},
+                       {"message", p.message}});
+  }
+  j["planned_steps"] = planned;
   j["evaluation_time_s"] = r.evaluation_time;
   j["execution_wall_time_s"] = r.execution_wall_time;
   j["duration_s"] = r.duration;
@@ -65,6 +112,7 @@ nlohmann::json toJson(const WalkReport& r) {
                   {"max_velocity_ratio", r.max_velocity_ratio},
                   {"max_task_error", r.max_task_error},
                   {"min_zmp_margin", num(r.min_zmp_margin)},
+                  {"zmp_inside", r.zmp_inside},
                   {"goal_error", num(r.goal_error)},
                   {"collision", r.collision},
                   {"limit_exceeded", r.limit_exceeded},
@@ -103,6 +151,8 @@ nlohmann::json toJson(const WalkReport& r) {
     js["max_rca_offset"] = s.exec.max_rca_offset;
     js["min_zmp_margin"] = num(s.min_zmp_margin);
     js["max_joint_tracking_error"] = s.max_joint_tracking_error;
+    js["planning_time_s"] = s.planning_time;
+    js["budget_s"] = num(s.budget);
     json verdicts = json::array();
     for (const auto& v : s.verdicts)
       verdicts.push_back({{"attempt", v.attempt},
@@ -175,6 +225,16 @@ int runWalkCmd(int argc, char** argv) {
         return 2;
       }
       opt.planner_time_budget = b;
+    } else if (a == "--replan-budget" || a == "--step-budget") {
+      const char* v = value();
+      char* end = nullptr;
+      const double b = v ? std::strtod(v, &end) : 0.0;
+      const bool step = a == "--step-budget";
+      if (!v || end == v || *end != '\0' || !std::isfinite(b) || (step ? b < 0.0 : !(b > 0.0))) {
+        std::cerr << "overstep walk: " << a << " needs a time in seconds " << (step ? ">= 0" : "> 0") << "\n";
+        return 2;
+      }
+      (step ? opt.step_budget : opt.replan_time_budget) = b;
     } else if (a == "--control") {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;
@@ -225,14 +285,25 @@ int runWalkCmd(int argc, char** argv) {
               r.plan_status.c_str(), r.steps.size() >= 2 ? r.steps.size() - 2 : 0, r.planning_time * 1e3,
               r.evaluation_time * 1e3, r.zmp_feedback_time * 1e3, r.duration, r.execution_wall_time,
               r.realtime ? " (realtime)" : "");
-  std::printf("pattern: multi-body ZMP margin %.4f m along the IK model of the evaluated pattern\n", r.pattern_min_zmp_margin);
-  std::printf("%5s %-6s %-13s %6s %6s %9s", "step", "foot", "kind", "dz0", "dz", "int L_y");
+  std::printf("pattern: multi-body ZMP margin %.4f m along the IK model of the evaluated horizon patterns\n",
+              r.pattern_min_zmp_margin);
+  std::printf("receding horizon: %zu steps planned while walking, planning median %.1f ms, max %.1f ms, smallest "
+              "budget %.1f ms, %d overrun(s), %d safe stop(s), %d foothold(s) excluded\n",
+              r.planned_steps.size() > 0 ? r.planned_steps.size() - 1 : 0, r.step_planning_p50 * 1e3,
+              r.step_planning_max * 1e3, std::isfinite(r.step_budget_min) ? r.step_budget_min * 1e3 : 0.0, r.overruns,
+              r.stop_steps, r.exclusions);
+  for (const auto& p : r.planned_steps)
+    if (!p.executed) std::printf("step %d not run: %s\n", p.index, p.message.c_str());
+  std::printf("%5s %-6s %-13s %8s %8s %6s %6s %9s", "step", "foot", "kind", "plan[ms]", "bdgt[ms]", "dz0", "dz",
+              "int L_y");
   for (const auto& n : r.term_names) std::printf(" %12.12s", n.c_str());
   std::printf(" %8s %8s %8s %-15s %6s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "joint", "v/vmax", "task[mm]", "zmp[m]", "rca[m]");
   // (the joint with the smallest margin is printed after jmarg)
   for (const auto& s : r.steps) {
-    std::printf("%5d %-6s %-13s %6.3f %6.3f %9.4f", s.index, s.foot.c_str(), s.kind.c_str(), s.initial.dz_step,
-                s.final_params.dz_step, s.exec.integrated_L);
+    const bool is_step = s.index >= 0 && s.kind != "settle";
+    std::printf("%5d %-6s %-13s %8.1f %8.1f %6.3f %6.3f %9.4f", s.index, s.foot.c_str(), s.kind.c_str(),
+                is_step ? s.planning_time * 1e3 : 0.0, is_step && std::isfinite(s.budget) ? s.budget * 1e3 : 0.0,
+                s.initial.dz_step, s.final_params.dz_step, s.exec.integrated_L);
     for (Eigen::Index i = 0; i < s.exec.integrated_terms.size(); ++i) std::printf(" %12.5f", s.exec.integrated_terms[i]);
     const int mj = s.exec.min_margin_joint;
     const std::string jn = mj >= 0 && mj < static_cast<int>(r.joint_names.size()) ? r.joint_names[static_cast<std::size_t>(mj)] : "-";

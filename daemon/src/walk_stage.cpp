@@ -6,14 +6,15 @@
 //
 // With `course: out_and_back` the robot turns round at each end (the return leg's goal faces the
 // start's heading + pi); with `back_and_forth` it keeps the start's heading and walks backwards on
-// the return legs. Each leg is planned from the footholds the previous leg ended on: footstep plan,
-// walking pattern (starting at the previous pattern's final CoM), kinematic evaluation of every
-// step with re-initialisation, then the pattern is handed to the running loop
-// (runtime::PatternHandover: atomics only on the control thread). Between legs the robot stands
-// (the reference holds the final posture) for `pause` seconds. When the footstep planner runs out
-// of budget before the goal (a partial plan, e.g. turning round), the partial plan is walked and
-// the rest of the leg planned from where it ends. A leg that cannot be planned is
-// counted, logged and tried again after `retry_delay`; the loop keeps holding the posture.
+// the return legs. Each leg is walked step by step by the receding-horizon runtime
+// (runtime::StepRuntime, the same as `overstep walk`'s): while step k runs, the footsteps are
+// replanned from the committed steps, step k+1 is generated, evaluated and spliced in at the
+// touch-down of step k (runtime::PatternHandover: atomics only on the control thread). A step
+// not ready within T_step,k - receding.margin, or still infeasible after re-initialisation and
+// the replans around its foothold, is never run: the robot takes the safe stop and stands; the
+// leg is then planned again from there after `retry_delay`. Between legs the robot stands for
+// `pause` seconds. A leg that cannot be planned at all is counted, logged and tried again after
+// `retry_delay`; the loop keeps holding the posture.
 //
 // Metrics: the loop's figures are read lock-free from ControlStage at every GET /metrics (a
 // collector), the planner's are written by the planner thread; the control thread only writes its
@@ -38,6 +39,7 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "overstep/runtime/step_runtime.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/web/metrics.hpp"
 
@@ -72,28 +74,27 @@ void addWalkingSchema(Schema& s) {
             .describe("Control file with the feedback gains, cost weights and evaluation bounds;\n"
                       "empty: the robot's own control.yaml."));
   s.add(Key::boolean("walking.evaluate", true)
-            .describe("Kinematic evaluation (with re-initialisation) of every step before a leg runs."));
-  s.add(Key::boolean("walking.reject_infeasible", false)
-            .describe("Do not run a leg that still has an infeasible step after the evaluation\n"
-                      "(counted as an evaluation failure and planned again after retry_delay)."));
+            .describe("Kinematic evaluation (with re-initialisation) of every step before it runs. A step\n"
+                      "still infeasible afterwards is never run: the footsteps are replanned around its\n"
+                      "foothold (walking.yaml receding.max_exclusions times), else the robot stops."));
   s.add(Key::boolean("walking.realtime", true)
             .describe("Run the 1 kHz control thread SCHED_FIFO at realtime.control_priority (pinned to\n"
                       "realtime.control_cpu) when the system permits it; false: SCHED_OTHER."));
   s.add(Key::number("walking.pause", 1.0)
             .range(0.0, 600.0)
             .inUnit("s")
-            .describe("Standing time between two legs."));
+            .describe("Standing time between two legs (none between the steps of a leg)."));
   s.add(Key::number("walking.retry_delay", 2.0)
             .range(0.05, 600.0)
             .inUnit("s")
-            .describe("Wait after a leg failed to plan before trying it again."));
+            .describe("Wait after a leg failed to plan, or stopped safely, before planning it again."));
   s.add(Key::number("walking.stop_timeout", 20.0)
             .range(0.0, 600.0)
             .inUnit("s")
             .describe("On stop (SIGTERM) no new leg starts and the robot finishes the leg it walks\n"
-                      "and stands before the control loop stops; at most this long (then the loop\n"
-                      "stops where the robot is and the hardware holds). Keep the unit's\n"
-                      "TimeoutStopSec= above it."));
+                      "and stands before the control loop stops; at most this long (then no further\n"
+                      "step is planned: the robot takes the safe stop after the step it is in, and\n"
+                      "the loop stops once it stands). Keep the unit's TimeoutStopSec= above it."));
   s.add(Key::number("walking.stall_timeout", 0.5)
             .range(0.01, 60.0)
             .inUnit("s")
@@ -146,7 +147,6 @@ class WalkingStage final : public Stage {
       o.goal_yaw = g[2];
     }
     o.evaluate = c.getBool("walking.evaluate");
-    reject_infeasible_ = c.getBool("walking.reject_infeasible");
     turn_round_ = c.getString("walking.course") == "out_and_back";
     pause_ = c.getDouble("walking.pause");
     retry_delay_ = c.getDouble("walking.retry_delay");
@@ -178,6 +178,16 @@ class WalkingStage final : public Stage {
     rt.lock_memory = false;  // the daemon locks its memory itself (realtime.mlockall)
     control_ = pipeline_->makeControlStage(q_, rt);
     control_->setReferenceSource(handover_.get());
+    runtime::StepRuntimeOptions so;
+    so.evaluate = o.evaluate;
+    steps_runtime_ = std::make_unique<runtime::StepRuntime>(*pipeline_, *handover_, so);
+    steps_runtime_->before_replan = [this](runtime::WalkPipeline& p) {
+      if (before_replan_) before_replan_(p);
+    };
+    steps_runtime_->on_step = [this](const runtime::StepRecord& r) { stepPlanned(r); };
+    steps_runtime_->on_handover = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int) {
+      if (hub_) hub_->planPublished(p, leg_.load(), last_footstep_time_);  // dashboard
+    };
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
                  turn_round_ ? "turning round at each end" : "walking back backwards",
@@ -200,15 +210,19 @@ class WalkingStage final : public Stage {
   }
 
   void deactivate() override {
+    // The planner starts no new leg now; the robot finishes the one it walks and stands before
+    // the loop stops (bounded by walking.stop_timeout: then it takes the safe stop after its
+    // current step).
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(stop_timeout_);
+    stop_deadline_ns_.store(std::chrono::duration_cast<std::chrono::nanoseconds>(end.time_since_epoch()).count());
+    const bool walking = control_ && active_ && (phase_.load() == kWalking || !handover_->idle());
+    if (walking)
+      spdlog::info("walking: stopping: finishing leg {} before the control loop stops (at most {:.1f} s)", leg_.load(),
+                   stop_timeout_);
     stop_ = true;
     if (thread_.joinable()) thread_.join();
     if (control_ && active_) {
-      // The planner starts no new leg now; the robot finishes the one it walks and stands before
-      // the loop stops (bounded by walking.stop_timeout).
-      if (!handover_->idle()) {
-        spdlog::info("walking: stopping: finishing leg {} before the control loop stops (at most {:.1f} s)",
-                     leg_.load(), stop_timeout_);
-        const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(stop_timeout_);
+      if (walking || !handover_->idle()) {
         while (!handover_->idle() && control_->stats().running && std::chrono::steady_clock::now() < end)
           std::this_thread::sleep_for(std::chrono::milliseconds(5));
         if (handover_->idle())
@@ -295,22 +309,41 @@ class WalkingStage final : public Stage {
     return false;
   }
 
+  // The leg in progress is abandoned (the robot takes the safe stop after its current step) once
+  // the stage is stopping and walking.stop_timeout has passed.
+  bool abandonLeg() const {
+    if (!stop_.load(std::memory_order_acquire)) return false;
+    const auto now = std::chrono::steady_clock::now().time_since_epoch();
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(now).count() >= stop_deadline_ns_.load();
+  }
+
+  // Planner thread: a step was planned (metrics, log).
+  void stepPlanned(const runtime::StepRecord& r) {
+    steps_planned_->inc();
+    planned_steps_->set(static_cast<double>(r.index + r.remaining));
+    step_planning_s_->observe(r.planning_time);
+    last_footstep_time_ = r.footstep_time;
+    planning_s_->observe(r.footstep_time);
+    evaluation_s_->observe(r.evaluation_time);
+    if (std::isfinite(r.budget)) {
+      step_budget_g_->set(r.budget);
+      step_planning_g_->set(r.planning_time);
+      if (r.budget > 0.0) step_budget_use_->observe(r.planning_time / r.budget);
+    }
+    if (r.overrun) overruns_step_->inc();
+    if (r.verdicts.size() > 1) reinit_->inc();
+    if (r.exclusions > 0) exclusions_->inc(static_cast<std::uint64_t>(r.exclusions));
+    if (r.plan_status == "partial") partial_plans_->inc();
+    if (!r.message.empty()) spdlog::warn("walking: leg {} step {}: {}", leg_.load(), r.index, r.message);
+    else
+      spdlog::debug("walking: leg {} step {}: planned in {:.0f} ms (budget {:.0f} ms), {} attempt(s), {} exclusion(s)",
+                    leg_.load(), r.index, r.planning_time * 1e3, r.budget * 1e3, r.verdicts.size(), r.exclusions);
+  }
+
   void plannerLoop() {
-    bool walking = false, partial = false;
     long started_leg_ = -1;
     while (!stop_.load(std::memory_order_acquire)) {
       if (!waitIdle()) break;
-      if (walking) {
-        walking = false;
-        if (partial) {
-          spdlog::info("walking: leg {}: partial plan walked, planning the rest", leg_.load());
-        } else {
-          legs_done_.fetch_add(1);
-          legs_completed_->inc();
-          spdlog::info("walking: leg {} done ({} steps so far)", leg_.load(), handover_->stepsCompleted());
-          leg_.fetch_add(1);
-        }
-      }
       phase_ = kStanding;
       walking_g_->set(0);
       if (!sleepFor(pause_)) break;
@@ -322,50 +355,40 @@ class WalkingStage final : public Stage {
       const bool outbound = leg % 2 == 0;
       const planning::FootstepGoal& goal = outbound ? far_goal_ : start_goal_;
       const auto t0 = std::chrono::steady_clock::now();
-      runtime::LegPlan lp = pipeline_->planLeg(stance_, goal, com_, q_, [this] { return stop_.load(std::memory_order_acquire); });
-      if (lp.cancelled) break;
-      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (lp.planning_time > 0) planning_s_->observe(lp.planning_time);
-      if (lp.evaluation_time > 0) evaluation_s_->observe(lp.evaluation_time);
-      reinit_->inc(static_cast<std::uint64_t>(lp.reinitialised_steps));
-      infeasible_->inc(static_cast<std::uint64_t>(lp.infeasible_steps));
-      const bool rejected = lp.ok && reject_infeasible_ && lp.infeasible_steps > 0;
-      if (!lp.ok || rejected) {
-        (rejected || lp.failed_stage == "evaluation" ? eval_failures_ : plan_failures_)->inc();
-        spdlog::error("walking: leg {} to ({:.2f}, {:.2f}, {:.2f}) failed ({}{}), retrying in {:.1f} s", leg, goal.x,
-                      goal.y, goal.yaw, rejected ? "rejected: " : "", lp.message, retry_delay_);
-        phase_ = kWaiting;
-        if (!sleepFor(retry_delay_)) break;
-        continue;
-      }
-      if (lp.infeasible_steps > 0) {
-        spdlog::warn("walking: leg {}: {} step(s) still infeasible after re-initialisation; running it", leg,
-                     lp.infeasible_steps);
-      }
-      // Hand over; the loop picked up the previous pattern (it is idle), so this is accepted.
-      while (!handover_->publish(lp.pattern)) {
-        if (!sleepFor(0.001)) return;
-      }
-      if (hub_) hub_->planPublished(lp.pattern, leg, lp.planning_time);  // dashboard
-      walking = true;
-      partial = lp.partial;
-      if (partial) partial_plans_->inc();
-      phase_ = kWalking;
-      walking_g_->set(1);
-      patterns_->inc();
       if (leg != started_leg_) {
         legs_started_->inc();
         started_leg_ = leg;
       }
-      planned_steps_->set(lp.steps);
       leg_gauge_->set(static_cast<double>(leg));
-      spdlog::info("walking: leg {} ({}{}) {} steps, {:.1f} s: plan {:.0f} ms, evaluation {:.0f} ms ({} re-initialised), "
-                   "{:.0f} ms in all",
-                   leg, outbound ? "outbound" : "return", partial ? ", partial plan" : "", lp.steps, lp.pattern->duration(), lp.planning_time * 1e3,
-                   lp.evaluation_time * 1e3, lp.reinitialised_steps, wall * 1e3);
-      stance_ = lp.final_stance;
-      q_ = lp.q_end;
-      com_ = lp.final_com;
+      phase_ = kWalking;
+      walking_g_->set(1);
+      const runtime::StepRunResult res =
+          steps_runtime_->walk(stance_, goal, com_, q_, [this] { return abandonLeg(); });
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      walking_g_->set(0);
+      // Where the robot stands now: the next leg (or the retry) starts there.
+      stance_ = res.final_stance;
+      q_ = res.q_end;
+      com_ = res.final_com;
+      infeasible_->inc(static_cast<std::uint64_t>(res.infeasible_steps));
+      if (res.stop_steps > 0) stop_steps_->inc(static_cast<std::uint64_t>(res.stop_steps));
+      if (!res.steps.empty()) patterns_->inc(res.steps.size());
+      if (res.end == runtime::StepRunResult::End::Cancelled) break;
+      if (res.reached()) {
+        legs_done_.fetch_add(1);
+        legs_completed_->inc();
+        spdlog::info("walking: leg {} ({}) done: {} steps step by step in {:.1f} s, {} re-initialised, {} overrun(s)",
+                     leg, outbound ? "outbound" : "return", res.steps.size(), wall, res.reinitialised_steps,
+                     res.overruns);
+        leg_.fetch_add(1);
+        continue;
+      }
+      // Stopped: planned again from where the robot stands.
+      (res.steps.empty() && res.infeasible_steps == 0 ? plan_failures_ : eval_failures_)->inc();
+      spdlog::error("walking: leg {} to ({:.2f}, {:.2f}, {:.2f}) stopped after {} step(s): {}; planning again in {:.1f} s",
+                    leg, goal.x, goal.y, goal.yaw, res.steps.size(), res.message, retry_delay_);
+      phase_ = kWaiting;
+      if (!sleepFor(retry_delay_)) break;
     }
   }
 
@@ -412,27 +435,42 @@ class WalkingStage final : public Stage {
     metrics_ = &m;
     legs_started_ = &m.counter("overstep_walk_legs_started_total", "Course legs handed to the control loop");
     patterns_ = &m.counter("overstep_walk_patterns_total",
-                           "Walking patterns handed over to the running control loop (partial plans included)");
+                           "Walking patterns handed over to the running control loop (one per step)");
     legs_completed_ = &m.counter("overstep_walk_legs_completed_total", "Course legs walked to their end");
     plan_failures_ = &m.counter("overstep_walk_failures_total", "Legs that could not be run, by stage",
                                 {{"stage", "plan"}});
     eval_failures_ = &m.counter("overstep_walk_failures_total", "Legs that could not be run, by stage",
                                 {{"stage", "evaluation"}});
     partial_plans_ = &m.counter("overstep_walk_partial_plans_total",
-                                "Plans that ran out of budget before the goal (walked, then planned on)");
+                                "Replannings that ran out of budget before the goal (their next step walked)");
     reinit_ = &m.counter("overstep_walk_reinitialised_steps_total",
                          "Steps whose parameters the kinematic evaluation re-initialised");
     infeasible_ = &m.counter("overstep_walk_infeasible_steps_total",
-                             "Steps still infeasible after the kinematic evaluation");
+                             "Steps still infeasible after re-initialisation (never run: replanned or stopped)");
     steps_ = &m.counter("overstep_walk_steps_completed_total", "Steps executed to their touch-down");
-    planning_s_ = &m.histogram("overstep_walk_planning_seconds", "Footstep planning time per leg",
+    planning_s_ = &m.histogram("overstep_walk_planning_seconds", "Footstep planning time per step (replanning)",
                                web::exponentialBuckets(0.001, 2.0, 12));
     evaluation_s_ = &m.histogram("overstep_walk_evaluation_seconds",
-                                 "Kinematic evaluation time per leg (all steps, re-initialisation included)",
-                                 web::exponentialBuckets(0.01, 2.0, 12));
+                                 "Kinematic evaluation time per step (re-initialisation and the safe stop included)",
+                                 web::exponentialBuckets(0.001, 2.0, 14));
+    steps_planned_ = &m.counter("overstep_walk_steps_planned_total", "Steps planned while walking (receding horizon)");
+    step_planning_s_ = &m.histogram("overstep_walk_step_planning_seconds",
+                                    "Planning time per step: footsteps, pattern, ZMP feedback, evaluation, safe stop",
+                                    web::exponentialBuckets(0.005, 2.0, 12));
+    step_budget_use_ = &m.histogram("overstep_walk_step_budget_use_ratio",
+                                    "Planning time per step over its budget (T_step,k - receding.margin); > 1: overrun",
+                                    {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.5, 2.0});
+    step_budget_g_ = &m.gauge("overstep_walk_step_budget_seconds", "Planning budget of the last step planned while walking");
+    step_planning_g_ = &m.gauge("overstep_walk_step_planning_last_seconds", "Planning time of the last step planned while walking");
+    overruns_step_ = &m.counter("overstep_walk_step_budget_overruns_total",
+                                "Steps not ready within their budget (not run: the safe stop ran)");
+    stop_steps_ = &m.counter("overstep_walk_stop_steps_total",
+                             "Safe stops taken instead of a step (late or infeasible step, planning failure)");
+    exclusions_ = &m.counter("overstep_walk_excluded_footholds_total",
+                             "Foothold regions excluded from replanning after an infeasible verdict");
     walking_g_ = &m.gauge("overstep_walk_walking", "1 while a leg is being walked, 0 while standing");
     leg_gauge_ = &m.gauge("overstep_walk_leg", "Index of the current (or last) leg of the course");
-    planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg");
+    planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg (as planned at its last step)");
 
     cycles_ = &m.counter("overstep_control_cycles_total", "Control cycles run (1 kHz loop)");
     missed_ = &m.counter("overstep_control_missed_cycles_total", "Deadlines skipped because a cycle overran");
@@ -515,12 +553,17 @@ class WalkingStage final : public Stage {
   std::unique_ptr<runtime::WalkPipeline> pipeline_;
   std::unique_ptr<runtime::PatternHandover> handover_;
   std::unique_ptr<control::ControlStage> control_;
+  std::unique_ptr<runtime::StepRuntime> steps_runtime_;
+  /// Called on the planner thread before each replanning (a world update; empty: none).
+  std::function<void(runtime::WalkPipeline&)> before_replan_;
+  std::atomic<std::int64_t> stop_deadline_ns_{std::numeric_limits<std::int64_t>::max()};
+  double last_footstep_time_ = 0.0;
   std::thread thread_;
   std::atomic<bool> stop_{false}, active_{false};
   std::atomic<long> leg_{0};
   std::atomic<std::uint64_t> legs_done_{0};
   std::atomic<int> phase_{kStanding};
-  bool reject_infeasible_ = false, turn_round_ = true;
+  bool turn_round_ = true;
   double pause_ = 1.0, retry_delay_ = 2.0, stop_timeout_ = 20.0;
   std::int64_t stall_timeout_ns_ = 500'000'000;
   planning::FootstepGoal start_goal_, far_goal_;
@@ -533,7 +576,10 @@ class WalkingStage final : public Stage {
   int collector_ = -1;
   web::Counter *patterns_ = nullptr, *legs_started_ = nullptr, *legs_completed_ = nullptr, *plan_failures_ = nullptr,
                *eval_failures_ = nullptr, *partial_plans_ = nullptr, *reinit_ = nullptr, *infeasible_ = nullptr, *steps_ = nullptr;
-  web::Histogram *planning_s_ = nullptr, *evaluation_s_ = nullptr;
+  web::Histogram *planning_s_ = nullptr, *evaluation_s_ = nullptr, *step_planning_s_ = nullptr,
+                 *step_budget_use_ = nullptr;
+  web::Counter *steps_planned_ = nullptr, *overruns_step_ = nullptr, *stop_steps_ = nullptr, *exclusions_ = nullptr;
+  web::Gauge *step_budget_g_ = nullptr, *step_planning_g_ = nullptr;
   web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr;
   web::Counter *cycles_ = nullptr, *missed_ = nullptr, *overruns_ = nullptr, *ctrl_fail_ = nullptr,
                *hw_errors_ = nullptr;

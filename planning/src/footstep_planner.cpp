@@ -602,6 +602,11 @@ class FootstepSearch {
   };
 
   double elapsed() const { return std::chrono::duration<double>(Clock::now() - t0_).count(); }
+  bool excluded(const Foothold& f) const {
+    for (const auto& r : req_.excluded)
+      if (r.contains(f)) return true;
+    return false;
+  }
   FootstepPlan finish(PlanStatus s, std::string msg) {
     out_.status = s;
     out_.message = std::move(msg);
@@ -627,6 +632,13 @@ class FootstepSearch {
       }
       start_.of(c.target.foot) = c.target;
       start_.next_swing = other(c.target.foot);
+    }
+    for (const auto& r : req_.excluded) {
+      if (!r.centre.allFinite() || !finite(r.radius) || r.radius < 0.0) {
+        bad = PlanStatus::InvalidRequest;
+        why = "excluded region with a non-finite centre or a negative radius";
+        return false;
+      }
     }
     out_.start = start_;
     if (P_.surfaces_.empty()) {
@@ -895,7 +907,7 @@ class FootstepSearch {
     const Foothold candidates[2] = {gf, beside};
     for (const Foothold& cand : candidates) {
       const auto fc = P_.checkFoothold(cand.foot, cand.position.x(), cand.position.y(), cand.yaw, cur.stance.position.z());
-      if (!fc.valid() || !P_.withinReach(cur.stance, fc.foothold)) continue;
+      if (!fc.valid() || excluded(fc.foothold) || !P_.withinReach(cur.stance, fc.foothold)) continue;
       const SwingCheck sw = P_.checkSwing(cur.swing, fc.foothold);
       if (!sw.feasible) continue;
       const double total = cur.g + stepCost(cur.stance, fc.foothold, sw);
@@ -944,7 +956,7 @@ class FootstepSearch {
           const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
           if (!fc.valid()) continue;
           const Foothold& tgt = fc.foothold;
-          if (!P_.withinReach(cur.stance, tgt)) continue;
+          if (excluded(tgt) || !P_.withinReach(cur.stance, tgt)) continue;
           const std::uint64_t k = keyOf(tgt);
           if (closed_.count(k)) continue;
           const SwingCheck sw = P_.checkSwing(cur.swing, tgt);

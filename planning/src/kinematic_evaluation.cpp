@@ -311,9 +311,19 @@ StepEvaluation KinematicEvaluator::evaluateStep(PatternRequest& request, Walking
     const bool changed = !v.reinit.empty();
     out.verdicts.push_back(std::move(v));
     if (!changed) break;
+    // A moved foothold moves the steps after it by the same amount: the plan's later footholds
+    // were placed relative to it (step lengths and widths are kept).
+    const Eigen::Vector2d moved = p.target.position.head<2>() - before.target.position.head<2>();
+    auto shiftLater = [&](const Eigen::Vector2d& d) {
+      if (d.squaredNorm() == 0.0) return;
+      for (std::size_t j = static_cast<std::size_t>(k) + 1; j < request.steps.size(); ++j)
+        request.steps[j].target.position.head<2>() += d;
+    };
+    shiftLater(moved);
     try {
       pattern = gen_->generate(request);
     } catch (const std::exception&) {
+      shiftLater(-moved);
       p = before;
       pattern = gen_->generate(request);
       EvaluationVerdict e;

@@ -129,6 +129,7 @@ WalkingConfig parseWalkingConfig(const std::string& text, const std::string& nam
   FootholdConfig& fh = c.foothold;
   PlannerConfig& p = c.planner;
   TimingConfig& t = c.timing;
+  RecedingConfig& rc = c.receding;
   PatternConfig& pt = c.pattern;
   Fields top = {
       {"foot", sec({{"toe_length", num(ft.toe_length, 0.01, 1.0)},
@@ -210,6 +211,12 @@ WalkingConfig parseWalkingConfig(const std::string& text, const std::string& nam
                        {"zmp_feedback_iterations", integer(pt.zmp_feedback_iterations, 0, 20)},
                        {"zmp_feedback_gain", num(pt.zmp_feedback_gain, 0.0, 2.0)},
                        {"zmp_feedback_dt", num(pt.zmp_feedback_dt, 0.0, 0.1)}})},
+      {"receding", sec({{"horizon", integer(rc.horizon, 1, 20)},
+                        {"margin", num(rc.margin, 0.0, 10.0)},
+                        {"replan_time_budget", num(rc.replan_time_budget, 1e-4, 600.0)},
+                        {"max_exclusions", integer(rc.max_exclusions, 0, 100)},
+                        {"exclusion_radius", num(rc.exclusion_radius, 0.0, 1.0)},
+                        {"stop_time", num(rc.stop_time, 0.1, 30.0)}})},
   };
   r.section(root, "", top);
   // Cross-field checks.

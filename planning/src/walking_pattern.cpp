@@ -151,12 +151,12 @@ WalkingPatternGenerator::WalkingPatternGenerator(const WalkingConfig& config) : 
   if (!K_.allFinite()) throw std::invalid_argument("walking pattern: preview gains are not finite");
 }
 
-void WalkingPatternGenerator::runPreview(const std::vector<double>& ref, double x0, double v0,
-                                         std::vector<Vec3>& state, std::vector<double>& jerk) const {
+void WalkingPatternGenerator::runPreview(const std::vector<double>& ref, const Vec3& x0, std::vector<Vec3>& state,
+                                         std::vector<double>& jerk) const {
   const std::size_t n = ref.size();
   state.assign(n, Vec3::Zero());
   jerk.assign(n, 0.0);
-  Vec3 x(x0, v0, 0.0);
+  Vec3 x = x0;
   const std::size_t N = f_.size();
   for (std::size_t k = 0; k < n; ++k) {
     state[k] = x;
@@ -188,6 +188,10 @@ void WalkingPatternGenerator::initialise(WalkingPattern& P, const PatternRequest
   P.start_.left.foot = Foot::Left;
   P.start_.right.foot = Foot::Right;
   P.steps_ = req.steps;
+  P.continuation_ = req.continuation;
+  if (req.continuation && (!req.initial_com.allFinite() || !req.initial_com_velocity.allFinite() ||
+                           !req.initial_com_acceleration.allFinite()))
+    throw std::invalid_argument("walking pattern: a continuation needs a finite initial CoM state");
   P.model_dt_ = dt_;
   P.control_dt_ = 1.0 / pc.control_rate;
   P.leg_mass_ = pc.leg_mass;
@@ -228,7 +232,7 @@ void WalkingPatternGenerator::placeFootholds(WalkingPattern& P) const {
   }
 
   // Timing.
-  double t = tc.initial_shift;
+  double t = P.continuation_ ? 0.0 : tc.initial_shift;
   P.t_first_ = t;
   P.timing_.clear();
   for (const auto& s : P.steps_) {
@@ -240,7 +244,9 @@ void WalkingPatternGenerator::placeFootholds(WalkingPattern& P) const {
     P.timing_.push_back(tm);
     t = tm.t_end;
   }
-  P.duration_ = t + tc.final_settle;
+  // A stop (a continuation without steps) brings a walking CoM to rest: it settles for longer.
+  P.duration_ = t + (P.continuation_ && P.steps_.empty() ? std::max(tc.final_settle, config_.receding.stop_time)
+                                                        : tc.final_settle);
   const Stance& fin = P.stance_before_.back();
   P.cop_final_ = 0.5 * (fin.left.position.head<2>() + fin.right.position.head<2>());
   P.z_ground_final_ = 0.5 * (fin.left.position.z() + fin.right.position.z());
@@ -310,8 +316,13 @@ Vec3 WalkingPatternGenerator::buildVerticalCom(WalkingPattern& P, const PatternR
     q.c[5] = 6.0 * dz;
     P.z_segments_.push_back(q);
   };
-  addQuintic(0.0, tc.initial_shift, c0.z(), z_nominal0);
-  double zprev = z_nominal0;
+  // A continuation starts at the running pattern's height (at rest vertically: every segment ends
+  // with zero vertical velocity and acceleration).
+  double zprev = c0.z();
+  if (!P.continuation_) {
+    addQuintic(0.0, tc.initial_shift, c0.z(), z_nominal0);
+    zprev = z_nominal0;
+  }
   for (std::size_t k = 0; k < P.steps_.size(); ++k) {
     const double zn = groundMean(P.stance_before_[k + 1]) + P.steps_[k].h_cog;
     addQuintic(P.timing_[k].t_begin, P.steps_[k].t_step, zprev, zn);
@@ -343,8 +354,10 @@ void WalkingPatternGenerator::buildHorizontalCom(WalkingPattern& P, const Patter
   std::vector<double> cmdx = rx, cmdy = ry;
   int iterations = 0;
   for (int pass = 0;; ++pass) {
-    runPreview(cmdx, c0.x(), 0.0, P.cx_, P.jx_);
-    runPreview(cmdy, c0.y(), 0.0, P.cy_, P.jy_);
+    const Vec3 v0 = req.continuation ? req.initial_com_velocity : Vec3::Zero();
+    const Vec3 a0 = req.continuation ? req.initial_com_acceleration : Vec3::Zero();
+    runPreview(cmdx, Vec3(c0.x(), v0.x(), a0.x()), P.cx_, P.jx_);
+    runPreview(cmdy, Vec3(c0.y(), v0.y(), a0.y()), P.cy_, P.jy_);
     // Three-mass ZMP along the result.
     threeMassZmpError(P, rx, ry, gz, ex, ey);
     if (pass >= pc.three_mass_iterations) break;
@@ -419,21 +432,41 @@ Vec2 WalkingPattern::copRef(double t, double& ground_z, int& step, ContactPhase&
   // joint), so that the reference stays inside the support polygon once only the toe carries load.
   // The heel lifts at toe_off_start of the next double support, while the CoP travels on to the
   // front foot: it must have passed the toe joint by then, which fixes where it may start.
-  auto copEnd = [&](std::size_t j) {
-    const bool toe_off = j + 1 < steps_.size() && steps_[j + 1].toe_angle != 0.0 &&
-                         steps_[j + 1].target.foot != steps_[j].target.foot;
-    if (!toe_off) return c;
-    const Foothold& rear = stance_before_[j].of(other(steps_[j].target.foot));
-    const Foothold& front = steps_[j].target;
+  auto toeOffEnd = [&](const Foothold& rear, const Foothold& front) {
     const double L = (front.position - rear.position).head<2>().dot(Vec2(std::cos(rear.yaw), std::sin(rear.yaw)));
     const double st = config_.timing.toe_off_start;
     const double T = config_.foot.toe_joint + config_.pattern.cop_toe_off - mid;
     return std::max(c, (T - st * (L - c)) / std::max(1.0 - st, 1e-6));
   };
+  auto copEnd = [&](std::size_t j) {
+    const bool toe_off = j + 1 < steps_.size() && steps_[j + 1].toe_angle != 0.0 &&
+                         steps_[j + 1].target.foot != steps_[j].target.foot;
+    if (!toe_off) return c;
+    return toeOffEnd(stance_before_[j].of(other(steps_[j].target.foot)), steps_[j].target);
+  };
   const Stance& s0 = stance_before_.front();
   const Vec2 mid0 = 0.5 * (s0.left.position.head<2>() + s0.right.position.head<2>());
   const double zmid0 = 0.5 * (s0.left.position.z() + s0.right.position.z());
   phase = ContactPhase::DoubleSupport;
+  // A continuation's CoP starts where the previous step's ended: on the sole of that step's stance
+  // foot (start.next_swing), at its heel-to-toe end (onto the toe segment when the first step here
+  // lifts that heel, as copEnd places it).
+  auto continuationStart = [&](double& z) {
+    const Foothold& rear = s0.of(s0.next_swing);
+    const Foothold& front = s0.of(other(s0.next_swing));
+    z = rear.position.z();
+    const bool toe_off = !steps_.empty() && steps_.front().toe_angle != 0.0 && steps_.front().target.foot == s0.next_swing;
+    return onSole(rear, toe_off ? toeOffEnd(rear, front) : c);
+  };
+  if (continuation_ && timing_.empty()) {
+    // A stop: from the previous step's CoP to the feet midpoint, then stand.
+    step = 0;
+    double z0 = zmid0;
+    const Vec2 a = continuationStart(z0);
+    const double s = std::clamp(t / (0.5 * config_.timing.final_settle), 0.0, 1.0);
+    ground_z = (1 - s) * z0 + s * zmid0;
+    return (1 - s) * a + s * mid0;
+  }
   if (timing_.empty() || t < timing_.front().t_begin) {
     step = -1;
     ground_z = zmid0;
@@ -465,7 +498,9 @@ Vec2 WalkingPattern::copRef(double t, double& ground_z, int& step, ContactPhase&
   const Foothold& stance = stance_before_[k].of(other(tm.swing));
   Vec2 prev;
   double zprev;
-  if (k == 0) {
+  if (k == 0 && continuation_) {
+    prev = continuationStart(zprev);
+  } else if (k == 0) {
     prev = mid0;
     zprev = zmid0;
   } else {
@@ -753,6 +788,20 @@ std::vector<Vec2> WalkingPattern::supportPolygon(const PatternSample& s) const {
   const auto r = sole(s.right, Foot::Right);
   pts.insert(pts.end(), r.begin(), r.end());
   return model::convexHull2D(std::move(pts));
+}
+
+PatternRequest continuationFrom(const WalkingPattern& pattern, double t, const Stance& stance,
+                                std::vector<StepParameters> steps) {
+  PatternSample s;
+  pattern.evaluate(t, s);
+  PatternRequest r;
+  r.start = stance;
+  r.steps = std::move(steps);
+  r.continuation = true;
+  r.initial_com = s.com;
+  r.initial_com_velocity = s.com_velocity;
+  r.initial_com_acceleration = s.com_acceleration;
+  return r;
 }
 
 }  // namespace overstep::planning

@@ -197,6 +197,7 @@ ZmpFeedbackResult generateWithZmpFeedback(const WalkingPatternGenerator& gen, co
     ++res.iterations;
   }
   res.report = checkZmp(res.pattern, model, tasks, opt.check, q0);
+  res.zmp_offset = std::move(req.zmp_offset);
   res.time = std::chrono::duration<double>(Clock::now() - t0).count();
   return res;
 }

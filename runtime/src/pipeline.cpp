@@ -121,12 +121,31 @@ Eigen::VectorXd WalkPipeline::initialPosture(const WalkingPattern& pattern, cons
   return evaluator_.initialPosture(pattern, 0.0, guess);
 }
 
-FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget) {
+FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget,
+                                         const std::vector<planning::ExcludedRegion>& excluded) {
   planning::FootstepRequest req;
   req.start = from;
   req.goal = goal;
   req.time_budget = time_budget;
+  req.excluded = excluded;
   return planner_.plan(req);
+}
+
+bool WalkPipeline::stepsValid(const Stance& from, const std::vector<StepParameters>& steps,
+                              const std::vector<planning::ExcludedRegion>& excluded) const {
+  Stance s = from;
+  for (const StepParameters& st : steps) {
+    const Foothold& t = st.target;
+    for (const auto& r : excluded)
+      if (r.contains(t)) return false;
+    const Foothold& stance = s.of(other(t.foot));
+    const planning::FootholdCheck c = planner_.checkFoothold(t.foot, t.position.x(), t.position.y(), t.yaw, stance.position.z());
+    if (!c.valid() || std::abs(c.foothold.position.z() - t.position.z()) > 0.01) return false;
+    if (!planner_.withinReach(stance, c.foothold)) return false;
+    if (!planner_.checkSwing(s.of(t.foot), c.foothold).feasible) return false;
+    s.of(t.foot) = t;
+  }
+  return true;
 }
 
 WalkingPattern WalkPipeline::generatePattern(const PatternRequest& request) const { return generator_.generate(request); }
@@ -140,8 +159,19 @@ void WalkPipeline::integrateInitialShift(const WalkingPattern& pattern, Eigen::V
   if (!pattern.timing().empty()) evaluator_.integrate(pattern, 0.0, pattern.timing().front().t_begin, q);
 }
 
-planning::ZmpFeedbackResult WalkPipeline::balance(const PatternRequest& request, const Eigen::VectorXd& q0) {
-  return planning::generateWithZmpFeedback(generator_, request, model_, tasks_, {}, q0);
+planning::EvaluationVerdict WalkPipeline::evaluateSpan(const WalkingPattern& pattern, double t0, double t1,
+                                                       Eigen::VectorXd& q) {
+  planning::EvaluationVerdict v;
+  v.step = -1;
+  v.metrics = evaluator_.integrate(pattern, t0, t1, q);
+  v.reasons = evaluator_.judge(v.metrics);
+  v.feasible = v.reasons == 0;
+  return v;
+}
+
+planning::ZmpFeedbackResult WalkPipeline::balance(const PatternRequest& request, const Eigen::VectorXd& q0,
+                                                  const planning::ZmpFeedbackOptions& options) {
+  return planning::generateWithZmpFeedback(generator_, request, model_, tasks_, options, q0);
 }
 
 LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, const Eigen::Vector3d& initial_com,

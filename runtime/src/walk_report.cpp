@@ -29,20 +29,26 @@ void WalkRecorder::footstepsPlanned(const planning::FootstepPlan& plan) {
 
 void WalkRecorder::stepEvaluated(std::size_t k, const planning::StepParameters& planned,
                                  const planning::StepEvaluation& e) {
-  if (k >= step_reports_.size()) return;
+  if (k >= step_reports_.size()) step_reports_.resize(k + 1);  // (planner thread; replanned steps)
   step_reports_[k].initial = planned;
   step_reports_[k].verdicts = e.verdicts;
   step_reports_[k].evaluation_feasible = e.feasible;
 }
 
-void WalkRecorder::prepare(const WalkingPattern& p, int terms) {
+namespace {
+/// Segment bounds of a pattern: the first step's begin, each next step's begin, the last touch-down.
+std::vector<double> segmentBounds(const WalkingPattern& p) {
   const auto& tm = p.timing();
-  const double duration = p.duration() + settle_ + 0.1;
-  bounds_.clear();
-  bounds_.push_back(tm.empty() ? 0.0 : tm.front().t_begin);
-  for (std::size_t k = 0; k + 1 < tm.size(); ++k) bounds_.push_back(tm[k + 1].t_begin);
-  bounds_.push_back(tm.empty() ? 0.0 : tm.back().t_end);
-  metrics_.resize(bounds_.size() + 1);
+  std::vector<double> b;
+  b.push_back(tm.empty() ? 0.0 : tm.front().t_begin);
+  for (std::size_t k = 0; k + 1 < tm.size(); ++k) b.push_back(tm[k + 1].t_begin);
+  b.push_back(tm.empty() ? 0.0 : tm.back().t_end);
+  return b;
+}
+}  // namespace
+
+void WalkRecorder::allocate(double duration, std::size_t segments, int terms) {
+  metrics_.resize(segments);
   for (auto& s : metrics_) s.reset(terms);
   tracking_.assign(metrics_.size(), 0.0);
   seg_ = 0;
@@ -61,12 +67,32 @@ void WalkRecorder::prepare(const WalkingPattern& p, int terms) {
   for (auto& v : terms_) v.reserve(samples);
 }
 
+void WalkRecorder::prepare(const PatternHandover& handover, double duration, int steps, int terms) {
+  handover_ = &handover;
+  begun0_ = handover.stepsBegun();
+  done0_ = handover.stepsCompleted();
+  bounds_.clear();  // set from the as-executed pattern by finish()
+  allocate(duration, static_cast<std::size_t>(std::max(steps, 0)) + 2, terms);
+}
+
+void WalkRecorder::prepare(const WalkingPattern& p, int terms) {
+  handover_ = nullptr;
+  bounds_ = segmentBounds(p);
+  allocate(p.duration() + settle_ + 0.1, bounds_.size() + 1, terms);
+}
+
 void WalkRecorder::onCycle(double t, bool has_ref, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
                            const Eigen::VectorXd& qd, const control::JointState& meas,
                            const control::JointCommand& sent) noexcept {
   if (!has_ref || metrics_.empty()) return;
   last_t_.store(t, std::memory_order_relaxed);
-  while (seg_ < bounds_.size() && t >= bounds_[seg_]) ++seg_;
+  if (handover_ != nullptr) {
+    // Initial shift until the first step begins, then step k until its touch-down, then settling.
+    const std::uint64_t begun = handover_->stepsBegun() - begun0_, done = handover_->stepsCompleted() - done0_;
+    seg_ = std::min<std::size_t>(begun == 0 ? 0 : 1 + done, metrics_.size() - 1);
+  } else {
+    while (seg_ < bounds_.size() && t >= bounds_[seg_]) ++seg_;
+  }
   metrics_[seg_].add(d, 1e-3);
   if (meas.q.size() == sent.q_d.size())
     tracking_[seg_] = std::max(tracking_[seg_], (meas.q - sent.q_d).cwiseAbs().maxCoeff());
@@ -126,7 +152,7 @@ void WalkRecorder::executedZmp(const WalkingPattern& pattern, std::vector<double
     const double mg = planning::polygonMargin(pattern.supportPolygon(s), zmp.head<2>());
     std::size_t seg = 0;
     while (seg < bounds_.size() && t >= bounds_[seg]) ++seg;
-    margin[seg] = std::min(margin[seg], mg);
+    if (seg < margin.size()) margin[seg] = std::min(margin[seg], mg);
   }
 }
 
@@ -158,13 +184,18 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
   rep.cycle_p99_us = static_cast<double>(ls.cycle_time_ns.quantile(0.99)) * 1e-3;
   rep.jitter_p99_us = static_cast<double>(ls.period_jitter_ns.quantile(0.99)) * 1e-3;
 
+  // Followed the hand-over: the steps run are those of the as-executed pattern, its timing the
+  // segments' (the segment index of each cycle came from the hand-over's step counters).
+  if (handover_ != nullptr) bounds_ = segmentBounds(pattern);
   std::vector<double> zmp_margin;
   executedZmp(pattern, zmp_margin);
 
   // Per-segment reports.
   const auto& tm = pattern.timing();
   const auto& steps = leg.request.steps;
-  for (std::size_t seg = 0; seg < metrics_.size(); ++seg) {
+  const std::size_t segments = std::min(metrics_.size(), tm.size() + 2);
+  zmp_margin.resize(std::max(zmp_margin.size(), segments), INFINITY);
+  for (std::size_t seg = 0; seg < segments; ++seg) {
     WalkStepReport r;
     if (seg == 0) {
       r.index = -1;
@@ -194,8 +225,8 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
     rep.max_velocity_ratio = std::max(rep.max_velocity_ratio, r.exec.max_velocity_ratio);
     if (seg > 0) rep.max_task_error = std::max(rep.max_task_error, r.exec.max_task_error);
     else rep.max_task_error = std::max(rep.max_task_error, r.exec.samples > 1 ? r.exec.max_task_error : 0.0);
-    if (r.index >= 0 && r.index < static_cast<int>(tm.size()))
-      rep.min_zmp_margin = std::min(rep.min_zmp_margin, r.min_zmp_margin);
+    // Every segment counts: the initial shift, the steps and the settling (or safe stop).
+    rep.min_zmp_margin = std::min(rep.min_zmp_margin, r.min_zmp_margin);
     rep.steps.push_back(std::move(r));
   }
   // Final feet against the last planned footholds.
@@ -212,6 +243,7 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
   rep.limit_exceeded = rep.min_joint_margin < 0.0 || rep.max_velocity_ratio > 1.0 ||
                        rep.safety.position_clamps > 0 || rep.safety.velocity_clamps > 0;
   rep.tracking_ok = rep.max_task_error <= 1e-3;
+  rep.zmp_inside = !(rep.min_zmp_margin < 0.0);
   rep.t = std::move(t_);
   rep.L_y = std::move(L_);
   rep.min_self = std::move(self_);
@@ -219,47 +251,19 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
   rep.task_error = std::move(err_);
   rep.terms = std::move(terms_);
   const bool planned = plan_.ok();
-  rep.ok = planned && !rep.collision && !rep.limit_exceeded && rep.tracking_ok && rep.goal_error < 0.01;
+  rep.ok = planned && !rep.collision && !rep.limit_exceeded && rep.tracking_ok && rep.zmp_inside &&
+           rep.goal_error < 0.01;
   if (!planned) rep.message = "plan " + rep.plan_status + ": " + plan_.message;
   else if (rep.collision) rep.message = "collision (an SSV distance <= 0)";
   else if (rep.limit_exceeded) rep.message = "joint position or velocity limit exceeded";
   else if (!rep.tracking_ok) rep.message = "task tracking error above 1 mm";
+  else if (!rep.zmp_inside)
+    rep.message = "the executed multi-body ZMP left the support polygon (by " +
+                  std::to_string(static_cast<int>(std::lround(-rep.min_zmp_margin * 1000.0))) + " mm)";
   else if (rep.goal_error >= 0.01) rep.message = "final feet off the planned footholds";
   else rep.message = "goal reached";
   return rep;
 }
-
-namespace {
-
-/// Executes a planned leg from its start posture on a fresh control stage, with the pattern handed
-/// over as overstepd hands it to its running loop; returns the wall time.
-double executeLeg(WalkPipeline& p, const LegPlan& leg, WalkRecorder& rec, bool realtime, double settle,
-                  std::unique_ptr<control::ControlStage>& stage) {
-  const Eigen::VectorXd q0 = p.initialPosture(*leg.pattern);
-  control::RtParams rt;
-  rt.try_realtime = realtime;
-  rt.lock_memory = realtime;
-  stage = p.makeControlStage(q0, rt);
-  rec.prepare(*leg.pattern, static_cast<int>(stage->termNames().size()));
-  PatternHandover handover(p.tasks());
-  handover.publish(leg.pattern);
-  stage->setObserver(&rec);
-  stage->setReferenceSource(&handover);
-  const double end = leg.pattern->duration() + settle;
-  const auto tx0 = std::chrono::steady_clock::now();
-  if (stage->activate(nullptr, realtime) != control::HardwareStatus::Ok)
-    throw std::runtime_error("walk: sim hardware activate failed");
-  if (realtime) {
-    while (rec.lastTime() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  } else {
-    const auto cycles = static_cast<std::int64_t>(std::ceil(end / 1e-3));
-    for (std::int64_t k = 0; k <= cycles; ++k) stage->stepOnce(1'000'000'000 + k * 1'000'000);
-  }
-  stage->deactivate();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - tx0).count();
-}
-
-}  // namespace
 
 WalkReport runWalk(const WalkOptions& options) {
   const sim::Scene scene = sim::loadScene(options.scene);
@@ -270,17 +274,117 @@ WalkReport runWalk(const WalkOptions& options) {
                                           ? planning::FootstepGoal::pose(options.goal_x, options.goal_y, options.goal_yaw)
                                           : planning::FootstepGoal::pose(scene.goal.x, scene.goal.y, scene.goal.yaw);
   const double settle = 0.3;
+  const bool realtime = p.options().realtime;
+  const planning::WalkingConfig& wc = p.walkingConfig();
   WalkRecorder rec(p.model(), p.options().series_interval, settle);
-  LegOptions lo;
-  lo.evaluate = p.options().evaluate;
-  const LegPlan leg = p.planLeg(start, goal, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()), {},
-                                lo, &rec);
-  if (!leg.pattern) return rec.notExecuted(leg);
+  PatternHandover handover(p.tasks());
+  StepRuntimeOptions so;
+  so.first_plan_budget = options.planner_time_budget;
+  so.replan_budget = options.replan_time_budget;
+  so.step_budget = options.step_budget;
+  so.evaluate = p.options().evaluate;
+  StepRuntime runtime(p, handover, so);
+  runtime.observer = &rec;
   std::unique_ptr<control::ControlStage> stage;
-  const double wall = executeLeg(p, leg, rec, p.options().realtime, settle, stage);
-  WalkReport rep = rec.finish(leg, *stage, wall, p.options().realtime);
-  rep.pattern = leg.pattern;
-  rec.postures(p.options().posture_interval, rep.posture_t, rep.posture_q);
+  std::int64_t cycle = 0;
+  auto step = [&] {
+    stage->stepOnce(1'000'000'000 + cycle * 1'000'000);
+    ++cycle;
+  };
+  // The control stage starts at the first pattern's posture; the recorder's buffers hold the
+  // first plan's walk with room for replanned and slower steps.
+  runtime.prepare_loop = [&](const std::shared_ptr<const WalkingPattern>&, const Eigen::VectorXd& q0) {
+    control::RtParams rt;
+    rt.try_realtime = realtime;
+    rt.lock_memory = realtime;
+    stage = p.makeControlStage(q0, rt);
+    double walk = 0.0;
+    for (const auto& s : rec.plan().steps) walk += s.t_step;
+    const int steps = 2 * static_cast<int>(rec.plan().steps.size()) + 10;
+    const double duration =
+        wc.timing.initial_shift + wc.timing.final_settle + settle + 1.5 * walk + steps * wc.timing.t_step_min + 5.0;
+    rec.prepare(handover, duration, steps, static_cast<int>(stage->termNames().size()));
+    stage->setObserver(&rec);
+    stage->setReferenceSource(&handover);
+    if (!realtime && stage->activate(nullptr, false) != control::HardwareStatus::Ok)
+      throw std::runtime_error("walk: sim hardware activate failed");
+  };
+  if (realtime) {
+    runtime.start_loop = [&] {
+      if (stage->activate(nullptr, true) != control::HardwareStatus::Ok)
+        throw std::runtime_error("walk: sim hardware activate failed");
+    };
+  } else {
+    runtime.advance = step;
+  }
+  const auto tx0 = std::chrono::steady_clock::now();
+  const StepRunResult res =
+      runtime.walk(start, goal, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()), {});
+
+  // The walk as it ran: the start and the steps handed over (the timing and footholds of the
+  // spliced patterns; their CoM differs, the support polygons do not).
+  LegPlan leg;
+  leg.plan = res.first_plan;
+  leg.plan_status = toString(res.first_plan.status);
+  leg.request.start = res.start;
+  leg.request.steps = res.steps;
+  leg.evaluation_time = res.evaluation_time;
+  leg.balance_time = res.balance_time;
+  leg.balanced = std::isfinite(res.pattern_min_zmp_margin);
+  leg.balance.report.min_margin = res.pattern_min_zmp_margin;
+  leg.reinitialised_steps = res.reinitialised_steps;
+  leg.infeasible_steps = 0;  // infeasible steps are never run (res.infeasible_steps were replanned or stopped)
+  leg.message = res.message;
+  WalkReport rep;
+  if (!stage) {
+    rep = rec.notExecuted(leg);
+    if (!res.reached()) rep.message = res.message;
+  } else {
+    // Settle: the robot stands for `settle` s after its last pattern ended.
+    if (realtime) {
+      const double end = rec.lastTime() + settle;
+      while (rec.lastTime() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      stage->deactivate();
+    } else {
+      for (int i = 0; i < static_cast<int>(std::ceil(settle / 1e-3)); ++i) step();
+      stage->deactivate();
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - tx0).count();
+    leg.pattern = std::make_shared<const WalkingPattern>(p.generatePattern(leg.request));
+    rep = rec.finish(leg, *stage, wall, realtime);
+    rep.pattern = leg.pattern;
+    rec.postures(p.options().posture_interval, rep.posture_t, rep.posture_q);
+    if (!res.reached()) {
+      rep.ok = false;
+      rep.message = "stopped: " + res.message;
+    }
+  }
+  rep.planning_time = res.planning_time;
+  rep.stopped = !res.reached();
+  rep.stop_reason = res.reached() ? "" : res.message;
+  rep.overruns = res.overruns;
+  rep.stop_steps = res.stop_steps;
+  rep.exclusions = res.exclusions;
+  rep.infeasible_steps = res.infeasible_steps;
+  rep.planned_steps = res.records;
+  std::vector<double> times;
+  for (const auto& r : res.records) {
+    if (!std::isfinite(r.budget)) continue;
+    times.push_back(r.planning_time);
+    rep.step_budget_min = std::min(rep.step_budget_min, r.budget);
+  }
+  if (!times.empty()) {
+    std::sort(times.begin(), times.end());
+    rep.step_planning_p50 = times[times.size() / 2];
+    rep.step_planning_max = times.back();
+  }
+  for (auto& s : rep.steps) {
+    if (s.index < 0 || s.index >= static_cast<int>(res.records.size()) || s.kind == "settle") continue;
+    const StepRecord& r = res.records[static_cast<std::size_t>(s.index)];
+    s.planning_time = r.planning_time;
+    s.budget = r.budget;
+    s.exclusions = r.exclusions;
+  }
   return rep;
 }
 

@@ -90,3 +90,16 @@ pattern:
   zmp_feedback_iterations: 2  # multi-body ZMP feedback passes (IK + RNEA along the pattern, error fed back into the three-mass target)
   zmp_feedback_gain: 1.0
   zmp_feedback_dt: 0.005  # [s] IK step of the feedback passes (the final check runs at the control rate); 0: the control period
+
+# Receding-horizon walking (runtime/step_runtime.hpp): while step k runs, the footsteps are
+# replanned from the committed steps on, the pattern of steps k+1 .. k+horizon is generated from
+# the running pattern's state at the boundary, step k+1 is evaluated and spliced in at the touch-down
+# of step k. A step not ready in time (or infeasible after every replan) is never run: the robot
+# takes the safe stop prepared with the step before and stands.
+receding:
+  horizon: 3              # steps per generated pattern (the CoM preview looks three steps ahead)
+  margin: 0.1             # [s] planning budget of step k+1 = T_step,k - margin
+  replan_time_budget: 0.05  # [s] footstep planner budget of each replanning while walking
+  max_exclusions: 3       # replans per step with an infeasible foothold region excluded
+  exclusion_radius: 0.08  # [m] sole centres this close to an infeasible foothold are excluded
+  stop_time: 2.0          # [s] duration of a safe stop (the walking CoM comes to rest over the feet)

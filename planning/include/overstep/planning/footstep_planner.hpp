@@ -63,12 +63,25 @@ struct FootstepGoal {
   }
 };
 
+/// A foothold region a plan must not use: footholds of `foot` whose sole centre lies within
+/// `radius` of `centre` (world xy). Receding-horizon walking excludes a foothold its kinematic
+/// evaluation still judged infeasible after re-initialisation, and plans around it.
+struct ExcludedRegion {
+  Foot foot = Foot::Left;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double radius = 0.0;
+  bool contains(const Foothold& f) const {
+    return f.foot == foot && (f.position.head<2>() - centre).squaredNorm() <= radius * radius;
+  }
+};
+
 struct FootstepRequest {
   Stance start;                            ///< feet before the committed steps
   std::vector<StepParameters> committed;   ///< steps already committed (replanning starts after them)
   FootstepGoal goal;
   double time_budget = 0.0;                ///< [s]; <= 0: the configured budget
   int max_expansions = 0;                  ///< <= 0: the configured cap
+  std::vector<ExcludedRegion> excluded;    ///< no step of the plan lands in one of these
 };
 
 struct PlannerStats {

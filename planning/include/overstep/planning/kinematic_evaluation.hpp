@@ -152,7 +152,9 @@ class KinematicEvaluator {
   /// Evaluates step k of `request` (whose pattern is `pattern`) from the model state q0 at the
   /// step's begin; on infeasibility re-initialises request.steps[k] (eq. 30), regenerates `pattern`
   /// and evaluates again, until feasible, out of attempts or out of time. `request` and `pattern`
-  /// are updated to the last parameters tried (the feasible ones when feasible is true).
+  /// are updated to the last parameters tried (the feasible ones when feasible is true). A
+  /// re-initialisation that moves step k's foothold moves the later steps' footholds by the same
+  /// horizontal offset (the plan placed them relative to it).
   StepEvaluation evaluateStep(PatternRequest& request, WalkingPattern& pattern, int k, const Eigen::VectorXd& q0);
 
   /// The re-initialisation rule (eq. 30) on its own: changes `p` (step k from `from`) according

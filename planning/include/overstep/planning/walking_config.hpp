@@ -124,6 +124,17 @@ struct PatternConfig {
   double zmp_feedback_dt = 0.0;
 };
 
+/// Receding-horizon walking (runtime/step_runtime.hpp): while step k runs, step k+1 is planned,
+/// generated and evaluated and spliced in at the boundary.
+struct RecedingConfig {
+  int horizon = 3;                ///< steps of each generated pattern (k+1 .. k+horizon; the preview needs ~3)
+  double margin = 0.1;            ///< planning budget of step k+1 = T_step,k minus this [s]
+  double replan_time_budget = 0.05;  ///< footstep planner budget of each replanning while walking [s]
+  int max_exclusions = 3;         ///< footstep replans per step with an infeasible foothold excluded
+  double exclusion_radius = 0.08; ///< an excluded foothold region: sole centres this close [m]
+  double stop_time = 2.0;         ///< duration of a safe stop: the walking CoM comes to rest over the feet [s]
+};
+
 struct WalkingConfig {
   std::string source;  ///< file it was loaded from, empty for defaults
   FootGeometry foot;
@@ -132,6 +143,7 @@ struct WalkingConfig {
   PlannerConfig planner;
   TimingConfig timing;
   PatternConfig pattern;
+  RecedingConfig receding;
 };
 
 /// Loads a walking configuration. Throws std::runtime_error naming file:line:column and the key

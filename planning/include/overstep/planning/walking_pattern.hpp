@@ -81,7 +81,18 @@ struct PatternRequest {
   /// t = i * model_dt. The dynamics filter makes the model's ZMP follow cop_ref - zmp_offset, so
   /// that the full robot's ZMP follows cop_ref. Empty (default): none; shorter: zero beyond.
   std::vector<Eigen::Vector2d> zmp_offset;
+  /// A continuation of a running pattern, spliced in at a step boundary (the touch-down of the
+  /// step before `steps`, receding-horizon walking): the first step's double support begins at
+  /// t = 0 (no initial weight shift), the CoM starts at initial_com (required) with
+  /// initial_com_velocity and initial_com_acceleration, and the CoP reference starts where the
+  /// previous step's ended, on the sole of start.next_swing (the previous step's stance foot). No
+  /// steps: a stop — the CoP reference moves to the feet midpoint and the robot stands. The
+  /// running pattern's state at the boundary is all it needs (continuationFrom).
+  bool continuation = false;
+  Eigen::Vector3d initial_com_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d initial_com_acceleration = Eigen::Vector3d::Zero();
 };
+
 
 /// Statistics of a generated pattern.
 struct PatternStats {
@@ -125,6 +136,7 @@ class WalkingPattern {
   const Stance& start() const { return start_; }
   const PatternStats& stats() const { return stats_; }
   const WalkingConfig& config() const { return config_; }
+  bool continuation() const { return continuation_; }
 
   /// The sample at time t (nearest control-rate sample at or before t, clamped to the pattern).
   const PatternSample& sampleAt(double t) const;
@@ -157,6 +169,7 @@ class WalkingPattern {
   double control_dt_ = 0.001;
   double duration_ = 0.0;
   double t_first_ = 0.0;  ///< start of the first step
+  bool continuation_ = false;
   std::vector<Eigen::Vector3d> cx_, cy_;  ///< [pos, vel, acc] at each model node
   std::vector<double> jx_, jy_;           ///< jerk over each model interval
   // Vertical CoM: quintic per segment.
@@ -217,7 +230,7 @@ class WalkingPatternGenerator {
   void threeMassZmpError(WalkingPattern& P, const std::vector<double>& rx, const std::vector<double>& ry,
                          const std::vector<double>& gz, std::vector<double>& ex, std::vector<double>& ey) const;
   static void sampleAtControlRate(WalkingPattern& P);
-  void runPreview(const std::vector<double>& ref, double x0, double v0, std::vector<Eigen::Vector3d>& state,
+  void runPreview(const std::vector<double>& ref, const Eigen::Vector3d& x0, std::vector<Eigen::Vector3d>& state,
                   std::vector<double>& jerk) const;
   WalkingConfig config_;
   double dt_ = 0.005;
@@ -227,5 +240,11 @@ class WalkingPatternGenerator {
   Eigen::RowVector3d K_;
   std::vector<double> f_;
 };
+
+/// A continuation request (PatternRequest::continuation) of `pattern` at time t (a touch-down):
+/// `stance` is the feet then (e.g. runtime::stanceAfter of the steps run), the CoM position,
+/// velocity and acceleration are the pattern's at t; `steps` follow (none: a stop).
+PatternRequest continuationFrom(const WalkingPattern& pattern, double t, const Stance& stance,
+                                std::vector<StepParameters> steps);
 
 }  // namespace overstep::planning

@@ -79,6 +79,9 @@ struct ZmpFeedbackResult {
   int iterations = 0;    ///< feedback passes run
   std::vector<double> pass_rms, pass_max, pass_margin;  ///< ZMP - CoP reference and margin before each pass
   double time = 0.0;     ///< wall time of everything [s]
+  /// The request's zmp_offset that generated `pattern` (to regenerate it with other step
+  /// parameters, e.g. in the kinematic evaluation's re-initialisation).
+  std::vector<Eigen::Vector2d> zmp_offset;
 };
 
 /// Walking pattern whose full-robot ZMP follows the CoP reference (Buschmann's multi-body

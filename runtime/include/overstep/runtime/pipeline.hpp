@@ -123,7 +123,14 @@ class WalkPipeline {
   // --- the stages, one job each ---
   /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
   planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
-                                       double time_budget = 0.0);
+                                       double time_budget = 0.0,
+                                       const std::vector<planning::ExcludedRegion>& excluded = {});
+  /// Whether `steps` from `from` are still a valid plan in the current world: every foothold on a
+  /// step surface at its height and clear of obstacles, within reach, its swing corridor passable
+  /// (as the footstep planner judges them), none in an excluded region. Receding-horizon walking
+  /// keeps such a plan rather than replanning to a different one.
+  bool stepsValid(const planning::Stance& from, const std::vector<planning::StepParameters>& steps,
+                  const std::vector<planning::ExcludedRegion>& excluded = {}) const;
   /// The walking pattern of a request.
   planning::WalkingPattern generatePattern(const planning::PatternRequest& request) const;
   /// Kinematic evaluation of step k with re-initialisation (updates request and pattern).
@@ -131,9 +138,14 @@ class WalkPipeline {
                                         const Eigen::VectorXd& q);
   /// Integrates the feedback-control model up to the first step's begin (the initial weight shift).
   void integrateInitialShift(const planning::WalkingPattern& pattern, Eigen::VectorXd& q);
+  /// The kinematic evaluation of a pattern span without steps (a safe stop: [0, duration]) from the
+  /// model state q (updated to the state at its end): the metrics judged against the bounds.
+  planning::EvaluationVerdict evaluateSpan(const planning::WalkingPattern& pattern, double t0, double t1,
+                                           Eigen::VectorXd& q);
   /// The request's pattern with the full robot's ZMP fed back into the simplified model, from the
   /// model state q0 at its start.
-  planning::ZmpFeedbackResult balance(const planning::PatternRequest& request, const Eigen::VectorXd& q0);
+  planning::ZmpFeedbackResult balance(const planning::PatternRequest& request, const Eigen::VectorXd& q0,
+                                      const planning::ZmpFeedbackOptions& options = {});
 
   /// A whole leg from `from` to `goal`: footsteps, pattern (starting with the CoM at `initial_com`,
   /// NaN: above the feet), evaluation of every step from the posture consistent with the pattern

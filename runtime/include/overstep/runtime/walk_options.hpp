@@ -34,6 +34,13 @@ struct WalkOptions {
   /// evaluation.time_budget, default the step's T_step); tests use a large one so that the number
   /// of re-initialisation attempts does not depend on machine load.
   double evaluation_time_budget = 0.0;
+  /// > 0: overrides the footstep planner's budget of each replanning while walking (walking.yaml
+  /// receding.replan_time_budget); tests use a large one for the same reason as above.
+  double replan_time_budget = 0.0;
+  /// >= 0: the planning budget of every step while walking [s], instead of T_step,k minus
+  /// walking.yaml receding.margin. Tests use a large one (never late, however loaded the machine)
+  /// or 0 (every step late: the robot takes the safe stop).
+  double step_budget = -1.0;
   /// Non-empty: a control file (see loadControlFile) read by the pipeline over the fields above.
   std::string control_file;
 

@@ -3,9 +3,11 @@
 // obstacle distance, joint-limit margin and velocity ratio, task tracking error, multi-body ZMP
 // margin and the evaluation verdicts, plus time series for plots. WalkRecorder builds it as an
 // observer of the walking pipeline (plan, per-step evaluation) and of the 1 kHz control loop (the
-// executed motion); runWalk plans one leg with the pipeline and executes it on the `sim` robot
-// through the same PatternHandover and ControlStage as overstepd's walking stage — faster than
-// real time by default, or in real time on the loop thread.
+// executed motion); runWalk walks the scene step by step with the receding-horizon StepRuntime
+// (step_runtime.hpp) on the `sim` robot, through the same PatternHandover and ControlStage as
+// overstepd's walking stage — in simulated time by default (faster than real time; the loop
+// stands still while a step is planned, and a step whose planning took longer than its budget
+// is late), or in real time on the loop thread.
 #include <Eigen/Core>
 
 #include <atomic>
@@ -16,6 +18,7 @@
 
 #include "overstep/control/control_stage.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "overstep/runtime/step_runtime.hpp"
 #include "overstep/runtime/walk_options.hpp"
 
 namespace overstep::runtime {
@@ -31,6 +34,10 @@ struct WalkStepReport {
   planning::StepMetrics exec;                  ///< the executed motion (1 kHz)
   double min_zmp_margin = INFINITY;  ///< [m] multi-body ZMP inside the support polygon
   double max_joint_tracking_error = 0.0;  ///< [rad] |q_measured - q_d| of the sim servo
+  // Receding horizon (steps only): planning this step while the one before ran.
+  double planning_time = 0.0;        ///< [s] wall clock
+  double budget = INFINITY;          ///< [s] (inf: planned while standing)
+  int exclusions = 0;                ///< replans with an infeasible foothold excluded
 };
 
 struct WalkReport {
@@ -51,6 +58,14 @@ struct WalkReport {
   double goal_error = INFINITY;      ///< [m] final feet vs the planned final footholds
   bool collision = false, limit_exceeded = false, tracking_ok = false;
   int reinitialised_steps = 0, infeasible_steps = 0;
+  // Receding horizon: every step planned (the last may not have run), overruns, safe stops.
+  std::vector<StepRecord> planned_steps;
+  bool stopped = false;              ///< the walk ended in a safe stop before the goal
+  std::string stop_reason;
+  int overruns = 0, stop_steps = 0, exclusions = 0;
+  double step_planning_p50 = 0.0, step_planning_max = 0.0;  ///< [s] over the steps planned while walking
+  double step_budget_min = INFINITY;  ///< [s] smallest budget of those steps
+  bool zmp_inside = false;           ///< the executed multi-body ZMP stayed in the support polygon
   control::SafetyCounters safety;
   bool realtime = false;
   std::uint64_t missed_cycles = 0;
@@ -76,6 +91,11 @@ class WalkRecorder final : public PipelineObserver, public control::CycleObserve
                      const planning::StepEvaluation& evaluation) override;
   /// Preallocates the execution buffers for a pattern and the controller's term count.
   void prepare(const planning::WalkingPattern& pattern, int terms);
+  /// Receding horizon: preallocates for at most `duration` s and `steps` steps, and takes the
+  /// segment of each cycle (initial shift, step k, settling) from the hand-over's step counters.
+  void prepare(const PatternHandover& handover, double duration, int steps, int terms);
+  /// The plan told by footstepsPlanned.
+  const planning::FootstepPlan& plan() const noexcept { return plan_; }
 
   // CycleObserver (control thread, allocation-free)
   void onCycle(double t, bool has_ref, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
@@ -94,6 +114,7 @@ class WalkRecorder final : public PipelineObserver, public control::CycleObserve
 
  private:
   WalkReport base(const LegPlan& leg) const;
+  void allocate(double duration, std::size_t segments, int terms);
   void executedZmp(const planning::WalkingPattern& pattern, std::vector<double>& margin) const;
 
   const model::Model* model_;
@@ -106,6 +127,8 @@ class WalkRecorder final : public PipelineObserver, public control::CycleObserve
   std::vector<planning::StepMetrics> metrics_;
   std::vector<double> tracking_;
   std::size_t seg_ = 0;
+  const PatternHandover* handover_ = nullptr;
+  std::uint64_t begun0_ = 0, done0_ = 0;
   Eigen::MatrixXd Q_, V_;
   std::vector<double> times_;
   Eigen::Index n_ = 0;
