@@ -102,6 +102,28 @@ TEST(WalkingConfig, WrongTypeAndRangeAndCrossField) {
   EXPECT_THROW(loadWalkingConfig("/nonexistent/walking.yaml"), std::runtime_error);
 }
 
+TEST(WalkingConfig, RecedingHorizonKeys) {
+  const auto& c = lolaConfig();
+  EXPECT_EQ(c.receding.horizon, 3);
+  EXPECT_DOUBLE_EQ(c.receding.margin, 0.1);
+  EXPECT_DOUBLE_EQ(c.receding.stop_time, 2.0);
+  const auto d = parseWalkingConfig("receding:\n  horizon: 2\n  margin: 0.2\n", "w.yaml");
+  EXPECT_EQ(d.receding.horizon, 2);
+  EXPECT_DOUBLE_EQ(d.receding.margin, 0.2);
+  try {
+    parseWalkingConfig("receding:\n  horizon: 0\n", "w.yaml");
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("w.yaml:2:12: receding.horizon"), std::string::npos) << e.what();
+  }
+  try {
+    parseWalkingConfig("receding:\n  margn: 0.1\n", "w.yaml");
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("margin"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Footstep, SoleGeometry) {
   Foothold f;
   f.position = Eigen::Vector3d(1, 2, 0);

@@ -5,8 +5,9 @@
 //
 // While step k runs on the 1 kHz loop, the planner thread
 //   1. calls the before_replan hook (e.g. a new world from perception),
-//   2. replans the footsteps from the committed steps (every step started or handed over) to the
-//      goal, with the foothold regions excluded that the evaluation rejected,
+//   2. takes the footsteps from the committed steps (every step started or handed over) to the
+//      goal: the last plan's rest while it is still valid in the current world (stepsValid), else
+//      a new plan, with the foothold regions excluded that the evaluation rejected,
 //   3. generates the pattern of steps k+1 .. k+horizon as a continuation of the running pattern
 //      from its state at the boundary (the touch-down of step k: feet, CoM position, velocity and
 //      acceleration), with the multi-body ZMP feedback,
