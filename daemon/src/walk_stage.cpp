@@ -185,7 +185,7 @@ class WalkingStage final : public Stage {
       if (before_replan_) before_replan_(p);
     };
     steps_runtime_->on_step = [this](const runtime::StepRecord& r) { stepPlanned(r); };
-    steps_runtime_->on_handover = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int) {
+    steps_runtime_->on_running = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int) {
       if (hub_) hub_->planPublished(p, leg_.load(), last_footstep_time_);  // dashboard
     };
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",

@@ -135,6 +135,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         if (was_cancelled) return standAfterStop(StepRunResult::End::Cancelled, "cancelled", false);
         return dropLast(k - 1);  // the splice came after the boundary: the loop took the stop
       }
+      if (on_running) on_running(running, k - 1);
     }
     if (cancelled(cancel)) {
       return standAfterStop(StepRunResult::End::Cancelled, "cancelled", false);
@@ -374,7 +375,6 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
       return standAfterStop(StepRunResult::End::Stopped, "step " + std::to_string(k) + " " + rec.message, true);
     }
     rec.executed = true;
-    if (on_handover) on_handover(shared, k);
     R.records.push_back(rec);
     if (on_step) on_step(R.records.back());
     if (observer) observer->stepEvaluated(static_cast<std::size_t>(k), rec.planned, ev);
@@ -397,6 +397,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     if (last_step) {
       bool was_cancelled = false;
       if (!waitRunningLast(cancel, was_cancelled) && !was_cancelled) return dropLast(k);
+      if (!was_cancelled && on_running) on_running(running, k);
       if (was_cancelled) return standAfterStop(StepRunResult::End::Cancelled, "cancelled", false);
       return standAfterStop(StepRunResult::End::GoalReached, "goal reached", false);
     }

@@ -90,6 +90,15 @@ TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
   EXPECT_FALSE(std::isnan(m.value("overstep_control_min_obstacle_distance_meters")));
   EXPECT_EQ(m.type.at("overstep_control_cycles_total"), "counter");
   EXPECT_EQ(m.type.at("overstep_walk_planning_seconds"), "histogram");
+  // Receding horizon: a step is planned while the one before runs, against its budget (whether
+  // it was late depends on the machine's load: only the figures' presence and consistency here).
+  EXPECT_EQ(m.type.at("overstep_walk_step_planning_seconds"), "histogram");
+  EXPECT_EQ(m.type.at("overstep_walk_step_budget_use_ratio"), "histogram");
+  EXPECT_EQ(m.type.at("overstep_walk_step_budget_overruns_total"), "counter");
+  EXPECT_EQ(m.type.at("overstep_walk_stop_steps_total"), "counter");
+  EXPECT_GE(m.value("overstep_walk_steps_planned_total"), m.value("overstep_walk_steps_completed_total"));
+  EXPECT_NEAR(m.value("overstep_walk_step_planning_seconds_count"), m.value("overstep_walk_steps_planned_total"), 1.0);
+  EXPECT_LE(m.value("overstep_walk_step_budget_overruns_total"), m.value("overstep_walk_steps_planned_total"));
 
   d.signal(SIGTERM);
   const auto code = d.wait(Millis(30000));  // the robot first finishes the leg it walks (walking.stop_timeout)

@@ -113,8 +113,9 @@ class StepRuntime {
   std::function<void()> start_loop;
   /// After each step's planning, with its record (metrics, logs).
   std::function<void(const StepRecord&)> on_step;
-  /// After each hand-over, with the pattern handed over (its first step is step k; a dashboard).
-  std::function<void(const std::shared_ptr<const planning::WalkingPattern>&, int k)> on_handover;
+  /// When the loop has started to run a pattern handed over (its first step is step k), so that
+  /// a reader of PatternHandover::patternTime (a dashboard) pairs it with the right pattern.
+  std::function<void(const std::shared_ptr<const planning::WalkingPattern>&, int k)> on_running;
   /// Test hook: called after a step's planning, before the budget is checked; returns extra
   /// seconds to charge to it (a planning delay, load-independent in simulated time).
   std::function<double(int step)> planning_delay;
