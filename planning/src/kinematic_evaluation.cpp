@@ -260,6 +260,11 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
   return "";
 }
 
+void shiftLaterSteps(PatternRequest& request, std::size_t k, const Eigen::Vector2d& d) {
+  if (d.squaredNorm() == 0.0) return;
+  for (std::size_t j = k + 1; j < request.steps.size(); ++j) request.steps[j].target.position.head<2>() += d;
+}
+
 StepEvaluation KinematicEvaluator::evaluateStep(PatternRequest& request, WalkingPattern& pattern, int k,
                                                 const Eigen::VectorXd& q0) {
   StepEvaluation out;
@@ -314,16 +319,11 @@ StepEvaluation KinematicEvaluator::evaluateStep(PatternRequest& request, Walking
     // A moved foothold moves the steps after it by the same amount: the plan's later footholds
     // were placed relative to it (step lengths and widths are kept).
     const Eigen::Vector2d moved = p.target.position.head<2>() - before.target.position.head<2>();
-    auto shiftLater = [&](const Eigen::Vector2d& d) {
-      if (d.squaredNorm() == 0.0) return;
-      for (std::size_t j = static_cast<std::size_t>(k) + 1; j < request.steps.size(); ++j)
-        request.steps[j].target.position.head<2>() += d;
-    };
-    shiftLater(moved);
+    shiftLaterSteps(request, static_cast<std::size_t>(k), moved);
     try {
       pattern = gen_->generate(request);
     } catch (const std::exception&) {
-      shiftLater(-moved);
+      shiftLaterSteps(request, static_cast<std::size_t>(k), -moved);
       p = before;
       pattern = gen_->generate(request);
       EvaluationVerdict e;

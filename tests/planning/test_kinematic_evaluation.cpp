@@ -180,3 +180,24 @@ TEST(KinematicEvaluation, ConfigParsing) {
   EXPECT_EQ(reasonsToString(kJointLimit | kRcaActivity), "joint_limit,rca_activity");
   EXPECT_EQ(reasonsToString(0), "feasible");
 }
+
+// A foothold moved by the re-initialisation moves the plan's later footholds with it: the step
+// lengths and widths after it stay what the plan made them.
+TEST(KinematicEvaluation, MovedFootholdShiftsTheLaterSteps) {
+  PatternRequest r = straightSteps(lola().wcfg, 0.3, 5);
+  const PatternRequest before = r;
+  const Eigen::Vector2d d(-0.05, 0.01);
+  r.steps[1].target.position.head<2>() += d;  // what the rule did to step 1
+  shiftLaterSteps(r, 1, d);
+  EXPECT_EQ(r.steps[0].target.position, before.steps[0].target.position);
+  for (std::size_t j = 1; j < r.steps.size(); ++j)
+    EXPECT_LT((r.steps[j].target.position.head<2>() - before.steps[j].target.position.head<2>() - d).norm(), 1e-12) << j;
+  for (std::size_t j = 2; j < r.steps.size(); ++j) {
+    const Eigen::Vector3d a = r.steps[j].target.position - r.steps[j - 1].target.position;
+    const Eigen::Vector3d b = before.steps[j].target.position - before.steps[j - 1].target.position;
+    EXPECT_LT((a - b).norm(), 1e-12) << j;
+  }
+  // The pattern still generates (the shifted plan is consistent).
+  WalkingPatternGenerator gen(lola().wcfg);
+  EXPECT_NO_THROW(gen.generate(r));
+}

@@ -48,6 +48,11 @@ class PatternReferenceSource final : public control::ReferenceSource {
   PatternTaskMap map_;
 };
 
+/// Moves the footholds of the steps after step k of `request` by `d` (world xy): when the
+/// re-initialisation moves step k's foothold, the later steps, placed relative to it by the plan,
+/// move with it (step lengths and widths kept).
+void shiftLaterSteps(PatternRequest& request, std::size_t k, const Eigen::Vector2d& d);
+
 /// Feasibility bounds and re-initialisation steps (YAML keys = member names).
 struct EvaluationConfig {
   int integration_multiple = 6;       ///< integration step = multiple x control_dt (paper: 6)
