@@ -139,14 +139,14 @@ void TelemetryHub::detachWalk() {
 }
 
 void TelemetryHub::planPublished(std::shared_ptr<const planning::WalkingPattern> pattern, long leg,
-                                 double planning_time) {
+                                 double planning_time, std::uint64_t ordinal) {
   std::lock_guard lk(mu_);
   if (!v_.attached) return;
   PlanRecord r;
   r.pattern = pattern;
   r.leg = leg;
   r.planning_time = planning_time;
-  r.ordinal = v_.walk.handover ? v_.walk.handover->patternsStarted() + 1 : 0;
+  r.ordinal = ordinal ? ordinal : v_.walk.handover ? v_.walk.handover->patternsStarted() + 1 : 0;
   r.evaluations = std::move(pending_evaluations_);
   pending_evaluations_.clear();
   plans_.push_back(std::move(r));

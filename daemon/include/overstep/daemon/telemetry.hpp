@@ -184,7 +184,10 @@ class TelemetryHub final : public runtime::PipelineObserver {
   /// Planner thread, just before the pattern is handed over (the previous one has ended, so it
   /// will run as the handover's next pattern). Takes the step evaluations seen since the leg's
   /// footsteps were planned.
-  void planPublished(std::shared_ptr<const planning::WalkingPattern> pattern, long leg, double planning_time);
+  /// `ordinal`: the PatternHandover::patternsStarted() the pattern runs as; 0: the next one (the
+  /// caller is about to hand it over).
+  void planPublished(std::shared_ptr<const planning::WalkingPattern> pattern, long leg, double planning_time,
+                     std::uint64_t ordinal = 0);
   // runtime::PipelineObserver (planner thread)
   void footstepsPlanned(const planning::FootstepPlan& plan) override;
   void stepEvaluated(std::size_t k, const planning::StepParameters& planned,

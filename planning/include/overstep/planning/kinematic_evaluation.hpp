@@ -48,6 +48,11 @@ class PatternReferenceSource final : public control::ReferenceSource {
   PatternTaskMap map_;
 };
 
+/// Moves the footholds of the steps after step k of `request` by `d` (world xy): when the
+/// re-initialisation moves step k's foothold, the later steps, placed relative to it by the plan,
+/// move with it (step lengths and widths kept).
+void shiftLaterSteps(PatternRequest& request, std::size_t k, const Eigen::Vector2d& d);
+
 /// Feasibility bounds and re-initialisation steps (YAML keys = member names).
 struct EvaluationConfig {
   int integration_multiple = 6;       ///< integration step = multiple x control_dt (paper: 6)
@@ -152,7 +157,9 @@ class KinematicEvaluator {
   /// Evaluates step k of `request` (whose pattern is `pattern`) from the model state q0 at the
   /// step's begin; on infeasibility re-initialises request.steps[k] (eq. 30), regenerates `pattern`
   /// and evaluates again, until feasible, out of attempts or out of time. `request` and `pattern`
-  /// are updated to the last parameters tried (the feasible ones when feasible is true).
+  /// are updated to the last parameters tried (the feasible ones when feasible is true). A
+  /// re-initialisation that moves step k's foothold moves the later steps' footholds by the same
+  /// horizontal offset (the plan placed them relative to it).
   StepEvaluation evaluateStep(PatternRequest& request, WalkingPattern& pattern, int k, const Eigen::VectorXd& q0);
 
   /// The re-initialisation rule (eq. 30) on its own: changes `p` (step k from `from`) according
