@@ -1,5 +1,7 @@
 #include "overstep/control/collision_costs.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace overstep::control {
@@ -55,12 +57,46 @@ int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRe
   // Distances first, then the gradient rows straight into `grad` (no capacity x nq staging matrix
   // and copy), only for the pairs whose cost is not zero.
   const int n = model::computeWorldDistances(*cmodel_, *model_, kin, *world_, cutoff, cdata_, false);
+  int kept = 0;
   for (int k = 0; k < n; ++k) {
     const model::RobotWorldDistance& hit = cdata_.world_hits[static_cast<std::size_t>(k)];
-    d(k) = hit.distance.distance;
-    if (d(k) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(k));
+    // The support contact (a foot on what is underneath it) is not a collision.
+    const auto part = static_cast<std::size_t>(hit.part);
+    if (part < support_part_.size() && support_part_[part] && hit.distance.normal.z() <= -support_cos_) continue;
+    d(kept) = hit.distance.distance;
+    if (d(kept) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(kept));
+    ++kept;
   }
-  return n;
+  return kept;
+}
+
+void ObstacleDistances::setSupportLinks(const std::vector<int>& links, double support_angle) {
+  support_part_.assign(static_cast<std::size_t>(cmodel_->nparts()), 0);
+  for (int i = 0; i < cmodel_->nparts(); ++i)
+    for (int l : links)
+      if (cmodel_->part(i).link == l) support_part_[static_cast<std::size_t>(i)] = 1;
+  support_cos_ = std::cos(support_angle);
+}
+
+std::vector<int> supportLinks(const model::Model& model, const std::vector<int>& sole_frames) {
+  std::vector<int> out;
+  for (int f : sole_frames) {
+    if (f < 0 || f >= model.nframes()) continue;
+    const int foot = model.frame(f).link;
+    for (int l = 0; l < model.nlinks(); ++l) {
+      int a = l;
+      while (a >= 0 && a != foot) a = model.parent(a);
+      if (a == foot && std::find(out.begin(), out.end(), l) == out.end()) out.push_back(l);
+    }
+  }
+  return out;
+}
+
+ObstacleDistances* obstacleDistances(CostSet& set) {
+  const int i = set.find(kObstacleCollisionCost);
+  if (i < 0) return nullptr;
+  auto* cost = dynamic_cast<CollisionCost*>(&set.term(i));
+  return cost ? dynamic_cast<ObstacleDistances*>(&cost->distances()) : nullptr;
 }
 
 std::unique_ptr<DistanceSet> ObstacleDistances::clone() const {

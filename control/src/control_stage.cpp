@@ -1,5 +1,7 @@
 #include "overstep/control/control_stage.hpp"
 
+#include "overstep/control/collision_costs.hpp"
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -31,6 +33,16 @@ ControlStage::~ControlStage() {
 }
 
 HardwareStatus ControlStage::configure() { return hw_->configure(); }
+
+bool ControlStage::setWorldHandover(WorldHandover* handover) noexcept {
+  if (loop_.running()) return false;
+  obstacle_set_ = obstacleDistances(fc_.costs());
+  world_handover_ = obstacle_set_ ? handover : nullptr;
+  if (world_handover_) {
+    if (const model::CollisionWorld* w = world_handover_->adopt()) obstacle_set_->setWorld(w);
+  }
+  return world_handover_ != nullptr;
+}
 
 void ControlStage::setInitialState(const Eigen::VectorXd& q) {
   if (loop_.running()) return;
@@ -89,6 +101,11 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   if (source_changed_.exchange(false, std::memory_order_acq_rel)) {
     source_ = pending_source_.load(std::memory_order_acquire);
     source_t0_ = deadline_ns;
+  }
+  // The newest collision world of the planner (a pointer swap; the planner frees old ones).
+  if (world_handover_ != nullptr) {
+    if (const model::CollisionWorld* w = world_handover_->adopt(); w != nullptr && w != obstacle_set_->world())
+      obstacle_set_->setWorld(w);
   }
   // The state corresponds to model_time_ (= the previous deadline + one period): the wall time
   // since the previous cycle's deadline is what the hardware lived through and how far the

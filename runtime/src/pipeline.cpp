@@ -6,6 +6,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "overstep/control/collision_costs.hpp"
 #include "overstep/control/robot_costs.hpp"
 #include "overstep/control/sim_robot.hpp"
 
@@ -38,10 +39,19 @@ planning::WalkingConfig walkingConfigOf(const model::Model& m, const WalkOptions
   return c;
 }
 
-// The costs reference the world, which is never changed after this.
+// The evaluation's costs reference this world; setWorld refills it on the planner thread.
 bool fillControlWorld(model::CollisionWorld& cw, const World& world) {
+  cw.clearObstacles();
   for (const auto& o : world.control_obstacles) cw.setObstacle(o);
   return true;
+}
+
+// The support contact of the obstacle costs: the feet (each sole's link and the links below it).
+void setSupport(control::CostSet& costs, const model::Model& model, const model::TaskSpace& tasks) {
+  control::ObstacleDistances* od = control::obstacleDistances(costs);
+  if (!od) return;
+  const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(tasks);
+  od->setSupportLinks(control::supportLinks(model, {tasks.frameOf(map.left_foot), tasks.frameOf(map.right_foot)}));
 }
 }  // namespace
 
@@ -49,8 +59,15 @@ World sceneWorld(const sim::Scene& scene) {
   World w;
   w.surfaces = scene.stepSurfaces();
   w.obstacles = scene.obstacles();
-  for (std::size_t i = 0; i < w.obstacles.size() && i < scene.objects.size(); ++i)
-    if (!scene.objects[i].steppable) w.control_obstacles.push_back(w.obstacles[i]);
+  w.control_obstacles = w.obstacles;  // every solid thing (issue 12 point 7)
+  return w;
+}
+
+World worldFromSnapshot(const model::WorldSnapshot& snapshot) {
+  World w;
+  w.surfaces = snapshot.surfaces;
+  w.obstacles = snapshot.obstacles;
+  w.control_obstacles = snapshot.obstacles;
   return w;
 }
 
@@ -93,6 +110,27 @@ WalkPipeline::WalkPipeline(const WalkOptions& options, World world)
       generator_(wcfg_),
       evaluator_(model_, tasks_, costs_, opt_.feedback, generator_, opt_.evaluation) {
   planner_.setWorld(world_.surfaces, world_.obstacles);
+  setSupport(costs_, model_, tasks_);
+  publishControlWorld();
+}
+
+void WalkPipeline::publishControlWorld() {
+  unpublished_ = std::make_shared<const model::CollisionWorld>(control_world_);
+  flushWorld();
+}
+
+bool WalkPipeline::flushWorld() const {
+  if (unpublished_ && world_handover_.publish(unpublished_)) unpublished_.reset();
+  return !unpublished_;
+}
+
+bool WalkPipeline::setWorld(World world) {
+  world_ = std::move(world);
+  fillControlWorld(control_world_, world_);
+  planner_.setWorld(world_.surfaces, world_.obstacles);
+  ++worlds_set_;
+  publishControlWorld();
+  return !unpublished_;
 }
 
 Stance WalkPipeline::standingAt(double x, double y, double yaw, double z) const {
@@ -167,10 +205,12 @@ LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, cons
     // 1. Footstep plan.
     out.plan = planFootsteps(from, goal, leg.time_budget);
     const FootstepPlan& plan = out.plan;
+    const bool truncated = leg.max_steps > 0 && static_cast<int>(out.plan.steps.size()) > leg.max_steps;
+    if (truncated) out.plan.steps.resize(static_cast<std::size_t>(leg.max_steps));
     if (observer) observer->footstepsPlanned(plan);
     out.plan_status = toString(plan.status);
     out.planning_time = plan.stats.time;
-    out.partial = plan.status == planning::PlanStatus::Partial && !plan.steps.empty();
+    out.partial = (plan.status == planning::PlanStatus::Partial && !plan.steps.empty()) || truncated;
     if ((!plan.ok() && !out.partial) || plan.steps.empty()) {
       out.failed_stage = "plan";
       out.message = plan.steps.empty() && plan.ok() ? "already at the goal (no steps planned)"
@@ -245,6 +285,8 @@ std::unique_ptr<control::ControlStage> WalkPipeline::makeControlStage(const Eige
   auto stage = std::make_unique<control::ControlStage>(
       model_, tasks_, costs_, std::make_unique<control::SimRobot>(joints, opt_.servo, q0.tail(na)), scfg);
   if (stage->configure() != control::HardwareStatus::Ok) throw std::runtime_error("walk: sim hardware configure failed");
+  stage->setWorldHandover(&world_handover_);  // adopts the world in use (or the first)
+  flushWorld();                               // and a newer one waits for its first cycle
   stage->setInitialState(q0);
   return stage;
 }

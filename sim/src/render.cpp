@@ -154,42 +154,93 @@ CameraTrajectory resampleTrajectory(const CameraTrajectory& tr, std::size_t n) {
 struct SceneRenderer::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
-  std::vector<std::int32_t> object_of_triangle;
+  std::vector<std::int32_t> object_of_triangle;  // geometry 0: the floor and the untimed objects
   std::vector<std::array<float, 3>> colors;  // per object
+  // Objects with a time window: one geometry each (enabled only inside the window).
+  std::vector<unsigned> timed_geometry;       // geometry id per timed object
+  std::vector<std::int32_t> timed_object;     // scene object index per timed object
+  std::vector<char> timed_enabled;
+  std::vector<std::int32_t> object_of_geometry;  // geometry id -> object index (-1: geometry 0)
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
   }
 };
 
+namespace {
+unsigned attachMesh(RTCDevice device, RTCScene scene, const TriangleMesh& mesh) {
+  RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                         3 * sizeof(float), mesh.vertices.size()));
+  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                            3 * sizeof(unsigned), mesh.triangles.size()));
+  if (!vb || !ib) {
+    rtcReleaseGeometry(g);
+    throw std::runtime_error("Embree: cannot allocate geometry buffers");
+  }
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+    for (int k = 0; k < 3; ++k) vb[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(mesh.vertices[i][k]);
+  for (std::size_t i = 0; i < mesh.triangles.size(); ++i)
+    for (int k = 0; k < 3; ++k) ib[3 * i + static_cast<std::size_t>(k)] = mesh.triangles[i][static_cast<std::size_t>(k)];
+  rtcCommitGeometry(g);
+  const unsigned id = rtcAttachGeometry(scene, g);
+  rtcReleaseGeometry(g);
+  return id;
+}
+}  // namespace
+
 SceneRenderer::SceneRenderer(const Scene& scene) : scene_(scene), impl_(std::make_unique<Impl>()) {
   impl_->device = rtcNewDevice("threads=1");
   if (!impl_->device) throw std::runtime_error("Embree: cannot create device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
-  const TriangleMesh mesh = scene_.triangleMesh();
-  impl_->object_of_triangle = mesh.object;
   for (const auto& o : scene_.objects) impl_->colors.push_back(o.color);
-  if (!mesh.triangles.empty()) {
-    RTCGeometry g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                           3 * sizeof(float), mesh.vertices.size()));
-    auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                              3 * sizeof(unsigned), mesh.triangles.size()));
-    if (!vb || !ib) {
-      rtcReleaseGeometry(g);
-      throw std::runtime_error("Embree: cannot allocate geometry buffers");
+  // Geometry 0: the floor and every object without a time window (the whole scene when none has).
+  Scene untimed = scene_;
+  untimed.objects.clear();
+  std::vector<std::int32_t> index_of;  // untimed object k -> scene index
+  for (std::size_t i = 0; i < scene_.objects.size(); ++i)
+    if (!scene_.objects[i].timed()) {
+      untimed.objects.push_back(scene_.objects[i]);
+      index_of.push_back(static_cast<std::int32_t>(i));
     }
-    for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
-      for (int k = 0; k < 3; ++k) vb[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(mesh.vertices[i][k]);
-    for (std::size_t i = 0; i < mesh.triangles.size(); ++i)
-      for (int k = 0; k < 3; ++k) ib[3 * i + static_cast<std::size_t>(k)] = mesh.triangles[i][static_cast<std::size_t>(k)];
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(impl_->scene, g);
-    rtcReleaseGeometry(g);
+  TriangleMesh mesh = untimed.triangleMesh();
+  for (auto& ob : mesh.object)
+    if (ob >= 0) ob = index_of[static_cast<std::size_t>(ob)];
+  impl_->object_of_triangle = mesh.object;
+  if (!mesh.triangles.empty()) {
+    const unsigned id = attachMesh(impl_->device, impl_->scene, mesh);
+    if (impl_->object_of_geometry.size() <= id) impl_->object_of_geometry.resize(id + 1, -1);
   }
+  for (std::size_t i = 0; i < scene_.objects.size(); ++i) {
+    if (!scene_.objects[i].timed()) continue;
+    const TriangleMesh m = scene_.objectMesh(i);
+    if (m.triangles.empty()) continue;
+    const unsigned id = attachMesh(impl_->device, impl_->scene, m);
+    if (impl_->object_of_geometry.size() <= id) impl_->object_of_geometry.resize(id + 1, -1);
+    impl_->object_of_geometry[id] = static_cast<std::int32_t>(i);
+    impl_->timed_geometry.push_back(id);
+    impl_->timed_object.push_back(static_cast<std::int32_t>(i));
+    impl_->timed_enabled.push_back(1);
+  }
+  setTime(0.0);
   rtcCommitScene(impl_->scene);
   if (rtcGetDeviceError(impl_->device) != RTC_ERROR_NONE) throw std::runtime_error("Embree: scene build failed");
+}
+
+bool SceneRenderer::setTime(double t) {
+  bool changed = false;
+  for (std::size_t k = 0; k < impl_->timed_geometry.size(); ++k) {
+    const bool on = scene_.objects[static_cast<std::size_t>(impl_->timed_object[k])].existsAt(t);
+    if (on == static_cast<bool>(impl_->timed_enabled[k])) continue;
+    RTCGeometry g = rtcGetGeometry(impl_->scene, impl_->timed_geometry[k]);
+    if (on) rtcEnableGeometry(g);
+    else rtcDisableGeometry(g);
+    impl_->timed_enabled[k] = on ? 1 : 0;
+    changed = true;
+  }
+  if (changed) rtcCommitScene(impl_->scene);
+  return changed;
 }
 
 SceneRenderer::~SceneRenderer() = default;
@@ -201,8 +252,9 @@ struct Hit {
   std::int32_t object;
 };
 
-inline Hit castRay(RTCScene scene, const std::vector<std::int32_t>& obj, const Eigen::Vector3d& o,
-                   const Eigen::Vector3d& d) {
+inline Hit castRay(const SceneRenderer::Impl& impl, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  RTCScene scene = impl.scene;
+  const std::vector<std::int32_t>& obj = impl.object_of_triangle;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
@@ -226,14 +278,18 @@ inline Hit castRay(RTCScene scene, const std::vector<std::int32_t>& obj, const E
   const double nn = n.norm();
   n = nn > 0 ? Eigen::Vector3d(n / nn) : Eigen::Vector3d(-d.normalized());
   if (n.dot(d) > 0) n = -n;
-  const std::int32_t ob = rh.hit.primID < obj.size() ? obj[rh.hit.primID] : -1;
+  std::int32_t ob = -1;
+  if (rh.hit.geomID < impl.object_of_geometry.size() && impl.object_of_geometry[rh.hit.geomID] >= 0)
+    ob = impl.object_of_geometry[rh.hit.geomID];
+  else if (rh.hit.primID < obj.size())
+    ob = obj[rh.hit.primID];
   return {static_cast<double>(rh.ray.tfar), n, ob};
 }
 }  // namespace
 
 double SceneRenderer::cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, Eigen::Vector3d* normal,
                            std::int32_t* object) const {
-  Hit h = castRay(impl_->scene, impl_->object_of_triangle, origin, dir);
+  Hit h = castRay(*impl_, origin, dir);
   if (normal) *normal = h.normal;
   if (object) *object = h.object;
   return h.t;
@@ -259,7 +315,7 @@ void renderFrame(const SceneRenderer& r, const Eigen::Isometry3d& T, const Camer
     for (int u = 0; u < W; ++u) {
       const Eigen::Vector3d dc((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
       const Eigen::Vector3d dw = R * dc;  // z component 1 in the camera: t is the z depth
-      const Hit h = castRay(r.impl_->scene, r.impl_->object_of_triangle, o, dw);
+      const Hit h = castRay(*r.impl_, o, dw);
       const std::size_t i = static_cast<std::size_t>(v) * W + u;
       std::uint8_t* px = &out.rgb[3 * i];
       if (h.t <= 0) {

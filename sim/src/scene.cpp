@@ -457,6 +457,16 @@ double Scene::heightAt(double x, double y) const {
   return best;
 }
 
+Scene Scene::at(double t) const {
+  Scene s = *this;
+  std::erase_if(s.objects, [t](const SceneObject& o) { return !o.existsAt(t); });
+  return s;
+}
+
+bool Scene::timed() const {
+  return std::any_of(objects.begin(), objects.end(), [](const SceneObject& o) { return o.timed(); });
+}
+
 std::optional<std::size_t> Scene::find(std::string_view object_name) const {
   for (std::size_t i = 0; i < objects.size(); ++i)
     if (objects[i].name == object_name) return i;

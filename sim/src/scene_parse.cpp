@@ -238,7 +238,7 @@ SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& pa
   };
 
   if (type == "box" || type == "platform") {
-    checkKeys(c, n, path, {"type", "name", "centre", "size", "yaw", "steppable", "color"});
+    checkKeys(c, n, path, {"type", "name", "centre", "size", "yaw", "steppable", "color", "appears_at", "vanishes_at"});
     o.kind = type == "box" ? ObjectKind::Box : ObjectKind::Platform;
     need("size");
     auto s = getList(c, n["size"], join(path, "size"), {3});
@@ -252,7 +252,7 @@ SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& pa
     if (o.kind == ObjectKind::Platform && !o.steppable)
       fail(c, n["steppable"], join(path, "steppable"), "a platform is always steppable (use a box)");
   } else if (type == "cylinder") {
-    checkKeys(c, n, path, {"type", "name", "centre", "radius", "length", "axis", "color"});
+    checkKeys(c, n, path, {"type", "name", "centre", "radius", "length", "axis", "color", "appears_at", "vanishes_at"});
     o.kind = ObjectKind::Cylinder;
     o.radius = positive(c, n, path, "radius", std::nullopt, 50.0);
     o.length = positive(c, n, path, "length", std::nullopt, 100.0);
@@ -270,14 +270,14 @@ SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& pa
     o.pose.linear() = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), o.axis).toRotationMatrix();
     o.pose.translation() = centre;
   } else if (type == "sphere") {
-    checkKeys(c, n, path, {"type", "name", "centre", "radius", "color"});
+    checkKeys(c, n, path, {"type", "name", "centre", "radius", "color", "appears_at", "vanishes_at"});
     o.kind = ObjectKind::Sphere;
     o.radius = positive(c, n, path, "radius", std::nullopt, 50.0);
     need("centre");
     Vec3 centre = position("centre", o.radius);
     o.pose = planarPose(centre.x(), centre.y(), centre.z(), 0.0);
   } else if (type == "stairs") {
-    checkKeys(c, n, path, {"type", "name", "origin", "yaw", "count", "rise", "run", "width", "color"});
+    checkKeys(c, n, path, {"type", "name", "origin", "yaw", "count", "rise", "run", "width", "color", "appears_at", "vanishes_at"});
     o.kind = ObjectKind::Stairs;
     o.steppable = true;
     o.count = getInt(c, n, path, "count", 1, 100);
@@ -288,7 +288,7 @@ SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& pa
     Vec3 origin = position("origin", 0.0);
     o.pose = planarPose(origin.x(), origin.y(), origin.z(), getDouble(c, n, path, "yaw", 0.0));
   } else if (type == "mesh") {
-    checkKeys(c, n, path, {"type", "name", "file", "position", "yaw", "scale", "steppable", "color"});
+    checkKeys(c, n, path, {"type", "name", "file", "position", "yaw", "scale", "steppable", "color", "appears_at", "vanishes_at"});
     o.kind = ObjectKind::Mesh;
     const std::string file = getString(c, n, path, "file");
     std::filesystem::path p(file);
@@ -338,6 +338,17 @@ SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& pa
     if (best_d <= 2) msg += " (did you mean '" + best + "'?)";
     else msg += " (valid: box cylinder sphere platform stairs mesh)";
     fail(c, n["type"], join(path, "type"), msg);
+  }
+  // Time window (s since the start of a run): the object exists from appears_at (default: always)
+  // until vanishes_at (default: never); the renderer and the ground truth at a time honour it.
+  if (n["appears_at"].IsDefined()) {
+    o.appears_at = getDouble(c, n, path, "appears_at");
+    if (o.appears_at < 0.0) fail(c, n["appears_at"], join(path, "appears_at"), "must be >= 0 s");
+  }
+  if (n["vanishes_at"].IsDefined()) {
+    o.vanishes_at = getDouble(c, n, path, "vanishes_at");
+    if (!(o.vanishes_at > o.appears_at))
+      fail(c, n["vanishes_at"], join(path, "vanishes_at"), "must be after appears_at");
   }
   return o;
 }

@@ -36,11 +36,22 @@ class SelfCollisionDistances final : public DistanceSet {
 /// Robot parts against the obstacles of a CollisionWorld (pairs closer than the cutoff, at most
 /// `capacity`). The world is referenced, not copied: setWorld() swaps it (e.g. a new snapshot);
 /// nullptr means an empty world.
+///
+/// Every solid thing is in the world, steppable objects included (their risers and edges are
+/// obstacles for the swing foot and the shins). Only the support contact is left out: a pair of a
+/// *support part* (setSupportLinks: the feet's parts) and an obstacle part that lies underneath it
+/// — the separation direction (probe to obstacle) within `support_angle` of straight down. That is
+/// the foot standing on a tread, or landing on it; the same foot against a riser or an edge in
+/// front of it (a horizontal or slanted direction) still counts, and so does every other link.
 class ObstacleDistances final : public DistanceSet {
  public:
   ObstacleDistances(const model::Model& model, const model::CollisionModel& cmodel,
                     const model::CollisionWorld* world, int capacity = 256);
   void setWorld(const model::CollisionWorld* world) noexcept { world_ = world; }
+  const model::CollisionWorld* world() const noexcept { return world_; }
+  /// The links whose parts rest on the ground (the feet: each sole's link and the links below it),
+  /// and the cone half-angle (rad) of the support contact. Configuration time.
+  void setSupportLinks(const std::vector<int>& links, double support_angle = 0.6);
   int nq() const noexcept override { return model_->nq(); }
   int capacity() const noexcept override { return capacity_; }
   int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) override;
@@ -53,10 +64,19 @@ class ObstacleDistances final : public DistanceSet {
   const model::CollisionModel* cmodel_;
   const model::CollisionWorld* world_;
   int capacity_;
+  std::vector<char> support_part_;  ///< per robot part: a support part
+  double support_cos_ = 1.0;
   model::Data data_;
   model::CollisionData cdata_;
   const model::Data* shared_ = nullptr;
 };
+
+/// The feet of a robot for ObstacleDistances::setSupportLinks: the links carrying the given sole
+/// frames and every link below them (a toe).
+std::vector<int> supportLinks(const model::Model& model, const std::vector<int>& sole_frames);
+
+/// The obstacle distance set of a cost set's obstacle-collision term, nullptr when it has none.
+ObstacleDistances* obstacleDistances(CostSet& set);
 
 /// Adds the self-collision and obstacle terms of a CostConfig (weights > 0) to `set`. `world` may
 /// be null (obstacle term still added, evaluating to 0 until a world is set on its distance set).

@@ -41,8 +41,11 @@
 #include "overstep/control/hardware.hpp"
 #include "overstep/control/rt_loop.hpp"
 #include "overstep/control/safety.hpp"
+#include "overstep/control/world_handover.hpp"
 
 namespace overstep::control {
+
+class ObstacleDistances;
 
 /// Supplies w_id(t), ẇ_id(t) (and optionally u_opt(t)) to the control loop. Called on the control
 /// thread: must not block, allocate or throw. t in seconds of the source's own clock, which starts
@@ -125,6 +128,11 @@ class ControlStage final : public CycleTask {
   /// Sets the reference (latest value wins). The source must stay alive until it was replaced and
   /// one further cycle ran, or the stage was deactivated. nullptr = hold.
   void setReferenceSource(ReferenceSource* source) noexcept;
+  /// The collision worlds of the controller's obstacle cost come from `handover` from now on: each
+  /// cycle adopts the newest published world before the controller runs (lock-free, no
+  /// allocation). Only while the loop is not running; the handover must outlive the stage's loop.
+  /// nullptr: keep the world the costs were built with. False when the costs have no obstacle term.
+  bool setWorldHandover(WorldHandover* handover) noexcept;
   void estop() noexcept { safety_.triggerEStop(); }
   /// Requests an e-stop reset; performed by the control thread at its next cycle in a safe state.
   /// Returns the result of the last attempt (NotLatched when nothing to do).
@@ -165,6 +173,8 @@ class ControlStage final : public CycleTask {
   bool first_cycle_ = true;
   bool have_reference_ = false;
   CycleObserver* observer_ = nullptr;
+  WorldHandover* world_handover_ = nullptr;
+  ObstacleDistances* obstacle_set_ = nullptr;
   std::atomic<bool> reset_request_{false};
   std::atomic<int> reset_result_{static_cast<int>(EStopResetResult::NotLatched)};
 

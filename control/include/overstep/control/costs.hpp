@@ -169,6 +169,7 @@ class CollisionCost final : public CostTerm {
   double lastMinDistance() const noexcept { return last_min_; }
   /// DistanceSet::shareKinematics of the distance set.
   void shareKinematics(const model::Data* kinematics) noexcept { set_->shareKinematics(kinematics); }
+  DistanceSet& distances() noexcept { return *set_; }
   double value(const CVecRef& q, const CVecRef& qdot) override;
   double gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot) override;
   std::unique_ptr<CostTerm> clone() const override;

@@ -24,6 +24,8 @@
 #include "overstep/control/control_stage.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
+#include "overstep/model/world_snapshot.hpp"
+#include "overstep/control/world_handover.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
@@ -37,13 +39,18 @@ struct World {
   std::vector<model::StepSurface> surfaces;
   /// Everything solid: the footstep planner's world (footholds, swing corridors).
   std::vector<model::Obstacle> obstacles;
-  /// The controller's (and the kinematic evaluation's) collision costs: the obstacles that are not
-  /// stepped on (a steppable object's SSV cover is in contact with the foot standing on it).
+  /// The controller's (and the kinematic evaluation's) collision costs: every solid thing as well,
+  /// steppable objects included — their risers and edges are obstacles for the swing foot and the
+  /// shins. Only the support contact (a foot on what is underneath it) is left out, by the cost
+  /// itself (control::ObstacleDistances::setSupportLinks), not by dropping obstacles.
   std::vector<model::Obstacle> control_obstacles;
 };
 
-/// The scene's ground truth as a World.
+/// The scene's ground truth as a World (the judge's world; the planner's only where a run plans
+/// on ground truth, e.g. `overstep walk` without --perceive).
 World sceneWorld(const sim::Scene& scene);
+/// Perception's world: the snapshot's step surfaces and (confirmed) obstacles.
+World worldFromSnapshot(const model::WorldSnapshot& snapshot);
 
 /// The foot collision model the footstep planner checks footholds with, in the sole frame: the
 /// robot's own collision model (the SSV parts of the sole frame's link and every link below it,
@@ -91,6 +98,9 @@ struct LegOptions {
   bool evaluate = true;          ///< kinematic evaluation with re-initialisation
   bool balance = true;           ///< multi-body ZMP feedback of the final pattern
   double time_budget = 0.0;      ///< footstep planner budget [s]; <= 0: the pipeline's
+  /// > 0: run at most this many of the planned steps (the leg is then partial: walk them, update
+  /// the world, plan again from where they end — replanning on what the camera saw meanwhile).
+  int max_steps = 0;
 };
 
 /// The walking pipeline of one robot in one world. Not copyable (the costs reference its members).
@@ -108,7 +118,20 @@ class WalkPipeline {
   const WalkOptions& options() const noexcept { return opt_; }
   const planning::WalkingConfig& walkingConfig() const noexcept { return wcfg_; }
   const control::CostSet& costs() const noexcept { return costs_; }
+  const model::CollisionModel& collisionModel() const noexcept { return cmodel_; }
   const World& world() const noexcept { return world_; }
+  /// Replaces the planning world between planning calls (planner thread): the footstep planner's
+  /// surfaces and obstacles, the kinematic evaluation's collision costs, and — through a
+  /// control::WorldHandover — the running controller's collision costs (the control thread adopts
+  /// the new world at its next cycle; nothing it reads is changed under it). Returns false when the
+  /// controller has not adopted the previous world yet: the new one is kept and handed over by the
+  /// next setWorld() or flushWorld().
+  bool setWorld(World world);
+  /// Hands over a world setWorld() could not hand over yet; true when none is left.
+  bool flushWorld() const;
+  /// How many worlds were set (setWorld calls), and handed over to the controller.
+  std::uint64_t worldsSet() const noexcept { return worlds_set_; }
+  const control::WorldHandover& worldHandover() const noexcept { return world_handover_; }
   const planning::FootstepPlanner& planner() const noexcept { return planner_; }
   const planning::WalkingPatternGenerator& generator() const noexcept { return generator_; }
 
@@ -147,7 +170,8 @@ class WalkPipeline {
                   const Eigen::VectorXd& q_guess, const std::function<bool()>& cancel = {});
 
   /// A configured control stage on the `sim` robot starting at model state q0 (floating base
-  /// included), not yet activated.
+  /// included), not yet activated. Its obstacle costs take their world from the pipeline's world
+  /// hand-over (setWorld); one running stage per pipeline at a time.
   std::unique_ptr<control::ControlStage> makeControlStage(const Eigen::VectorXd& q0, const control::RtParams& rt) const;
 
  private:
@@ -157,12 +181,17 @@ class WalkPipeline {
   model::CollisionModel cmodel_;
   planning::WalkingConfig wcfg_;
   World world_;
-  model::CollisionWorld control_world_;
+  model::CollisionWorld control_world_;  ///< the evaluation's (planner thread's) collision world
   bool world_filled_ = false;
   control::CostSet costs_;
+  // The controller's worlds (copies of control_world_), published to the control thread.
+  mutable control::WorldHandover world_handover_;
+  mutable std::shared_ptr<const model::CollisionWorld> unpublished_;
+  std::uint64_t worlds_set_ = 0;
   planning::FootstepPlanner planner_;
   planning::WalkingPatternGenerator generator_;
   planning::KinematicEvaluator evaluator_;
+  void publishControlWorld();
 };
 
 /// The final footholds of a stance after a list of steps (next_swing: the foot after the last).

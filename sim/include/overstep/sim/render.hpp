@@ -88,6 +88,10 @@ class SceneRenderer {
   SceneRenderer& operator=(const SceneRenderer&) = delete;
 
   const Scene& scene() const { return scene_; }
+  /// Shows exactly the objects that exist at time t (SceneObject::existsAt; objects without a time
+  /// window always). Not thread-safe against rendering (it recommits the BVH when the set
+  /// changes). Returns whether the set changed. A new renderer shows the scene at t = 0.
+  bool setTime(double t);
 
   /// Casts one ray (world frame, unit dir); returns the hit distance or a negative value.
   /// Optionally the geometric normal (unit, facing the ray) and the object index.

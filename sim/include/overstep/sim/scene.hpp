@@ -17,6 +17,8 @@
 #include <Eigen/Geometry>
 
 #include <array>
+#include <cmath>
+#include <limits>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -84,6 +86,12 @@ struct SceneObject {
   Vec3 scale = Vec3::Ones();        ///< mesh: scale applied before the pose
   TriangleMesh local_mesh;          ///< mesh: triangles in the object frame, scaled
   std::array<float, 3> color{0.6f, 0.6f, 0.6f};  ///< for the renderer, linear RGB in [0, 1]
+  /// Time window [appears_at, vanishes_at) in seconds since the start of a run (scene keys
+  /// `appears_at`, `vanishes_at`): an object that appears or disappears while the robot walks.
+  double appears_at = 0.0;
+  double vanishes_at = std::numeric_limits<double>::infinity();
+  bool existsAt(double t) const { return t >= appears_at && t < vanishes_at; }
+  bool timed() const { return appears_at > 0.0 || std::isfinite(vanishes_at); }
 };
 
 /// The rectangular floor at height z (top surface) from x_min..x_max, y_min..y_max.
@@ -164,6 +172,12 @@ class Scene {
 
   /// Highest surface z under (x, y): floor or object tops (for the simulator's feet and tests).
   double heightAt(double x, double y) const;
+
+  /// The scene as it is at time t: only the objects that exist then (see SceneObject::existsAt).
+  /// Object indices (and so ground-truth ids) change when objects are left out.
+  Scene at(double t) const;
+  /// True when some object appears or vanishes.
+  bool timed() const;
 
   /// Index of the object named `name`, if any.
   std::optional<std::size_t> find(std::string_view object_name) const;

@@ -1,0 +1,226 @@
+// The planning world replaced between planning calls (WalkPipeline::setWorld) and handed to the
+// 1 kHz controller through control::WorldHandover: a pointer swap on the control thread (no
+// allocation, no lock), old worlds freed by the planner only after the loop moved on; point 7
+// (steppable objects' risers and edges are obstacles, only the support contact is excluded).
+// Bounded waits only, no timing assertions.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "overstep/control/collision_costs.hpp"
+#include "overstep/control/world_handover.hpp"
+#include "overstep/runtime/pattern_handover.hpp"
+#include "overstep/runtime/pipeline.hpp"
+#include "overstep/sim/scene.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace rt = overstep::runtime;
+namespace pl = overstep::planning;
+namespace ctl = overstep::control;
+namespace md = overstep::model;
+using namespace std::chrono_literals;
+
+namespace {
+
+std::string scenePath(const char* name) { return std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes/" + name; }
+
+rt::WalkOptions options(const char* scene) {
+  rt::WalkOptions o;
+  o.scene = scenePath(scene);
+  o.robot = "lola";
+  o.control_file = rt::defaultControlFile(o.robot);
+  o.evaluate = false;
+  return o;
+}
+
+md::Obstacle boxObstacle(std::uint32_t id, double x, double y) {
+  md::Obstacle o;
+  o.id = id;
+  o.parts.push_back(md::Ssv::point(md::Vec3(x, y, 0.2), 0.15));
+  return o;
+}
+
+std::shared_ptr<const md::CollisionWorld> worldWith(std::uint32_t id) {
+  auto w = std::make_shared<md::CollisionWorld>();
+  w->setObstacle(boxObstacle(id, 1.0, 0.0));
+  return w;
+}
+
+}  // namespace
+
+TEST(WorldHandover, RefusesANewWorldUntilTheLoopAdoptedThePreviousOne) {
+  ctl::WorldHandover h;
+  EXPECT_TRUE(h.taken());
+  EXPECT_EQ(h.adopt(), nullptr);
+  auto a = worldWith(1), b = worldWith(2), c = worldWith(3);
+  ASSERT_TRUE(h.publish(a));
+  EXPECT_FALSE(h.taken());
+  EXPECT_FALSE(h.publish(b));
+  EXPECT_FALSE(h.publish(nullptr));
+  EXPECT_EQ(h.adopt(), a.get());
+  EXPECT_TRUE(h.taken());
+  ASSERT_TRUE(h.publish(b));
+  EXPECT_EQ(h.held(), 2u);  // a is in use until the loop adopts b
+  EXPECT_EQ(h.adopt(), b.get());
+  ASSERT_TRUE(h.publish(c));
+  EXPECT_EQ(h.held(), 2u);  // a freed (by the planner, on publish)
+  EXPECT_EQ(a.use_count(), 1);
+  EXPECT_EQ(h.adopted(), 2u);
+}
+
+TEST(WorldHandover, AdoptingAllocatesNothing) {
+  ctl::WorldHandover h;
+  auto a = worldWith(1), b = worldWith(2);
+  ASSERT_TRUE(h.publish(a));
+  overstep::test::AllocationCounter counter;
+  const md::CollisionWorld* w = h.adopt();
+  w = h.adopt();
+  EXPECT_EQ(counter.count(), 0u);
+  EXPECT_EQ(w, a.get());
+  ASSERT_TRUE(h.publish(b));
+  overstep::test::AllocationCounter counter2;
+  EXPECT_EQ(h.adopt(), b.get());
+  EXPECT_EQ(counter2.count(), 0u);
+}
+
+// A producer thread publishes worlds as fast as it may while a consumer thread adopts them and
+// reads every world it holds: TSan sees the hand-over (and no use after free: ASan).
+TEST(WorldHandover, ThreadedProducerAndConsumer) {
+  ctl::WorldHandover h;
+  std::atomic<bool> stop{false};
+  std::atomic<std::uint64_t> reads{0};
+  std::thread consumer([&] {
+    std::uint32_t last = 0;
+    while (!stop.load(std::memory_order_acquire)) {
+      if (const md::CollisionWorld* w = h.adopt()) {
+        const auto ids = w->obstacleCount();
+        EXPECT_EQ(ids, 1u);
+        md::WorldHit hit;
+        EXPECT_TRUE(w->minimumDistance(md::Ssv::point(md::Vec3::Zero(), 0.01), hit));
+        EXPECT_GE(hit.obstacle_id, last);  // worlds are adopted in order
+        last = hit.obstacle_id;
+        reads.fetch_add(1, std::memory_order_relaxed);
+      }
+    }
+  });
+  std::uint32_t id = 1;
+  const auto end = std::chrono::steady_clock::now() + 10s;
+  while (id < 200 && std::chrono::steady_clock::now() < end) {
+    if (h.publish(worldWith(id))) ++id;
+    else std::this_thread::yield();
+  }
+  stop = true;
+  consumer.join();
+  EXPECT_EQ(id, 200u);
+  EXPECT_GT(reads.load(), 0u);
+  EXPECT_LE(h.held(), 2u);
+}
+
+// setWorld on the planner thread while the control loop runs on its thread: the controller ends
+// up with the new world (it sees the new obstacle), nothing the loop reads is changed under it.
+TEST(WalkPipelineWorld, SetWorldReachesTheRunningController) {
+  const auto scene = overstep::sim::loadScene(scenePath("flat_floor.yaml"));
+  rt::WalkPipeline w(options("flat_floor.yaml"), rt::sceneWorld(scene));
+  const pl::Stance st = w.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
+  const auto standing = w.standing(st);
+  rt::PatternHandover patterns(w.tasks());
+  ASSERT_TRUE(patterns.publish(standing));
+  ctl::RtParams rtp;
+  auto stage = w.makeControlStage(w.initialPosture(*standing), rtp);
+  stage->setReferenceSource(&patterns);
+  ASSERT_EQ(stage->activate(nullptr, true), ctl::HardwareStatus::Ok);
+  // An obstacle right at the robot's shins: the controller's minimum obstacle distance becomes finite.
+  const Eigen::Vector3d mid = 0.5 * (st.left.position + st.right.position);
+  for (int round = 0; round < 5; ++round) {
+    rt::World world = rt::sceneWorld(scene);
+    md::Obstacle o = boxObstacle(1000 + static_cast<std::uint32_t>(round), mid.x() + 0.18, mid.y());
+    world.obstacles.push_back(o);
+    world.control_obstacles.push_back(o);
+    bool handed = w.setWorld(world);
+    const auto end = std::chrono::steady_clock::now() + 5s;
+    while (!handed && std::chrono::steady_clock::now() < end) {
+      std::this_thread::sleep_for(1ms);
+      handed = w.flushWorld();
+    }
+    ASSERT_TRUE(handed);
+  }
+  const auto end = std::chrono::steady_clock::now() + 5s;
+  while (!(std::isfinite(stage->stats().min_obstacle_distance)) && std::chrono::steady_clock::now() < end)
+    std::this_thread::sleep_for(2ms);
+  EXPECT_TRUE(std::isfinite(stage->stats().min_obstacle_distance));
+  EXPECT_LT(stage->stats().min_obstacle_distance, 0.1);
+  stage->deactivate();
+  EXPECT_EQ(w.worldsSet(), 5u);
+  EXPECT_LE(w.worldHandover().held(), 2u);
+  // And the evaluation's costs see it too (planner thread).
+  ctl::CostSet costs = w.costs();
+  ASSERT_NE(ctl::obstacleDistances(costs), nullptr);
+  EXPECT_EQ(ctl::obstacleDistances(costs)->world()->obstacleCount(), 1u);
+}
+
+// The control cycle with a world hand-over attached allocates nothing, also in the cycle that
+// adopts a new world.
+TEST(WalkPipelineWorld, ControlCycleAdoptingAWorldAllocatesNothing) {
+  const auto scene = overstep::sim::loadScene(scenePath("flat_floor.yaml"));
+  rt::WalkPipeline w(options("flat_floor.yaml"), rt::sceneWorld(scene));
+  const pl::Stance st = w.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
+  const auto standing = w.standing(st);
+  rt::PatternHandover patterns(w.tasks());
+  ASSERT_TRUE(patterns.publish(standing));
+  ctl::RtParams rtp;
+  auto stage = w.makeControlStage(w.initialPosture(*standing), rtp);
+  stage->setReferenceSource(&patterns);
+  ASSERT_EQ(stage->activate(nullptr, false), ctl::HardwareStatus::Ok);
+  std::int64_t t = 1'000'000'000;
+  for (int k = 0; k < 20; ++k) stage->stepOnce(t += 1'000'000);  // warm up
+  rt::World world = rt::sceneWorld(scene);
+  md::Obstacle o = boxObstacle(77, st.left.position.x() + 0.2, 0.0);
+  world.obstacles.push_back(o);
+  world.control_obstacles.push_back(o);
+  ASSERT_TRUE(w.setWorld(world));
+  std::size_t allocations = 0;
+  {
+    overstep::test::AllocationCounter counter;
+    for (int k = 0; k < 5; ++k) stage->stepOnce(t += 1'000'000);
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_TRUE(std::isfinite(stage->stats().min_obstacle_distance));
+  EXPECT_EQ(w.worldHandover().taken(), true);
+  stage->deactivate();
+}
+
+// Point 7: on the stairs the robot's stance foot stands on a tread (its cover is underneath the
+// foot: the support contact, excluded), while the swing leg meets the risers and edges: the
+// controller's minimum obstacle distance is finite, and positive for the standing robot.
+TEST(WalkPipelineWorld, SteppableObjectsAreControlObstaclesButTheSupportContactIsNot) {
+  const auto scene = overstep::sim::loadScene(scenePath("stairs.yaml"));
+  const rt::World world = rt::sceneWorld(scene);
+  EXPECT_EQ(world.control_obstacles.size(), world.obstacles.size());
+  rt::WalkPipeline w(options("stairs.yaml"), world);
+  // The robot stands on the first tread, facing up the stairs, its toes 5 cm from the next riser.
+  const auto& stairs = scene.objects.front();
+  ASSERT_EQ(stairs.kind, overstep::sim::ObjectKind::Stairs);
+  const md::Vec3 o = stairs.pose.translation();
+  const double yaw = std::atan2(stairs.pose.linear()(1, 0), stairs.pose.linear()(0, 0));
+  const auto& foot = w.walkingConfig().foot;
+  const double along = stairs.run - foot.toe_length - 0.05;
+  const md::Vec3 p = o + stairs.pose.linear() * md::Vec3(along, 0.0, 0.0);
+  const pl::Stance st = w.standingAt(p.x(), p.y(), yaw, o.z() + stairs.rise);
+  const auto standing = w.standing(st);
+  const Eigen::VectorXd q = w.initialPosture(*standing);
+  ctl::CostSet costs = w.costs();
+  ctl::ObstacleDistances* od = ctl::obstacleDistances(costs);
+  ASSERT_NE(od, nullptr);
+  Eigen::VectorXd d(od->capacity());
+  Eigen::MatrixXd g(od->capacity(), q.size());
+  const int n = od->evaluate(q, 0.3, d, g);
+  ASSERT_GT(n, 0) << "the next riser and tread are within 0.3 m of the feet";
+  const double dmin = d.head(n).minCoeff();
+  EXPECT_TRUE(std::isfinite(dmin));
+  EXPECT_GT(dmin, 0.0) << "the tread the feet stand on is a support contact, not a collision";
+}
