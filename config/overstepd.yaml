@@ -31,13 +31,19 @@ systemd:
 
 perception:
   enabled: true
-  source: recordings/cluttered_course   # the bundled synthetic recording (rendered by the build, packaged)
-  rate: 30.0             # Hz replay rate
-  loop: true
+  source: head_camera    # the simulated camera on the robot's head (walking.scene seen from
+                         # robot.yaml's camera frame at the simulated posture); a recording instead:
+                         # recordings/cluttered_course (TUM folder, poses from groundtruth.txt)
+  rate: 30.0             # Hz: camera frames (or the replay rate of a recording)
+  camera_scale: 1.0      # head camera image size relative to robot.yaml's
+  loop: true             # a recording starts again when it ends
 
 walking:
   enabled: true
-  scene: scenes/flat_floor.yaml   # start (0, 0) -> goal (4, 0) on an empty floor
+  scene: scenes/cluttered_course.yaml   # the course the robot walks (and the head camera sees)
+  world: auto            # perception: plan on what the camera saw (auto: when perception runs);
+                         # scene: on the scene's ground truth. The scene always judges.
+  steps_per_plan: 4      # with perception's world: replan after this many steps
   goal: []               # [x, y, yaw] of the outbound legs; []: the scene's goal
   course: out_and_back   # turn round at each end; back_and_forth: walk back backwards
   robot: lola

@@ -60,9 +60,18 @@ int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRe
   int kept = 0;
   for (int k = 0; k < n; ++k) {
     const model::RobotWorldDistance& hit = cdata_.world_hits[static_cast<std::size_t>(k)];
-    // The support contact (a foot on what is underneath it) is not a collision.
+    // The support contact (a foot on what is underneath it) is not a collision: the obstacle's
+    // surface point nearest to a foot part lies no higher than that part's bottom (+ tolerance).
     const auto part = static_cast<std::size_t>(hit.part);
-    if (part < support_part_.size() && support_part_[part] && hit.distance.normal.z() <= -support_cos_) continue;
+    if (part < support_part_.size() && support_part_[part]) {
+      const model::Ssv& foot = cdata_.world[part];
+      double bottom = foot.p[0].z();
+      for (int k = 1; k < foot.pointCount(); ++k) bottom = std::min(bottom, foot.p[static_cast<std::size_t>(k)].z());
+      bottom -= foot.radius;
+      const model::SsvDistance& sd = hit.distance;
+      const double contact_z = sd.witness_a.z() + sd.normal.z() * (foot.radius + sd.distance);
+      if (contact_z <= bottom + support_tolerance_) continue;
+    }
     d(kept) = hit.distance.distance;
     if (d(kept) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(kept));
     ++kept;
@@ -70,12 +79,12 @@ int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRe
   return kept;
 }
 
-void ObstacleDistances::setSupportLinks(const std::vector<int>& links, double support_angle) {
+void ObstacleDistances::setSupportLinks(const std::vector<int>& links, double tolerance) {
   support_part_.assign(static_cast<std::size_t>(cmodel_->nparts()), 0);
   for (int i = 0; i < cmodel_->nparts(); ++i)
     for (int l : links)
       if (cmodel_->part(i).link == l) support_part_[static_cast<std::size_t>(i)] = 1;
-  support_cos_ = std::cos(support_angle);
+  support_tolerance_ = tolerance;
 }
 
 std::vector<int> supportLinks(const model::Model& model, const std::vector<int>& sole_frames) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "overstep/daemon/perceived_walk.hpp"
 #include "overstep/daemon/walk_recording.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/runtime/walk_report.hpp"
@@ -41,8 +42,20 @@ void usage(std::ostream& o) {
        "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
        "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
        "  large one gives the same plan on any machine).\n"
-       "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
+       "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n"
+       "\n"
+       "  --perceive: perception in the loop, judged on truth. The simulated head camera (robot.yaml's\n"
+       "  camera frame at the simulated posture) renders the scene with the noise model; perception\n"
+       "  runs on its own thread; the planner, the evaluation and the controller see only its world.\n"
+       "  The judge checks the executed motion against the true scene (collisions, feet on true\n"
+       "  surfaces) and reports per step whether its foothold had been observed. Simulated clock.\n"
+       "    [--camera-rate HZ] (30) [--camera-scale S] (1: robot.yaml's image size) [--seed N]\n"
+       "    [--steps-per-plan N] (4: replan after N steps) [--out-and-back] [--async]\n"
+       "    [--perception-params FILE] [--max-time SECONDS] (180) [--evaluation-budget SECONDS]\n"
+       "  Exit code 0 when the goal is reached with no true collision, every foot on a true surface\n"
+       "  and no limit clamped.\n";
 }
+
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
@@ -140,6 +153,87 @@ void writeSvg(const WalkReport& r, const std::string& dir) {
   dist.save(dir + "/walk_distances.svg");
 }
 
+#ifdef OVERSTEP_HAVE_PERCEPTION
+nlohmann::json toJson(const overstep::daemon::PerceivedWalkReport& r) {
+  using nlohmann::json;
+  json j;
+  j["judged_on"] = "truth";
+  j["planned_on"] = "perception";
+  j["ok"] = r.ok;
+  j["message"] = r.message;
+  j["goal_reached"] = r.goal_reached;
+  j["legs_done"] = r.legs_done;
+  j["plans"] = r.plans;
+  j["plan_failures"] = r.plan_failures;
+  j["world_updates"] = r.world_updates;
+  j["truth"] = {{"min_obstacle_distance", num(r.truth_min_distance)},
+                {"collision", r.truth_collision},
+                {"unsupported_steps", r.unsupported_steps}};
+  j["perceived"] = {{"min_obstacle_distance", num(r.perceived_min_distance)},
+                    {"final_obstacles", r.final_obstacles},
+                    {"final_surfaces", r.final_surfaces}};
+  j["unobserved_steps"] = r.unobserved_steps;
+  j["frames"] = r.frames;
+  j["snapshots"] = r.snapshots;
+  j["perception_ms_mean"] = r.perception_ms_mean;
+  j["perception_ms_max"] = r.perception_ms_max;
+  j["render_ms_mean"] = r.render_ms_mean;
+  j["walk_time_s"] = r.walk_time;
+  j["wall_time_s"] = r.wall_time;
+  j["goal_error"] = num(r.goal_error);
+  j["max_task_error"] = r.max_task_error;
+  j["safety_position_clamps"] = r.safety.position_clamps;
+  j["safety_velocity_clamps"] = r.safety.velocity_clamps;
+  j["steps"] = json::array();
+  for (const auto& s : r.steps)
+    j["steps"].push_back({{"index", s.index}, {"leg", s.leg}, {"plan", s.plan}, {"foot", s.foot},
+                          {"target", {s.target.position.x(), s.target.position.y(), s.target.position.z(), s.target.yaw}},
+                          {"t_begin", s.t_begin}, {"t_end", s.t_end}, {"observed", s.observed},
+                          {"support_ok", s.support_ok}, {"support_error", num(s.support_error)},
+                          {"truth_min_distance", num(s.truth_min_distance)},
+                          {"perceived_min_distance", num(s.perceived_min_distance)}});
+  return j;
+}
+
+int runPerceived(overstep::daemon::PerceivedWalkOptions& po, const std::string& json_path) {
+  overstep::daemon::PerceivedWalkReport r;
+  try {
+    po.walk.scene = overstep::model::findData(po.walk.scene, "--scene").string();
+    if (po.walk.control_file.empty()) po.walk.control_file = overstep::runtime::defaultControlFile(po.walk.robot);
+    r = overstep::daemon::runPerceivedWalk(po);
+  } catch (const std::exception& e) {
+    std::cerr << "overstep walk: " << e.what() << "\n";
+    return 2;
+  }
+  std::printf("planned on perception, judged on truth: %zu steps in %d plan(s) (%d failed), %d world update(s)\n",
+              r.steps.size(), r.plans, r.plan_failures, r.world_updates);
+  std::printf("%5s %3s %4s %-6s %8s %8s %7s %9s %8s %10s %10s\n", "step", "leg", "plan", "foot", "x", "y", "z",
+              "observed", "support", "truth[m]", "seen[m]");
+  for (const auto& s : r.steps)
+    std::printf("%5d %3d %4d %-6s %8.3f %8.3f %7.3f %9s %8s %10.4f %10.4f\n", s.index, s.leg, s.plan, s.foot.c_str(),
+                s.target.position.x(), s.target.position.y(), s.target.position.z(), s.observed ? "yes" : "NO",
+                s.support_ok ? "ok" : "NO", s.truth_min_distance, s.perceived_min_distance);
+  std::printf("perception: %llu frames, %llu snapshots, %.2f ms per frame (max %.2f), render %.1f ms per frame; "
+              "final world %zu obstacles, %zu surfaces\n",
+              static_cast<unsigned long long>(r.frames), static_cast<unsigned long long>(r.snapshots), r.perception_ms_mean,
+              r.perception_ms_max, r.render_ms_mean, r.final_obstacles, r.final_surfaces);
+  std::printf("summary: %s | truth: min obstacle %.4f m, %d unsupported step(s) | perceived: min obstacle %.4f m | "
+              "%d unobserved foothold(s) | goal error %.3f m | walk %.1f s simulated, %.1f s wall | clamps %llu/%llu\n",
+              r.message.c_str(), r.truth_min_distance, r.unsupported_steps, r.perceived_min_distance, r.unobserved_steps,
+              r.goal_error, r.walk_time, r.wall_time, static_cast<unsigned long long>(r.safety.position_clamps),
+              static_cast<unsigned long long>(r.safety.velocity_clamps));
+  if (!json_path.empty()) {
+    std::ofstream f(json_path);
+    if (!f) {
+      std::cerr << "overstep walk: cannot write " << json_path << "\n";
+      return 1;
+    }
+    f << toJson(r).dump(2) << "\n";
+  }
+  return r.ok ? 0 : 1;
+}
+#endif
+
 bool parseGoal(const char* s, double& x, double& y, double& yaw) {
   return std::sscanf(s, "%lf,%lf,%lf", &x, &y, &yaw) == 3 && std::isfinite(x) && std::isfinite(y) && std::isfinite(yaw);
 }
@@ -150,6 +244,17 @@ int runWalkCmd(int argc, char** argv) {
   // replanning budget of the running service).
   opt.planner_time_budget = 2.0;
   std::string json_path, svg_dir, mcap_path;
+  bool perceive = false;
+#ifdef OVERSTEP_HAVE_PERCEPTION
+  overstep::daemon::PerceivedWalkOptions po;
+  auto number = [](const char* v, double& out, double lo) {
+    char* end = nullptr;
+    const double x = v ? std::strtod(v, &end) : 0.0;
+    if (!v || end == v || *end != '\0' || !std::isfinite(x) || x < lo) return false;
+    out = x;
+    return true;
+  };
+#endif
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
@@ -179,6 +284,31 @@ int runWalkCmd(int argc, char** argv) {
       const char* v = value();
       if (!v) return usage(std::cerr), 2;
       opt.control_file = v;
+    } else if (a == "--perceive") {
+      perceive = true;
+#ifdef OVERSTEP_HAVE_PERCEPTION
+    } else if (a == "--camera-rate" || a == "--camera-scale" || a == "--seed" || a == "--steps-per-plan" ||
+               a == "--max-time" || a == "--evaluation-budget") {
+      double x = 0.0;
+      if (!number(value(), x, 0.0) || (a != "--seed" && !(x > 0.0))) {
+        std::cerr << "overstep walk: " << a << " needs a number > 0\n";
+        return 2;
+      }
+      if (a == "--camera-rate") po.camera_rate = x;
+      else if (a == "--camera-scale") po.camera_scale = x;
+      else if (a == "--seed") po.seed = static_cast<std::uint64_t>(x);
+      else if (a == "--steps-per-plan") po.steps_per_plan = std::max(1, static_cast<int>(x));
+      else if (a == "--max-time") po.max_time = x;
+      else opt.evaluation_time_budget = x;
+    } else if (a == "--out-and-back") {
+      po.out_and_back = true;
+    } else if (a == "--async") {
+      po.synchronous = false;
+    } else if (a == "--perception-params") {
+      const char* v = value();
+      if (!v) return usage(std::cerr), 2;
+      po.perception_params = v;
+#endif
     } else if (a == "--no-evaluate") {
       opt.evaluate = false;
     } else if (a == "--json") {
@@ -210,6 +340,15 @@ int runWalkCmd(int argc, char** argv) {
     std::cerr << "overstep walk: --scene is required\n";
     usage(std::cerr);
     return 2;
+  }
+  if (perceive) {
+#ifdef OVERSTEP_HAVE_PERCEPTION
+    po.walk = opt;
+    return runPerceived(po, json_path);
+#else
+    std::cerr << "overstep walk: --perceive needs a build with perception/\n";
+    return 2;
+#endif
   }
   WalkReport r;
   try {

@@ -124,7 +124,7 @@ class Daemon {
       }
     }
     registerStageMetrics();
-    const StageContext ctx{cfg_, metrics_, realtime_, dashboard_->enabled() ? &dashboard_->hub() : nullptr};
+    const StageContext ctx{cfg_, metrics_, realtime_, dashboard_->enabled() ? &dashboard_->hub() : nullptr, &links_};
     bool ok = lifecycle_.configure(ctx);
     ok = lifecycle_.activate() && ok;
     dashboard_->start();
@@ -375,6 +375,7 @@ class Daemon {
   // Destroyed in reverse: the HTTP server (routes into the dashboard) first, then the stages
   // (they detach from the dashboard's hub), then the dashboard.
   std::unique_ptr<Dashboard> dashboard_;
+  StageLinks links_;  // outlives the stages
   Lifecycle lifecycle_;
   std::unique_ptr<web::HttpServer> http_;
   std::atomic<Clock::rep> heartbeat_{0};

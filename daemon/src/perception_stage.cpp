@@ -1,7 +1,9 @@
-// The perception stage of overstepd: replays an RGB-D recording (or reads a camera) at a fixed
-// rate, runs the perception pipeline on its own thread (perception::PerceptionRunner) and publishes
-// world snapshots (latest value wins) for the planner. Built only with perception/
-// (OVERSTEP_HAVE_PERCEPTION); the sanitizer tree leaves it out.
+// The perception stage of overstepd: renders the simulated head camera (perception.source:
+// head_camera — the scene of walking.scene seen from robot.yaml's camera frame at the walking
+// stage's simulated posture), replays an RGB-D recording or reads a camera, at a fixed rate; runs
+// the perception pipeline on its own thread (perception::PerceptionRunner) and publishes world
+// snapshots (latest value wins) for the planner (StageLinks::snapshots: the walking stage plans on
+// them). Built only with perception/ (OVERSTEP_HAVE_PERCEPTION); the sanitizer tree leaves it out.
 #include "overstep/daemon/perception_stage.hpp"
 
 #include <spdlog/spdlog.h>
@@ -11,8 +13,12 @@
 #include <chrono>
 #include <thread>
 
+#include "overstep/daemon/telemetry.hpp"
 #include "overstep/model/data_path.hpp"
+#include "overstep/model/robot.hpp"
 #include "overstep/perception/pipeline.hpp"
+#include "overstep/sim/head_camera.hpp"
+#include "overstep/sim/scene.hpp"
 #include "overstep/perception/source.hpp"
 #include "overstep/perception/tum.hpp"
 #include "overstep/web/metrics.hpp"
@@ -25,14 +31,23 @@ namespace fs = std::filesystem;
 void addPerceptionSchema(Schema& s) {
   s.section("perception", "RGB-D perception: frames -> world snapshots (obstacles, step surfaces).");
   s.add(Key::boolean("perception.enabled", true).describe("Run the perception stage."));
-  s.add(Key::string("perception.source", "recordings/cluttered_course")
-            .describe("Frame source: a TUM RGB-D folder (tum:DIR or DIR), oni:FILE.oni or openni2.\n"
-                      "A relative folder is looked up next to this file, in $OVERSTEP_DATA_DIR, then\n"
-                      "in <prefix>/share/overstep (which holds the bundled recording)."));
+  s.add(Key::string("perception.source", "head_camera")
+            .describe("Frame source: head_camera (the simulated camera on the walking robot's head:\n"
+                      "walking.scene rendered from walking.robot's camera frame at the simulated\n"
+                      "posture, with the depth-noise model), a TUM RGB-D folder (tum:DIR or DIR;\n"
+                      "camera poses from its groundtruth.txt), oni:FILE.oni or openni2. A relative\n"
+                      "folder is looked up next to this file, in $OVERSTEP_DATA_DIR, then in\n"
+                      "<prefix>/share/overstep (which holds the bundled recording\n"
+                      "recordings/cluttered_course)."));
   s.add(Key::number("perception.rate", 30.0)
             .range(0.5, 240.0)
             .inUnit("Hz")
-            .describe("Replay rate of a recording (a camera delivers at its own rate)."));
+            .describe("Frame rate of the head camera and replay rate of a recording (a camera\n"
+                      "delivers at its own rate)."));
+  s.add(Key::number("perception.camera_scale", 1.0)
+            .range(0.1, 1.0)
+            .describe("head_camera: image size relative to robot.yaml's camera (same field of view);\n"
+                      "smaller renders faster."));
   s.add(Key::boolean("perception.loop", true)
             .describe("Start a recording again from its first frame when it ends."));
   s.add(Key::string("perception.params", "")
@@ -64,6 +79,11 @@ class PerceptionStage final : public Stage {
   void configure(const StageContext& ctx) override {
     const Config& c = ctx.config;
     const std::string spec = c.getString("perception.source");
+    if (spec == "head_camera") {
+      configureHeadCamera(ctx);
+      configurePipeline(ctx);
+      return;
+    }
     std::string tried;
     const std::string resolved = resolveSource(c, spec, tried);
     if (resolved.empty()) {
@@ -71,6 +91,32 @@ class PerceptionStage final : public Stage {
                                "); set perception.source to a recording folder (overstep render "
                                "makes one)");
     }
+    source_ = perception::makeSource(resolved);
+    source_->open();  // throws with the reason (missing index, unreadable folder)
+    configurePipeline(ctx);
+  }
+
+  // The simulated head camera: the walking stage's scene and robot; the posture comes from the
+  // walking stage's control loop through StageLinks::posture.
+  void configureHeadCamera(const StageContext& ctx) {
+    const Config& c = ctx.config;
+    if (!ctx.links) throw std::runtime_error("perception.source head_camera: no walking stage to follow");
+    const fs::path scene_file = model::findData(c.getString("walking.scene"), "walking.scene:", c.file().parent_path());
+    scene_ = std::make_unique<sim::Scene>(sim::loadScene(scene_file));
+    robot_ = std::make_unique<model::Model>(
+        model::loadRobot(model::findRobotYaml(c.getString("walking.robot"), c.file().parent_path())));
+    auto tap = std::make_shared<PostureTap>(robot_->nq(), 10);  // 100 Hz samples of q_M
+    ctx.links->posture = tap;
+    sim::HeadCameraOptions o = sim::headCameraOptions(*robot_, c.getDouble("perception.camera_scale"));
+    o.rate = c.getDouble("perception.rate");
+    source_ = std::make_unique<sim::HeadCamera>(
+        *scene_, *robot_, [tap](Eigen::VectorXd& q, double& t) { return tap->read(q, t); }, o);
+    source_->open();
+  }
+
+  void configurePipeline(const StageContext& ctx) {
+    const Config& c = ctx.config;
+    if (ctx.links) ctx.links->snapshots = &channel_;
     period_ = std::chrono::nanoseconds(
         static_cast<std::int64_t>(1e9 / c.getDouble("perception.rate")));
     loop_ = c.getBool("perception.loop");
@@ -79,8 +125,6 @@ class PerceptionStage final : public Stage {
       const fs::path p = model::findData(pf, "perception.params:", c.file().parent_path());
       params = perception::loadPipelineParams(p);  // throws "file:line:col: key: message"
     }
-    source_ = perception::makeSource(resolved);
-    source_->open();  // throws with the reason (missing index, unreadable folder)
     pipeline_ = std::make_unique<perception::Pipeline>(params);
     spdlog::info("perception: source {} ({} frames), replay at {:.1f} Hz", source_->describe(),
                  source_->size(), c.getDouble("perception.rate"));
@@ -155,6 +199,8 @@ class PerceptionStage final : public Stage {
           continue;
         }
         if (!ended_.exchange(true)) spdlog::info("perception: {} ended", source_->describe());
+      } else if (scene_) {
+        // The head camera has no posture yet (the walking stage's loop has not run): wait for it.
       } else {
         spdlog::error("perception: source failed: {}", source_->stats().last_error);
         ended_ = true;
@@ -181,6 +227,8 @@ class PerceptionStage final : public Stage {
     }
   }
 
+  std::unique_ptr<sim::Scene> scene_;     // head camera: the world it renders
+  std::unique_ptr<model::Model> robot_;   // head camera: the robot it sits on
   std::unique_ptr<perception::FrameSource> source_;
   std::unique_ptr<perception::Pipeline> pipeline_;
   std::unique_ptr<perception::PerceptionRunner> runner_;

@@ -24,6 +24,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -38,6 +39,8 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "overstep/runtime/world_feed.hpp"
+#include "overstep/daemon/truth_judge.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/web/metrics.hpp"
 
@@ -51,7 +54,7 @@ void addWalkingSchema(Schema& s) {
             "feedback control at 1 kHz (control thread) and the simulated robot, walking a course\n"
             "on a scene: start -> goal -> start -> ... for as long as the daemon runs.");
   s.add(Key::boolean("walking.enabled", true).describe("Run the walking stage."));
-  s.add(Key::string("walking.scene", "scenes/flat_floor.yaml")
+  s.add(Key::string("walking.scene", "scenes/cluttered_course.yaml")
             .describe("Scene file (start, goal, obstacles, step surfaces). A relative path is looked\n"
                       "up next to this file, in $OVERSTEP_DATA_DIR, then in <prefix>/share/overstep."));
   s.add(Key::numbers("walking.goal", {})
@@ -62,6 +65,15 @@ void addWalkingSchema(Schema& s) {
               if (!g.empty() && g.size() != 3) return "expected [] or [x, y, yaw]";
               return std::nullopt;
             }));
+  s.add(Key::choice("walking.world", "auto", {"auto", "perception", "scene"})
+            .describe("What the planner, the kinematic evaluation and the controller's collision costs\n"
+                      "see: perception (the perception stage's latest snapshot before each plan; the\n"
+                      "scene's ground truth only judges), scene (the scene's ground truth), or auto\n"
+                      "(perception when the perception stage runs, else the scene)."));
+  s.add(Key::integer("walking.steps_per_plan", 4)
+            .range(0, 1000)
+            .describe("With perception's world: walk at most this many steps of a plan, then update\n"
+                      "the world and plan on from where they end (0: whole legs)."));
   s.add(Key::choice("walking.course", "out_and_back", {"out_and_back", "back_and_forth"})
             .describe("out_and_back: turn round at each end of the course; back_and_forth: keep the\n"
                       "start's heading and walk backwards on the return legs."));
@@ -109,6 +121,24 @@ fs::path resolveFile(const Config& cfg, const std::string& given, const char* ke
   return model::findData(given, std::string(key) + ":", cfg.file().parent_path());
 }
 
+// Several observers of the control loop (posture taps of the dashboard, the head camera and the
+// judge): added at configuration time, called on the control thread (no allocation).
+class ObserverFanout final : public control::CycleObserver {
+ public:
+  void add(control::CycleObserver* o) {
+    if (o && n_ < observers_.size()) observers_[n_++] = o;
+  }
+  void onCycle(double t, bool has_reference, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
+               const Eigen::VectorXd& qd, const control::JointState& measured,
+               const control::JointCommand& sent) noexcept override {
+    for (std::size_t i = 0; i < n_; ++i) observers_[i]->onCycle(t, has_reference, d, q, qd, measured, sent);
+  }
+
+ private:
+  std::array<control::CycleObserver*, 4> observers_{};
+  std::size_t n_ = 0;
+};
+
 const double kQuantiles[] = {0.5, 0.9, 0.99, 0.999, 1.0};
 constexpr int kNq = static_cast<int>(std::size(kQuantiles));
 
@@ -154,7 +184,15 @@ class WalkingStage final : public Stage {
     stall_timeout_ns_ = static_cast<std::int64_t>(c.getDouble("walking.stall_timeout") * 1e9);
     scene_ = sim::loadScene(o.scene);  // throws naming the file
     const sim::Scene& scene = scene_;
-    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, runtime::sceneWorld(scene));
+    // The world: perception's snapshots (the scene only judges) or the scene's ground truth.
+    const std::string world = c.getString("walking.world");
+    const model::SnapshotChannel* snapshots = ctx.links ? ctx.links->snapshots : nullptr;
+    if (world == "perception" && !snapshots)
+      throw std::runtime_error("walking.world: perception needs the perception stage (perception.enabled: true)");
+    if (world != "scene" && snapshots) feed_ = std::make_unique<runtime::WorldFeed>(*snapshots);
+    steps_per_plan_ = feed_ ? static_cast<int>(c.getInt("walking.steps_per_plan")) : 0;
+    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, feed_ ? runtime::World{} : runtime::sceneWorld(scene));
+    if (feed_) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
 
     // Course points.
     const auto& st = scene.start;
@@ -178,10 +216,22 @@ class WalkingStage final : public Stage {
     rt.lock_memory = false;  // the daemon locks its memory itself (realtime.mlockall)
     control_ = pipeline_->makeControlStage(q_, rt);
     control_->setReferenceSource(handover_.get());
+    control_->setObserver(&observers_);
+    // The simulated head camera renders from this loop's posture; the judge reads it too.
+    if (ctx.links && ctx.links->posture) observers_.add(ctx.links->posture.get());
+    if (judge_) {
+      judge_tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10);
+      observers_.add(judge_tap_.get());
+    }
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
                  turn_round_ ? "turning round at each end" : "walking back backwards",
                  o.control_file.empty() ? "(none)" : o.control_file);
+    if (feed_)
+      spdlog::info("walking: planning on perception's world ({} steps per plan); the scene only judges", steps_per_plan_);
+    else
+      spdlog::warn("walking: planning on the scene's ground truth (walking.world: {}{})", world,
+                   world == "auto" ? ", no perception stage" : "");
     registerMetrics(ctx.metrics);
     attachTelemetry(ctx.telemetry);
   }
@@ -289,10 +339,27 @@ class WalkingStage final : public Stage {
 
   bool waitIdle() {
     while (!stop_.load(std::memory_order_acquire)) {
+      judge();
       if (handover_->idle()) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return false;
+  }
+
+  // Planned on perception, judged on truth: the executed posture against the true scene.
+  void judge() {
+    if (!judge_ || !judge_tap_->read(judge_q_, judge_t_)) return;
+    const double d = judge_->distance(judge_q_, judge_t_);
+    truth_min_->set(d);
+    if (d <= 0.0) truth_collisions_->inc();
+    const std::uint64_t steps = handover_->stepsCompleted();
+    if (steps > judged_steps_) {
+      judged_steps_ = steps;
+      double err = 0.0;
+      const bool left = judge_->supported(judge_q_, planning::Foot::Left, judge_t_, err);
+      const bool right = judge_->supported(judge_q_, planning::Foot::Right, judge_t_, err);
+      if (!left && !right) unsupported_->inc();  // neither foot on a true surface after a touch-down
+    }
   }
 
   void plannerLoop() {
@@ -322,7 +389,13 @@ class WalkingStage final : public Stage {
       const bool outbound = leg % 2 == 0;
       const planning::FootstepGoal& goal = outbound ? far_goal_ : start_goal_;
       const auto t0 = std::chrono::steady_clock::now();
-      runtime::LegPlan lp = pipeline_->planLeg(stance_, goal, com_, q_, [this] { return stop_.load(std::memory_order_acquire); });
+      if (feed_ && feed_->update(*pipeline_, stance_)) world_updates_->inc();  // perception's world before each plan
+      runtime::LegOptions lo;
+      lo.evaluate = pipeline_->options().evaluate;
+      lo.max_steps = steps_per_plan_;
+      lo.goal_within_world = feed_ != nullptr;
+      runtime::LegPlan lp =
+          pipeline_->planLeg(stance_, goal, com_, q_, lo, nullptr, [this] { return stop_.load(std::memory_order_acquire); });
       if (lp.cancelled) break;
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (lp.planning_time > 0) planning_s_->observe(lp.planning_time);
@@ -374,7 +447,7 @@ class WalkingStage final : public Stage {
     if (!hub) return;
     hub_ = hub;
     tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10);  // 100 Hz samples of q_M
-    control_->setObserver(tap_.get());
+    observers_.add(tap_.get());
     WalkTelemetry w;
     w.model = &pipeline_->model();
     w.scene = &scene_;
@@ -433,6 +506,14 @@ class WalkingStage final : public Stage {
     walking_g_ = &m.gauge("overstep_walk_walking", "1 while a leg is being walked, 0 while standing");
     leg_gauge_ = &m.gauge("overstep_walk_leg", "Index of the current (or last) leg of the course");
     planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg");
+    world_updates_ = &m.counter("overstep_walk_world_updates_total",
+                                "Perception snapshots taken as the planning world (before a plan)");
+    truth_min_ = &m.gauge("overstep_walk_truth_min_obstacle_distance_meters",
+                          "Judge: executed posture to the scene's true obstacles (+Inf: none within 0.5 m)");
+    truth_collisions_ = &m.counter("overstep_walk_truth_collisions_total",
+                                   "Judge: posture samples (about 100 Hz) touching a true obstacle");
+    unsupported_ = &m.counter("overstep_walk_truth_unsupported_steps_total",
+                              "Judge: touch-downs after which neither foot was on a true surface");
 
     cycles_ = &m.counter("overstep_control_cycles_total", "Control cycles run (1 kHz loop)");
     missed_ = &m.counter("overstep_control_missed_cycles_total", "Deadlines skipped because a cycle overran");
@@ -511,8 +592,16 @@ class WalkingStage final : public Stage {
     collector_ = -1;
   }
 
-  sim::Scene scene_;  ///< the course's scene (its ground truth: the world the pipeline plans on)
+  sim::Scene scene_;  ///< the course's scene (the judge's truth; the planner's only with walking.world: scene)
   std::unique_ptr<runtime::WalkPipeline> pipeline_;
+  std::unique_ptr<runtime::WorldFeed> feed_;  ///< perception's world (null: the scene's)
+  int steps_per_plan_ = 0;
+  std::unique_ptr<TruthJudge> judge_;
+  std::unique_ptr<PostureTap> judge_tap_;
+  Eigen::VectorXd judge_q_;
+  double judge_t_ = 0.0;
+  std::uint64_t judged_steps_ = 0;
+  ObserverFanout observers_;
   std::unique_ptr<runtime::PatternHandover> handover_;
   std::unique_ptr<control::ControlStage> control_;
   std::thread thread_;
@@ -534,7 +623,8 @@ class WalkingStage final : public Stage {
   web::Counter *patterns_ = nullptr, *legs_started_ = nullptr, *legs_completed_ = nullptr, *plan_failures_ = nullptr,
                *eval_failures_ = nullptr, *partial_plans_ = nullptr, *reinit_ = nullptr, *infeasible_ = nullptr, *steps_ = nullptr;
   web::Histogram *planning_s_ = nullptr, *evaluation_s_ = nullptr;
-  web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr;
+  web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr, *truth_min_ = nullptr;
+  web::Counter *world_updates_ = nullptr, *truth_collisions_ = nullptr, *unsupported_ = nullptr;
   web::Counter *cycles_ = nullptr, *missed_ = nullptr, *overruns_ = nullptr, *ctrl_fail_ = nullptr,
                *hw_errors_ = nullptr;
   web::Counter* clamps_[4] = {};

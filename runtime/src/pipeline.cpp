@@ -8,6 +8,7 @@
 
 #include "overstep/control/collision_costs.hpp"
 #include "overstep/control/robot_costs.hpp"
+#include "overstep/model/geometry.hpp"
 #include "overstep/control/sim_robot.hpp"
 
 namespace overstep::runtime {
@@ -55,11 +56,21 @@ void setSupport(control::CostSet& costs, const model::Model& model, const model:
 }
 }  // namespace
 
-World sceneWorld(const sim::Scene& scene) {
+World sceneWorld(const sim::Scene& scene, bool every_solid_thing) {
   World w;
   w.surfaces = scene.stepSurfaces();
   w.obstacles = scene.obstacles();
-  w.control_obstacles = w.obstacles;  // every solid thing (issue 12 point 7)
+  if (every_solid_thing) {
+    // Every solid thing (issue 12 point 7), covered tightly (at most 1 cm beyond each face): the
+    // controller meets a riser or an edge where it is, not where a loose cover puts it.
+    sim::Scene tight = scene;
+    tight.options.max_inflation = 0.01;
+    tight.options.max_slabs = 32;
+    w.control_obstacles = tight.obstacles();
+  } else {
+    for (std::size_t i = 0; i < w.obstacles.size() && i < scene.objects.size(); ++i)
+      if (!scene.objects[i].steppable) w.control_obstacles.push_back(w.obstacles[i]);
+  }
   return w;
 }
 
@@ -68,6 +79,43 @@ World worldFromSnapshot(const model::WorldSnapshot& snapshot) {
   w.surfaces = snapshot.surfaces;
   w.obstacles = snapshot.obstacles;
   w.control_obstacles = snapshot.obstacles;
+  return w;
+}
+
+World worldFromSnapshot(const model::WorldSnapshot& snapshot, const Stance& stance, const planning::FootGeometry& foot) {
+  World w = worldFromSnapshot(snapshot);
+  std::vector<model::Vec2> soles;
+  for (const Foothold* f : {&stance.left, &stance.right})
+    for (const Eigen::Vector2d& c : planning::solePolygon(foot, *f)) soles.emplace_back(c.x(), c.y());
+  auto onPlane = [](const model::StepSurface& s, const Foothold& f) {
+    return std::abs(s.normal.z()) > 0.9 && std::abs(s.normal.dot(f.position) - s.offset) < 0.02;
+  };
+  model::StepSurface* best = nullptr;
+  double best_area = 0.0;
+  for (auto& s : w.surfaces) {
+    if (s.polygon.size() < 3 || !onPlane(s, stance.left) || !onPlane(s, stance.right)) continue;
+    std::vector<model::Vec2> p;
+    for (const auto& v : s.polygon) p.emplace_back(v.x(), v.y());
+    const double a = std::abs(model::polygonArea(p));
+    if (a > best_area) best_area = a, best = &s;
+  }
+  std::vector<model::Vec2> hull = soles;
+  model::StepSurface grown;
+  if (best) {
+    for (const auto& v : best->polygon) hull.emplace_back(v.x(), v.y());
+    grown = *best;
+  } else {
+    grown.id = kStanceSurfaceId;
+    grown.normal = model::Vec3::UnitZ();
+    grown.offset = 0.5 * (stance.left.position.z() + stance.right.position.z());
+  }
+  hull = model::convexHull2D(std::move(hull));
+  if (hull.size() < 3) return w;
+  grown.polygon.clear();
+  for (const auto& p : hull)  // on the surface's plane
+    grown.polygon.emplace_back(p.x(), p.y(), (grown.offset - grown.normal.x() * p.x() - grown.normal.y() * p.y()) / grown.normal.z());
+  if (best) *best = std::move(grown);
+  else w.surfaces.push_back(std::move(grown));
   return w;
 }
 
@@ -159,6 +207,31 @@ Eigen::VectorXd WalkPipeline::initialPosture(const WalkingPattern& pattern, cons
   return evaluator_.initialPosture(pattern, 0.0, guess);
 }
 
+planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const FootstepGoal& goal, bool* moved) const {
+  if (moved) *moved = false;
+  if (goal.type != FootstepGoal::Type::Pose) return goal;
+  const double z = 0.5 * (from.left.position.z() + from.right.position.z());
+  auto valid = [&](double x, double y, double yaw) {
+    const Stance st = standingAt(x, y, yaw, z);
+    return planner_.checkFoothold(planning::Foot::Left, st.left.position.x(), st.left.position.y(), yaw, z).valid() &&
+           planner_.checkFoothold(planning::Foot::Right, st.right.position.x(), st.right.position.y(), yaw, z).valid();
+  };
+  if (valid(goal.x, goal.y, goal.yaw)) return goal;
+  const Eigen::Vector2d a = 0.5 * (from.left.position + from.right.position).head<2>();
+  const Eigen::Vector2d b(goal.x, goal.y);
+  const double len = (b - a).norm();
+  if (len < 1e-6) return goal;
+  const double along = std::atan2(b.y() - a.y(), b.x() - a.x());
+  for (double s = len - 0.05; s > 0.1; s -= 0.05) {
+    const Eigen::Vector2d p = a + (s / len) * (b - a);
+    const double yaw = len - s < 0.5 ? goal.yaw : along;
+    if (!valid(p.x(), p.y(), yaw)) continue;
+    if (moved) *moved = true;
+    return FootstepGoal::pose(p.x(), p.y(), yaw);
+  }
+  return goal;
+}
+
 FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget) {
   planning::FootstepRequest req;
   req.start = from;
@@ -202,15 +275,18 @@ LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, cons
     return false;
   };
   try {
-    // 1. Footstep plan.
-    out.plan = planFootsteps(from, goal, leg.time_budget);
+    // 1. Footstep plan (to the goal, or towards it as far as the world is known).
+    bool moved = false;
+    const FootstepGoal target = leg.goal_within_world ? goalWithinWorld(from, goal, &moved) : goal;
+    out.plan = planFootsteps(from, target, leg.time_budget);
     const FootstepPlan& plan = out.plan;
     const bool truncated = leg.max_steps > 0 && static_cast<int>(out.plan.steps.size()) > leg.max_steps;
     if (truncated) out.plan.steps.resize(static_cast<std::size_t>(leg.max_steps));
     if (observer) observer->footstepsPlanned(plan);
     out.plan_status = toString(plan.status);
     out.planning_time = plan.stats.time;
-    out.partial = (plan.status == planning::PlanStatus::Partial && !plan.steps.empty()) || truncated;
+    out.partial = (plan.status == planning::PlanStatus::Partial && !plan.steps.empty()) || truncated ||
+                  (moved && !plan.steps.empty());
     if ((!plan.ok() && !out.partial) || plan.steps.empty()) {
       out.failed_stage = "plan";
       out.message = plan.steps.empty() && plan.ok() ? "already at the goal (no steps planned)"

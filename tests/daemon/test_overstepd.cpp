@@ -288,9 +288,8 @@ TEST(Overstepd, NotifiesSystemd) {
   EXPECT_EQ(*code, 0);
 }
 
-// The shipped configuration starts and serves /healthz (only the port is changed here). With the
-// bundled recording built it becomes ready; without it the perception stage reports why on /readyz
-// and the daemon keeps serving.
+// The shipped configuration starts and serves /healthz (only the port is changed here) and becomes
+// ready (the head camera needs no recording).
 TEST(Overstepd, ShippedConfigurationStartsAndServes) {
   t::TempDir dir;
   std::string text = t::readFile(std::string(OVERSTEP_SOURCE_DIR) + "/config/overstepd.yaml");
@@ -300,20 +299,10 @@ TEST(Overstepd, ShippedConfigurationStartsAndServes) {
   const auto file = dir.write("overstepd.yaml", text);
   t::Child d(t::binary("overstepd"), {"--config", file.string()}, dir);
   EXPECT_EQ(waitForStatus(port, "/healthz", 200, d).status, 200) << d.err();
-#ifdef OVERSTEP_HAVE_PERCEPTION
-  const bool have_recording = std::filesystem::exists(
-      std::string(OVERSTEP_BINARY_DIR) + "/share/overstep/recordings/cluttered_course/depth.txt");
-#else
-  const bool have_recording = true;  // the stage is not built here: nothing to wait for
-#endif
-  if (have_recording) {
-    const auto r = waitForStatus(port, "/readyz", 200, d);
-    EXPECT_EQ(r.status, 200) << r.body << d.err();
-  } else {
-    const auto r = t::get(port, "/readyz");
-    EXPECT_EQ(r.status, 503);
-    EXPECT_NE(r.body.find("not found"), std::string::npos) << r.body;
-  }
+  // The shipped configuration's perception source is the simulated head camera (no recording
+  // needed): it becomes ready once the walking loop runs and a first frame is perceived.
+  const auto r = waitForStatus(port, "/readyz", 200, d, Millis(90000));
+  EXPECT_EQ(r.status, 200) << r.body << d.err();
   d.signal(SIGTERM);
   // The shipped configuration walks: a leg in progress is finished first (walking.stop_timeout).
   const auto code = d.wait(Millis(25000));
@@ -391,6 +380,39 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   d.signal(SIGTERM);
   const auto code = d.wait(Millis(2000));
   ASSERT_TRUE(code.has_value()) << "did not stop within 2 s with perception running";
+  EXPECT_EQ(*code, 0) << d.err();
+}
+#endif
+
+#ifdef OVERSTEP_HAVE_PERCEPTION
+// Issue 12: the shipped configuration walks on what the simulated head camera sees — the walking
+// stage takes perception's snapshots as its world before each plan (no ground truth into the
+// planner) and the judge finds no contact with the true scene.
+TEST(Overstepd, ShippedConfigurationWalksOnWhatTheHeadCameraSees) {
+  t::TempDir dir;
+  std::string text = t::readFile(std::string(OVERSTEP_SOURCE_DIR) + "/config/overstepd.yaml");
+  const std::uint16_t port = t::freePort();
+  text = std::regex_replace(text, std::regex("port: 8080"), "port: " + std::to_string(port));
+  ASSERT_NE(text.find("source: head_camera"), std::string::npos);
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("overstepd.yaml", text).string()}, dir);
+  const auto ready = waitForStatus(port, "/readyz", 200, d, Millis(60000));
+  ASSERT_EQ(ready.status, 200) << ready.body << d.err();
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 180s;
+  do {
+    m = t::parseExposition(t::get(port, "/metrics").body);
+    if (m.value("overstep_walk_world_updates_total") >= 1 && m.value("overstep_walk_steps_completed_total") >= 4) break;
+    std::this_thread::sleep_for(100ms);
+  } while (t::SteadyClock::now() < end && d.running());
+  ASSERT_TRUE(m.errors.empty()) << m.errors.front();
+  EXPECT_GE(m.value("overstep_walk_world_updates_total"), 1) << d.err();
+  EXPECT_GE(m.value("overstep_walk_steps_completed_total"), 4) << d.err();
+  EXPECT_GE(m.value("overstep_perception_snapshots_total"), 1);
+  EXPECT_EQ(m.value("overstep_walk_truth_collisions_total"), 0);
+  EXPECT_NE(d.err().find("planning on perception's world"), std::string::npos) << d.err();
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 0) << d.err();
 }
 #endif

@@ -199,8 +199,9 @@ TEST(WalkPipelineWorld, ControlCycleAdoptingAWorldAllocatesNothing) {
 // controller's minimum obstacle distance is finite, and positive for the standing robot.
 TEST(WalkPipelineWorld, SteppableObjectsAreControlObstaclesButTheSupportContactIsNot) {
   const auto scene = overstep::sim::loadScene(scenePath("stairs.yaml"));
-  const rt::World world = rt::sceneWorld(scene);
+  const rt::World world = rt::sceneWorld(scene, true);
   EXPECT_EQ(world.control_obstacles.size(), world.obstacles.size());
+  EXPECT_TRUE(rt::sceneWorld(scene).control_obstacles.empty());  // ground-truth walks: steppable left out
   rt::WalkPipeline w(options("stairs.yaml"), world);
   // The robot stands on the first tread, facing up the stairs, its toes 5 cm from the next riser.
   const auto& stairs = scene.objects.front();

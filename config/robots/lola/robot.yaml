@@ -21,7 +21,8 @@ comfort_pose:
   r_shoulder_pitch: 0.0
   r_shoulder_roll: -0.12
   r_elbow: -0.40
-  head_tilt: 0.60
+  head_tilt: 0.85     # the head camera looks at the ground 0.6-3.2 m ahead (the tilt joint's
+                      # limit is 1.0; its limit cost starts 0.15 rad before)
 # Asus Xtion PRO LIVE-like RGB-D camera on the pan/tilt head (optical frame: z fwd, x right, y down).
 camera:
   frame: head_camera

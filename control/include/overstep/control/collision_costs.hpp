@@ -39,10 +39,12 @@ class SelfCollisionDistances final : public DistanceSet {
 ///
 /// Every solid thing is in the world, steppable objects included (their risers and edges are
 /// obstacles for the swing foot and the shins). Only the support contact is left out: a pair of a
-/// *support part* (setSupportLinks: the feet's parts) and an obstacle part that lies underneath it
-/// — the separation direction (probe to obstacle) within `support_angle` of straight down. That is
-/// the foot standing on a tread, or landing on it; the same foot against a riser or an edge in
-/// front of it (a horizontal or slanted direction) still counts, and so does every other link.
+/// *support part* (setSupportLinks: the feet's parts) and an obstacle part whose surface point
+/// nearest to the foot part lies no higher than the part's bottom plus `tolerance` — the foot
+/// standing on a tread (also next to its edge, where a swept-sphere cover is rounded), or landing
+/// on it. The same foot against a riser in front of or beside it (a contact above its sole) still
+/// counts, and so does every other link (shins, knees). Not covered: a swing foot's sole grazing an
+/// edge underneath it counts as support.
 class ObstacleDistances final : public DistanceSet {
  public:
   ObstacleDistances(const model::Model& model, const model::CollisionModel& cmodel,
@@ -50,8 +52,8 @@ class ObstacleDistances final : public DistanceSet {
   void setWorld(const model::CollisionWorld* world) noexcept { world_ = world; }
   const model::CollisionWorld* world() const noexcept { return world_; }
   /// The links whose parts rest on the ground (the feet: each sole's link and the links below it),
-  /// and the cone half-angle (rad) of the support contact. Configuration time.
-  void setSupportLinks(const std::vector<int>& links, double support_angle = 0.6);
+  /// and the height tolerance (m) of the support contact. Configuration time.
+  void setSupportLinks(const std::vector<int>& links, double tolerance = 0.02);
   int nq() const noexcept override { return model_->nq(); }
   int capacity() const noexcept override { return capacity_; }
   int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) override;
@@ -65,7 +67,7 @@ class ObstacleDistances final : public DistanceSet {
   const model::CollisionWorld* world_;
   int capacity_;
   std::vector<char> support_part_;  ///< per robot part: a support part
-  double support_cos_ = 1.0;
+  double support_tolerance_ = 0.02;
   model::Data data_;
   model::CollisionData cdata_;
   const model::Data* shared_ = nullptr;

@@ -27,8 +27,12 @@
 namespace overstep::web {
 class MetricsRegistry;
 }
+namespace overstep::model {
+class SnapshotChannel;
+}
 namespace overstep::daemon {
 class TelemetryHub;
+class PostureTap;
 }
 
 namespace overstep::daemon {
@@ -36,12 +40,24 @@ namespace overstep::daemon {
 enum class StageState { Unconfigured, Inactive, Active, Finalized, Error };
 const char* stateName(StageState s);
 
+/// What stages hand each other at configure time, in start-up order (perception configures before
+/// walking). Owned by the daemon; pointers stay valid until the stages are shut down.
+struct StageLinks {
+  /// The perception stage's world snapshots (null: no perception stage runs). The walking stage
+  /// plans on them (walking.world).
+  const model::SnapshotChannel* snapshots = nullptr;
+  /// Set by the perception stage when its source is the simulated head camera: the posture the
+  /// camera renders from. The walking stage's control loop writes it (a lock-free triple buffer).
+  std::shared_ptr<PostureTap> posture;
+};
+
 /// What a stage gets at configure time. References stay valid until the stage is shut down.
 struct StageContext {
   const Config& config;             ///< the whole validated overstepd configuration
   web::MetricsRegistry& metrics;    ///< register the stage's figures here
   const RealtimeSettings& realtime; ///< for the stage's real-time thread (control loop)
   TelemetryHub* telemetry = nullptr; ///< the dashboard's (null when it is disabled)
+  StageLinks* links = nullptr;      ///< hand-overs between stages (null in unit tests)
 };
 
 class Stage {

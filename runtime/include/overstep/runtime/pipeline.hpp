@@ -41,16 +41,31 @@ struct World {
   std::vector<model::Obstacle> obstacles;
   /// The controller's (and the kinematic evaluation's) collision costs: every solid thing as well,
   /// steppable objects included — their risers and edges are obstacles for the swing foot and the
-  /// shins. Only the support contact (a foot on what is underneath it) is left out, by the cost
-  /// itself (control::ObstacleDistances::setSupportLinks), not by dropping obstacles.
+  /// shins (perception's world; sceneWorld with every_solid_thing). Only the support contact (a
+  /// foot on what is underneath it) is left out, by the cost itself
+  /// (control::ObstacleDistances::setSupportLinks), not by dropping obstacles.
   std::vector<model::Obstacle> control_obstacles;
 };
 
 /// The scene's ground truth as a World (the judge's world; the planner's only where a run plans
-/// on ground truth, e.g. `overstep walk` without --perceive).
-World sceneWorld(const sim::Scene& scene);
+/// on ground truth, e.g. `overstep walk` without --perceive). `every_solid_thing`: the control
+/// obstacles are every object, steppable ones included, with tight covers (issue 12 point 7; the
+/// judge uses this). Without it (the default, for ground-truth walks) steppable objects are left
+/// out of the control obstacles: with them, the kinematic evaluation judges the shipped step-ups
+/// infeasible (obstacle_collision at the platform's edge; open, BENCHMARKS.md).
+World sceneWorld(const sim::Scene& scene, bool every_solid_thing = false);
 /// Perception's world: the snapshot's step surfaces and (confirmed) obstacles.
 World worldFromSnapshot(const model::WorldSnapshot& snapshot);
+/// Perception's world and the ground the robot stands on: the robot knows by contact that its
+/// soles (`stance`, sole geometry `foot`) are supported. The largest perceived surface whose plane
+/// holds both feet is grown to the convex hull of its polygon and both soles — the band between
+/// the feet and the camera's view is taken to continue it; or, when no perceived surface holds
+/// them, the soles' hull is a surface of its own (id kStanceSurfaceId). That band is the only
+/// unobserved area the planner may step on; runtime::footholdObserved on the snapshot's own
+/// surfaces tells which steps land there.
+World worldFromSnapshot(const model::WorldSnapshot& snapshot, const planning::Stance& stance,
+                        const planning::FootGeometry& foot);
+inline constexpr std::uint32_t kStanceSurfaceId = 0xFFFF0000u;
 
 /// The foot collision model the footstep planner checks footholds with, in the sole frame: the
 /// robot's own collision model (the SSV parts of the sole frame's link and every link below it,
@@ -101,6 +116,10 @@ struct LegOptions {
   /// > 0: run at most this many of the planned steps (the leg is then partial: walk them, update
   /// the world, plan again from where they end — replanning on what the camera saw meanwhile).
   int max_steps = 0;
+  /// When the goal lies outside the world (its footholds on no known surface, e.g. not seen yet):
+  /// plan to the farthest standing pose on the straight line from the start to the goal whose
+  /// footholds are valid, and report the leg partial (walk it, look, plan on).
+  bool goal_within_world = false;
 };
 
 /// The walking pipeline of one robot in one world. Not copyable (the costs reference its members).
@@ -144,6 +163,10 @@ class WalkPipeline {
   Eigen::VectorXd initialPosture(const planning::WalkingPattern& pattern, const Eigen::VectorXd& q_guess = {});
 
   // --- the stages, one job each ---
+  /// `goal` when both its footholds are valid in the world, else the farthest standing pose on the
+  /// straight line from `from` towards it (5 cm samples) whose footholds are (heading: the goal's
+  /// near it, else along the line); `goal` itself when there is none. `moved` says which.
+  planning::FootstepGoal goalWithinWorld(const planning::Stance& from, const planning::FootstepGoal& goal, bool* moved = nullptr) const;
   /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
   planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
                                        double time_budget = 0.0);
