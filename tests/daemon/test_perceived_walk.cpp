@@ -37,6 +37,16 @@ d::PerceivedWalkOptions cameraOnly(const std::string& scene_file) {
   return o;
 }
 
+// The walks render and perceive hundreds of frames: minutes each under the sanitizers, whose tree
+// runs one of them (flat_floor) and leaves the others to the release tree.
+bool sanitized() {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  return true;
+#else
+  return false;
+#endif
+}
+
 std::string describe(const d::PerceivedWalkReport& r) {
   std::string s = r.message + " | plans " + std::to_string(r.plans) + " (" + std::to_string(r.plan_failures) +
                   " failed), steps " + std::to_string(r.steps.size()) + ", truth min " +
@@ -71,6 +81,7 @@ class CameraOnlyWalk : public ::testing::TestWithParam<const char*> {};
 // (the head camera sees the floor from about 0.6 m ahead; see runtime::worldFromSnapshot). Every
 // shipped scene starts at the origin.
 TEST_P(CameraOnlyWalk, ReachesTheGoalJudgedOnTruth) {
+  if (sanitized() && std::string(GetParam()) != "flat_floor.yaml") GTEST_SKIP() << "release tree only";
   const d::PerceivedWalkReport r = d::runPerceivedWalk(cameraOnly(scenePath(GetParam())));
   EXPECT_TRUE(r.ok) << describe(r);
   EXPECT_TRUE(r.goal_reached) << describe(r);
@@ -112,6 +123,7 @@ INSTANTIATE_TEST_SUITE_P(ShippedScenes, CameraOnlyWalkOpen,
 // A box appears on the straight path while the robot walks: the camera sees it, perception
 // confirms it, the remaining steps are replanned around it; the judge finds no collision.
 TEST(PerceivedWalk, ReplansAroundAnObjectThatAppears) {
+  if (sanitized()) GTEST_SKIP() << "release tree only";
   const std::string scene = writeScene("appears", R"(name: appears
 floor: {x: [-1.0, 6.0], y: [-2.0, 2.0]}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
@@ -140,6 +152,7 @@ objects:
 // A box on the straight path vanishes while the robot walks: it leaves perception's world (missed
 // in view, OctoMap free space) and the path through where it stood is free again.
 TEST(PerceivedWalk, AnObjectThatVanishesFreesThePath) {
+  if (sanitized()) GTEST_SKIP() << "release tree only";
   const std::string scene = writeScene("vanishes", R"(name: vanishes
 floor: {x: [-1.0, 6.0], y: [-2.0, 2.0]}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
