@@ -43,6 +43,8 @@
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/runtime/step_runtime.hpp"
+#include "overstep/runtime/world_feed.hpp"
+#include "overstep/daemon/truth_judge.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/web/metrics.hpp"
 
@@ -56,7 +58,7 @@ void addWalkingSchema(Schema& s) {
             "feedback control at 1 kHz (control thread) and the simulated robot, walking a course\n"
             "on a scene: start -> goal -> start -> ... for as long as the daemon runs.");
   s.add(Key::boolean("walking.enabled", true).describe("Run the walking stage."));
-  s.add(Key::string("walking.scene", "scenes/flat_floor.yaml")
+  s.add(Key::string("walking.scene", "scenes/cluttered_course.yaml")
             .describe("Scene file (start, goal, obstacles, step surfaces). A relative path is looked\n"
                       "up next to this file, in $OVERSTEP_DATA_DIR, then in <prefix>/share/overstep."));
   s.add(Key::numbers("walking.goal", {})
@@ -67,6 +69,11 @@ void addWalkingSchema(Schema& s) {
               if (!g.empty() && g.size() != 3) return "expected [] or [x, y, yaw]";
               return std::nullopt;
             }));
+  s.add(Key::choice("walking.world", "auto", {"auto", "perception", "scene"})
+            .describe("What the planner, the kinematic evaluation and the controller's collision costs\n"
+                      "see: perception (the perception stage's latest snapshot before each plan; the\n"
+                      "scene's ground truth only judges), scene (the scene's ground truth), or auto\n"
+                      "(perception when the perception stage runs, else the scene)."));
   s.add(Key::choice("walking.course", "out_and_back", {"out_and_back", "back_and_forth"})
             .describe("out_and_back: turn round at each end of the course; back_and_forth: keep the\n"
                       "start's heading and walk backwards on the return legs."));
@@ -152,6 +159,24 @@ fs::path resolveFile(const Config& cfg, const std::string& given, const char* ke
   return model::findData(given, std::string(key) + ":", cfg.file().parent_path());
 }
 
+// Several observers of the control loop (posture taps of the dashboard, the head camera and the
+// judge): added at configuration time, called on the control thread (no allocation).
+class ObserverFanout final : public control::CycleObserver {
+ public:
+  void add(control::CycleObserver* o) {
+    if (o && n_ < observers_.size()) observers_[n_++] = o;
+  }
+  void onCycle(double t, bool has_reference, const control::ControlDiagnostics& d, const Eigen::VectorXd& q,
+               const Eigen::VectorXd& qd, const control::JointState& measured,
+               const control::JointCommand& sent) noexcept override {
+    for (std::size_t i = 0; i < n_; ++i) observers_[i]->onCycle(t, has_reference, d, q, qd, measured, sent);
+  }
+
+ private:
+  std::array<control::CycleObserver*, 4> observers_{};
+  std::size_t n_ = 0;
+};
+
 const double kQuantiles[] = {0.5, 0.9, 0.99, 0.999, 1.0};
 constexpr int kNq = static_cast<int>(std::size(kQuantiles));
 
@@ -197,7 +222,14 @@ class WalkingStage final : public Stage {
     hardwareOptions(c, o);
     scene_ = sim::loadScene(o.scene);  // throws naming the file
     const sim::Scene& scene = scene_;
-    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, runtime::sceneWorld(scene));
+    // The world: perception's snapshots (the scene only judges) or the scene's ground truth.
+    const std::string world = c.getString("walking.world");
+    const model::SnapshotChannel* snapshots = ctx.links ? ctx.links->snapshots : nullptr;
+    if (world == "perception" && !snapshots)
+      throw std::runtime_error("walking.world: perception needs the perception stage (perception.enabled: true)");
+    if (world != "scene" && snapshots) feed_ = std::make_unique<runtime::WorldFeed>(*snapshots);
+    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, feed_ ? runtime::World{} : runtime::sceneWorld(scene));
+    if (feed_) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
 
     // Course points.
     const auto& st = scene.start;
@@ -222,11 +254,20 @@ class WalkingStage final : public Stage {
     control_ = pipeline_->makeControlStage(q_, rt);
     udp_ = dynamic_cast<control::UdpHardware*>(&control_->hardware());
     control_->setReferenceSource(handover_.get());
+    control_->setObserver(&observers_);
+    // The simulated head camera renders from this loop's posture; the judge reads it too.
+    if (ctx.links && ctx.links->posture) observers_.add(ctx.links->posture.get());
+    if (judge_) {
+      judge_tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10);
+      observers_.add(judge_tap_.get());
+    }
     runtime::StepRuntimeOptions so;
     so.evaluate = o.evaluate;
     steps_runtime_ = std::make_unique<runtime::StepRuntime>(*pipeline_, *handover_, so);
-    steps_runtime_->before_replan = [this](runtime::WalkPipeline& p) {
-      if (before_replan_) before_replan_(p);
+    // Perception's latest world before each plan (walking.world: perception/auto with the
+    // perception stage); the scene's ground truth otherwise, set once.
+    steps_runtime_->before_replan = [this](runtime::WalkPipeline& p, const planning::Stance& feet) {
+      if (feed_ && feed_->update(p, feet)) world_updates_->inc();
     };
     steps_runtime_->on_step = [this](const runtime::StepRecord& r) { stepPlanned(r); };
     steps_runtime_->on_running = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int) {
@@ -237,6 +278,11 @@ class WalkingStage final : public Stage {
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
                  turn_round_ ? "turning round at each end" : "walking back backwards",
                  o.control_file.empty() ? "(none)" : o.control_file);
+    if (feed_)
+      spdlog::info("walking: planning on perception's world (taken before each step is planned); the scene only judges");
+    else
+      spdlog::warn("walking: planning on the scene's ground truth (walking.world: {}{})", world,
+                   world == "auto" ? ", no perception stage" : "");
     registerMetrics(ctx.metrics);
     attachTelemetry(ctx.telemetry);
   }
@@ -453,6 +499,7 @@ class WalkingStage final : public Stage {
 
   bool waitIdle() {
     while (!stop_.load(std::memory_order_acquire)) {
+      judge();
       if (handover_->idle()) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
@@ -490,6 +537,22 @@ class WalkingStage final : public Stage {
                     leg_.load(), r.index, r.planning_time * 1e3, r.budget * 1e3, r.verdicts.size(), r.exclusions);
   }
 
+  // Planned on perception, judged on truth: the executed posture against the true scene.
+  void judge() {
+    if (!judge_ || !judge_tap_->read(judge_q_, judge_t_)) return;
+    const double d = judge_->distance(judge_q_, judge_t_);
+    truth_min_->set(d);
+    if (d <= 0.0) truth_collisions_->inc();
+    const std::uint64_t steps = handover_->stepsCompleted();
+    if (steps > judged_steps_) {
+      judged_steps_ = steps;
+      double err = 0.0;
+      const bool left = judge_->supported(judge_q_, planning::Foot::Left, judge_t_, err);
+      const bool right = judge_->supported(judge_q_, planning::Foot::Right, judge_t_, err);
+      if (!left && !right) unsupported_->inc();  // neither foot on a true surface after a touch-down
+    }
+  }
+
   void plannerLoop() {
     long started_leg_ = -1;
     while (!stop_.load(std::memory_order_acquire)) {
@@ -513,7 +576,10 @@ class WalkingStage final : public Stage {
       phase_ = kWalking;
       walking_g_->set(1);
       const runtime::StepRunResult res =
-          steps_runtime_->walk(stance_, goal, com_, q_, [this] { return abandonLeg(); });
+          steps_runtime_->walk(stance_, goal, com_, q_, [this] {
+            judge();  // polled on this thread while the step runs: the executed posture against the truth
+            return abandonLeg();
+          });
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       walking_g_->set(0);
       // Where the robot stands now: the next leg (or the retry) starts there.
@@ -547,7 +613,7 @@ class WalkingStage final : public Stage {
     if (!hub) return;
     hub_ = hub;
     tap_ = std::make_unique<PostureTap>(pipeline_->model().nq(), 10, handover_.get());  // q_M at 100 Hz, step costs
-    control_->setObserver(tap_.get());
+    observers_.add(tap_.get());
     steps_runtime_->observer = hub_;  // each step's evaluation, for the per-step view
     WalkTelemetry w;
     w.model = &pipeline_->model();
@@ -623,6 +689,14 @@ class WalkingStage final : public Stage {
     walking_g_ = &m.gauge("overstep_walk_walking", "1 while a leg is being walked, 0 while standing");
     leg_gauge_ = &m.gauge("overstep_walk_leg", "Index of the current (or last) leg of the course");
     planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg (as planned at its last step)");
+    world_updates_ = &m.counter("overstep_walk_world_updates_total",
+                                "Perception snapshots taken as the planning world (before a plan)");
+    truth_min_ = &m.gauge("overstep_walk_truth_min_obstacle_distance_meters",
+                          "Judge: executed posture to the scene's true obstacles (+Inf: none within 0.5 m)");
+    truth_collisions_ = &m.counter("overstep_walk_truth_collisions_total",
+                                   "Judge: posture samples (about 100 Hz) touching a true obstacle");
+    unsupported_ = &m.counter("overstep_walk_truth_unsupported_steps_total",
+                              "Judge: touch-downs after which neither foot was on a true surface");
 
     cycles_ = &m.counter("overstep_control_cycles_total", "Control cycles run (1 kHz loop)");
     missed_ = &m.counter("overstep_control_missed_cycles_total", "Deadlines skipped because a cycle overran");
@@ -749,8 +823,15 @@ class WalkingStage final : public Stage {
     collector_ = -1;
   }
 
-  sim::Scene scene_;  ///< the course's scene (its ground truth: the world the pipeline plans on)
+  sim::Scene scene_;  ///< the course's scene (the judge's truth; the planner's only with walking.world: scene)
   std::unique_ptr<runtime::WalkPipeline> pipeline_;
+  std::unique_ptr<runtime::WorldFeed> feed_;  ///< perception's world (null: the scene's)
+  std::unique_ptr<TruthJudge> judge_;
+  std::unique_ptr<PostureTap> judge_tap_;
+  Eigen::VectorXd judge_q_;
+  double judge_t_ = 0.0;
+  std::uint64_t judged_steps_ = 0;
+  ObserverFanout observers_;
   std::unique_ptr<runtime::PatternHandover> handover_;
   std::unique_ptr<control::ControlStage> control_;
   std::unique_ptr<runtime::StepRuntime> steps_runtime_;
@@ -780,7 +861,8 @@ class WalkingStage final : public Stage {
                  *step_budget_use_ = nullptr;
   web::Counter *steps_planned_ = nullptr, *overruns_step_ = nullptr, *stop_steps_ = nullptr, *exclusions_ = nullptr;
   web::Gauge *step_budget_g_ = nullptr, *step_planning_g_ = nullptr;
-  web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr;
+  web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr, *truth_min_ = nullptr;
+  web::Counter *world_updates_ = nullptr, *truth_collisions_ = nullptr, *unsupported_ = nullptr;
   web::Counter *cycles_ = nullptr, *missed_ = nullptr, *overruns_ = nullptr, *ctrl_fail_ = nullptr,
                *hw_errors_ = nullptr;
   web::Counter* clamps_[4] = {};

@@ -148,7 +148,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
       const double left = boundary - h_->patternTime();
       rec.budget = opt_.step_budget >= 0.0 ? opt_.step_budget : std::min(t_step, left) - rc.margin;
     }
-    if (before_replan) before_replan(*p_);
+    if (before_replan) before_replan(*p_, stance);
 
     std::string failure;  // set: no step can be handed over (the robot stops)
     PatternRequest request;

@@ -320,7 +320,7 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   runtime.advance = [&] { stage->stepOnce(1'000'000'000 + 1'000'000 * cycle++); };
   runtime.planning_delay = [](int k) { return k == 3 ? 2e6 : 0.0; };
   int hooks = 0;
-  runtime.before_replan = [&](rt::WalkPipeline&) { ++hooks; };
+  runtime.before_replan = [&](rt::WalkPipeline&, const overstep::planning::Stance&) { ++hooks; };
   const pl::Stance start = p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
   const rt::StepRunResult res = runtime.walk(start, pl::FootstepGoal::pose(2.0, 0.0, 0.0),
                                              Eigen::Vector3d::Constant(NAN), {});

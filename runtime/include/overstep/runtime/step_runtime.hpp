@@ -4,7 +4,7 @@
 // overstepd's walking stage.
 //
 // While step k runs on the 1 kHz loop, the planner thread
-//   1. calls the before_replan hook (e.g. a new world from perception),
+//   1. calls the before_replan hook (overstepd: perception's latest world, runtime::WorldFeed),
 //   2. takes the footsteps from the committed steps (every step started or handed over) to the
 //      goal: the last plan's rest while it is still valid in the current world (stepsValid), else
 //      a new plan, with the foothold regions excluded that the evaluation rejected,
@@ -103,8 +103,10 @@ class StepRuntime {
  public:
   StepRuntime(WalkPipeline& pipeline, PatternHandover& handover, StepRuntimeOptions options = {});
 
-  /// Called on the planner thread before each replanning (and before the first plan).
-  std::function<void(WalkPipeline&)> before_replan;
+  /// Called on the planner thread before each replanning (and before the first plan), with the
+  /// feet the step being planned starts from (e.g. a new world from perception, which knows the
+  /// ground under them by contact).
+  std::function<void(WalkPipeline&, const planning::Stance&)> before_replan;
   /// Set: the loop is driven from this thread in simulated time (one control cycle per call).
   std::function<void()> advance;
   /// Called before the first pattern is handed over, with it and the model state at its start
