@@ -32,6 +32,8 @@ overstep_find_cmake(spdlog libspdlog-dev)
 overstep_find_cmake(nlohmann_json nlohmann-json3-dev)
 overstep_find_cmake(Boost libboost-dev 1.74)
 overstep_find_pc(SYSTEMD libsystemd libsystemd-dev)
+# daemon/: the `overstep` command line (header-only argument parser)
+overstep_find_cmake(CLI11 libcli11-dev CONFIG)
 
 # sim/ (the camera renderer)
 if("sim" IN_LIST _mods)

@@ -19,6 +19,6 @@ overstep_warnings(overstepd)
 file(GLOB _cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 # Only the CLI draws: it links viz, the service does not.
 add_executable(overstep apps/overstep.cpp ${_cli_srcs})
-target_link_libraries(overstep PRIVATE overstep_daemon overstep_viz)
+target_link_libraries(overstep PRIVATE overstep_daemon overstep_viz CLI11::CLI11)
 overstep_warnings(overstep)
 # Install rules: cmake/OverstepInstall.cmake.

@@ -1,6 +1,6 @@
-#include "overstep/model/yaml_read.hpp"
-#include "overstep/model/text.hpp"
 #include "overstep/control/costs.hpp"
+
+#include "overstep/model/binder.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -294,66 +294,33 @@ void CostSet::positionHessianTimes(const CVecRef& q, const CVecRef& v, VecRef ou
 }
 
 // ---------------------------------------------------------------------------------------------
-namespace {
-
-using overstep::model::editDistance;
-
-using overstep::model::yaml::fail;
-
-using overstep::model::yaml::readDouble;
-
-std::vector<double> readList(const std::string& source, const YAML::Node& n, const std::string& key,
-                             double lo, double hi) {
-  if (!n.IsSequence()) fail(source, n, key, "expected a list of numbers");
-  std::vector<double> out;
-  for (std::size_t i = 0; i < n.size(); ++i) {
-    out.push_back(readDouble(source, n[i], key + "[" + std::to_string(i) + "]", lo, hi));
-  }
-  return out;
+void describe(model::Binder& b, CostConfig& c) {
+  b.number("joint_limits", c.joint_limits).atLeast(0).describe("c_jl: weight of the joint-limit cost.");
+  b.number("joint_limit_activation", c.joint_limit_activation)
+      .range(1e-6, 0.5)
+      .describe("Fraction of each joint's range near a limit where the cost is active.");
+  b.number("comfort", c.comfort).atLeast(0).describe("c_cmf: weight of the comfort-pose cost.");
+  b.numbers("comfort_pose", c.comfort_pose)
+      .inUnit("rad")
+      .describe("q_cmf per joint; empty: the robot's comfort pose (robot.yaml).");
+  b.numbers("comfort_joint_weights", c.comfort_joint_weights).atLeast(0).describe("Per joint; empty: all 1.");
+  b.number("velocity", c.velocity).atLeast(0).inUnit("s²/rad²").describe("c_vel: weight of the joint-velocity cost.");
+  b.numbers("velocity_joint_weights", c.velocity_joint_weights).atLeast(0).describe("Per joint; empty: all 1.");
+  b.number("self_collision", c.self_collision).atLeast(0).describe("c_coll,self: weight of self-collision avoidance.");
+  b.number("self_activation_distance", c.self_activation_distance)
+      .range(1e-6, 10)
+      .inUnit("m")
+      .describe("Distance below which self-collision pairs cost.");
+  b.number("obstacle_collision", c.obstacle_collision).atLeast(0).describe("c_coll,obs: weight of obstacle avoidance.");
+  b.number("obstacle_activation_distance", c.obstacle_activation_distance)
+      .range(1e-6, 10)
+      .inUnit("m")
+      .describe("Distance below which obstacles cost.");
 }
-
-}  // namespace
 
 CostConfig parseCostConfig(const YAML::Node& node, const std::string& source) {
   CostConfig c;
-  if (!node || node.IsNull()) return c;
-  if (!node.IsMap()) fail(source, node, "costs", "expected a mapping");
-  static const char* const kKeys[] = {"joint_limits",
-                                      "joint_limit_activation",
-                                      "comfort",
-                                      "comfort_pose",
-                                      "comfort_joint_weights",
-                                      "velocity",
-                                      "velocity_joint_weights",
-                                      "self_collision",
-                                      "self_activation_distance",
-                                      "obstacle_collision",
-                                      "obstacle_activation_distance"};
-  constexpr double kInf = std::numeric_limits<double>::max();
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    const YAML::Node& v = kv.second;
-    if (key == "joint_limits") c.joint_limits = readDouble(source, v, key, 0.0, kInf);
-    else if (key == "joint_limit_activation") c.joint_limit_activation = readDouble(source, v, key, 1e-6, 0.5);
-    else if (key == "comfort") c.comfort = readDouble(source, v, key, 0.0, kInf);
-    else if (key == "comfort_pose") c.comfort_pose = readList(source, v, key, -kInf, kInf);
-    else if (key == "comfort_joint_weights") c.comfort_joint_weights = readList(source, v, key, 0.0, kInf);
-    else if (key == "velocity") c.velocity = readDouble(source, v, key, 0.0, kInf);
-    else if (key == "velocity_joint_weights") c.velocity_joint_weights = readList(source, v, key, 0.0, kInf);
-    else if (key == "self_collision") c.self_collision = readDouble(source, v, key, 0.0, kInf);
-    else if (key == "self_activation_distance") c.self_activation_distance = readDouble(source, v, key, 1e-6, 10.0);
-    else if (key == "obstacle_collision") c.obstacle_collision = readDouble(source, v, key, 0.0, kInf);
-    else if (key == "obstacle_activation_distance") c.obstacle_activation_distance = readDouble(source, v, key, 1e-6, 10.0);
-    else {
-      std::string best;
-      std::size_t bd = std::numeric_limits<std::size_t>::max();
-      for (const char* k : kKeys) {
-        const std::size_t d = editDistance(key, k);
-        if (d < bd) bd = d, best = k;
-      }
-      fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
-    }
-  }
+  model::readInto(node, source, c, describe);
   return c;
 }
 

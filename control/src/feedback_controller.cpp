@@ -1,6 +1,6 @@
-#include "overstep/model/yaml_read.hpp"
-#include "overstep/model/text.hpp"
 #include "overstep/control/feedback_controller.hpp"
+
+#include "overstep/model/binder.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -14,62 +14,51 @@
 
 namespace overstep::control {
 
-namespace {
-using overstep::model::yaml::fail;
-
-using overstep::model::yaml::readDouble;
-
-using overstep::model::editDistance;
-}  // namespace
+void describe(model::Binder& b, FeedbackConfig& c) {
+  b.number("alpha", c.alpha).atLeast(0).describe("Nullspace gain α of the local control (paper eq. 4).");
+  b.number("task_drift_gain", c.task_drift_gain).atLeast(0).inUnit("1/s").describe("K_w: task-space drift compensation.");
+  b.number("input_drift_gain", c.input_drift_gain)
+      .atLeast(0)
+      .inUnit("1/s")
+      .describe("K_u of eq. 29: drift compensation between model and robot (0: off).");
+  b.number("angular_momentum", c.angular_momentum)
+      .atLeast(0)
+      .describe("c_ang: weight of the arms' angular-momentum compensation (0: term off).\n"
+                "The robot's control.yaml sets its own value (lola: 0.2).");
+  b.numbers("angular_momentum_axes", c.angular_momentum_axes)
+      .size(3, 3)
+      .atLeast(0)
+      .describe("w_x, w_y, w_z of L_ang.");
+  b.number("angular_momentum_leak", c.angular_momentum_leak)
+      .atLeast(0)
+      .inUnit("1/s")
+      .describe("Decay of the persistent angular-momentum input.");
+  b.strings("angular_momentum_joints", c.angular_momentum_joints)
+      .describe("Joints that compensate angular momentum (paper §4.2.4: the arms); empty: every actuated joint.");
+  b.number("rca_gain", c.rca_gain)
+      .atLeast(0)
+      .inUnit("m²/s per unit gradient")
+      .describe("k_RCA of eq. 24 (0: reactive collision avoidance off).\n"
+                "The robot's control.yaml sets its own value (lola: 0.002).");
+  b.number("rca_decay", c.rca_decay).atLeast(0).inUnit("1/s").describe("Relaxation of x_RCA during swing.");
+  b.number("rca_landing_decay", c.rca_landing_decay)
+      .atLeast(0)
+      .inUnit("1/s")
+      .describe("Relaxation of x_RCA outside single support.");
+  b.number("rca_max_offset", c.rca_max_offset).range(0, 10).inUnit("m").describe("Bound of |x_RCA|.");
+  b.number("rca_max_speed", c.rca_max_speed).range(0, 100).inUnit("m/s").describe("Bound of |ẋ_RCA|.");
+  b.number("rca_fade_start", c.rca_fade_start)
+      .range(0, 0.999)
+      .describe("Swing phase after which x_RCA fades out (to 0 at touch-down), so the foot lands\n"
+                "on its planned foothold.");
+  b.strings("rca_terms", c.rca_terms).describe("Cost terms whose gradients drive the RCA.");
+  b.number("damping_threshold", c.damping_threshold).atLeast(0).describe("Pseudoinverse damping threshold.");
+  b.number("damping_lambda_max", c.damping_lambda_max).atLeast(0).describe("Largest pseudoinverse damping.");
+}
 
 FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& source) {
   FeedbackConfig c;
-  if (!node || node.IsNull()) return c;
-  if (!node.IsMap()) fail(source, node, "feedback", "expected a mapping");
-  static const std::vector<std::string> kKeys = {
-      "alpha", "task_drift_gain", "input_drift_gain", "angular_momentum", "angular_momentum_axes",
-      "angular_momentum_leak", "angular_momentum_joints", "rca_gain", "rca_decay", "rca_landing_decay", "rca_max_offset", "rca_max_speed", "rca_fade_start", "rca_terms",
-      "damping_threshold", "damping_lambda_max"};
-  constexpr double kBig = 1e9;
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    const YAML::Node& v = kv.second;
-    if (key == "alpha") c.alpha = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "task_drift_gain") c.task_drift_gain = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "input_drift_gain") c.input_drift_gain = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "angular_momentum") c.angular_momentum = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "angular_momentum_axes") {
-      if (!v.IsSequence() || v.size() != 3) fail(source, v, key, "expected a list of 3 numbers");
-      c.angular_momentum_axes.clear();
-      for (std::size_t i = 0; i < 3; ++i)
-        c.angular_momentum_axes.push_back(readDouble(source, v[i], key, 0.0, kBig));
-    } else if (key == "angular_momentum_joints") {
-      if (!v.IsSequence()) fail(source, v, key, "expected a list of joint names");
-      c.angular_momentum_joints.clear();
-      for (const auto& t : v) c.angular_momentum_joints.push_back(t.as<std::string>());
-    } else if (key == "angular_momentum_leak") c.angular_momentum_leak = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "rca_gain") c.rca_gain = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "rca_decay") c.rca_decay = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "rca_landing_decay") c.rca_landing_decay = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "rca_max_offset") c.rca_max_offset = readDouble(source, v, key, 0.0, 10.0);
-    else if (key == "rca_max_speed") c.rca_max_speed = readDouble(source, v, key, 0.0, 100.0);
-    else if (key == "rca_fade_start") c.rca_fade_start = readDouble(source, v, key, 0.0, 0.999);
-    else if (key == "rca_terms") {
-      if (!v.IsSequence()) fail(source, v, key, "expected a list of cost-term names");
-      c.rca_terms.clear();
-      for (const auto& t : v) c.rca_terms.push_back(t.as<std::string>());
-    } else if (key == "damping_threshold") c.damping_threshold = readDouble(source, v, key, 0.0, kBig);
-    else if (key == "damping_lambda_max") c.damping_lambda_max = readDouble(source, v, key, 0.0, kBig);
-    else {
-      std::string best;
-      std::size_t bd = std::numeric_limits<std::size_t>::max();
-      for (const auto& k : kKeys) {
-        const std::size_t d = editDistance(key, k);
-        if (d < bd) bd = d, best = k;
-      }
-      fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
-    }
-  }
+  model::readInto(node, source, c, describe);
   return c;
 }
 
@@ -220,13 +209,28 @@ void FeedbackController::actuatedTargets(JointCommand& out, std::int64_t stamp_n
 
 bool FeedbackController::step(const ControlReference& ref, const JointState* measured, double dt) noexcept {
   diag_.ok = false;
-  const int nq = model_->nq(), nb = model_->nBaseJoints(), na = nq - nb;
   if (!(dt > 0.0) || ref.wdot.size() != tasks_->rows() || static_cast<int>(ref.w.size()) != tasks_->taskCount())
     return false;
   diag_.pinv = law_.update(q_);
+  positionGradients();
+  reactiveCollisionAvoidance(ref, dt);
+  trackReference();
+  nullspaceInput(ref, measured);
+  const bool have_qdot = ang_ && compensateAngularMomentum(dt);
+  if (!have_qdot) law_.velocity(u_, qdot_);
+  if (!qdot_.allFinite()) {
+    qdot_.setZero();
+    return false;
+  }
+  recordCosts();
+  integrate(dt);
+  diag_.ok = true;
+  return true;
+}
 
-  // 2. Position-term gradients (local control and RCA). The collision terms reuse law_'s forward
-  // kinematics at q_M (offered for this cycle only, so no pointer outlives step()).
+// 2. Position-term gradients (local control and RCA). The collision terms reuse law_'s forward
+// kinematics at q_M (offered for this cycle only, so no pointer outlives step()).
+void FeedbackController::positionGradients() noexcept {
   for (CollisionCost* c : collision_terms_) c->shareKinematics(&law_.data());
   g_pos_.setZero();
   g_rca_.setZero();
@@ -241,10 +245,10 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     if (is_rca_term_[static_cast<std::size_t>(i)]) g_rca_.noalias() += c * gi_;
   }
   for (CollisionCost* c : collision_terms_) c->shareKinematics(nullptr);
+}
 
-  // 3. Reactive collision avoidance on the swing foot's position rows.
-  w_mod_ = ref.w;
-  wdot_ = ref.wdot;
+// 3a. The swing foot's task whose position rows RCA offsets (a new one only once x_RCA is back to 0).
+void FeedbackController::selectRcaTask(const ControlReference& ref) noexcept {
   if (ref.swing_task >= 0 && ref.swing_task < tasks_->taskCount() && ref.swing_task != rca_task_ &&
       x_rca_.norm() < 1e-9) {
     const auto kind = tasks_->spec(ref.swing_task).kind;
@@ -253,122 +257,138 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     rca_task_ = full ? ref.swing_task : -1;
     x_rca_.setZero();
   }
-  Eigen::Vector3d xdot = Eigen::Vector3d::Zero();
+}
+
+// 3b. ẋ_RCA of eq. 24: (S*·J_w) restricted to the swing leg's columns, consistently in G and in
+// the gradient, bounded by rca_max_speed.
+Eigen::Vector3d FeedbackController::rcaVelocity(int r0) noexcept {
+  SJ_ = law_.J().middleRows(r0, 3);
+  const Eigen::VectorXd& mask = rca_masks_[static_cast<std::size_t>(rca_task_)];
+  for (int j = 0; j < model_->nq(); ++j)
+    if (mask[j] == 0.0) SJ_.col(j).setZero();
+  Eigen::Matrix3d G = SJ_ * SJ_.transpose();
+  G.diagonal().array() += 1e-9;
+  const Eigen::Vector3d p = SJ_ * g_rca_;
+  Eigen::Vector3d xdot = cfg_.rca_gain * G.ldlt().solve(p);
+  const double sp = xdot.norm();
+  if (sp > cfg_.rca_max_speed) xdot *= cfg_.rca_max_speed / sp;
+  return xdot;
+}
+
+// 3. Reactive collision avoidance on the swing foot's position rows: w_mod_, wdot_ = the
+// reference minus the applied offset.
+void FeedbackController::reactiveCollisionAvoidance(const ControlReference& ref, double dt) noexcept {
+  w_mod_ = ref.w;
+  wdot_ = ref.wdot;
+  selectRcaTask(ref);
   const bool swinging = ref.swing_task >= 0 && ref.swing_task == rca_task_ && ref.swing_phase > 0.0 &&
                         ref.swing_phase < 1.0;
-  if (rca_task_ >= 0) {
-    const int r0 = tasks_->range(rca_task_).start;
-    if (swinging && cfg_.rca_gain > 0.0) {
-      // (S*·J_w) restricted to the swing leg's columns, consistently in G and in the gradient.
-      SJ_ = law_.J().middleRows(r0, 3);
-      const Eigen::VectorXd& mask = rca_masks_[static_cast<std::size_t>(rca_task_)];
-      for (int j = 0; j < nq; ++j)
-        if (mask[j] == 0.0) SJ_.col(j).setZero();
-      Eigen::Matrix3d G = SJ_ * SJ_.transpose();
-      G.diagonal().array() += 1e-9;
-      const Eigen::Vector3d p = SJ_ * g_rca_;
-      xdot = cfg_.rca_gain * G.ldlt().solve(p);
-      const double sp = xdot.norm();
-      if (sp > cfg_.rca_max_speed) xdot *= cfg_.rca_max_speed / sp;
-    }
-    const double decay = swinging ? cfg_.rca_decay : cfg_.rca_landing_decay;
-    // Exact decay over dt (stable for any rate), plus the avoidance velocity.
-    x_rca_ = x_rca_ * std::exp(-decay * dt) + xdot * dt;
-    const double n = x_rca_.norm();
-    if (n > cfg_.rca_max_offset) x_rca_ *= cfg_.rca_max_offset / n;
-    // Applied offset: x_RCA faded out over the end of the swing (quintic smoothstep), zero once
-    // the foot is down.
-    double fade = 0.0;
-    if (swinging) {
-      const double f0 = cfg_.rca_fade_start;
-      const double x = std::clamp((ref.swing_phase - f0) / (1.0 - f0), 0.0, 1.0);
-      fade = 1.0 - x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
-    }
-    const Eigen::Vector3d x_old = x_rca_applied_;
-    x_rca_applied_ = fade * x_rca_;
-    const Eigen::Vector3d xdot_applied = (x_rca_applied_ - x_old) / dt;
-    w_mod_[static_cast<std::size_t>(rca_task_)].position -= x_rca_applied_;
-    wdot_.segment<3>(r0) -= xdot_applied;
-    diag_.xdot_rca = xdot_applied;
-    if (!swinging && x_rca_.norm() < 1e-9) {
-      x_rca_.setZero();
-      x_rca_applied_.setZero();
-      if (ref.swing_task != rca_task_) rca_task_ = -1;
-    }
-  } else {
+  if (rca_task_ < 0) {
     diag_.xdot_rca.setZero();
+    diag_.x_rca = x_rca_applied_;
+    return;
+  }
+  const int r0 = tasks_->range(rca_task_).start;
+  const Eigen::Vector3d xdot = swinging && cfg_.rca_gain > 0.0 ? rcaVelocity(r0) : Eigen::Vector3d::Zero();
+  const double decay = swinging ? cfg_.rca_decay : cfg_.rca_landing_decay;
+  // Exact decay over dt (stable for any rate), plus the avoidance velocity.
+  x_rca_ = x_rca_ * std::exp(-decay * dt) + xdot * dt;
+  const double n = x_rca_.norm();
+  if (n > cfg_.rca_max_offset) x_rca_ *= cfg_.rca_max_offset / n;
+  // Applied offset: x_RCA faded out over the end of the swing (quintic smoothstep), zero once
+  // the foot is down.
+  double fade = 0.0;
+  if (swinging) {
+    const double f0 = cfg_.rca_fade_start;
+    const double x = std::clamp((ref.swing_phase - f0) / (1.0 - f0), 0.0, 1.0);
+    fade = 1.0 - x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
+  }
+  const Eigen::Vector3d x_old = x_rca_applied_;
+  x_rca_applied_ = fade * x_rca_;
+  const Eigen::Vector3d xdot_applied = (x_rca_applied_ - x_old) / dt;
+  w_mod_[static_cast<std::size_t>(rca_task_)].position -= x_rca_applied_;
+  wdot_.segment<3>(r0) -= xdot_applied;
+  diag_.xdot_rca = xdot_applied;
+  if (!swinging && x_rca_.norm() < 1e-9) {
+    x_rca_.setZero();
+    x_rca_applied_.setZero();
+    if (ref.swing_task != rca_task_) rca_task_ = -1;
   }
   diag_.x_rca = x_rca_applied_;
+}
 
-  // 4. Drift compensation of the task, and the tracking error at the cycle's start.
+// 4. Drift compensation of the task, and the tracking error at the cycle's start.
+void FeedbackController::trackReference() noexcept {
   law_.setTaskReference(w_mod_, wdot_);
   const Eigen::VectorXd& e = law_.taskError();
   diag_.task_error_position = diag_.task_error_orientation = diag_.task_error_joint = 0.0;
   for (int r : position_rows_) diag_.task_error_position = std::max(diag_.task_error_position, std::abs(e[r]));
   for (int r : orientation_rows_) diag_.task_error_orientation = std::max(diag_.task_error_orientation, std::abs(e[r]));
   for (int r : joint_rows_) diag_.task_error_joint = std::max(diag_.task_error_joint, std::abs(e[r]));
+}
 
-  // 5. Nullspace input.
+// 5. Nullspace input: u_opt or the local control −∂L/∂q, plus the model/robot drift term of eq. 29.
+void FeedbackController::nullspaceInput(const ControlReference& ref, const JointState* measured) noexcept {
+  const int nq = model_->nq(), na = nq - model_->nBaseJoints();
   if (ref.has_u_opt && ref.u_opt.size() == nq) u_ = ref.u_opt;
   else u_ = -g_pos_;
   if (measured != nullptr && cfg_.input_drift_gain > 0.0 && measured->q.size() == na && measured->q.allFinite())
     u_.tail(na).noalias() += cfg_.input_drift_gain * (measured->q - q_.tail(na));
-  bool have_qdot = false;
-  if (ang_) {
-    // Gradient flow on a persistent angular-momentum input u_ang (warm-started every cycle, so
-    // successive cycles keep descending instead of restarting from the nominal motion), one
-    // exactly line-searched step per cycle, with a slow leak so it cannot wander.
-    u_ang_ *= std::exp(-cfg_.angular_momentum_leak * dt);
-    u_ += u_ang_;
-    law_.velocity(u_, qdot0_);
-    // update() ran centerOfMass on law_.data() at q_M (taskJacobian always does).
-    model::centroidalMomentumMatrix(*model_, law_.data(), A6_, /*com_current=*/true);
-    A_ang_ = A6_.bottomRows<3>();
-    ang_->velocityGradientFromMatrix(A_ang_, qdot0_, gang_);
-    // The input enters q̇ as α N u; restricted to the compensating joints (u = M z) the gradient
-    // with respect to z is M Nᵀ ∂L/∂q̇, so −that is a descent direction for any selection M.
-    law_.nullspace(gang_, nd_);  // Nᵀ ∂L/∂q̇ (N is symmetric), without forming N
-    gang_ = nd_.cwiseProduct(ang_mask_);
-    // Never let the momentum compensation push a joint further into its joint-limit zone: drop
-    // those components of the descent direction (−gang) and of the persistent input.
-    if (joint_limit_term_ >= 0) {
-      for (int j = 0; j < nq; ++j) {
-        if (g_jl_[j] * gang_[j] < 0.0) gang_[j] = 0.0;
-        // (decayed quickly but continuously: zeroing it would step the arm velocities)
-        if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * dt);
-      }
-    }
-    // Effect on q̇ of the direction d = −gang: α N d.
-    law_.nullspace(gang_, nd_);
-    nd_ *= -cfg_.alpha;
-    const Eigen::Vector3d& w = ang_->axisWeights();
-    const Eigen::Vector3d h0 = A_ang_ * qdot0_;
-    const Eigen::Vector3d hd = A_ang_ * nd_;
-    const double den = hd.dot(w.cwiseProduct(hd));
-    double beta = 0.0;
-    if (den > 1e-300) {
-      const double s_star = -h0.dot(w.cwiseProduct(hd)) / den;
-      beta = std::min(cfg_.angular_momentum, std::max(0.0, s_star));
-      u_.noalias() -= beta * gang_;
-      u_ang_.noalias() -= beta * gang_;
-      // Bound the persistent input by the joint speeds it may command.
-      for (int j = nb; j < nq; ++j) {
-        const double cap = std::isfinite(vmax_[j]) ? 0.5 * vmax_[j] : 1.0;
-        u_ang_[j] = std::clamp(u_ang_[j], -cap, cap);
-      }
-    }
-    // q̇ is linear in u: q̇(u − β gang) = q̇₀ + β α N (−gang) = q̇₀ + β nd, no second solve.
-    qdot_ = qdot0_;
-    if (beta != 0.0) qdot_.noalias() += beta * nd_;
-    have_qdot = true;
-  }
+}
 
-  // 6. Joint velocities and integration.
-  if (!have_qdot) law_.velocity(u_, qdot_);
-  if (!qdot_.allFinite()) {
-    qdot_.setZero();
-    return false;
+// 5b. The arms' angular-momentum compensation along M·Nᵀ·∂L/∂q̇; sets qdot_ (returns true).
+bool FeedbackController::compensateAngularMomentum(double dt) noexcept {
+  const int nq = model_->nq(), nb = model_->nBaseJoints();
+  // Gradient flow on a persistent angular-momentum input u_ang (warm-started every cycle, so
+  // successive cycles keep descending instead of restarting from the nominal motion), one
+  // exactly line-searched step per cycle, with a slow leak so it cannot wander.
+  u_ang_ *= std::exp(-cfg_.angular_momentum_leak * dt);
+  u_ += u_ang_;
+  law_.velocity(u_, qdot0_);
+  // update() ran centerOfMass on law_.data() at q_M (taskJacobian always does).
+  model::centroidalMomentumMatrix(*model_, law_.data(), A6_, /*com_current=*/true);
+  A_ang_ = A6_.bottomRows<3>();
+  ang_->velocityGradientFromMatrix(A_ang_, qdot0_, gang_);
+  // The input enters q̇ as α N u; restricted to the compensating joints (u = M z) the gradient
+  // with respect to z is M Nᵀ ∂L/∂q̇, so −that is a descent direction for any selection M.
+  law_.nullspace(gang_, nd_);  // Nᵀ ∂L/∂q̇ (N is symmetric), without forming N
+  gang_ = nd_.cwiseProduct(ang_mask_);
+  // Never let the momentum compensation push a joint further into its joint-limit zone: drop
+  // those components of the descent direction (−gang) and of the persistent input.
+  if (joint_limit_term_ >= 0) {
+    for (int j = 0; j < nq; ++j) {
+      if (g_jl_[j] * gang_[j] < 0.0) gang_[j] = 0.0;
+      // (decayed quickly but continuously: zeroing it would step the arm velocities)
+      if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * dt);
+    }
   }
+  // Effect on q̇ of the direction d = −gang: α N d.
+  law_.nullspace(gang_, nd_);
+  nd_ *= -cfg_.alpha;
+  const Eigen::Vector3d& w = ang_->axisWeights();
+  const Eigen::Vector3d h0 = A_ang_ * qdot0_;
+  const Eigen::Vector3d hd = A_ang_ * nd_;
+  const double den = hd.dot(w.cwiseProduct(hd));
+  double beta = 0.0;
+  if (den > 1e-300) {
+    const double s_star = -h0.dot(w.cwiseProduct(hd)) / den;
+    beta = std::min(cfg_.angular_momentum, std::max(0.0, s_star));
+    u_.noalias() -= beta * gang_;
+    u_ang_.noalias() -= beta * gang_;
+    // Bound the persistent input by the joint speeds it may command.
+    for (int j = nb; j < nq; ++j) {
+      const double cap = std::isfinite(vmax_[j]) ? 0.5 * vmax_[j] : 1.0;
+      u_ang_[j] = std::clamp(u_ang_[j], -cap, cap);
+    }
+  }
+  // q̇ is linear in u: q̇(u − β gang) = q̇₀ + β α N (−gang) = q̇₀ + β nd, no second solve.
+  qdot_ = qdot0_;
+  if (beta != 0.0) qdot_.noalias() += beta * nd_;
+  return true;
+}
+
+// 6a. The cost terms of the step's velocity and the distances, for the diagnostics.
+void FeedbackController::recordCosts() noexcept {
   for (int i = 0; i < costs_.size(); ++i) {
     if (is_position_term_[static_cast<std::size_t>(i)]) continue;
     CostTerm& t = costs_.term(i);
@@ -384,7 +404,11 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
       self_term_ >= 0 ? static_cast<const CollisionCost&>(costs_.term(self_term_)).lastMinDistance() : INFINITY;
   diag_.min_obstacle_distance =
       obstacle_term_ >= 0 ? static_cast<const CollisionCost&>(costs_.term(obstacle_term_)).lastMinDistance() : INFINITY;
+}
 
+// 6b. Integration of q̇ over dt, and the joint margins and velocity ratios reached.
+void FeedbackController::integrate(double dt) noexcept {
+  const int nq = model_->nq(), nb = model_->nBaseJoints();
   q_.noalias() += dt * qdot_;
   diag_.joint_margin = INFINITY;
   diag_.joint_margin_index = -1;
@@ -398,8 +422,6 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
     if (std::isfinite(vmax_[j]) && vmax_[j] > 0.0)
       diag_.max_velocity_ratio = std::max(diag_.max_velocity_ratio, std::abs(qdot_[j]) / vmax_[j]);
   }
-  diag_.ok = true;
-  return true;
 }
 
 }  // namespace overstep::control

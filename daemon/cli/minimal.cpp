@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/planning/minimal_scenario.hpp"
 #include "overstep/model/data_path.hpp"
@@ -19,14 +20,6 @@ namespace {
 using overstep::planning::Method;
 using overstep::planning::MethodResult;
 namespace svg = overstep::viz::svg;
-
-void usage(std::ostream& o) {
-  o << "usage: overstep minimal [--method loc|par|nul|com|all] [--config FILE] [--json FILE] [--svg DIR]\n"
-       "  Runs the minimal scenario (paper §3.2, default scenarios/minimal.yaml in the data lookup) and prints\n"
-       "  Table 1: p, the integrated cost terms and the total, with iterations and time per method.\n"
-       "  --svg DIR writes DIR/minimal_cost.svg (Fig. 6, total cost over time) and\n"
-       "  DIR/minimal_snapshots.svg (Fig. 5, the arm under local control vs combined optimisation).\n";
-}
 
 void drawSnapshots(overstep::planning::MinimalScenario& sc, const std::vector<MethodResult>& res,
                    const std::string& path) {
@@ -81,33 +74,20 @@ void drawSnapshots(overstep::planning::MinimalScenario& sc, const std::vector<Me
 int runMinimal(int argc, char** argv) {
   std::string method = "all", json_path, svg_dir;
   std::string config = "scenarios/minimal.yaml";  // looked up as model/data_path.hpp says
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](std::string& out) {
-      if (i + 1 >= argc) {
-        std::cerr << "overstep minimal: " << a << " needs a value\n";
-        return false;
-      }
-      out = argv[++i];
-      return true;
-    };
-    if (a == "--help" || a == "-h") {
-      usage(std::cout);
-      return 0;
-    } else if (a == "--method") {
-      if (!value(method)) return 2;
-    } else if (a == "--json") {
-      if (!value(json_path)) return 2;
-    } else if (a == "--svg") {
-      if (!value(svg_dir)) return 2;
-    } else if (a == "--config") {
-      if (!value(config)) return 2;
-    } else {
-      std::cerr << "overstep minimal: unknown argument '" << a << "'\n";
-      usage(std::cerr);
-      return 2;
-    }
-  }
+  overstep::cli::App app(
+      "minimal",
+      "Runs the minimal scenario (paper §3.2) and prints Table 1: p, the integrated cost terms and the\n"
+      "total, with iterations and time per method.");
+  app.add_option("--method", method, "Optimisation method")
+      ->check(CLI::IsMember({"loc", "par", "nul", "com", "all"}))
+      ->capture_default_str();
+  app.add_option("--config", config, "Scenario file (looked up in the data directories)")->capture_default_str()->type_name("FILE");
+  app.add_option("--json", json_path, "Write the results as JSON")->type_name("FILE");
+  app.add_option("--svg", svg_dir,
+                 "Write DIR/minimal_cost.svg (Fig. 6, total cost over time) and DIR/minimal_snapshots.svg\n"
+                 "(Fig. 5, the arm under local control vs combined optimisation)")
+      ->type_name("DIR");
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
   std::vector<Method> methods;
   try {
     if (method == "all") {

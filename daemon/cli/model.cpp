@@ -6,6 +6,7 @@
 #include <fstream>
 #include <string>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/kinematics.hpp"
@@ -13,16 +14,6 @@
 #include "overstep/viz/collision_svg.hpp"
 
 namespace {
-
-void usage(std::FILE* out) {
-  std::fprintf(out,
-               "usage: overstep model --robot NAME|PATH [--svg FILE]\n"
-               "  Prints the joint list with limits, the total mass, the CoM height in the comfort\n"
-               "  pose and the SSV collision model (number of SSVs by type, self-collision pairs).\n"
-               "  --robot  a robot name (lola, planar5: robots/NAME/robot.yaml in the working directory,\n"
-               "           $OVERSTEP_DATA_DIR, <prefix>/share/overstep) or a robot.yaml / folder\n"
-               "  --svg    also write front and side views of the SSV model in the comfort pose\n");
-}
 
 std::string limit(double v) {
   if (!std::isfinite(v)) return v > 0 ? "inf" : "-inf";
@@ -33,28 +24,18 @@ std::string limit(double v) {
 
 int runModel(int argc, char** argv) {
   std::string robot, svg_path;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "-h" || a == "--help") {
-      usage(stdout);
-      return 0;
-    } else if (a == "--robot" || a == "--svg") {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "overstep model: %s needs a value\n", a.c_str());
-        return 2;
-      }
-      (a == "--robot" ? robot : svg_path) = argv[++i];
-    } else {
-      std::fprintf(stderr, "overstep model: unknown argument '%s'\n\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
-  }
-  if (robot.empty()) {
-    std::fprintf(stderr, "overstep model: --robot is required\n\n");
-    usage(stderr);
-    return 2;
-  }
+  overstep::cli::App app(
+      "model",
+      "Prints the joint list with limits, the total mass, the CoM height in the comfort pose and the\n"
+      "SSV collision model (number of SSVs by type, self-collision pairs).");
+  app.add_option("--robot", robot,
+                 "A robot name (lola, planar5: robots/NAME/robot.yaml in the working directory,\n"
+                 "$OVERSTEP_DATA_DIR, <prefix>/share/overstep) or a robot.yaml / folder")
+      ->required()
+      ->type_name("NAME|PATH");
+  app.add_option("--svg", svg_path, "Also write front and side views of the SSV model in the comfort pose")
+      ->type_name("FILE");
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
 
   overstep::model::Model model;
   overstep::model::CollisionModel cmodel;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/perception/tum.hpp"
@@ -22,20 +23,6 @@ namespace {
 using namespace overstep;
 using namespace overstep::perception;
 
-void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: overstep perceive --input DIR [--json FILE] [--svg FILE] [--truth SCENE.yaml]\n"
-               "                         [--params FILE.yaml] [--quiet]\n"
-               "  Runs the perception pipeline over a TUM RGB-D recording (frames without a pose are\n"
-               "  skipped and counted) and prints per-frame timing.\n"
-               "  --json FILE    every snapshot (obstacles with ids and SSVs, surfaces, timing) as JSON\n"
-               "  --svg FILE     top-down drawing of the last snapshot (surfaces, SSVs, ground truth)\n"
-               "  --truth SCENE  accuracy against the scene's ground truth (e.g. DIR/scene.yaml)\n"
-               "  --params FILE  pipeline parameters (YAML; sections projection, normals, surfaces,\n"
-               "                 obstacles, fit, tracking, fusion)\n"
-               "  --quiet        no per-frame lines, only the summary\n"
-               "  --print-params print the effective parameters as YAML and exit\n");
-}
 
 nlohmann::json toJson(const model::Ssv& s) {
   nlohmann::json pts = nlohmann::json::array();
@@ -82,30 +69,23 @@ nlohmann::json toJson(const WorldSnapshot& w) {
 int runPerceive(int argc, char** argv) {
   std::string input, json_file, svg_file, truth_file, params_file;
   bool quiet = false, print_params = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* what) -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "overstep perceive: %s needs %s\n", a.c_str(), what);
-        return nullptr;
-      }
-      return argv[++i];
-    };
-    const char* v = nullptr;
-    if (a == "-h" || a == "--help") { usage(stdout); return 0; }
-    else if (a == "--quiet") quiet = true;
-    else if (a == "--print-params") print_params = true;
-    else if (a == "--input") { if (!(v = value("a folder"))) return 2; input = v; }
-    else if (a == "--json") { if (!(v = value("a file"))) return 2; json_file = v; }
-    else if (a == "--svg") { if (!(v = value("a file"))) return 2; svg_file = v; }
-    else if (a == "--truth") { if (!(v = value("a scene file"))) return 2; truth_file = v; }
-    else if (a == "--params") { if (!(v = value("a YAML file"))) return 2; params_file = v; }
-    else {
-      std::fprintf(stderr, "overstep perceive: unknown argument '%s'\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
-  }
+  cli::App app("perceive",
+                "Runs the perception pipeline over a TUM RGB-D recording (frames without a pose are\n"
+                "skipped and counted) and prints per-frame timing.");
+  app.add_option("--input", input, "The TUM recording folder (required unless --print-params)")->type_name("DIR");
+  app.add_option("--json", json_file, "Every snapshot (obstacles with ids and SSVs, surfaces, timing) as JSON")
+      ->type_name("FILE");
+  app.add_option("--svg", svg_file, "Top-down drawing of the last snapshot (surfaces, SSVs, ground truth)")
+      ->type_name("FILE");
+  app.add_option("--truth", truth_file, "Accuracy against the scene's ground truth (e.g. DIR/scene.yaml)")
+      ->type_name("SCENE.yaml");
+  app.add_option("--params", params_file,
+                 "Pipeline parameters (sections projection, normals, surfaces, obstacles, fit, tracking,\n"
+                 "fusion; `overstep config --print-defaults perception`)")
+      ->type_name("FILE.yaml");
+  app.add_flag("--quiet", quiet, "No per-frame lines, only the summary");
+  app.add_flag("--print-params", print_params, "Print the effective parameters as YAML and exit");
+  if (auto rc = cli::parse(app, argc, argv)) return *rc;
   if (print_params) {
     try {
       std::printf("%s", toYaml(params_file.empty() ? PipelineParams{} : loadPipelineParams(params_file)).c_str());
@@ -116,8 +96,7 @@ int runPerceive(int argc, char** argv) {
     return 0;
   }
   if (input.empty()) {
-    std::fprintf(stderr, "overstep perceive: --input is required\n");
-    usage(stderr);
+    std::fprintf(stderr, "overstep perceive: --input is required (see --help)\n");
     return 2;
   }
   PipelineParams params;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/sim/scene_random.hpp"
@@ -22,18 +23,6 @@ namespace {
 using namespace overstep;
 using namespace overstep::perception;
 using namespace overstep::sim;
-
-void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: overstep perception-bench [--scene FILE.yaml ...] [--random N] [--first-seed S]\n"
-               "                                 [--difficulty easy|medium|hard] [--frames N] [--params FILE]\n"
-               "                                 [--per-scene]\n"
-               "  Renders each scene along its camera path (Xtion-like noise, N frames evenly in time,\n"
-               "  default 60; 0: every pose at the path's rate, 30 Hz), runs the perception pipeline and reports, over all scenes: detection and\n"
-               "  enclosure from confirmation on, phantom frames per 100 frames, latency from first view\n"
-               "  to publication, SSV/true volume and its spread per object kind.\n"
-               "  --random N   N generated scenes with seeds S..S+N-1 (`overstep scene --random`)\n");
-}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -54,50 +43,26 @@ int runBench(int argc, char** argv) {
   unsigned long long first_seed = 1, frames = 60;
   std::string params_file;
   bool per_scene = false;
-  sim::SceneDifficulty difficulty = sim::SceneDifficulty::Medium;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    auto number = [&](unsigned long long& dst) {
-      const char* s = value();
-      char* end = nullptr;
-      if (!s || !*s || *s == '-') return false;
-      dst = std::strtoull(s, &end, 10);
-      return end && *end == '\0';
-    };
-    if (a == "-h" || a == "--help") { usage(stdout); return 0; }
-    if (a == "--scene") {
-      const char* s = value();
-      if (!s) { std::fprintf(stderr, "overstep perception-bench: --scene needs a file\n"); return 2; }
-      scene_files.emplace_back(s);
-    } else if (a == "--random") {
-      unsigned long long n = 0;
-      if (!number(n) || n > 10000) { std::fprintf(stderr, "overstep perception-bench: --random needs a count\n"); return 2; }
-      random = static_cast<int>(n);
-    } else if (a == "--first-seed") {
-      if (!number(first_seed)) { std::fprintf(stderr, "overstep perception-bench: --first-seed needs a number\n"); return 2; }
-    } else if (a == "--frames") {
-      if (!number(frames)) { std::fprintf(stderr, "overstep perception-bench: --frames needs N (0: every pose)\n"); return 2; }
-    } else if (a == "--difficulty") {
-      const char* s = value();
-      try {
-        difficulty = sim::parseSceneDifficulty(s ? s : "");
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "overstep perception-bench: --difficulty: %s\n", e.what());
-        return 2;
-      }
-    } else if (a == "--params") {
-      const char* s = value();
-      if (!s) { std::fprintf(stderr, "overstep perception-bench: --params needs a file\n"); return 2; }
-      params_file = s;
-    } else if (a == "--per-scene") {
-      per_scene = true;
-    } else {
-      std::fprintf(stderr, "overstep perception-bench: unknown argument '%s'\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
-  }
+  std::string difficulty_name = "medium";
+  cli::App app(
+      "perception-bench",
+      "Renders each scene along its camera path (Xtion-like noise, N frames evenly in time; 0: every\n"
+      "pose at the path's rate, 30 Hz), runs the perception pipeline and reports, over all scenes:\n"
+      "detection and enclosure from confirmation on, phantom frames per 100 frames, latency from\n"
+      "first view to publication, SSV/true volume and its spread per object kind.");
+  app.add_option("--scene", scene_files, "Scene files")->type_name("FILE.yaml");
+  app.add_option("--random", random, "N generated scenes with seeds S..S+N-1 (`overstep scene --random`)")
+      ->check(CLI::Range(0, 10000))
+      ->type_name("N");
+  app.add_option("--first-seed", first_seed, "First seed of --random")->capture_default_str()->type_name("S");
+  app.add_option("--difficulty", difficulty_name, "Difficulty of --random")
+      ->check(CLI::IsMember({"easy", "medium", "hard"}))
+      ->capture_default_str();
+  app.add_option("--frames", frames, "Frames per scene (0: every pose)")->capture_default_str()->type_name("N");
+  app.add_option("--params", params_file, "Perception parameters file")->type_name("FILE");
+  app.add_flag("--per-scene", per_scene, "Also report each scene");
+  if (auto rc = cli::parse(app, argc, argv)) return *rc;
+  const sim::SceneDifficulty difficulty = sim::parseSceneDifficulty(difficulty_name);
   if (scene_files.empty() && random == 0) {
     std::fprintf(stderr, "overstep perception-bench: give --scene FILE or --random N\n");
     return 2;

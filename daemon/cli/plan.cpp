@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/runtime/pipeline.hpp"
@@ -21,38 +22,6 @@ namespace {
 
 using namespace overstep;
 using namespace overstep::planning;
-
-void usage(std::FILE* out) {
-  std::fprintf(out,
-               "usage: overstep plan --scene SCENE.yaml [--goal x,y,yaw] [--robot NAME|PATH] [--walking FILE]\n"
-               "                     [--budget SECONDS] [--no-zmp] [--json FILE] [--svg FILE]\n\n"
-               "Plans footsteps from the scene's start to the goal (default: the scene's goal) on the scene's\n"
-               "ground truth, generates the walking pattern, runs the robot's IK along it and checks the\n"
-               "multi-body ZMP. Prints every step's p_wp, the planning time and expansions.\n"
-               "--svg FILE writes the top view to FILE and the CoM/CoP/ZMP curves to FILE minus .svg plus\n"
-               "_x.svg and _y.svg. Exit codes: 0 plan found and dynamically feasible, 1 no plan or infeasible,\n"
-               "2 bad usage or input.\n");
-}
-
-bool parseGoal(const std::string& s, double& x, double& y, double& yaw) {
-  double v[3];
-  std::size_t pos = 0;
-  for (int i = 0; i < 3; ++i) {
-    const std::size_t end = s.find(',', pos);
-    const std::string tok = s.substr(pos, end == std::string::npos ? std::string::npos : end - pos);
-    if (tok.empty()) return false;
-    char* e = nullptr;
-    v[i] = std::strtod(tok.c_str(), &e);
-    if (!e || *e != '\0' || !std::isfinite(v[i])) return false;
-    if (i < 2 && end == std::string::npos) return false;
-    if (i == 2 && end != std::string::npos) return false;
-    pos = end + 1;
-  }
-  x = v[0];
-  y = v[1];
-  yaw = v[2];
-  return true;
-}
 
 nlohmann::json footholdJson(const Foothold& f) {
   return {{"foot", toString(f.foot)},
@@ -80,9 +49,11 @@ int loadInputs(const std::string& scene_path, const std::string& goal_str, const
     in.gx = in.scene.goal.x;
     in.gy = in.scene.goal.y;
     in.gyaw = in.scene.goal.yaw;
-    if (!goal_str.empty() && !parseGoal(goal_str, in.gx, in.gy, in.gyaw)) {
-      std::fprintf(stderr, "overstep plan: --goal must be x,y,yaw (three numbers), got '%s'\n", goal_str.c_str());
-      return 2;
+    if (!goal_str.empty()) {
+      const auto g = cli::parseGoal(goal_str);  // validated by the option already
+      in.gx = g->x;
+      in.gy = g->y;
+      in.gyaw = g->yaw;
     }
     runtime::WalkOptions o;
     o.robot = robot;
@@ -225,53 +196,24 @@ int runPlan(int argc, char** argv) {
   std::string scene_path, robot = "lola", walking_path, json_path, svg_path, goal_str;
   double budget = 0.0;
   bool zmp_check = true;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](std::string& dst) {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "overstep plan: %s needs a value\n", a.c_str());
-        return false;
-      }
-      dst = argv[++i];
-      return true;
-    };
-    if (a == "-h" || a == "--help") {
-      usage(stdout);
-      return 0;
-    } else if (a == "--scene") {
-      if (!value(scene_path)) return 2;
-    } else if (a == "--goal") {
-      if (!value(goal_str)) return 2;
-    } else if (a == "--robot") {
-      if (!value(robot)) return 2;
-    } else if (a == "--walking") {
-      if (!value(walking_path)) return 2;
-    } else if (a == "--json") {
-      if (!value(json_path)) return 2;
-    } else if (a == "--svg") {
-      if (!value(svg_path)) return 2;
-    } else if (a == "--budget") {
-      std::string b;
-      if (!value(b)) return 2;
-      char* e = nullptr;
-      budget = std::strtod(b.c_str(), &e);
-      if (!e || *e != '\0' || !(budget > 0.0)) {
-        std::fprintf(stderr, "overstep plan: --budget must be a positive number of seconds\n");
-        return 2;
-      }
-    } else if (a == "--no-zmp") {
-      zmp_check = false;
-    } else {
-      std::fprintf(stderr, "overstep plan: unknown option '%s'\n\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
-  }
-  if (scene_path.empty()) {
-    std::fprintf(stderr, "overstep plan: --scene is required\n\n");
-    usage(stderr);
-    return 2;
-  }
+  bool no_zmp = false;
+  cli::App app(
+      "plan",
+      "Plans footsteps from the scene's start to the goal (default: the scene's goal) on the scene's\n"
+      "ground truth, generates the walking pattern, runs the robot's IK along it and checks the\n"
+      "multi-body ZMP. Prints every step's p_wp, the planning time and expansions.\n"
+      "Exit codes: 0 plan found and dynamically feasible, 1 no plan or infeasible, 2 bad usage or input.");
+  app.add_option("--scene", scene_path, "The scene file")->required()->type_name("SCENE.yaml");
+  app.add_option("--goal", goal_str, "Goal pose of the robot (default: the scene's goal)")->check(cli::goalValidator());
+  app.add_option("--robot", robot, "Robot name or path")->capture_default_str()->type_name("NAME|PATH");
+  app.add_option("--walking", walking_path, "Walking configuration instead of the robot's walking.yaml")->type_name("FILE");
+  app.add_option("--budget", budget, "Planner wall-clock budget")->check(CLI::PositiveNumber)->type_name("SECONDS");
+  app.add_flag("--no-zmp", no_zmp, "Skip the multi-body ZMP check");
+  app.add_option("--json", json_path, "Write the plan as JSON")->type_name("FILE");
+  app.add_option("--svg", svg_path, "Write the top view to FILE and the CoM/CoP/ZMP curves to FILE_x.svg, FILE_y.svg")
+      ->type_name("FILE");
+  if (auto rc = cli::parse(app, argc, argv)) return *rc;
+  zmp_check = !no_zmp;
   PlanInputs in;
   if (const int rc = loadInputs(scene_path, goal_str, robot, walking_path, budget, in); rc != 0) return rc;
   runtime::LegOptions leg;

@@ -7,6 +7,7 @@
 #include <exception>
 #include <string>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/perception/tum.hpp"
@@ -15,72 +16,29 @@
 
 namespace {
 
-void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: overstep render --scene SCENE.yaml --out DIR [--trajectory SPEC|FILE] [--frames N]\n"
-               "                       [--seed S] [--no-noise]\n"
-               "  Renders a TUM RGB-D recording (rgb/, depth/, rgb.txt, depth.txt, groundtruth.txt,\n"
-               "  camera.yaml) of the scene with the Kinect/Xtion depth-noise model, and copies the scene\n"
-               "  file (and its meshes) into DIR as ground truth.\n"
-               "  --trajectory  scene (default: the scene's camera path) | static:x,y,height,yaw,pitch |\n"
-               "                line:x0,y0,x1,y1,height,pitch[,speed] | a TUM groundtruth file\n"
-               "  --frames N    resample the trajectory to N frames evenly in time (default: all poses)\n"
-               "  --seed S      noise seed (default 1); equal seeds give identical recordings\n"
-               "  --no-noise    exact depth (still range-limited to 0.4–4.5 m)\n");
-}
-
-bool parseUnsigned(const char* s, unsigned long long& v) {
-  if (!s || !*s || *s == '-') return false;
-  char* end = nullptr;
-  v = std::strtoull(s, &end, 10);
-  return end && *end == '\0';
-}
-
 int runRender(int argc, char** argv) {
   std::string scene_file, out, trajectory = "scene";
   unsigned long long frames = 0, seed = 1;
-  bool noise = true;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    if (a == "-h" || a == "--help") {
-      usage(stdout);
-      return 0;
-    } else if (a == "--scene") {
-      const char* v = value();
-      if (!v) { std::fprintf(stderr, "overstep render: --scene needs a file\n"); return 2; }
-      scene_file = v;
-    } else if (a == "--out") {
-      const char* v = value();
-      if (!v) { std::fprintf(stderr, "overstep render: --out needs a folder\n"); return 2; }
-      out = v;
-    } else if (a == "--trajectory") {
-      const char* v = value();
-      if (!v) { std::fprintf(stderr, "overstep render: --trajectory needs a spec or file\n"); return 2; }
-      trajectory = v;
-    } else if (a == "--frames") {
-      if (!parseUnsigned(value(), frames) || frames == 0 || frames > 1000000) {
-        std::fprintf(stderr, "overstep render: --frames needs a positive integer\n");
-        return 2;
-      }
-    } else if (a == "--seed") {
-      if (!parseUnsigned(value(), seed)) {
-        std::fprintf(stderr, "overstep render: --seed needs a non-negative integer\n");
-        return 2;
-      }
-    } else if (a == "--no-noise") {
-      noise = false;
-    } else {
-      std::fprintf(stderr, "overstep render: unknown argument '%s'\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
-  }
-  if (scene_file.empty() || out.empty()) {
-    std::fprintf(stderr, "overstep render: --scene and --out are required\n");
-    usage(stderr);
-    return 2;
-  }
+  bool no_noise = false;
+  overstep::cli::App app(
+      "render",
+      "Renders a TUM RGB-D recording (rgb/, depth/, rgb.txt, depth.txt, groundtruth.txt, camera.yaml)\n"
+      "of the scene with the Kinect/Xtion depth-noise model, and copies the scene file (and its\n"
+      "meshes) into DIR as ground truth.");
+  app.add_option("--scene", scene_file, "The scene file")->required()->type_name("SCENE.yaml");
+  app.add_option("--out", out, "Output folder")->required()->type_name("DIR");
+  app.add_option("--trajectory", trajectory,
+                 "scene (the scene's camera path) | static:x,y,height,yaw,pitch |\n"
+                 "line:x0,y0,x1,y1,height,pitch[,speed] | a TUM groundtruth file")
+      ->type_name("SPEC|FILE")
+      ->capture_default_str();
+  app.add_option("--frames", frames, "Resample the trajectory to N frames evenly in time (default: all poses)")
+      ->check(CLI::Range(1ULL, 1000000ULL))
+      ->type_name("N");
+  app.add_option("--seed", seed, "Noise seed; equal seeds give identical recordings")->capture_default_str()->type_name("S");
+  app.add_flag("--no-noise", no_noise, "Exact depth (still range-limited to 0.4–4.5 m)");
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
+  const bool noise = !no_noise;
   overstep::sim::Scene scene;
   overstep::model::CameraTrajectory tr;
   try {

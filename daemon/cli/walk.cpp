@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/daemon/walk_recording.hpp"
 #include "overstep/model/data_path.hpp"
@@ -26,23 +27,6 @@ namespace {
 namespace svg = overstep::viz::svg;
 using overstep::runtime::WalkReport;
 
-void usage(std::ostream& o) {
-  o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
-       "                     [--control FILE] [--planner-budget SECONDS]\n"
-       "                     [--json FILE] [--svg DIR] [--mcap FILE]\n"
-       "  Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
-       "  model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
-       "  at 1 kHz (faster than real time unless --realtime). Prints per step L_y and each cost term,\n"
-       "  min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
-       "  the evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
-       "  --mcap FILE records the walk with the channels of overstepd's live stream (posed collision\n"
-       "  model, balance, plan, costs, scene) for the dashboard, Foxglove or Lichtblick.\n"
-       "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
-       "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
-       "  wall-clock budget (default 2 s; walking.yaml's 50 ms is the service's replanning budget; a\n"
-       "  large one gives the same plan on any machine).\n"
-       "  Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.\n";
-}
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
@@ -140,77 +124,47 @@ void writeSvg(const WalkReport& r, const std::string& dir) {
   dist.save(dir + "/walk_distances.svg");
 }
 
-bool parseGoal(const char* s, double& x, double& y, double& yaw) {
-  return std::sscanf(s, "%lf,%lf,%lf", &x, &y, &yaw) == 3 && std::isfinite(x) && std::isfinite(y) && std::isfinite(yaw);
-}
-
 int runWalkCmd(int argc, char** argv) {
   overstep::runtime::WalkOptions opt;
   // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
   // replanning budget of the running service).
   opt.planner_time_budget = 2.0;
-  std::string json_path, svg_dir, mcap_path;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    if (a == "--scene") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      opt.scene = v;
-    } else if (a == "--goal") {
-      const char* v = value();
-      if (!v || !parseGoal(v, opt.goal_x, opt.goal_y, opt.goal_yaw)) {
-        std::cerr << "overstep walk: --goal needs x,y,yaw (numbers)\n";
-        return 2;
-      }
-      opt.has_goal = true;
-    } else if (a == "--realtime") {
-      opt.realtime = true;
-    } else if (a == "--planner-budget") {
-      const char* v = value();
-      char* end = nullptr;
-      const double b = v ? std::strtod(v, &end) : 0.0;
-      if (!v || end == v || *end != '\0' || !(b > 0.0) || !std::isfinite(b)) {
-        std::cerr << "overstep walk: --planner-budget needs a time in seconds > 0\n";
-        return 2;
-      }
-      opt.planner_time_budget = b;
-    } else if (a == "--control") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      opt.control_file = v;
-    } else if (a == "--no-evaluate") {
-      opt.evaluate = false;
-    } else if (a == "--json") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      json_path = v;
-    } else if (a == "--mcap") {
-      const char* v = value();
-      if (!v) {
-        std::cerr << "overstep walk: --mcap needs a file\n";
-        return 2;
-      }
-      mcap_path = v;
-      opt.posture_interval = 1.0 / 30.0;
-    } else if (a == "--svg") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      svg_dir = v;
-    } else if (a == "-h" || a == "--help") {
-      usage(std::cout);
-      return 0;
-    } else {
-      std::cerr << "overstep walk: unknown argument '" << a << "'\n";
-      usage(std::cerr);
-      return 2;
-    }
+  std::string json_path, svg_dir, mcap_path, goal;
+  bool no_evaluate = false;
+  overstep::cli::App app(
+      "walk",
+      "Plans the scene (goal: --goal or the scene's), evaluates each step with the feedback-control\n"
+      "model (6x the control cycle) and re-initialises infeasible steps, then drives the sim robot\n"
+      "at 1 kHz (faster than real time unless --realtime). Prints per step L_y and each cost term,\n"
+      "min self / obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and\n"
+      "the evaluation verdicts.\n"
+      "Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.");
+  app.add_option("--scene", opt.scene, "The scene file")->required()->type_name("SCENE.yaml");
+  app.add_option("--goal", goal, "Goal pose (default: the scene's goal)")->check(overstep::cli::goalValidator());
+  app.add_flag("--realtime", opt.realtime, "Run the control loop at 1 kHz wall clock");
+  app.add_flag("--no-evaluate", no_evaluate, "Skip the kinematic evaluation and re-initialisation");
+  app.add_option("--control", opt.control_file, "Feedback gains, cost weights and evaluation limits (default: the robot's control.yaml)")->type_name("FILE");
+  app.add_option("--planner-budget", opt.planner_time_budget,
+                 "The footstep planner's wall-clock budget (walking.yaml's 50 ms is the service's replanning\n"
+                 "budget; a large one gives the same plan on any machine)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("SECONDS");
+  app.add_option("--json", json_path, "Write the report as JSON")->type_name("FILE");
+  app.add_option("--svg", svg_dir, "Write DIR/walk_costs.svg and DIR/walk_distances.svg")->type_name("DIR");
+  app.add_option("--mcap", mcap_path,
+                 "Record the walk with the channels of overstepd's live stream (posed collision model,\n"
+                 "balance, plan, costs, scene) for the dashboard, Foxglove or Lichtblick")
+      ->type_name("FILE");
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
+  if (const auto g = overstep::cli::parseGoal(goal); !goal.empty() && g) {
+    opt.goal_x = g->x;
+    opt.goal_y = g->y;
+    opt.goal_yaw = g->yaw;
+    opt.has_goal = true;
   }
-  if (opt.scene.empty()) {
-    std::cerr << "overstep walk: --scene is required\n";
-    usage(std::cerr);
-    return 2;
-  }
+  opt.evaluate = !no_evaluate;
+  if (!mcap_path.empty()) opt.posture_interval = 1.0 / 30.0;
   WalkReport r;
   try {
     opt.scene = overstep::model::findData(opt.scene, "--scene").string();

@@ -1,7 +1,9 @@
 // Robot collision model: collision.yaml loading, world-frame SSV update, self and world distances
 // with joint-space gradients through the witness-point Jacobians.
-#include "overstep/model/text.hpp"
 #include "overstep/model/collision_model.hpp"
+
+#include "overstep/model/binder.hpp"
+#include "overstep/model/text.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -17,108 +19,58 @@
 
 namespace overstep::model {
 
+void describe(Binder& b, CollisionFile& f) {
+  b.number("activation_distance", f.activation_distance)
+      .atLeast(0)
+      .inUnit("m")
+      .describe("Distance below which a pair of SSVs is reported (and costs).");
+  b.listMap<CollisionFile::Part>("links", "Each link's swept-sphere volumes (in the link frame).", f.links,
+                                 [](Binder& p, CollisionFile::Part& e) {
+                                   e.where = p.at();
+                                   p.choice("type", e.type, {"point", "line", "triangle"})
+                                       .required()
+                                       .describe("point (sphere), line (capsule) or triangle swept sphere.");
+                                   p.rows("points", e.points)
+                                       .required()
+                                       .size(3, 3)
+                                       .inUnit("m")
+                                       .describe("1, 2 or 3 points [x, y, z] (point, line, triangle).");
+                                   p.number("radius", e.radius).required().atLeast(0).inUnit("m").describe("Sphere radius.");
+                                 });
+  b.list<CollisionFile::PairGroup>("self_pairs", "Groups of links checked against each other for self-collision.",
+                                   f.self_pairs, [](Binder& g, CollisionFile::PairGroup& e) {
+                                     e.where = g.at();
+                                     g.string("name", e.name).describe("Group name (groups of one name share an index); default groupN.");
+                                     g.strings("a", e.a).required().size(1, 10000).describe("Links of one side.");
+                                     g.strings("b", e.b).required().size(1, 10000).describe("Links of the other side.");
+                                   });
+}
+
 struct CollisionModelBuilder {
-  std::string source;
   const Model& model;
   CollisionModel cm;
 
-  [[noreturn]] void fail(const YAML::Node& node, const std::string& path, const std::string& msg) const {
-    std::ostringstream os;
-    os << source;
-    if (node.IsDefined() && node.Mark().line >= 0)
-      os << ":" << node.Mark().line + 1 << ":" << node.Mark().column + 1;
-    os << ": " << path << ": " << msg;
-    throw std::runtime_error(os.str());
+  [[noreturn]] static void fail(const SourceLocation& where, const std::string& path, const std::string& msg) {
+    throw ConfigError({{where, path, msg, ""}}, ConfigError::Style::Brief);
   }
 
-  static std::size_t editDistance(const std::string& a, const std::string& b) {
-    return model::editDistance(a, b);
-  }
-
-  static std::string nearest(const std::string& key, const std::vector<std::string>& valid) {
-    std::string best;
-    std::size_t bd = std::string::npos;
-    for (const std::string& v : valid) {
-      const std::size_t d = editDistance(key, v);
-      if (d < bd) {
-        bd = d;
-        best = v;
-      }
-    }
-    return best;
-  }
-
-  void checkKeys(const YAML::Node& map, const std::string& path, const std::vector<std::string>& valid) const {
-    for (const auto& kv : map) {
-      const std::string key = kv.first.as<std::string>();
-      if (std::find(valid.begin(), valid.end(), key) == valid.end()) {
-        fail(kv.first, path.empty() ? key : path + "." + key,
-             "unknown key (did you mean '" + nearest(key, valid) + "'?)");
-      }
-    }
-  }
-
-  double number(const YAML::Node& n, const std::string& path) const {
-    if (!n.IsScalar()) fail(n, path, "expected a number");
-    double v;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, path, "expected a number, got '" + n.Scalar() + "'");
-    }
-    if (!std::isfinite(v)) fail(n, path, "must be finite");
-    return v;
-  }
-
-  int linkByName(const YAML::Node& n, const std::string& path) const {
-    if (!n.IsScalar()) fail(n, path, "expected a link name");
-    const std::string name = n.as<std::string>();
+  int linkByName(const std::string& name, const SourceLocation& where, const std::string& path) const {
     const int l = model.findLink(name);
-    if (l < 0) {
-      fail(n, path, "unknown link '" + name + "' (nearest: '" + nearest(name, model.linkNames()) + "')");
-    }
+    if (l < 0) fail(where, path, "unknown link '" + name + "' (nearest: '" + nearestName(name, model.linkNames(), 1000) + "')");
     return l;
   }
 
-  Ssv parsePart(const YAML::Node& e, const std::string& path) const {
-    if (!e.IsMap()) fail(e, path, "expected a map {type, points, radius}");
-    checkKeys(e, path, {"type", "points", "radius"});
-    const YAML::Node t = e["type"];
-    if (!t) fail(e, path + ".type", "missing");
-    const std::string ts = t.as<std::string>();
-    int npts;
-    SsvType type;
-    if (ts == "point") {
-      type = SsvType::Point;
-      npts = 1;
-    } else if (ts == "line") {
-      type = SsvType::Line;
-      npts = 2;
-    } else if (ts == "triangle") {
-      type = SsvType::Triangle;
-      npts = 3;
-    } else {
-      fail(t, path + ".type", "unknown SSV type '" + ts + "' (expected point, line or triangle; nearest: '" +
-                                  nearest(ts, {"point", "line", "triangle"}) + "')");
-    }
-    const YAML::Node pts = e["points"];
-    if (!pts) fail(e, path + ".points", "missing");
-    if (!pts.IsSequence() || static_cast<int>(pts.size()) != npts)
-      fail(pts, path + ".points", "a " + ts + " needs exactly " + std::to_string(npts) + " points [x, y, z]");
+  static Ssv part(const CollisionFile::Part& e, const std::string& path) {
+    const int npts = e.type == "point" ? 1 : e.type == "line" ? 2 : 3;
+    if (static_cast<int>(e.points.size()) != npts)
+      fail(e.where, path + ".points", "a " + e.type + " needs exactly " + std::to_string(npts) + " points [x, y, z]");
     Ssv s;
-    s.type = type;
-    for (int i = 0; i < npts; ++i) {
-      const YAML::Node p = pts[static_cast<std::size_t>(i)];
-      const std::string pp = path + ".points[" + std::to_string(i) + "]";
-      if (!p.IsSequence() || p.size() != 3) fail(p, pp, "expected [x, y, z]");
-      for (int k = 0; k < 3; ++k)
-        s.p[static_cast<std::size_t>(i)][k] = number(p[static_cast<std::size_t>(k)], pp + "[" + std::to_string(k) + "]");
+    s.type = npts == 1 ? SsvType::Point : npts == 2 ? SsvType::Line : SsvType::Triangle;
+    for (int i = 0; i < 3; ++i) {
+      const auto& p = e.points[static_cast<std::size_t>(std::min(i, npts - 1))];
+      s.p[static_cast<std::size_t>(i)] = Vec3(p[0], p[1], p[2]);
     }
-    for (int i = npts; i < 3; ++i) s.p[static_cast<std::size_t>(i)] = s.p[static_cast<std::size_t>(npts - 1)];
-    const YAML::Node r = e["radius"];
-    if (!r) fail(e, path + ".radius", "missing");
-    s.radius = number(r, path + ".radius");
-    if (s.radius < 0.0) fail(r, path + ".radius", "must be >= 0");
+    s.radius = e.radius;
     return s;
   }
 
@@ -136,60 +88,42 @@ struct CollisionModelBuilder {
     return up(a, b) || up(b, a);
   }
 
-  void build(const YAML::Node& root) {
-    if (!root.IsMap()) fail(root, "<root>", "expected a map with 'links' and 'self_pairs'");
-    checkKeys(root, "", {"links", "self_pairs", "activation_distance"});
-    cm.nq_ = model.nq();
-    cm.link_parts_.assign(static_cast<std::size_t>(model.nlinks()), {});
-    const YAML::Node links = root["links"];
-    if (!links) fail(root, "links", "missing");
-    if (!links.IsMap()) fail(links, "links", "expected a map link_name -> list of SSVs");
-    for (const auto& kv : links) {
-      const std::string lname = kv.first.as<std::string>();
-      const std::string lpath = "links." + lname;
-      const int l = linkByName(kv.first, lpath);
-      if (!cm.link_parts_[static_cast<std::size_t>(l)].empty()) fail(kv.first, lpath, "link listed twice");
-      if (!kv.second.IsSequence() || kv.second.size() == 0)
-        fail(kv.second, lpath, "expected a non-empty list of SSVs");
-      for (std::size_t i = 0; i < kv.second.size(); ++i) {
+  void addParts(const CollisionFile& f) {
+    for (const auto& entry : f.links) {
+      const std::string lpath = "links." + entry.name;
+      const int l = linkByName(entry.name, entry.where, lpath);
+      if (!cm.link_parts_[static_cast<std::size_t>(l)].empty()) fail(entry.where, lpath, "link listed twice");
+      if (entry.items.empty()) fail(entry.where, lpath, "expected a non-empty list of SSVs");
+      for (std::size_t i = 0; i < entry.items.size(); ++i) {
         CollisionPart part;
         part.link = l;
         part.index = static_cast<int>(i);
-        part.local = parsePart(kv.second[i], lpath + "[" + std::to_string(i) + "]");
-        part.name = lname + "[" + std::to_string(i) + "]";
+        part.local = CollisionModelBuilder::part(entry.items[i], lpath + "[" + std::to_string(i) + "]");
+        part.name = entry.name + "[" + std::to_string(i) + "]";
         cm.link_parts_[static_cast<std::size_t>(l)].push_back(static_cast<int>(cm.parts_.size()));
         cm.parts_.push_back(std::move(part));
       }
     }
-    if (const YAML::Node ad = root["activation_distance"]) {
-      cm.activation_distance_ = number(ad, "activation_distance");
-      if (cm.activation_distance_ < 0.0) fail(ad, "activation_distance", "must be >= 0");
-    }
-    const YAML::Node groups = root["self_pairs"];
-    if (!groups) return;
-    if (!groups.IsSequence()) fail(groups, "self_pairs", "expected a list of {name, a, b}");
+  }
+
+  void addPairs(const CollisionFile& f) {
     std::set<std::pair<int, int>> seen;
-    for (std::size_t g = 0; g < groups.size(); ++g) {
-      const YAML::Node grp = groups[g];
+    for (std::size_t g = 0; g < f.self_pairs.size(); ++g) {
+      const auto& grp = f.self_pairs[g];
       const std::string gpath = "self_pairs[" + std::to_string(g) + "]";
-      if (!grp.IsMap()) fail(grp, gpath, "expected a map {name, a, b}");
-      checkKeys(grp, gpath, {"name", "a", "b"});
-      std::string name = grp["name"] ? grp["name"].as<std::string>() : "group" + std::to_string(g);
+      const std::string name = grp.name.empty() ? "group" + std::to_string(g) : grp.name;
       // Groups with the same name (e.g. the left and the right arm) share one index.
       auto git = std::find(cm.group_names_.begin(), cm.group_names_.end(), name);
       const int gi = static_cast<int>(git - cm.group_names_.begin());
       if (git == cm.group_names_.end()) cm.group_names_.push_back(name);
       std::vector<int> la, lb;
       for (const char* side : {"a", "b"}) {
-        const YAML::Node s = grp[side];
-        const std::string spath = gpath + "." + side;
-        if (!s) fail(grp, spath, "missing");
-        if (!s.IsSequence() || s.size() == 0) fail(s, spath, "expected a non-empty list of link names");
-        for (std::size_t i = 0; i < s.size(); ++i) {
-          const std::string ipath = spath + "[" + std::to_string(i) + "]";
-          const int l = linkByName(s[i], ipath);
+        const auto& names = side[0] == 'a' ? grp.a : grp.b;
+        for (std::size_t i = 0; i < names.size(); ++i) {
+          const std::string ipath = gpath + "." + side + "[" + std::to_string(i) + "]";
+          const int l = linkByName(names[i], grp.where, ipath);
           if (cm.link_parts_[static_cast<std::size_t>(l)].empty())
-            fail(s[i], ipath, "link '" + model.linkName(l) + "' has no SSVs in 'links'");
+            fail(grp.where, ipath, "link '" + model.linkName(l) + "' has no SSVs in 'links'");
           (side[0] == 'a' ? la : lb).push_back(l);
         }
       }
@@ -205,6 +139,14 @@ struct CollisionModelBuilder {
         }
     }
   }
+
+  void build(const CollisionFile& f) {
+    cm.nq_ = model.nq();
+    cm.link_parts_.assign(static_cast<std::size_t>(model.nlinks()), {});
+    cm.activation_distance_ = f.activation_distance;
+    addParts(f);
+    addPairs(f);
+  }
 };
 
 const std::vector<int>& CollisionModel::partsOfLink(int link) const {
@@ -213,32 +155,24 @@ const std::vector<int>& CollisionModel::partsOfLink(int link) const {
 
 CollisionModel CollisionModel::fromYamlString(const Model& model, const std::string& yaml,
                                               const std::string& source) {
-  CollisionModelBuilder b{source, model, {}};
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml);
-  } catch (const YAML::Exception& e) {
-    std::ostringstream os;
-    os << source << ":" << e.mark.line + 1 << ":" << e.mark.column + 1 << ": YAML syntax error: " << e.msg;
-    throw std::runtime_error(os.str());
+  const YAML::Node root = loadYaml(yaml, source);
+  if (!root.IsMap()) {
+    throw ConfigError({{locationOf(source, root), "(root)", "expected a mapping with 'links' and 'self_pairs', got " + describeNode(root), ""}},
+                      ConfigError::Style::Brief);
   }
-  try {
-    b.build(root);
-  } catch (const YAML::Exception& e) {
-    std::ostringstream os;
-    os << source << ":" << e.mark.line + 1 << ":" << e.mark.column + 1 << ": " << e.msg;
-    throw std::runtime_error(os.str());
-  }
-  b.cm.source_ = source;
-  return std::move(b.cm);
+  CollisionFile f;
+  Binder b(root, source);
+  describe(b, f);
+  b.close();
+  if (!b.has("links")) b.fail("links", "missing required key");
+  CollisionModelBuilder builder{model, {}};
+  builder.build(f);
+  builder.cm.source_ = source;
+  return std::move(builder.cm);
 }
 
 CollisionModel CollisionModel::fromYamlFile(const Model& model, const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open collision model");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return fromYamlString(model, ss.str(), path);
+  return fromYamlString(model, readTextFile(path, "collision model"), path);
 }
 
 CollisionModel CollisionModel::load(const Model& model) {

@@ -1,6 +1,7 @@
 // URDF (urdfdom) + robot.yaml -> immutable Model; Data allocation.
 #include "overstep/model/robot.hpp"
 
+#include "overstep/model/binder.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/model/text.hpp"
 
@@ -106,13 +107,6 @@ std::string suggest(const std::string& key, const std::vector<std::string>& vali
   }
   if (!best.empty() && bd <= std::max<std::size_t>(2, key.size() / 3)) return " (did you mean '" + best + "'?)";
   return "";
-}
-
-std::string where(const std::string& file, const YAML::Node& n) {
-  std::ostringstream os;
-  os << file;
-  if (n.IsDefined() && n.Mark().line >= 0) os << ":" << n.Mark().line + 1 << ":" << n.Mark().column + 1;
-  return os.str();
 }
 
 }  // namespace
@@ -411,215 +405,219 @@ std::string findRobotYaml(const std::string& name_or_path, const std::filesystem
   throw std::runtime_error(found.string() + ": directory has no robot.yaml");
 }
 
+void describe(Binder& b, RobotFile& f) {
+  b.string("name", f.name).describe("Robot name; empty: the URDF's robot name.");
+  b.string("urdf", f.urdf).required().describe("The URDF file, relative to robot.yaml.");
+  b.boolean("floating_base", f.floating_base)
+      .describe("Prepend 6 virtual joints base_x, base_y, base_z, base_yaw, base_pitch, base_roll.");
+  b.numbers("gravity", f.gravity).size(3, 3).inUnit("m/s²").describe("Gravity in the world frame.");
+  b.strings("ground_frames", f.ground_frames)
+      .describe("Floating base: the comfort pose's base_z puts the lowest of these frames at z = 0.");
+  if (b.reading()) f.ground_where = b.at("ground_frames");
+  b.numberMap("comfort_pose", "Comfort pose q_cmf: joint -> value [rad or m]; unlisted joints are 0.", f.comfort_pose);
+  if (b.reading()) f.comfort_where = b.at("comfort_pose");
+  b.section("camera", "The RGB-D camera (optical frame: z forward, x right, y down).", [&](Binder& c) {
+    f.camera.present = c.reading() && c.node().IsDefined() && !c.node().IsNull();
+    f.camera.where = c.at();
+    c.string("frame", f.camera.frame).describe("Frame of the camera (required when the section is given).");
+    c.integer("width", f.camera.width).range(1, 100000).inUnit("px").describe("Image width.");
+    c.integer("height", f.camera.height).range(1, 100000).inUnit("px").describe("Image height.");
+    c.number("hfov_deg", f.camera.hfov_deg).range(0, 360).inUnit("deg").describe("Horizontal field of view (> 0).");
+    c.number("vfov_deg", f.camera.vfov_deg).range(0, 360).inUnit("deg").describe("Vertical field of view (> 0).");
+    c.number("min_range", f.camera.min_range).atLeast(0).inUnit("m").describe("Nearest valid depth.");
+    c.number("max_range", f.camera.max_range).atLeast(0).inUnit("m").describe("Farthest valid depth.");
+  });
+  b.list<RobotFile::TaskEntry>("tasks", "The task space w (paper §4.2), in row order.", f.tasks, [](Binder& t, RobotFile::TaskEntry& e) {
+    e.where = t.at();
+    t.string("name", e.name).required().describe("Unique task name.");
+    t.choice("type", e.type, {"frame_pose", "frame_position", "frame_orientation", "com", "joint"})
+        .required()
+        .describe("frame_pose (6 rows), frame_position, frame_orientation (3), com, joint (1).");
+    t.string("frame", e.frame).describe("Frame of a frame task.");
+    t.string("joint", e.joint).describe("Joint of a joint task.");
+    t.strings("mask", e.mask).size(0, 3).describe("Rows kept of frame_position and com tasks: a subset of x, y, z\n(empty: all three).");
+  });
+  b.list<RobotFile::FrameEntry>("frames", "Extra frames fixed to a link or to another frame.", f.frames,
+                                [](Binder& t, RobotFile::FrameEntry& e) {
+                                  e.where = t.at();
+                                  t.string("name", e.name).required().describe("New frame's name.");
+                                  t.string("link", e.link).describe("Link it is fixed to (or give parent).");
+                                  t.string("parent", e.parent).describe("Frame it is fixed to (or give link).");
+                                  t.numbers("xyz", e.xyz).size(3, 3).inUnit("m").describe("Offset in the parent.");
+                                  t.numbers("rpy", e.rpy).size(3, 3).inUnit("rad").describe("Roll, pitch, yaw in the parent.");
+                                });
+  for (const char* owned : {"collision", "control", "planning", "perception", "walking", "costs"}) b.ignore(owned);
+}
+
+RobotFile readRobotFile(const std::string& file) {
+  const YAML::Node root = loadYaml(readTextFile(file, "robot.yaml"), file);
+  if (!root.IsMap()) {
+    throw ConfigError({{locationOf(file, root), "", "robot.yaml must be a mapping, got " + describeNode(root), ""}},
+                      ConfigError::Style::Brief);
+  }
+  RobotFile f;
+  readInto(root, file, f, describe);
+  return f;
+}
+
 namespace {
 
-double asDouble(const YAML::Node& n, const std::string& file, const std::string& key) {
-  try {
-    double v = n.as<double>();
-    if (!std::isfinite(v)) throw YAML::Exception(n.Mark(), "not finite");
-    return v;
-  } catch (const YAML::Exception&) {
-    throw std::runtime_error(where(file, n) + ": key '" + key + "' must be a finite number");
-  }
+[[noreturn]] void failAt(const SourceLocation& where, const std::string& key, const std::string& what) {
+  throw ConfigError({{where, key, what, ""}}, ConfigError::Style::Brief);
 }
-bool asBool(const YAML::Node& n, const std::string& file, const std::string& key) {
-  try {
-    return n.as<bool>();
-  } catch (const YAML::Exception&) {
-    throw std::runtime_error(where(file, n) + ": key '" + key + "' must be true or false");
-  }
-}
-std::string asString(const YAML::Node& n, const std::string& file, const std::string& key) {
-  if (!n.IsScalar()) throw std::runtime_error(where(file, n) + ": key '" + key + "' must be a string");
-  return n.as<std::string>();
-}
-void checkKeys(const YAML::Node& map, const std::vector<std::string>& valid, const std::string& file,
-               const std::string& context) {
-  if (!map.IsMap()) throw std::runtime_error(where(file, map) + ": " + context + " must be a map");
-  for (const auto& kv : map) {
-    std::string k = kv.first.as<std::string>();
-    if (std::find(valid.begin(), valid.end(), k) == valid.end())
-      throw std::runtime_error(where(file, kv.first) + ": unknown key '" + k + "' in " + context + suggest(k, valid));
-  }
+
+Transform rpyTransform(const std::vector<double>& xyz, const std::vector<double>& rpy) {
+  Transform t;
+  t.R = (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
+         Eigen::AngleAxisd(rpy[0], Vec3::UnitX()))
+            .toRotationMatrix();
+  t.p = Vec3(xyz[0], xyz[1], xyz[2]);
+  return t;
 }
 
 }  // namespace
+
+// The steps that resolve a RobotFile against the model built from its URDF, one job each.
+struct RobotFileResolver {
+  Model& m;
+  const RobotFile& f;
+
+  void addFrames() {
+    for (std::size_t i = 0; i < f.frames.size(); ++i) {
+      const auto& e = f.frames[i];
+      const std::string key = "frames[" + std::to_string(i) + "]";
+      if (e.link.empty() == e.parent.empty())
+        failAt(e.where, key, "a frames entry needs 'parent' (a frame) or 'link', one of them");
+      if (m.findFrame(e.name) >= 0) failAt(e.where, key + ".name", "frame '" + e.name + "' exists already");
+      Frame fr;
+      fr.name = e.name;
+      Transform base;
+      if (!e.parent.empty()) {
+        const int pf = m.findFrame(e.parent);
+        if (pf < 0) failAt(e.where, key + ".parent", "unknown frame '" + e.parent + "'");
+        fr.link = m.frames_[static_cast<std::size_t>(pf)].link;
+        base = m.frames_[static_cast<std::size_t>(pf)].placement;
+      } else {
+        const int l = m.findLink(e.link);
+        if (l < 0) failAt(e.where, key + ".link", "unknown link '" + e.link + "'" + suggest(e.link, m.link_names_));
+        fr.link = l;
+      }
+      fr.placement = base * rpyTransform(e.xyz, e.rpy);
+      m.frames_.push_back(fr);
+    }
+  }
+
+  void applyComfortPose() {
+    for (const auto& [jn, v] : f.comfort_pose) {
+      const int j = m.findJoint(jn);
+      if (j < 0) failAt(f.comfort_where, "comfort_pose." + jn, "unknown joint '" + jn + "'" + suggest(jn, m.joint_names_));
+      if (v < m.q_lower_[j] || v > m.q_upper_[j])
+        failAt(f.comfort_where, "comfort_pose." + jn, std::to_string(v) + " outside the joint limits");
+      m.q_comfort_[j] = v;
+    }
+  }
+
+  /// z of a frame in the comfort pose, by forward kinematics along its chain (no Data needed).
+  double comfortHeight(int frame) const {
+    const Frame& fr = m.frames_[static_cast<std::size_t>(frame)];
+    Transform T = fr.placement;
+    for (int l = fr.link; l > 0; l = m.parents_[static_cast<std::size_t>(l)]) {
+      const int j = Model::jointOfLink(l);
+      const auto sj = static_cast<std::size_t>(j);
+      Transform motion;
+      if (m.joint_types_[sj] == JointType::Revolute)
+        motion.R = Eigen::AngleAxisd(m.q_comfort_[j], m.joint_axes_[sj]).toRotationMatrix();
+      else
+        motion.p = m.q_comfort_[j] * m.joint_axes_[sj];
+      T = m.joint_placements_[sj] * motion * T;
+    }
+    return T.p.z();
+  }
+
+  /// Floating base: shift base_z so that the lowest ground frame is at z = 0 in the comfort pose.
+  void placeOnGround() {
+    if (f.ground_frames.empty()) return;
+    if (!m.floating_base_) failAt(f.ground_where, "ground_frames", "needs floating_base: true");
+    double zmin = kInf;
+    for (const auto& fn : f.ground_frames) {
+      const int fr = m.findFrame(fn);
+      if (fr < 0) failAt(f.ground_where, "ground_frames", "unknown frame '" + fn + "'");
+      zmin = std::min(zmin, comfortHeight(fr));
+    }
+    m.q_comfort_[2] -= zmin;
+  }
+
+  void setCamera() {
+    const auto& c = f.camera;
+    if (!c.present) return;
+    if (c.frame.empty()) failAt(c.where, "camera.frame", "missing required key");
+    if (m.findFrame(c.frame) < 0) failAt(c.where, "camera.frame", "unknown frame '" + c.frame + "'");
+    if (!(c.hfov_deg > 0) || !(c.vfov_deg > 0)) failAt(c.where, "camera", "hfov_deg and vfov_deg must be > 0");
+    constexpr double kDeg = 3.14159265358979323846 / 180.0;
+    m.camera_.frame = c.frame;
+    m.camera_.width = c.width;
+    m.camera_.height = c.height;
+    m.camera_.hfov = c.hfov_deg * kDeg;
+    m.camera_.vfov = c.vfov_deg * kDeg;
+    m.camera_.min_range = c.min_range;
+    m.camera_.max_range = c.max_range;
+  }
+
+  TaskSpec task(const RobotFile::TaskEntry& e, const std::string& key) const {
+    static const std::vector<std::string> kTypes = {"frame_pose", "frame_position", "frame_orientation", "com", "joint"};
+    TaskSpec s;
+    s.name = e.name;
+    for (const auto& o : m.task_specs_)
+      if (o.name == s.name) failAt(e.where, key + ".name", "duplicate task '" + s.name + "'");
+    s.kind = static_cast<TaskSpec::Kind>(std::find(kTypes.begin(), kTypes.end(), e.type) - kTypes.begin());
+    const bool frame_task = s.kind == TaskSpec::Kind::FramePose || s.kind == TaskSpec::Kind::FramePosition ||
+                            s.kind == TaskSpec::Kind::FrameOrientation;
+    if (frame_task) {
+      if (e.frame.empty()) failAt(e.where, key + ".frame", "task '" + s.name + "': missing key 'frame'");
+      if (m.findFrame(e.frame) < 0) failAt(e.where, key + ".frame", "task '" + s.name + "': unknown frame '" + e.frame + "'");
+      s.target = e.frame;
+    } else if (s.kind == TaskSpec::Kind::JointCoordinate) {
+      if (e.joint.empty()) failAt(e.where, key + ".joint", "task '" + s.name + "': missing key 'joint'");
+      if (m.findJoint(e.joint) < 0) failAt(e.where, key + ".joint", "task '" + s.name + "': unknown joint '" + e.joint + "'");
+      s.target = e.joint;
+    }
+    if (!e.mask.empty()) {
+      if (s.kind != TaskSpec::Kind::FramePosition && s.kind != TaskSpec::Kind::CenterOfMass)
+        failAt(e.where, key + ".mask", "task '" + s.name + "': 'mask' only for frame_position and com");
+      s.mask = {false, false, false};
+      for (const auto& ax : e.mask) {
+        if (ax != "x" && ax != "y" && ax != "z") failAt(e.where, key + ".mask", "entries must be x, y or z");
+        s.mask[static_cast<std::size_t>(ax[0] - 'x')] = true;
+      }
+    }
+    return s;
+  }
+
+  void addTasks() {
+    for (std::size_t i = 0; i < f.tasks.size(); ++i) m.task_specs_.push_back(task(f.tasks[i], "tasks[" + std::to_string(i) + "]"));
+  }
+};
 
 Model loadRobot(const std::string& name_or_path) {
   namespace fs = std::filesystem;
   const std::string file = findRobotYaml(name_or_path);
   if (fs::path(file).extension() == ".urdf") return Model::fromUrdfFile(file);
-
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(file);
-  } catch (const YAML::ParserException& e) {
-    throw std::runtime_error(file + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                             ": malformed YAML: " + e.msg);
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(file + ": cannot read robot.yaml: " + e.what());
-  }
-  if (!root.IsMap()) throw std::runtime_error(file + ": robot.yaml must be a map");
-  static const std::vector<std::string> kKeys = {"name", "urdf", "floating_base", "gravity", "ground_frames",
-                                                 "comfort_pose", "camera", "tasks", "frames",
-                                                 // sections owned by other modules, not read here:
-                                                 "collision", "control", "planning", "perception", "walking", "costs"};
-  checkKeys(root, kKeys, file, "robot.yaml");
-  if (!root["urdf"]) throw std::runtime_error(file + ": missing key 'urdf'");
+  const RobotFile f = readRobotFile(file);
   ModelOptions opt;
-  if (root["name"]) opt.name = asString(root["name"], file, "name");
-  if (root["floating_base"]) opt.floating_base = asBool(root["floating_base"], file, "floating_base");
-  fs::path dir = fs::path(file).parent_path();
-  fs::path urdf_path = fs::path(asString(root["urdf"], file, "urdf"));
+  opt.name = f.name;
+  opt.floating_base = f.floating_base;
+  const fs::path dir = fs::path(file).parent_path();
+  fs::path urdf_path(f.urdf);
   if (urdf_path.is_relative()) urdf_path = dir / urdf_path;
   Model m = Model::fromUrdfFile(urdf_path.string(), opt);
   m.robot_dir_ = dir.string();
-
-  if (const auto g = root["gravity"]) {
-    if (!g.IsSequence() || g.size() != 3) throw std::runtime_error(where(file, g) + ": 'gravity' must be [x, y, z]");
-    for (int i = 0; i < 3; ++i) m.gravity_[i] = asDouble(g[i], file, "gravity");
-  }
-
-  // Extra frames.
-  if (const auto fr = root["frames"]) {
-    if (!fr.IsSequence()) throw std::runtime_error(where(file, fr) + ": 'frames' must be a list");
-    for (const auto& e : fr) {
-      checkKeys(e, {"name", "link", "parent", "xyz", "rpy"}, file, "frames entry");
-      if (!e["name"] || !(e["link"] || e["parent"]))
-        throw std::runtime_error(where(file, e) + ": a frames entry needs 'name' and 'parent' (a frame) or 'link'");
-      Frame f;
-      f.name = asString(e["name"], file, "name");
-      if (m.findFrame(f.name) >= 0) throw std::runtime_error(where(file, e["name"]) + ": frame '" + f.name + "' exists already");
-      Transform base;
-      if (e["parent"]) {
-        std::string pn = asString(e["parent"], file, "parent");
-        int pf = m.findFrame(pn);
-        if (pf < 0) throw std::runtime_error(where(file, e["parent"]) + ": unknown frame '" + pn + "'");
-        f.link = m.frames_[static_cast<std::size_t>(pf)].link;
-        base = m.frames_[static_cast<std::size_t>(pf)].placement;
-      } else {
-        std::string ln = asString(e["link"], file, "link");
-        int l = m.findLink(ln);
-        if (l < 0) throw std::runtime_error(where(file, e["link"]) + ": unknown link '" + ln + "'");
-        f.link = l;
-      }
-      Vec3 xyz = Vec3::Zero(), rpy = Vec3::Zero();
-      for (auto [key, vec] : {std::pair<const char*, Vec3*>{"xyz", &xyz}, {"rpy", &rpy}}) {
-        if (const auto v = e[key]) {
-          if (!v.IsSequence() || v.size() != 3) throw std::runtime_error(where(file, v) + ": '" + key + "' must be a list of 3 numbers");
-          for (int i = 0; i < 3; ++i) (*vec)[i] = asDouble(v[i], file, key);
-        }
-      }
-      Transform local;
-      local.R = (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
-                 Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
-      local.p = xyz;
-      f.placement = base * local;
-      m.frames_.push_back(f);
-    }
-  }
-
-  // Comfort pose.
-  if (const auto cp = root["comfort_pose"]) {
-    if (!cp.IsMap()) throw std::runtime_error(where(file, cp) + ": 'comfort_pose' must be a map joint -> value");
-    for (const auto& kv : cp) {
-      std::string jn = kv.first.as<std::string>();
-      int j = m.findJoint(jn);
-      if (j < 0) throw std::runtime_error(where(file, kv.first) + ": comfort_pose: unknown joint '" + jn + "'" + suggest(jn, m.joint_names_));
-      double v = asDouble(kv.second, file, jn);
-      if (v < m.q_lower_[j] || v > m.q_upper_[j])
-        throw std::runtime_error(where(file, kv.second) + ": comfort_pose: '" + jn + "' = " + std::to_string(v) + " outside the joint limits");
-      m.q_comfort_[j] = v;
-    }
-  }
-  if (const auto gf = root["ground_frames"]) {
-    if (!m.floating_base_) throw std::runtime_error(where(file, gf) + ": 'ground_frames' needs floating_base: true");
-    if (!gf.IsSequence() || gf.size() == 0) throw std::runtime_error(where(file, gf) + ": 'ground_frames' must be a non-empty list");
-    // Lowest ground frame at z = 0 in the comfort pose (the root pose is q[0..5]).
-    double zmin = kInf;
-    for (const auto& n : gf) {
-      std::string fn = asString(n, file, "ground_frames");
-      int f = m.findFrame(fn);
-      if (f < 0) throw std::runtime_error(where(file, n) + ": ground_frames: unknown frame '" + fn + "'");
-      // Forward kinematics by hand along the chain (no Data needed here).
-      const Frame& fr = m.frames_[static_cast<std::size_t>(f)];
-      Transform T = fr.placement;
-      for (int l = fr.link; l > 0; l = m.parents_[static_cast<std::size_t>(l)]) {
-        int j = Model::jointOfLink(l);
-        Transform Tj = m.joint_placements_[static_cast<std::size_t>(j)];
-        const double qj = m.q_comfort_[j];
-        Transform motion;
-        if (m.joint_types_[static_cast<std::size_t>(j)] == JointType::Revolute)
-          motion.R = Eigen::AngleAxisd(qj, m.joint_axes_[static_cast<std::size_t>(j)]).toRotationMatrix();
-        else
-          motion.p = qj * m.joint_axes_[static_cast<std::size_t>(j)];
-        T = Tj * motion * T;
-      }
-      zmin = std::min(zmin, T.p.z());
-    }
-    m.q_comfort_[2] -= zmin;
-  }
-
-  // Camera.
-  if (const auto c = root["camera"]) {
-    checkKeys(c, {"frame", "width", "height", "hfov_deg", "vfov_deg", "min_range", "max_range"}, file, "camera");
-    if (!c["frame"]) throw std::runtime_error(where(file, c) + ": camera: missing key 'frame'");
-    m.camera_.frame = asString(c["frame"], file, "frame");
-    if (m.findFrame(m.camera_.frame) < 0) throw std::runtime_error(where(file, c["frame"]) + ": camera: unknown frame '" + m.camera_.frame + "'");
-    if (c["width"]) m.camera_.width = static_cast<int>(asDouble(c["width"], file, "width"));
-    if (c["height"]) m.camera_.height = static_cast<int>(asDouble(c["height"], file, "height"));
-    constexpr double kDeg = 3.14159265358979323846 / 180.0;
-    if (c["hfov_deg"]) m.camera_.hfov = asDouble(c["hfov_deg"], file, "hfov_deg") * kDeg;
-    if (c["vfov_deg"]) m.camera_.vfov = asDouble(c["vfov_deg"], file, "vfov_deg") * kDeg;
-    if (c["min_range"]) m.camera_.min_range = asDouble(c["min_range"], file, "min_range");
-    if (c["max_range"]) m.camera_.max_range = asDouble(c["max_range"], file, "max_range");
-    if (m.camera_.width <= 0 || m.camera_.height <= 0 || m.camera_.hfov <= 0 || m.camera_.vfov <= 0)
-      throw std::runtime_error(where(file, c) + ": camera: width, height, hfov_deg, vfov_deg must be > 0");
-  }
-
-  // Tasks (resolved and validated again by TaskSpace).
-  if (const auto t = root["tasks"]) {
-    if (!t.IsSequence()) throw std::runtime_error(where(file, t) + ": 'tasks' must be a list");
-    for (const auto& e : t) {
-      checkKeys(e, {"name", "type", "frame", "joint", "mask"}, file, "tasks entry");
-      if (!e["name"] || !e["type"]) throw std::runtime_error(where(file, e) + ": a tasks entry needs 'name' and 'type'");
-      TaskSpec s;
-      s.name = asString(e["name"], file, "name");
-      for (const auto& o : m.task_specs_)
-        if (o.name == s.name) throw std::runtime_error(where(file, e["name"]) + ": duplicate task '" + s.name + "'");
-      std::string type = asString(e["type"], file, "type");
-      static const std::vector<std::string> kTypes = {"frame_pose", "frame_position", "frame_orientation", "com", "joint"};
-      auto ti = std::find(kTypes.begin(), kTypes.end(), type);
-      if (ti == kTypes.end())
-        throw std::runtime_error(where(file, e["type"]) + ": task '" + s.name + "': unknown type '" + type + "'" + suggest(type, kTypes));
-      s.kind = static_cast<TaskSpec::Kind>(ti - kTypes.begin());
-      const bool frame_task = s.kind == TaskSpec::Kind::FramePose || s.kind == TaskSpec::Kind::FramePosition ||
-                              s.kind == TaskSpec::Kind::FrameOrientation;
-      if (frame_task) {
-        if (!e["frame"]) throw std::runtime_error(where(file, e) + ": task '" + s.name + "': missing key 'frame'");
-        s.target = asString(e["frame"], file, "frame");
-        if (m.findFrame(s.target) < 0) throw std::runtime_error(where(file, e["frame"]) + ": task '" + s.name + "': unknown frame '" + s.target + "'");
-      } else if (s.kind == TaskSpec::Kind::JointCoordinate) {
-        if (!e["joint"]) throw std::runtime_error(where(file, e) + ": task '" + s.name + "': missing key 'joint'");
-        s.target = asString(e["joint"], file, "joint");
-        if (m.findJoint(s.target) < 0) throw std::runtime_error(where(file, e["joint"]) + ": task '" + s.name + "': unknown joint '" + s.target + "'");
-      }
-      if (const auto mk = e["mask"]) {
-        if (s.kind != TaskSpec::Kind::FramePosition && s.kind != TaskSpec::Kind::CenterOfMass)
-          throw std::runtime_error(where(file, mk) + ": task '" + s.name + "': 'mask' only for frame_position and com");
-        if (!mk.IsSequence() || mk.size() == 0) throw std::runtime_error(where(file, mk) + ": 'mask' must be a non-empty list of x, y, z");
-        s.mask = {false, false, false};
-        for (const auto& a : mk) {
-          std::string ax = asString(a, file, "mask");
-          if (ax == "x") s.mask[0] = true;
-          else if (ax == "y") s.mask[1] = true;
-          else if (ax == "z") s.mask[2] = true;
-          else throw std::runtime_error(where(file, a) + ": 'mask' entries must be x, y or z");
-        }
-      }
-      m.task_specs_.push_back(s);
-    }
-  }
+  m.gravity_ = Vec3(f.gravity[0], f.gravity[1], f.gravity[2]);
+  RobotFileResolver r{m, f};
+  r.addFrames();
+  r.applyComfortPose();
+  r.placeOnGround();
+  r.setCamera();
+  r.addTasks();
   return m;
 }
 

@@ -1,89 +1,16 @@
-// YAML for PipelineParams: one table of (section, key, field) drives parsing and printing, so the
-// two can never disagree.
+// YAML for PipelineParams: one declaration (describe) drives parsing, printing and the documented
+// defaults, so they can never disagree.
 #include <yaml-cpp/yaml.h>
 
-#include <algorithm>
-#include <fstream>
-#include <functional>
 #include <sstream>
 #include <stdexcept>
-#include <variant>
 
-#include "overstep/model/text.hpp"
+#include "overstep/model/binder.hpp"
 #include "overstep/perception/pipeline.hpp"
 
 namespace overstep::perception {
 
 namespace {
-
-using FieldPtr = std::variant<double*, int*, bool*>;
-struct Field {
-  std::string key;
-  FieldPtr ptr;
-};
-struct Section {
-  std::string name;
-  std::vector<Field> fields;
-};
-
-std::vector<Section> table(PipelineParams& p) {
-  auto& pr = p.projection;
-  auto& n = p.normals;
-  auto& s = p.surfaces;
-  auto& o = p.obstacles;
-  auto& f = p.fit;
-  auto& t = p.tracking;
-  auto& u = p.fusion;
-  return {
-      {"projection", {{"stride", &pr.stride}, {"min_range", &pr.min_range}, {"max_range", &pr.max_range}}},
-      {"normals", {{"smoothing_radius", &n.smoothing_radius}, {"step", &n.step}, {"edge_threshold", &n.edge_threshold}}},
-      {"surfaces",
-       {{"max_tilt_deg", &s.max_tilt_deg}, {"normal_similarity_deg", &s.normal_similarity_deg},
-        {"min_plane_distance", &s.min_plane_distance}, {"noise_sigmas", &s.noise_sigmas},
-        {"max_plane_distance", &s.max_plane_distance}, {"neighbour_gap", &s.neighbour_gap},
-        {"min_points", &s.min_points}, {"min_area", &s.min_area}, {"merge_angle_deg", &s.merge_angle_deg},
-        {"merge_offset", &s.merge_offset}, {"merge_gap", &s.merge_gap},
-        {"simplify_tolerance", &s.simplify_tolerance}, {"noise_a", &s.noise.a}, {"noise_b", &s.noise.b},
-        {"noise_z0", &s.noise.z0},
-        {"noise_disparity_step", &s.noise.disparity_step}, {"noise_baseline", &s.noise.baseline}}},
-      {"obstacles",
-       {{"min_keep_height", &o.min_keep_height}, {"noise_sigmas", &o.noise_sigmas},
-        {"max_height", &o.max_height}, {"support_margin", &o.support_margin}, {"riser_margin", &o.riser_margin},
-        {"cluster_distance", &o.cluster_distance}, {"neighbourhood", &o.neighbourhood},
-        {"min_points", &o.min_points}, {"max_points", &o.max_points}, {"noise_a", &o.noise.a},
-        {"noise_b", &o.noise.b}, {"noise_z0", &o.noise.z0},
-        {"noise_disparity_step", &o.noise.disparity_step}, {"noise_baseline", &o.noise.baseline}}},
-      {"fit",
-       {{"margin", &f.margin}, {"split_ratio", &f.split_ratio}, {"split_fill", &f.split_fill}, {"split_gain", &f.split_gain},
-        {"max_depth", &f.max_depth}, {"min_split_extent", &f.min_split_extent},
-        {"extend_to_support", &f.extend_to_support}, {"support_gap", &f.support_gap},
-        {"footprint_cell", &f.footprint_cell}, {"max_pca_points", &f.max_pca_points}}},
-      {"tracking",
-       {{"gate", &t.gate}, {"max_centroid_distance", &t.max_centroid_distance}, {"confirm_hits", &t.confirm_hits},
-        {"max_misses", &t.max_misses}, {"tentative_max_misses", &t.tentative_max_misses},
-        {"max_age_s", &t.max_age_s}, {"surface_angle_deg", &t.surface_angle_deg},
-        {"surface_offset", &t.surface_offset}, {"surface_gap", &t.surface_gap},
-        {"surface_confirm_hits", &t.surface_confirm_hits}, {"surface_max_age_s", &t.surface_max_age_s}}},
-      {"fusion",
-       {{"enabled", &u.enabled}, {"threaded", &u.threaded}, {"every_n_frames", &u.every_n_frames},
-        {"resolution", &u.resolution}, {"max_range", &u.max_range}, {"point_stride", &u.point_stride},
-        {"prob_hit", &u.prob_hit}, {"prob_miss", &u.prob_miss}, {"clamp_min", &u.clamp_min},
-        {"clamp_max", &u.clamp_max}, {"min_free_voxels", &u.min_free_voxels}}},
-  };
-}
-
-using overstep::model::editDistance;
-
-template <class Names>
-std::string nearest(const std::string& key, const Names& names) {
-  std::string best;
-  std::size_t bd = 1000;
-  for (const auto& n : names) {
-    const std::size_t d = editDistance(key, n);
-    if (d < bd) { bd = d; best = n; }
-  }
-  return best;
-}
 
 [[noreturn]] void fail(const std::string& name, const YAML::Node& node, const std::string& key, const std::string& msg) {
   const YAML::Mark m = node.Mark();
@@ -117,75 +44,104 @@ void validate(const PipelineParams& p, const std::string& name, const YAML::Node
 
 }  // namespace
 
+void describe(model::Binder& b, PipelineParams& p) {
+  b.section("projection", "Depth image to organised cloud.", [&](model::Binder& s) {
+    s.integer("stride", p.projection.stride).range(1, 8).describe("Decimation of the grid used for segmentation (1 = every pixel).");
+    s.number("min_range", p.projection.min_range).inUnit("m").describe("Nearer depth is ignored.");
+    s.number("max_range", p.projection.max_range).inUnit("m").describe("Background cut (lepp3: 4.2 m).");
+  });
+  b.section("normals", "Normals on the image grid.", [&](model::Binder& s) {
+    s.integer("smoothing_radius", p.normals.smoothing_radius).inUnit("grid cells").describe("Edge-aware box filter of depth before differencing.");
+    s.integer("step", p.normals.step).inUnit("grid cells").describe("Between the neighbours that span the tangent plane.");
+    s.number("edge_threshold", p.normals.edge_threshold).inUnit("m").describe("At 1 m depth, grows with z^2: larger jumps are depth edges.");
+  });
+  b.section("surfaces", "Step surfaces (convex polygons) grown from the cloud.", [&](model::Binder& s) {
+    s.number("max_tilt_deg", p.surfaces.max_tilt_deg).describe("A step surface's normal is within this of vertical.");
+    s.number("normal_similarity_deg", p.surfaces.normal_similarity_deg).describe("A cell joins a region when its normal is this close.");
+    s.number("min_plane_distance", p.surfaces.min_plane_distance).inUnit("m").describe("Inlier band is max(this, noise_sigmas σ(z) |cos|).");
+    s.number("noise_sigmas", p.surfaces.noise_sigmas).describe("Band in units of the depth noise along the normal.");
+    s.number("max_plane_distance", p.surfaces.max_plane_distance).inUnit("m").describe("Band cap: stays below the obstacle keep height.");
+    s.number("neighbour_gap", p.surfaces.neighbour_gap).inUnit("m").describe("At 1 m depth (×z, ×stride): larger gaps break regions.");
+    s.integer("min_points", p.surfaces.min_points).describe("Cells (of the decimated grid) for a surface.");
+    s.number("min_area", p.surfaces.min_area).inUnit("m²").describe("Polygon area for a surface.");
+    s.number("merge_angle_deg", p.surfaces.merge_angle_deg).describe("Coplanar regions merge (lepp3: 4°).");
+    s.number("merge_offset", p.surfaces.merge_offset).inUnit("m").describe("And within this height (lepp3: 1 cm).");
+    s.number("merge_gap", p.surfaces.merge_gap).inUnit("m").describe("Only when their polygons are this close.");
+    s.number("simplify_tolerance", p.surfaces.simplify_tolerance).inUnit("m").describe("Hull vertices this close to a chord are dropped.");
+    s.number("noise_a", p.surfaces.noise.a).inUnit("m").describe("Depth noise σ(z) = a + b (z - z0)² (Nguyen 2012): a.");
+    s.number("noise_b", p.surfaces.noise.b).inUnit("1/m").describe("Depth noise: b.");
+    s.number("noise_z0", p.surfaces.noise.z0).inUnit("m").describe("Depth noise: z0.");
+    s.number("noise_disparity_step", p.surfaces.noise.disparity_step).inUnit("px").describe("0 = no quantisation.");
+    s.number("noise_baseline", p.surfaces.noise.baseline).inUnit("m").describe("Projector to camera.");
+  });
+  b.section("obstacles", "Obstacle points outside the floor's noise band, clustered.", [&](model::Binder& s) {
+    s.number("min_keep_height", p.obstacles.min_keep_height).inUnit("m").describe("Points lower than this are never obstacle points.");
+    s.number("noise_sigmas", p.obstacles.noise_sigmas).describe("Cut height = max(min_keep, k σ(z) |cos|).");
+    s.number("max_height", p.obstacles.max_height).inUnit("m").describe("Above the support; higher points are ignored.");
+    s.number("support_margin", p.obstacles.support_margin).inUnit("m").describe("A surface supports points this far outside its polygon.");
+    s.number("riser_margin", p.obstacles.riser_margin).inUnit("m").describe("When > 0, points this close to a higher surface and below its top count as that surface's riser, not as obstacle points. 0 (default): raised surfaces are obstacles too, as in the scenes' ground truth (a platform is both a step surface and an obstacle).");
+    s.number("cluster_distance", p.obstacles.cluster_distance).inUnit("m").describe("(lepp3: 3 cm); grows to 2.5 grid cells' footprint.");
+    s.integer("neighbourhood", p.obstacles.neighbourhood).inUnit("grid cells").describe("Searched around each point when clustering.");
+    s.integer("min_points", p.obstacles.min_points).atLeast(1).describe("Cells (decimated grid) per cluster.");
+    s.integer("max_points", p.obstacles.max_points).describe("Larger clusters are kept, but split by the SSV fitter.");
+    s.number("noise_a", p.obstacles.noise.a).inUnit("m").describe("Depth noise σ(z) = a + b (z - z0)² (Nguyen 2012): a.");
+    s.number("noise_b", p.obstacles.noise.b).inUnit("1/m").describe("Depth noise: b.");
+    s.number("noise_z0", p.obstacles.noise.z0).inUnit("m").describe("Depth noise: z0.");
+    s.number("noise_disparity_step", p.obstacles.noise.disparity_step).inUnit("px").describe("0 = no quantisation.");
+    s.number("noise_baseline", p.obstacles.noise.baseline).inUnit("m").describe("Projector to camera.");
+  });
+  b.section("fit", "SSV fitting of each obstacle cluster.", [&](model::Binder& s) {
+    s.number("margin", p.fit.margin).inUnit("m").describe("Added to every radius (numerical safety).");
+    s.number("split_ratio", p.fit.split_ratio).describe("Split when best volume > this × oriented-box volume.");
+    s.number("split_fill", p.fit.split_fill).describe("Or when the points fill less than this of its major plane.");
+    s.number("split_gain", p.fit.split_gain).describe("Keep a split when the parts' volume < this × the whole's.");
+    s.integer("max_depth", p.fit.max_depth).range(0, 6).describe("At most 2^max_depth SSVs per cluster.");
+    s.number("min_split_extent", p.fit.min_split_extent).inUnit("m").describe("Pieces shorter than this along the major axis stay whole.");
+    s.boolean("extend_to_support", p.fit.extend_to_support).describe("Obstacles standing on a surface extend down to it.");
+    s.number("support_gap", p.fit.support_gap).inUnit("m").describe("\"standing\" = lowest point at most this above the surface.");
+    s.number("footprint_cell", p.fit.footprint_cell).inUnit("m").describe("Grid of the projected footprint points.");
+    s.integer("max_pca_points", p.fit.max_pca_points).describe("Points sampled for the axes (radii always use all points).");
+  });
+  b.section("tracking", "Tracking of obstacles and surfaces over frames.", [&](model::Binder& s) {
+    s.number("gate", p.tracking.gate).inUnit("m").describe("Detection and track associate when their boxes grown by this overlap.");
+    s.number("max_centroid_distance", p.tracking.max_centroid_distance).inUnit("m").describe("And their centroids are at most this far apart.");
+    s.integer("confirm_hits", p.tracking.confirm_hits).atLeast(1).describe("Detections before an obstacle is published (lepp3: 8).");
+    s.integer("max_misses", p.tracking.max_misses).describe("Frames looked at but not detected before removal (lepp3: 12).");
+    s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
+    s.number("max_age_s", p.tracking.max_age_s).inUnit("s").describe("Unseen (out of view) before a track is forgotten.");
+    s.number("surface_angle_deg", p.tracking.surface_angle_deg).describe("Surfaces associate when normals are this close.");
+    s.number("surface_offset", p.tracking.surface_offset).inUnit("m").describe("And heights this close.");
+    s.number("surface_gap", p.tracking.surface_gap).inUnit("m").describe("And polygons this close (or overlapping).");
+    s.integer("surface_confirm_hits", p.tracking.surface_confirm_hits).describe("Detections before a surface is published.");
+    s.number("surface_max_age_s", p.tracking.surface_max_age_s).inUnit("s").describe("Unseen before a surface is forgotten.");
+  });
+  b.section("fusion", "OctoMap fusion.", [&](model::Binder& s) {
+    s.boolean("enabled", p.fusion.enabled);
+    s.boolean("threaded", p.fusion.threaded).describe("False: integrate synchronously in the caller (tests, replay).");
+    s.integer("every_n_frames", p.fusion.every_n_frames).atLeast(1).describe("Submit one frame in n.");
+    s.number("resolution", p.fusion.resolution).inUnit("m").describe("Voxel edge.");
+    s.number("max_range", p.fusion.max_range).inUnit("m").describe("Rays longer than this are truncated (no occupied end).");
+    s.integer("point_stride", p.fusion.point_stride).inUnit("grid cells").describe("Between the inserted points.");
+    s.number("prob_hit", p.fusion.prob_hit);
+    s.number("prob_miss", p.fusion.prob_miss);
+    s.number("clamp_min", p.fusion.clamp_min);
+    s.number("clamp_max", p.fusion.clamp_max);
+    s.integer("min_free_voxels", p.fusion.min_free_voxels).describe("\"seen free\": no occupied voxel and at least this many free.");
+  });
+}
+
 PipelineParams parsePipelineParams(std::string_view yaml, const std::string& name) {
+  const YAML::Node root = model::loadYaml(yaml, name);
   PipelineParams p;
-  YAML::Node root;
-  try {
-    root = YAML::Load(std::string(yaml));
-  } catch (const YAML::Exception& e) {
-    std::ostringstream os;
-    os << name << ":" << (e.mark.line + 1) << ":" << (e.mark.column + 1) << ": " << e.msg;
-    throw std::runtime_error(os.str());
-  }
-  if (root.IsNull()) return p;
-  if (!root.IsMap()) fail(name, root, "<root>", "expected a mapping of sections");
-  auto sections = table(p);
-  std::vector<std::string> section_names;
-  for (const auto& s : sections) section_names.push_back(s.name);
-  for (const auto& kv : root) {
-    const std::string sec = kv.first.as<std::string>();
-    auto it = std::find_if(sections.begin(), sections.end(), [&](const Section& s) { return s.name == sec; });
-    if (it == sections.end())
-      fail(name, kv.first, sec, "unknown section (did you mean '" + nearest(sec, section_names) + "'?)");
-    if (!kv.second.IsMap()) fail(name, kv.second, sec, "expected a mapping");
-    std::vector<std::string> keys;
-    for (const auto& f : it->fields) keys.push_back(f.key);
-    for (const auto& e : kv.second) {
-      const std::string key = e.first.as<std::string>();
-      const std::string path = sec + "." + key;
-      auto fit = std::find_if(it->fields.begin(), it->fields.end(), [&](const Field& f) { return f.key == key; });
-      if (fit == it->fields.end())
-        fail(name, e.first, path, "unknown key (did you mean '" + nearest(key, keys) + "'?)");
-      try {
-        std::visit([&](auto* ptr) { *ptr = e.second.as<std::remove_pointer_t<decltype(ptr)>>(); }, fit->ptr);
-      } catch (const YAML::Exception&) {
-        const char* want = std::holds_alternative<double*>(fit->ptr) ? "a number"
-                           : std::holds_alternative<int*>(fit->ptr)  ? "an integer"
-                                                                     : "true or false";
-        fail(name, e.second, path, std::string("expected ") + want);
-      }
-    }
-  }
+  model::readInto(root, name, p, describe);
   validate(p, name, root);
   return p;
 }
 
 PipelineParams loadPipelineParams(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error(file.string() + ": cannot open");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parsePipelineParams(ss.str(), file.string());
+  return parsePipelineParams(model::readTextFile(file, "perception parameters"), file.string());
 }
 
-std::string toYaml(const PipelineParams& params) {
-  PipelineParams p = params;
-  std::ostringstream os;
-  os.precision(10);
-  for (const auto& s : table(p)) {
-    os << s.name << ":\n";
-    for (const auto& f : s.fields) {
-      os << "  " << f.key << ": ";
-      std::visit(
-          [&](auto* ptr) {
-            if constexpr (std::is_same_v<decltype(ptr), bool*>) os << (*ptr ? "true" : "false");
-            else os << *ptr;
-          },
-          f.ptr);
-      os << "\n";
-    }
-  }
-  return os.str();
-}
+std::string toYaml(const PipelineParams& params) { return model::renderValues(params, describe); }
 
 }  // namespace overstep::perception

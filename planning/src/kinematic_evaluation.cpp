@@ -1,6 +1,6 @@
-#include "overstep/model/yaml_read.hpp"
-#include "overstep/model/text.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
+
+#include "overstep/model/binder.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -43,59 +43,48 @@ bool PatternReferenceSource::reference(double t, control::ControlReference& ref)
 }
 
 // ---------------------------------------------------------------------------------------------
-namespace {
-using overstep::model::yaml::fail;
-using overstep::model::yaml::readDouble;
-using overstep::model::editDistance;
-}  // namespace
+void describe(model::Binder& b, EvaluationConfig& c) {
+  b.integer("integration_multiple", c.integration_multiple)
+      .range(1, 100)
+      .describe("Integration step of the predictive model as a multiple of control_dt (paper: 6).");
+  b.number("control_dt", c.control_dt).range(1e-5, 0.1).inUnit("s").describe("Control period.");
+  b.number("min_joint_margin", c.min_joint_margin).range(0, 1).inUnit("rad").describe("Required distance to every joint limit.");
+  b.number("max_velocity_ratio", c.max_velocity_ratio).range(0, 10).describe("Largest |q̇| / q̇_max.");
+  b.number("min_self_distance", c.min_self_distance).range(-1, 1).inUnit("m").describe("Self-collision distances must exceed this.");
+  b.number("min_obstacle_distance", c.min_obstacle_distance)
+      .range(-1, 1)
+      .inUnit("m")
+      .describe("Obstacle distances must exceed this.");
+  b.number("max_task_error", c.max_task_error)
+      .range(0, 1)
+      .inUnit("m")
+      .describe("Largest task error of the position rows at the coarse integration step.");
+  b.number("max_rca_offset", c.max_rca_offset)
+      .range(0, 1)
+      .inUnit("m")
+      .describe("A step whose |x_RCA| exceeds this relies on RCA too much.");
+  b.integer("max_attempts", c.max_attempts).range(1, 100).describe("Evaluations per step (the first one included).");
+  b.number("time_budget", c.time_budget).range(-1, 100).inUnit("s").describe("Wall clock per step; <= 0: the step's T_step.");
+  b.number("dz_increment", c.dz_increment).range(0, 1).inUnit("m").describe("Re-initialisation: raise the swing.");
+  b.number("dz_max", c.dz_max).range(0, 1).inUnit("m").describe("Largest swing raise.");
+  b.number("dy_increment", c.dy_increment).range(0, 1).inUnit("m").describe("Re-initialisation: wider lateral swing.");
+  b.number("foothold_shift", c.foothold_shift).range(0, 1).inUnit("m").describe("Re-initialisation: move the foothold along the step.");
+  b.number("shorten_factor", c.shorten_factor).range(0.1, 1).describe("Kept for configurations; footholds are not shortened.");
+  b.number("h_cog_decrement", c.h_cog_decrement)
+      .range(0, 0.2)
+      .inUnit("m")
+      .describe("Re-initialisation after limit or tracking problems: lower the CoM.");
+  b.number("h_cog_min", c.h_cog_min).range(0.3, 1.5).inUnit("m").describe("Lowest CoM height.");
+  b.number("t_step_increment", c.t_step_increment)
+      .range(0, 2)
+      .inUnit("s")
+      .describe("Re-initialisation after velocity problems: a slower step.");
+  b.number("t_step_max", c.t_step_max).range(0.1, 10).inUnit("s").describe("Slowest step re-initialisation may choose.");
+}
 
 EvaluationConfig parseEvaluationConfig(const YAML::Node& node, const std::string& source) {
   EvaluationConfig c;
-  if (!node || node.IsNull()) return c;
-  if (!node.IsMap()) fail(source, node, "evaluation", "expected a mapping");
-  struct Key {
-    const char* name;
-    double* target;
-    double lo, hi;
-  };
-  double multiple = c.integration_multiple, attempts = c.max_attempts;
-  const Key keys[] = {{"integration_multiple", &multiple, 1, 100},
-                      {"control_dt", &c.control_dt, 1e-5, 0.1},
-                      {"min_joint_margin", &c.min_joint_margin, 0, 1},
-                      {"max_velocity_ratio", &c.max_velocity_ratio, 0, 10},
-                      {"min_self_distance", &c.min_self_distance, -1, 1},
-                      {"min_obstacle_distance", &c.min_obstacle_distance, -1, 1},
-                      {"max_task_error", &c.max_task_error, 0, 1},
-                      {"max_rca_offset", &c.max_rca_offset, 0, 1},
-                      {"max_attempts", &attempts, 1, 100},
-                      {"time_budget", &c.time_budget, -1, 100},
-                      {"dz_increment", &c.dz_increment, 0, 1},
-                      {"dz_max", &c.dz_max, 0, 1},
-                      {"dy_increment", &c.dy_increment, 0, 1},
-                      {"foothold_shift", &c.foothold_shift, 0, 1},
-                      {"shorten_factor", &c.shorten_factor, 0.1, 1},
-                      {"h_cog_decrement", &c.h_cog_decrement, 0, 0.2},
-                      {"h_cog_min", &c.h_cog_min, 0.3, 1.5},
-                      {"t_step_increment", &c.t_step_increment, 0, 2},
-                      {"t_step_max", &c.t_step_max, 0.1, 10}};
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    const Key* k = nullptr;
-    for (const Key& cand : keys)
-      if (key == cand.name) k = &cand;
-    if (!k) {
-      std::string best;
-      std::size_t bd = SIZE_MAX;
-      for (const Key& cand : keys) {
-        const std::size_t d = editDistance(key, cand.name);
-        if (d < bd) bd = d, best = cand.name;
-      }
-      fail(source, kv.first, key, "unknown key (did you mean '" + best + "'?)");
-    }
-    *k->target = readDouble(source, kv.second, key, k->lo, k->hi);
-  }
-  c.integration_multiple = static_cast<int>(std::lround(multiple));
-  c.max_attempts = static_cast<int>(std::lround(attempts));
+  model::readInto(node, source, c, describe);
   return c;
 }
 

@@ -1,5 +1,6 @@
-#include "overstep/model/text.hpp"
 #include "overstep/planning/minimal_scenario.hpp"
+
+#include "overstep/model/binder.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -42,140 +43,83 @@ double MethodResult::termIntegral(const std::string& name) const {
 // ---------------------------------------------------------------------------------------------
 namespace {
 
-using overstep::model::editDistance;
-
-struct Reader {
-  std::string source;
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& key, const std::string& what) const {
-    std::ostringstream os;
-    os << source;
-    if (n.Mark().line >= 0) os << ':' << n.Mark().line + 1 << ':' << n.Mark().column + 1;
-    os << ": " << key << ": " << what;
-    throw std::runtime_error(os.str());
-  }
-  double number(const YAML::Node& n, const std::string& key, double lo = -std::numeric_limits<double>::max(),
-                double hi = std::numeric_limits<double>::max()) const {
-    double v = 0.0;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, key, "expected a number");
-    }
-    if (!std::isfinite(v) || v < lo || v > hi) {
-      std::ostringstream os;
-      os << "value " << v << " out of range [" << lo << ", " << hi << "]";
-      fail(n, key, os.str());
-    }
-    return v;
-  }
-  std::vector<double> list(const YAML::Node& n, const std::string& key, std::size_t min_size,
-                           std::size_t max_size) const {
-    if (!n.IsSequence() || n.size() < min_size || n.size() > max_size) {
-      fail(n, key, "expected a list of " + std::to_string(min_size) +
-                       (max_size != min_size ? " to " + std::to_string(max_size) : std::string()) + " numbers");
-    }
-    std::vector<double> v;
-    for (std::size_t i = 0; i < n.size(); ++i) v.push_back(number(n[i], key + "[" + std::to_string(i) + "]"));
-    return v;
-  }
-  std::string string(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(n, key, "expected a string");
-    return n.as<std::string>();
-  }
-  void unknown(const YAML::Node& keynode, const std::string& key, std::initializer_list<const char*> keys) const {
-    std::string best;
-    std::size_t bd = std::numeric_limits<std::size_t>::max();
-    for (const char* k : keys) {
-      const std::size_t d = editDistance(key, k);
-      if (d < bd) bd = d, best = k;
-    }
-    fail(keynode, key, "unknown key (did you mean '" + best + "'?)");
-  }
-};
-
 model::Vec3 xz(const std::vector<double>& v) {
   return v.size() == 2 ? model::Vec3(v[0], 0.0, v[1]) : model::Vec3(v[0], v[1], v[2]);
 }
 
+struct ObstacleEntry {
+  std::string type = "point";
+  std::vector<std::vector<double>> points;
+  double radius = 0.0;
+  model::SourceLocation where;
+};
+
 }  // namespace
 
-MinimalScenarioConfig loadMinimalScenario(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(path + ": cannot read the file");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ":" + std::to_string(e.mark.line + 1) + ":" +
-                             std::to_string(e.mark.column + 1) + ": " + e.msg);
+void describe(model::Binder& b, MinimalScenarioConfig& c) {
+  b.string("robot", c.robot).describe("Robot name or path (model::loadRobot).");
+  b.string("task", c.task).describe("The robot's end-effector position task (rows x, z).");
+  b.vector("w1", c.w1, 2).inUnit("m").describe("Start point (x, z), reached at times[0].");
+  b.number("w2_z", c.w2_z).inUnit("m").describe("Height of the via point w2 = (p · p_unit, w2_z).");
+  b.number("p_reference", c.p_reference).describe("Reference value of the parameter p.");
+  b.number("p_unit", c.p_unit).atLeast(1e-9).inUnit("m per unit of p").describe("w2_x = p · p_unit.");
+  std::vector<double> bounds{c.p_lower, c.p_upper};
+  b.numbers("p_bounds", bounds).size(2, 2).describe("Box [lower, upper] on p.");
+  b.vector("w3", c.w3, 2).inUnit("m").describe("End point (x, z), reached at times[2].");
+  b.numbers("times", c.times).size(3, 3).inUnit("s").describe("Times at w1, w2, w3 (increasing).");
+  b.number("dt", c.dt).range(1e-5, 1.0).inUnit("s").describe("Integration step.");
+  b.number("alpha", c.alpha).atLeast(0).describe("Nullspace gain of q̇ = J# ẇ + α N u.");
+  b.number("drift_gain", c.drift_gain).atLeast(0).inUnit("1/s").describe("Task drift compensation K_w.");
+  b.apply();
+  if (b.has("p_bounds")) {
+    if (!(bounds[0] < bounds[1])) b.fail("p_bounds", "lower bound must be below the upper bound");
+    c.p_lower = bounds[0];
+    c.p_upper = bounds[1];
   }
-  Reader r{path};
-  MinimalScenarioConfig c;
-  c.source = path;
-  if (!root.IsMap()) r.fail(root, "<root>", "expected a mapping");
-  for (const auto& kv : root) {
-    const std::string key = kv.first.as<std::string>();
-    const YAML::Node& v = kv.second;
-    if (key == "robot") c.robot = r.string(v, key);
-    else if (key == "task") c.task = r.string(v, key);
-    else if (key == "w1") { auto l = r.list(v, key, 2, 2); c.w1 = {l[0], l[1]}; }
-    else if (key == "w3") { auto l = r.list(v, key, 2, 2); c.w3 = {l[0], l[1]}; }
-    else if (key == "w2_z") c.w2_z = r.number(v, key);
-    else if (key == "p_reference") c.p_reference = r.number(v, key);
-    else if (key == "p_unit") c.p_unit = r.number(v, key, 1e-9);
-    else if (key == "p_bounds") { auto l = r.list(v, key, 2, 2); c.p_lower = l[0]; c.p_upper = l[1];
-      if (!(c.p_lower < c.p_upper)) r.fail(v, key, "lower bound must be below the upper bound"); }
-    else if (key == "times") { c.times = r.list(v, key, 3, 3);
-      if (!(c.times[0] < c.times[1] && c.times[1] < c.times[2])) r.fail(v, key, "times must increase"); }
-    else if (key == "dt") c.dt = r.number(v, key, 1e-5, 1.0);
-    else if (key == "alpha") c.alpha = r.number(v, key, 0.0);
-    else if (key == "drift_gain") c.drift_gain = r.number(v, key, 0.0);
-    else if (key == "costs") c.costs = control::parseCostConfig(v, path);
-    else if (key == "obstacles") {
-      if (!v.IsSequence()) r.fail(v, key, "expected a list of SSVs");
-      for (std::size_t i = 0; i < v.size(); ++i) {
-        const std::string k = key + "[" + std::to_string(i) + "]";
-        const YAML::Node& o = v[i];
-        if (!o.IsMap()) r.fail(o, k, "expected {type, points, radius}");
-        std::string type = "point";
-        std::vector<model::Vec3> pts;
-        double radius = -1.0;
-        for (const auto& ov : o) {
-          const std::string ok = ov.first.as<std::string>();
-          if (ok == "type") type = r.string(ov.second, k + ".type");
-          else if (ok == "points") {
-            if (!ov.second.IsSequence()) r.fail(ov.second, k + ".points", "expected a list of points");
-            for (std::size_t j = 0; j < ov.second.size(); ++j)
-              pts.push_back(xz(r.list(ov.second[j], k + ".points[" + std::to_string(j) + "]", 2, 3)));
-          } else if (ok == "radius") radius = r.number(ov.second, k + ".radius", 0.0);
-          else r.unknown(ov.first, k + "." + ok, {"type", "points", "radius"});
-        }
-        if (radius < 0.0) r.fail(o, k + ".radius", "missing");
-        if (type == "point" && pts.size() == 1) c.obstacles.push_back(model::Ssv::point(pts[0], radius));
-        else if (type == "line" && pts.size() == 2) c.obstacles.push_back(model::Ssv::line(pts[0], pts[1], radius));
-        else if (type == "triangle" && pts.size() == 3) c.obstacles.push_back(model::Ssv::triangle(pts[0], pts[1], pts[2], radius));
-        else r.fail(o, k, "type '" + type + "' with " + std::to_string(pts.size()) + " points (point: 1, line: 2, triangle: 3)");
-      }
-    } else if (key == "optimizer") {
-      if (!v.IsMap()) r.fail(v, key, "expected a mapping");
-      for (const auto& ov : v) {
-        const std::string ok = ov.first.as<std::string>();
-        const std::string k = key + "." + ok;
-        if (ok == "max_iterations") c.max_iterations = static_cast<int>(r.number(ov.second, k, 0, 1e7));
-        else if (ok == "time_budget") c.time_budget = r.number(ov.second, k, 0.0);
-        else if (ok == "tol") c.tol = r.number(ov.second, k, 0.0, 1.0);
-        else if (ok == "initial_step") c.initial_step = r.number(ov.second, k, 1e-12);
-        else if (ok == "p_step_scale") c.p_step_scale = r.number(ov.second, k, 1e-12);
-        else r.unknown(ov.first, k, {"max_iterations", "time_budget", "tol", "initial_step", "p_step_scale"});
-      }
-    } else {
-      r.unknown(kv.first, key, {"robot", "task", "w1", "w3", "w2_z", "p_reference", "p_unit", "p_bounds", "times",
-                                "dt", "alpha", "drift_gain", "costs", "obstacles", "optimizer"});
+  if (b.has("times") && !(c.times[0] < c.times[1] && c.times[1] < c.times[2])) b.fail("times", "times must increase");
+  std::vector<ObstacleEntry> obstacles;
+  b.list<ObstacleEntry>("obstacles", "Obstacle SSVs in the arm's plane.", obstacles, [](model::Binder& o, ObstacleEntry& e) {
+    e.where = o.at();
+    o.choice("type", e.type, {"point", "line", "triangle"}).describe("point, line or triangle.");
+    o.rows("points", e.points).size(2, 3).inUnit("m").describe("1, 2 or 3 points (x, z) or (x, y, z).");
+    o.number("radius", e.radius).required().atLeast(0).inUnit("m").describe("Sphere radius.");
+  });
+  if (b.has("obstacles")) {
+    c.obstacles.clear();
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      const auto& e = obstacles[i];
+      std::vector<model::Vec3> p;
+      for (const auto& q : e.points) p.push_back(xz(q));
+      if (e.type == "point" && p.size() == 1) c.obstacles.push_back(model::Ssv::point(p[0], e.radius));
+      else if (e.type == "line" && p.size() == 2) c.obstacles.push_back(model::Ssv::line(p[0], p[1], e.radius));
+      else if (e.type == "triangle" && p.size() == 3) c.obstacles.push_back(model::Ssv::triangle(p[0], p[1], p[2], e.radius));
+      else
+        throw model::ConfigError({{e.where, "obstacles[" + std::to_string(i) + "]",
+                                   "type '" + e.type + "' with " + std::to_string(p.size()) +
+                                       " points (point: 1, line: 2, triangle: 3)", ""}},
+                                 model::ConfigError::Style::Brief);
     }
   }
-  if (!(c.p_reference >= c.p_lower && c.p_reference <= c.p_upper)) {
-    r.fail(root, "p_reference", "outside p_bounds");
-  }
+  b.section("costs", "Weights c_i of eq. 6 and activation distances.", [&](model::Binder& s) { control::describe(s, c.costs); });
+  b.section("optimizer", "Algorithm 1 (planning/optimizer.hpp).", [&](model::Binder& s) {
+    s.integer("max_iterations", c.max_iterations).range(0, 10000000).describe("Per method.");
+    s.number("time_budget", c.time_budget).atLeast(0).inUnit("s").describe("Per method (anytime: the best solution when it runs out).");
+    s.number("tol", c.tol).range(0, 1).describe("Convergence on |ΔJ/J|.");
+    s.number("initial_step", c.initial_step).atLeast(1e-12).describe("First line-search step α_0.");
+    s.number("p_step_scale", c.p_step_scale).atLeast(1e-12).describe("Diagonal scaling of the parameter direction.");
+  });
+}
+
+MinimalScenarioConfig loadMinimalScenario(const std::string& path) {
+  const YAML::Node root = model::loadYaml(model::readTextFile(path, "scenario"), path);
+  if (!root.IsMap())
+    throw model::ConfigError({{model::locationOf(path, root), "(root)", "expected a mapping", ""}}, model::ConfigError::Style::Brief);
+  MinimalScenarioConfig c;
+  model::Binder b(root, path);
+  describe(b, c);
+  b.close();
+  c.source = path;
+  if (!(c.p_reference >= c.p_lower && c.p_reference <= c.p_upper)) b.fail("p_reference", "outside p_bounds");
   return c;
 }
 

@@ -1,233 +1,132 @@
-#include "overstep/model/text.hpp"
 #include "overstep/planning/walking_config.hpp"
 
 #include <yaml-cpp/yaml.h>
 
-#include <algorithm>
-#include <cmath>
-#include <fstream>
-#include <functional>
-#include <limits>
-#include <sstream>
-#include <stdexcept>
-#include <utility>
+#include "overstep/model/binder.hpp"
 
 namespace overstep::planning {
-namespace {
-
-using overstep::model::editDistance;
-
-class Reader {
- public:
-  explicit Reader(std::string name) : name_(std::move(name)) {}
-
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& key, const std::string& what) const {
-    std::ostringstream os;
-    os << name_;
-    if (n.IsDefined() && n.Mark().line >= 0) os << ":" << n.Mark().line + 1 << ":" << n.Mark().column + 1;
-    os << ": " << key << ": " << what;
-    throw std::runtime_error(os.str());
-  }
-
-  /// A mapping section: `fields` maps key -> handler(node, keypath). Unknown keys are errors.
-  void section(const YAML::Node& node, const std::string& path,
-               const std::vector<std::pair<std::string, std::function<void(const YAML::Node&, const std::string&)>>>& fields) const {
-    if (!node.IsDefined() || node.IsNull()) return;
-    if (!node.IsMap()) fail(node, path.empty() ? "<root>" : path, "expected a mapping");
-    for (auto it = node.begin(); it != node.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
-      const std::string kp = path.empty() ? key : path + "." + key;
-      auto f = std::find_if(fields.begin(), fields.end(), [&](const auto& p) { return p.first == key; });
-      if (f == fields.end()) {
-        std::string best;
-        std::size_t bd = std::numeric_limits<std::size_t>::max();
-        for (const auto& p : fields) {
-          const std::size_t d = editDistance(key, p.first);
-          if (d < bd) { bd = d; best = p.first; }
-        }
-        fail(it->first, kp, "unknown key" + (best.empty() ? std::string() : " (did you mean '" + best + "'?)"));
-      }
-      f->second(it->second, kp);
-    }
-  }
-
-  double number(const YAML::Node& n, const std::string& kp, double lo, double hi) const {
-    if (!n.IsScalar()) fail(n, kp, "expected a number");
-    double v = 0.0;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, kp, "expected a number, got '" + n.Scalar() + "'");
-    }
-    if (!std::isfinite(v) || v < lo || v > hi) {
-      std::ostringstream os;
-      os << "value " << v << " out of range [" << lo << ", " << hi << "]";
-      fail(n, kp, os.str());
-    }
-    return v;
-  }
-
-  int integer(const YAML::Node& n, const std::string& kp, int lo, int hi) const {
-    if (!n.IsScalar()) fail(n, kp, "expected an integer");
-    long long v = 0;
-    try {
-      v = n.as<long long>();
-    } catch (const YAML::Exception&) {
-      fail(n, kp, "expected an integer, got '" + n.Scalar() + "'");
-    }
-    if (v < lo || v > hi) {
-      std::ostringstream os;
-      os << "value " << v << " out of range [" << lo << ", " << hi << "]";
-      fail(n, kp, os.str());
-    }
-    return static_cast<int>(v);
-  }
-
-  std::vector<double> list(const YAML::Node& n, const std::string& kp, double lo, double hi) const {
-    if (!n.IsSequence() || n.size() == 0) fail(n, kp, "expected a non-empty list of numbers");
-    std::vector<double> out;
-    for (std::size_t i = 0; i < n.size(); ++i) out.push_back(number(n[i], kp + "[" + std::to_string(i) + "]", lo, hi));
-    return out;
-  }
-
- private:
-  std::string name_;
-};
-
-using Handler = std::function<void(const YAML::Node&, const std::string&)>;
-using Fields = std::vector<std::pair<std::string, Handler>>;
-
-}  // namespace
+void describe(model::Binder& b, WalkingConfig& c) {
+  b.section("foot", "The sole and the foot's collision volume.", [&](model::Binder& s) {
+    s.number("toe_length", c.foot.toe_length).range(0.01, 1.0).inUnit("m").describe("Sole centre (ankle projection) to the front edge.");
+    s.number("heel_length", c.foot.heel_length).range(0.01, 1.0).inUnit("m").describe("Sole centre to the back edge.");
+    s.number("width", c.foot.width).range(0.01, 1.0).inUnit("m").describe("Sole width.");
+    s.number("height", c.foot.height).range(0.0, 1.0).inUnit("m").describe("Height of the foot's collision volume above the sole.");
+    s.number("toe_joint", c.foot.toe_joint).range(0.0, 1.0).inUnit("m").describe("Sole centre to the toe joint axis (toe segment in front).");
+    s.number("toe_joint_height", c.foot.toe_joint_height).range(0.0, 0.2).inUnit("m").describe("Height of the toe joint axis above the sole.");
+  });
+  b.section("step_limits", "Kinematic limits of one step.", [&](model::Binder& s) {
+    s.number("max_forward", c.limits.max_forward).range(0.0, 2.0).inUnit("m").describe("Max step length forward.");
+    s.number("max_backward", c.limits.max_backward).range(0.0, 2.0).inUnit("m").describe("Max step length backward.");
+    s.number("nominal_width", c.limits.nominal_width).range(0.0, 2.0).inUnit("m").describe("Lateral distance of the two sole centres when standing.");
+    s.number("min_width", c.limits.min_width).range(0.0, 2.0).inUnit("m").describe("Min lateral distance (no crossing, no foot-foot collision).");
+    s.number("max_width", c.limits.max_width).range(0.0, 2.0).inUnit("m").describe("Max lateral distance.");
+    s.number("max_step_up", c.limits.max_step_up).range(0.0, 1.0).inUnit("m").describe("Max height gain of one step.");
+    s.number("max_step_down", c.limits.max_step_down).range(0.0, 1.0).inUnit("m").describe("Max height loss of one step.");
+    s.number("max_forward_down", c.limits.max_forward_down).range(0.0, 2.0).describe("Longest step down (target ahead of the stance foot): the stance leg on the higher surface bends while the body moves down and forward, and its ankle limits the step [m].");
+    s.number("max_yaw_in", c.limits.max_yaw_in).range(0.0, 1.6).inUnit("rad").describe("Max yaw towards the stance foot.");
+    s.number("max_yaw_out", c.limits.max_yaw_out).range(0.0, 1.6).inUnit("rad").describe("Max yaw away from the stance foot.");
+  });
+  b.section("foothold", "Where a foot may stand, and its swing clearance.", [&](model::Binder& s) {
+    s.number("min_support_fraction", c.foothold.min_support_fraction).range(0.05, 1.0).describe("Part of the sole area that must lie on one surface.");
+    s.number("max_surface_tilt", c.foothold.max_surface_tilt).range(0.0, 1.0).inUnit("rad").describe("Max tilt of a step surface from horizontal.");
+    s.number("height_tolerance", c.foothold.height_tolerance).range(0.0, 0.5).inUnit("m").describe("Surfaces closer than this in height count as one level.");
+    s.number("collision_lift", c.foothold.collision_lift).range(0.0, 0.2).inUnit("m").describe("Foot volume lifted by this above the sole for collision.");
+    s.number("collision_margin", c.foothold.collision_margin).range(0.0, 0.5).inUnit("m").describe("Required clearance of the foot volume to obstacles.");
+    s.number("swing_clearance", c.foothold.swing_clearance).range(0.0, 0.5).inUnit("m").describe("Dz_step of a normal step: swing height above footholds.");
+    s.number("step_over_margin", c.foothold.step_over_margin).range(0.0, 0.5).inUnit("m").describe("Clearance over a stepped-over obstacle.");
+    s.number("step_over_max_height", c.foothold.step_over_max_height).range(0.0, 1.0).inUnit("m").describe("Highest obstacle (above the footholds) stepped over.");
+    s.number("step_over_max_depth", c.foothold.step_over_max_depth).range(0.0, 1.0).inUnit("m").describe("Deepest obstacle (along the step) stepped over.");
+    s.number("step_over_approach", c.foothold.step_over_approach).range(0.0, 1.0).describe("Room between the rear foot's toe (heel of the landing foot) and a stepped-over obstacle, so that the swing foot can rise on an arc instead of straight up behind the body [m].");
+    s.number("swing_corridor_margin", c.foothold.swing_corridor_margin).range(0.0, 0.5).inUnit("m").describe("Lateral growth of the swing corridor.");
+    s.number("body_height", c.foothold.body_height).range(0.1, 10.0).describe("Obstacles whose bottom is higher than this above the.");
+  });
+  b.section("planner", "The anytime A* footstep planner.", [&](model::Binder& s) {
+    s.numbers("forward", c.planner.forward).range(-2.0, 2.0).size(1, 1000).inUnit("m").describe("Step lengths.");
+    s.numbers("lateral", c.planner.lateral).range(-1.0, 1.0).size(1, 1000).inUnit("m").describe("Extra width over nominal.");
+    s.numbers("yaw", c.planner.yaw).range(-1.6, 1.6).size(1, 1000).inUnit("rad").describe("Yaw changes.");
+    s.number("grid_resolution", c.planner.grid_resolution).range(0.005, 1.0).inUnit("m").describe("Closed-set cell size.");
+    s.integer("yaw_bins", c.planner.yaw_bins).range(4, 1024).describe("Closed-set yaw bins.");
+    s.number("heuristic_weight", c.planner.heuristic_weight).range(1.0, 100.0).describe("Initial weight of the anytime A* (IHMC: 1.5).");
+    s.number("weight_decrement", c.planner.weight_decrement).range(0.0, 100.0).describe("Each improving pass lowers the weight by this, down to 1.");
+    s.number("step_cost", c.planner.step_cost).atLeast(0.0).describe("Constant cost of one step [m-equivalent].");
+    s.number("yaw_cost", c.planner.yaw_cost).atLeast(0.0).describe("Cost per radian of yaw change.");
+    s.number("height_cost", c.planner.height_cost).atLeast(0.0).describe("Cost per metre of height change.");
+    s.number("step_over_cost", c.planner.step_over_cost).atLeast(0.0).describe("Extra cost of stepping over an obstacle.");
+    s.number("backward_cost", c.planner.backward_cost).atLeast(0.0).describe("Extra cost per metre of backward step.");
+    s.number("lateral_cost", c.planner.lateral_cost).atLeast(0.0).describe("Extra cost per metre of deviation from nominal width.");
+    s.number("time_budget", c.planner.time_budget).range(1e-4, 600.0).inUnit("s").describe("Wall-clock budget of one plan.");
+    s.integer("max_expansions", c.planner.max_expansions).range(1, 100000000).describe("Expansion cap of one plan.");
+    s.number("goal_tolerance", c.planner.goal_tolerance).range(0.0, 5.0).inUnit("m").describe("Position tolerance of the last stance foot.");
+    s.number("goal_yaw_tolerance", c.planner.goal_yaw_tolerance).range(0.0, 3.2).inUnit("rad").describe("Yaw tolerance of the last stance foot.");
+    s.integer("max_steps", c.planner.max_steps).range(1, 100000).describe("A plan never has more steps than this.");
+  });
+  b.section("timing", "Step timing and toe-off.", [&](model::Binder& s) {
+    s.number("t_step_min", c.timing.t_step_min).range(0.1, 10.0).inUnit("s").describe("Shortest step.");
+    s.number("t_step_max", c.timing.t_step_max).range(0.1, 10.0).inUnit("s").describe("Longest step.");
+    s.number("desired_speed", c.timing.desired_speed).range(0.01, 5.0).inUnit("m/s").describe("Walking speed the step time is chosen from.");
+    s.number("double_support", c.timing.double_support).range(0.01, 0.9).describe("Double-support fraction of each step.");
+    s.number("difficulty_time", c.timing.difficulty_time).range(0.0, 100.0).inUnit("s/m").describe("Extra step time per metre of dz_step above the normal one.");
+    s.number("step_over_time", c.timing.step_over_time).range(0.0, 10.0).inUnit("s").describe("Extra time for a step over an obstacle.");
+    s.number("toe_off_angle", c.timing.toe_off_angle).range(0.0, 1.0).inUnit("rad").describe("Toe rotation (heel lift) before a normal step's lift-off.");
+    s.number("toe_off_angle_height", c.timing.toe_off_angle_height).range(0.0, 1.0).inUnit("rad").describe("Toe rotation of steps up or down.");
+    s.number("toe_off_angle_step_over", c.timing.toe_off_angle_step_over).range(0.0, 1.0).inUnit("rad").describe("Toe rotation of a step over an obstacle.");
+    s.number("toe_off_distance", c.timing.toe_off_distance).range(0.0, 5.0).inUnit("m").describe("A rear foot this far behind the stance foot lifts its heel too.");
+    s.number("toe_off_start", c.timing.toe_off_start).range(0.0, 0.95).describe("Fraction of double support after which the heel lifts.");
+    s.number("toe_off_return", c.timing.toe_off_return).range(0.05, 1.0).describe("Swing-path fraction by which the foot is flat again.");
+    s.number("initial_shift", c.timing.initial_shift).range(0.1, 10.0).inUnit("s").describe("Duration of the initial weight shift before the first step.");
+    s.number("final_settle", c.timing.final_settle).range(0.1, 10.0).inUnit("s").describe("Duration of the final settling after the last step.");
+  });
+  b.section("pattern", "The walking-pattern generator (three-mass model, preview control, ZMP feedback).", [&](model::Binder& s) {
+    s.number("control_rate", c.pattern.control_rate).range(10.0, 100000.0).inUnit("Hz").describe("Rate of the sampled pattern.");
+    s.number("com_height", c.pattern.com_height).range(0.1, 5.0).describe("Nominal H_cog above the footholds [m] (paper Table 3).");
+    s.number("gravity", c.pattern.gravity).range(0.1, 100.0).describe("Gravitational acceleration.").inUnit("m/s^2");
+    s.number("model_dt", c.pattern.model_dt).range(1e-4, 0.1).inUnit("s").describe("Step of the preview controller.");
+    s.integer("preview_steps", c.pattern.preview_steps).range(1, 10).describe("Preview horizon in steps (paper: three steps).");
+    s.number("preview_q", c.pattern.preview_q).range(1e-12, 1e12).describe("Weight of the CoP tracking error in the preview cost.");
+    s.number("preview_r", c.pattern.preview_r).range(1e-15, 1e12).describe("Weight of the CoM jerk in the preview cost.");
+    s.number("total_mass", c.pattern.total_mass).range(0.1, 10000.0).inUnit("kg").describe("Robot mass.");
+    s.number("leg_mass", c.pattern.leg_mass).range(0.0, 5000.0).inUnit("kg").describe("Mass of one leg in the three-mass model (moves with the foot).");
+    s.number("leg_mass_height", c.pattern.leg_mass_height).range(0.0, 5.0).inUnit("m").describe("Height of a leg's mass above its sole.");
+    s.integer("three_mass_iterations", c.pattern.three_mass_iterations).range(0, 20).describe("Dynamics-filter passes correcting for the leg masses.");
+    s.number("cop_forward", c.pattern.cop_forward).range(-0.5, 0.5).inUnit("m").describe("CoP travel along the stance sole during single support.");
+    s.number("cop_toe_off", c.pattern.cop_toe_off).range(-0.5, 0.5).inUnit("m").describe("Before a step with toe rotation the CoP travels onto the stance sole's toe segment, this far ahead of the toe joint.");
+    s.number("lateral_swing", c.pattern.lateral_swing).range(-0.5, 0.5).inUnit("m").describe("Default lateral swing dy (outward).");
+    s.number("zmp_margin", c.pattern.zmp_margin).range(-1.0, 1.0).inUnit("m").describe("Multi-body ZMP must stay this far inside the support polygon.");
+    s.number("ik_drift_gain", c.pattern.ik_drift_gain).range(0.0, 1e5).inUnit("1/s").describe("K_w of the IK run along the pattern for the ZMP check.");
+    s.integer("zmp_feedback_iterations", c.pattern.zmp_feedback_iterations).range(0, 20).describe("Multi-body ZMP feedback passes (generateWithZmpFeedback): each runs the IK + RNEA along the pattern and shifts the three-mass model's target by the full robot's ZMP error; 0: none.");
+    s.number("zmp_feedback_gain", c.pattern.zmp_feedback_gain).range(0.0, 2.0).describe("Fraction of the measured ZMP error fed back per pass.");
+    s.number("zmp_feedback_dt", c.pattern.zmp_feedback_dt).range(0.0, 0.1).describe("IK step of the feedback passes [s] (<= 0: the control period); the final check runs at the control period.");
+  });
+}
 
 WalkingConfig parseWalkingConfig(const std::string& text, const std::string& name) {
-  Reader r(name);
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::ParserException& e) {
-    std::ostringstream os;
-    os << name << ":" << e.mark.line + 1 << ":" << e.mark.column + 1 << ": " << e.msg;
-    throw std::runtime_error(os.str());
-  }
+  const YAML::Node root = model::loadYaml(text, name);
   WalkingConfig c;
+  model::Binder b(root, name);
+  describe(b, c);
+  b.close();
   c.source = name;
-  auto num = [&](double& dst, double lo, double hi) -> Handler {
-    return [&r, &dst, lo, hi](const YAML::Node& n, const std::string& kp) { dst = r.number(n, kp, lo, hi); };
+  // Cross-field checks, at the section they concern.
+  const auto check = [&](bool ok, const char* section, const char* key, const char* what) {
+    if (ok) return;
+    const YAML::Node& croot = root;
+    const YAML::Node n = croot.IsMap() ? croot[section] : YAML::Node();
+    throw model::ConfigError({{model::locationOf(name, n.IsDefined() ? n : croot), key, what, ""}},
+                             model::ConfigError::Style::Brief);
   };
-  auto integer = [&](int& dst, int lo, int hi) -> Handler {
-    return [&r, &dst, lo, hi](const YAML::Node& n, const std::string& kp) { dst = r.integer(n, kp, lo, hi); };
-  };
-  auto lst = [&](std::vector<double>& dst, double lo, double hi) -> Handler {
-    return [&r, &dst, lo, hi](const YAML::Node& n, const std::string& kp) { dst = r.list(n, kp, lo, hi); };
-  };
-  auto sec = [&](Fields f) -> Handler {
-    return [&r, f = std::move(f)](const YAML::Node& n, const std::string& kp) { r.section(n, kp, f); };
-  };
-  const double inf = 1e9;
-  FootGeometry& ft = c.foot;
-  StepLimits& l = c.limits;
-  FootholdConfig& fh = c.foothold;
-  PlannerConfig& p = c.planner;
-  TimingConfig& t = c.timing;
-  PatternConfig& pt = c.pattern;
-  Fields top = {
-      {"foot", sec({{"toe_length", num(ft.toe_length, 0.01, 1.0)},
-                    {"heel_length", num(ft.heel_length, 0.01, 1.0)},
-                    {"width", num(ft.width, 0.01, 1.0)},
-                    {"height", num(ft.height, 0.0, 1.0)},
-                    {"toe_joint", num(ft.toe_joint, 0.0, 1.0)},
-                    {"toe_joint_height", num(ft.toe_joint_height, 0.0, 0.2)}})},
-      {"step_limits", sec({{"max_forward", num(l.max_forward, 0.0, 2.0)},
-                           {"max_backward", num(l.max_backward, 0.0, 2.0)},
-                           {"nominal_width", num(l.nominal_width, 0.0, 2.0)},
-                           {"min_width", num(l.min_width, 0.0, 2.0)},
-                           {"max_width", num(l.max_width, 0.0, 2.0)},
-                           {"max_step_up", num(l.max_step_up, 0.0, 1.0)},
-                           {"max_step_down", num(l.max_step_down, 0.0, 1.0)},
-                           {"max_forward_down", num(l.max_forward_down, 0.0, 2.0)},
-                           {"max_yaw_in", num(l.max_yaw_in, 0.0, 1.6)},
-                           {"max_yaw_out", num(l.max_yaw_out, 0.0, 1.6)}})},
-      {"foothold", sec({{"min_support_fraction", num(fh.min_support_fraction, 0.05, 1.0)},
-                        {"max_surface_tilt", num(fh.max_surface_tilt, 0.0, 1.0)},
-                        {"height_tolerance", num(fh.height_tolerance, 0.0, 0.5)},
-                        {"collision_lift", num(fh.collision_lift, 0.0, 0.2)},
-                        {"collision_margin", num(fh.collision_margin, 0.0, 0.5)},
-                        {"swing_clearance", num(fh.swing_clearance, 0.0, 0.5)},
-                        {"step_over_margin", num(fh.step_over_margin, 0.0, 0.5)},
-                        {"step_over_max_height", num(fh.step_over_max_height, 0.0, 1.0)},
-                        {"step_over_max_depth", num(fh.step_over_max_depth, 0.0, 1.0)},
-                        {"step_over_approach", num(fh.step_over_approach, 0.0, 1.0)},
-                        {"swing_corridor_margin", num(fh.swing_corridor_margin, 0.0, 0.5)},
-                        {"body_height", num(fh.body_height, 0.1, 10.0)}})},
-      {"planner", sec({{"forward", lst(p.forward, -2.0, 2.0)},
-                       {"lateral", lst(p.lateral, -1.0, 1.0)},
-                       {"yaw", lst(p.yaw, -1.6, 1.6)},
-                       {"grid_resolution", num(p.grid_resolution, 0.005, 1.0)},
-                       {"yaw_bins", integer(p.yaw_bins, 4, 1024)},
-                       {"heuristic_weight", num(p.heuristic_weight, 1.0, 100.0)},
-                       {"weight_decrement", num(p.weight_decrement, 0.0, 100.0)},
-                       {"step_cost", num(p.step_cost, 0.0, inf)},
-                       {"yaw_cost", num(p.yaw_cost, 0.0, inf)},
-                       {"height_cost", num(p.height_cost, 0.0, inf)},
-                       {"step_over_cost", num(p.step_over_cost, 0.0, inf)},
-                       {"backward_cost", num(p.backward_cost, 0.0, inf)},
-                       {"lateral_cost", num(p.lateral_cost, 0.0, inf)},
-                       {"time_budget", num(p.time_budget, 1e-4, 600.0)},
-                       {"max_expansions", integer(p.max_expansions, 1, 100000000)},
-                       {"goal_tolerance", num(p.goal_tolerance, 0.0, 5.0)},
-                       {"goal_yaw_tolerance", num(p.goal_yaw_tolerance, 0.0, 3.2)},
-                       {"max_steps", integer(p.max_steps, 1, 100000)}})},
-      {"timing", sec({{"t_step_min", num(t.t_step_min, 0.1, 10.0)},
-                      {"t_step_max", num(t.t_step_max, 0.1, 10.0)},
-                      {"desired_speed", num(t.desired_speed, 0.01, 5.0)},
-                      {"double_support", num(t.double_support, 0.01, 0.9)},
-                      {"difficulty_time", num(t.difficulty_time, 0.0, 100.0)},
-                      {"step_over_time", num(t.step_over_time, 0.0, 10.0)},
-                      {"toe_off_angle", num(t.toe_off_angle, 0.0, 1.0)},
-                      {"toe_off_angle_height", num(t.toe_off_angle_height, 0.0, 1.0)},
-                      {"toe_off_angle_step_over", num(t.toe_off_angle_step_over, 0.0, 1.0)},
-                      {"toe_off_distance", num(t.toe_off_distance, 0.0, 5.0)},
-                      {"toe_off_start", num(t.toe_off_start, 0.0, 0.95)},
-                      {"toe_off_return", num(t.toe_off_return, 0.05, 1.0)},
-                      {"initial_shift", num(t.initial_shift, 0.1, 10.0)},
-                      {"final_settle", num(t.final_settle, 0.1, 10.0)}})},
-      {"pattern", sec({{"control_rate", num(pt.control_rate, 10.0, 100000.0)},
-                       {"com_height", num(pt.com_height, 0.1, 5.0)},
-                       {"gravity", num(pt.gravity, 0.1, 100.0)},
-                       {"model_dt", num(pt.model_dt, 1e-4, 0.1)},
-                       {"preview_steps", integer(pt.preview_steps, 1, 10)},
-                       {"preview_q", num(pt.preview_q, 1e-12, 1e12)},
-                       {"preview_r", num(pt.preview_r, 1e-15, 1e12)},
-                       {"total_mass", num(pt.total_mass, 0.1, 10000.0)},
-                       {"leg_mass", num(pt.leg_mass, 0.0, 5000.0)},
-                       {"leg_mass_height", num(pt.leg_mass_height, 0.0, 5.0)},
-                       {"three_mass_iterations", integer(pt.three_mass_iterations, 0, 20)},
-                       {"cop_forward", num(pt.cop_forward, -0.5, 0.5)},
-                       {"cop_toe_off", num(pt.cop_toe_off, -0.5, 0.5)},
-                       {"lateral_swing", num(pt.lateral_swing, -0.5, 0.5)},
-                       {"zmp_margin", num(pt.zmp_margin, -1.0, 1.0)},
-                       {"ik_drift_gain", num(pt.ik_drift_gain, 0.0, 1e5)},
-                       {"zmp_feedback_iterations", integer(pt.zmp_feedback_iterations, 0, 20)},
-                       {"zmp_feedback_gain", num(pt.zmp_feedback_gain, 0.0, 2.0)},
-                       {"zmp_feedback_dt", num(pt.zmp_feedback_dt, 0.0, 0.1)}})},
-  };
-  r.section(root, "", top);
-  // Cross-field checks.
-  if (l.min_width > l.nominal_width || l.nominal_width > l.max_width)
-    r.fail(root["step_limits"], "step_limits", "need min_width <= nominal_width <= max_width");
-  if (t.t_step_min > t.t_step_max) r.fail(root["timing"], "timing", "need t_step_min <= t_step_max");
-  if (2.0 * pt.leg_mass >= pt.total_mass) r.fail(root["pattern"], "pattern.leg_mass", "two legs must weigh less than the robot");
-  if (pt.model_dt * pt.control_rate < 1.0 - 1e-9)
-    r.fail(root["pattern"], "pattern.model_dt", "must be at least one control period");
+  const StepLimits& l = c.limits;
+  const TimingConfig& t = c.timing;
+  const PatternConfig& pt = c.pattern;
+  check(l.min_width <= l.nominal_width && l.nominal_width <= l.max_width, "step_limits", "step_limits",
+        "need min_width <= nominal_width <= max_width");
+  check(t.t_step_min <= t.t_step_max, "timing", "timing", "need t_step_min <= t_step_max");
+  check(2.0 * pt.leg_mass < pt.total_mass, "pattern", "pattern.leg_mass", "two legs must weigh less than the robot");
+  check(pt.model_dt * pt.control_rate >= 1.0 - 1e-9, "pattern", "pattern.model_dt", "must be at least one control period");
   return c;
 }
 
 WalkingConfig loadWalkingConfig(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open walking configuration");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parseWalkingConfig(ss.str(), path);
+  return parseWalkingConfig(model::readTextFile(path, "walking configuration"), path);
 }
 
 std::string walkingConfigPath(const std::string& config_dir, const std::string& robot) {

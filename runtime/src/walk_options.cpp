@@ -3,35 +3,26 @@
 #include <filesystem>
 #include <stdexcept>
 
-#include <yaml-cpp/yaml.h>
-
+#include "overstep/model/binder.hpp"
 #include "overstep/model/robot.hpp"
 
 namespace overstep::runtime {
 
+void describe(model::Binder& b, ControlFile& c) {
+  b.section("feedback", "Feedback control (paper §4.1.2, eqs. 23–26, 28, 29).",
+            [&](model::Binder& s) { control::describe(s, c.feedback); });
+  b.section("costs", "Weights of the cost terms of L (paper eqs. 6, 28, 34–36).",
+            [&](model::Binder& s) { control::describe(s, c.costs); });
+  b.section("evaluation", "Kinematic evaluation and re-initialisation of each step (paper §4.3.1).",
+            [&](model::Binder& s) { planning::describe(s, c.evaluation); });
+}
+
 void loadControlFile(const std::string& path, WalkOptions& o) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(path + ": cannot read the control file");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                             ": " + e.msg);
-  }
-  if (!root || root.IsNull()) return;
-  if (!root.IsMap()) throw std::runtime_error(path + ": expected a mapping with feedback, costs, evaluation");
-  for (const auto& kv : root) {
-    const std::string key = kv.first.as<std::string>();
-    if (key == "feedback") o.feedback = control::parseFeedbackConfig(kv.second, path);
-    else if (key == "costs") o.costs = control::parseCostConfig(kv.second, path);
-    else if (key == "evaluation") o.evaluation = planning::parseEvaluationConfig(kv.second, path);
-    else {
-      const auto m = kv.first.Mark();
-      throw std::runtime_error(path + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) +
-                               ": unknown section '" + key + "' (expected feedback, costs or evaluation)");
-    }
-  }
+  ControlFile c{o.feedback, o.costs, o.evaluation};
+  model::readInto(model::loadYaml(model::readTextFile(path, "control file"), path), path, c, describe);
+  o.feedback = std::move(c.feedback);
+  o.costs = std::move(c.costs);
+  o.evaluation = std::move(c.evaluation);
 }
 
 std::string defaultControlFile(const std::string& robot) {

@@ -15,190 +15,133 @@
 namespace overstep::sim {
 namespace {
 
-struct Ctx {
-  std::string file;
-  std::filesystem::path base_dir;
-};
+using model::Binder;
 
-std::string where(const Ctx& c, const YAML::Mark& m) {
-  std::ostringstream s;
-  s << c.file;
-  if (m.line >= 0) s << ':' << (m.line + 1) << ':' << (m.column + 1);
-  return s.str();
+[[noreturn]] void fail(const model::SourceLocation& where, const std::string& path, const std::string& msg) {
+  throw model::ConfigError({{where, path.empty() ? std::string("(root)") : path, msg, ""}},
+                           model::ConfigError::Style::Brief);
 }
 
-[[noreturn]] void fail(const Ctx& c, const YAML::Node& n, const std::string& path,
-                       const std::string& msg) {
-  YAML::Mark m = n.IsDefined() ? n.Mark() : YAML::Mark::null_mark();
-  throw std::runtime_error(where(c, m) + ": " + (path.empty() ? std::string("(root)") : path) + ": " + msg);
-}
-
-using overstep::model::editDistance;
-
-std::string join(const std::string& path, const std::string& key) {
-  return path.empty() ? key : path + "." + key;
-}
-
-std::string describeNode(const YAML::Node& n) {
-  switch (n.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Scalar: return "'" + n.Scalar() + "'";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a map";
-    default: return "nothing";
-  }
-}
-
-void expectMap(const Ctx& c, const YAML::Node& n, const std::string& path) {
-  if (!n.IsMap()) fail(c, n, path, "expected a map, got " + describeNode(n));
-}
-
-/// Rejects unknown and duplicate keys; suggests the nearest allowed key.
-void checkKeys(const Ctx& c, const YAML::Node& n, const std::string& path,
-               std::initializer_list<const char*> allowed) {
-  expectMap(c, n, path);
-  std::set<std::string> seen;
-  for (auto it = n.begin(); it != n.end(); ++it) {
-    if (!it->first.IsScalar()) fail(c, it->first, path, "map keys must be plain strings");
-    const std::string key = it->first.Scalar();
-    if (!seen.insert(key).second) fail(c, it->first, join(path, key), "duplicate key");
-    bool ok = false;
-    std::string best;
-    std::size_t best_d = ~std::size_t{0};
-    for (const char* a : allowed) {
-      if (key == a) { ok = true; break; }
-      std::size_t d = editDistance(key, a);
-      if (d < best_d) { best_d = d; best = a; }
-    }
-    if (!ok) {
-      std::string msg = "unknown key '" + key + "'";
-      if (!best.empty() && best_d <= std::max<std::size_t>(2, key.size() / 3))
-        msg += " (did you mean '" + best + "'?)";
-      else {
-        msg += " (valid keys:";
-        for (const char* a : allowed) msg += std::string(" ") + a;
-        msg += ")";
-      }
-      fail(c, it->first, join(path, key), msg);
-    }
-  }
-}
-
-double toDouble(const Ctx& c, const YAML::Node& n, const std::string& path) {
-  if (!n.IsScalar()) fail(c, n, path, "expected a number, got " + describeNode(n));
-  const std::string& s = n.Scalar();
-  for (const char* special : {".nan", ".NaN", ".NAN", ".inf", ".Inf", ".INF", "-.inf", "-.Inf", "-.INF", "+.inf"})
-    if (s == special) fail(c, n, path, "must be finite, got '" + s + "'");
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != s.size()) fail(c, n, path, "expected a number, got '" + s + "'");
-  if (!std::isfinite(v)) fail(c, n, path, "must be finite, got '" + s + "'");
-  if (std::abs(v) > 1e6) fail(c, n, path, "out of range (|value| > 1e6), got '" + s + "'");
-  return v;
-}
-
-double getDouble(const Ctx& c, const YAML::Node& parent, const std::string& path, const char* key,
-                 std::optional<double> def = std::nullopt) {
-  YAML::Node n = parent[key];
-  if (!n.IsDefined()) {
-    if (def) return *def;
-    fail(c, parent, join(path, key), "missing required key");
-  }
-  return toDouble(c, n, join(path, key));
-}
-
-double positive(const Ctx& c, const YAML::Node& parent, const std::string& path, const char* key,
-                std::optional<double> def = std::nullopt, double upper = 1e3) {
-  double v = getDouble(c, parent, path, key, def);
-  if (!(v > 0.0)) fail(c, parent[key], join(path, key), "must be > 0");
-  if (v > upper) fail(c, parent[key], join(path, key), "must be <= " + std::to_string(upper));
-  return v;
-}
-
-int getInt(const Ctx& c, const YAML::Node& parent, const std::string& path, const char* key,
-           int lo, int hi) {
-  YAML::Node n = parent[key];
-  if (!n.IsDefined()) fail(c, parent, join(path, key), "missing required key");
-  if (!n.IsScalar()) fail(c, n, join(path, key), "expected an integer, got " + describeNode(n));
-  const std::string& s = n.Scalar();
-  std::size_t used = 0;
-  long v = 0;
-  try {
-    v = std::stol(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != s.size()) fail(c, n, join(path, key), "expected an integer, got '" + s + "'");
-  if (v < lo || v > hi)
-    fail(c, n, join(path, key), "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return static_cast<int>(v);
-}
-
-bool getBool(const Ctx& c, const YAML::Node& parent, const std::string& path, const char* key, bool def) {
-  YAML::Node n = parent[key];
-  if (!n.IsDefined()) return def;
-  if (!n.IsScalar()) fail(c, n, join(path, key), "expected true or false, got " + describeNode(n));
-  const std::string& s = n.Scalar();
-  if (s == "true" || s == "True" || s == "yes") return true;
-  if (s == "false" || s == "False" || s == "no") return false;
-  fail(c, n, join(path, key), "expected true or false, got '" + s + "'");
-}
-
-std::string getString(const Ctx& c, const YAML::Node& parent, const std::string& path, const char* key,
-                      std::optional<std::string> def = std::nullopt) {
-  YAML::Node n = parent[key];
-  if (!n.IsDefined()) {
-    if (def) return *def;
-    fail(c, parent, join(path, key), "missing required key");
-  }
-  if (!n.IsScalar()) fail(c, n, join(path, key), "expected a string, got " + describeNode(n));
-  return n.Scalar();
-}
-
-/// A list of numbers whose length is one of `sizes`.
-std::vector<double> getList(const Ctx& c, const YAML::Node& n, const std::string& path,
-                            std::initializer_list<std::size_t> sizes) {
-  if (!n.IsSequence()) fail(c, n, path, "expected a list of numbers, got " + describeNode(n));
-  std::vector<double> out;
-  for (std::size_t i = 0; i < n.size(); ++i) out.push_back(toDouble(c, n[i], path + "[" + std::to_string(i) + "]"));
-  if (std::find(sizes.begin(), sizes.end(), out.size()) == sizes.end()) {
+/// A list of numbers whose length is one of `sizes` ("expected 2 or 3 numbers, got 4").
+model::Key& lengths(model::Key& k, std::vector<std::size_t> sizes, bool may_be_empty = false) {
+  k.range(-1e6, 1e6);
+  return k.check([sizes, may_be_empty](const model::Value& v) -> std::optional<std::string> {
+    const auto n = std::get<std::vector<double>>(v).size();
+    if ((may_be_empty && n == 0) || std::find(sizes.begin(), sizes.end(), n) != sizes.end()) return std::nullopt;
     std::string want;
     for (auto s : sizes) want += (want.empty() ? "" : " or ") + std::to_string(s);
-    fail(c, n, path, "expected " + want + " numbers, got " + std::to_string(out.size()));
-  }
-  return out;
+    return "expected " + want + " numbers, got " + std::to_string(n);
+  });
 }
 
-Pose2D getPose2D(const Ctx& c, const YAML::Node& n, const std::string& path) {
-  Pose2D p;
-  if (n.IsSequence()) {
-    auto v = getList(c, n, path, {2, 3});
-    p.x = v[0];
-    p.y = v[1];
-    p.yaw = v.size() > 2 ? v[2] : 0.0;
-    return p;
-  }
-  checkKeys(c, n, path, {"x", "y", "yaw"});
-  p.x = getDouble(c, n, path, "x");
-  p.y = getDouble(c, n, path, "y");
-  p.yaw = getDouble(c, n, path, "yaw", 0.0);
-  return p;
+/// A number in (0, upper].
+model::Key& positive(model::Key& k, double upper) {
+  return k.check([upper](const model::Value& v) -> std::optional<std::string> {
+    const double x = std::get<double>(v);
+    if (!(x > 0.0)) return "must be > 0";
+    if (x > upper) return "must be <= " + std::to_string(upper);
+    return std::nullopt;
+  });
 }
 
-std::array<float, 3> getColor(const Ctx& c, const YAML::Node& parent, const std::string& path,
-                              std::array<float, 3> def) {
-  YAML::Node n = parent["color"];
-  if (!n.IsDefined()) return def;
-  auto v = getList(c, n, join(path, "color"), {3});
-  for (double x : v)
-    if (x < 0.0 || x > 1.0) fail(c, n, join(path, "color"), "components must be in [0, 1]");
-  return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])};
+/// A pose as [x, y] / [x, y, yaw] or {x, y, yaw}.
+void pose(Binder& b, const char* key, Pose2D& p, const std::string& doc) {
+  if (b.reading() && b.node(key).IsMap()) {
+    b.section(key, doc, [&](Binder& s) {
+      s.number("x", p.x).required().range(-1e6, 1e6);
+      s.number("y", p.y).required().range(-1e6, 1e6);
+      s.number("yaw", p.yaw).range(-1e6, 1e6);
+    });
+    return;
+  }
+  std::vector<double> v{p.x, p.y, p.yaw};
+  lengths(b.numbers(key, v), {2, 3}).describe(doc + " [x, y, yaw] (or {x, y, yaw}).");
+  b.apply();
+  if (b.has(key)) p = Pose2D{v[0], v[1], v.size() > 2 ? v[2] : 0.0};
 }
+
+const std::vector<std::string> kKinds = {"box", "cylinder", "sphere", "platform", "stairs", "mesh"};
+
+void describeObject(Binder& o, SceneFile::Object& e) {
+  e.where = o.at();
+  o.choice("type", e.type, kKinds).required().describe("box, cylinder, sphere, platform, stairs or mesh.");
+  o.apply();
+  const bool all = !o.reading();  // declaring: the keys of every type
+  const auto is = [&](std::initializer_list<const char*> types) {
+    return all || std::any_of(types.begin(), types.end(), [&](const char* t) { return e.type == t; });
+  };
+  o.string("name", e.name).describe("Unique object name; default <type>_<index>.");
+  lengths(o.numbers("color", e.color), {3}, true).describe("Linear RGB in [0, 1]; default: a palette colour.");
+  if (is({"box", "platform", "cylinder", "sphere"}))
+    lengths(o.numbers("centre", e.centre), {2, 3})
+        .required()
+        .inUnit("m")
+        .describe("box, platform, cylinder, sphere: [x, y] rests it on the floor, [x, y, z] places it.");
+  if (is({"box", "platform"}))
+    lengths(o.numbers("size", e.size), {3}).required().inUnit("m").describe("box, platform: extents x, y, z in (0, 100].");
+  if (is({"box", "platform", "stairs", "mesh"})) o.number("yaw", e.yaw).range(-1e6, 1e6).inUnit("rad").describe("Heading.");
+  if (is({"box", "platform", "mesh"}))
+    o.boolean("steppable", e.steppable).describe("Its top is a step surface (platforms always; default for boxes, meshes: false).");
+  if (is({"cylinder", "sphere"})) positive(o.number("radius", e.radius), 50.0).required().inUnit("m").describe("cylinder, sphere.");
+  if (is({"cylinder"})) {
+    positive(o.number("length", e.length), 100.0).required().inUnit("m").describe("cylinder: along its axis.");
+    lengths(o.numbers("axis", e.axis), {3}).describe("cylinder: axis direction (normalised).");
+  }
+  if (is({"stairs"})) {
+    lengths(o.numbers("origin", e.origin), {2, 3})
+        .required()
+        .inUnit("m")
+        .describe("stairs: middle of the first step's front edge ([x, y] on the floor).");
+    o.integer("count", e.count).required().range(1, 100).describe("stairs: number of steps.");
+    positive(o.number("rise", e.rise), 1.0).required().inUnit("m").describe("stairs: rise per step.");
+    positive(o.number("run", e.run), 5.0).required().inUnit("m").describe("stairs: run per step.");
+    positive(o.number("width", e.width), 50.0).required().inUnit("m").describe("stairs: width.");
+  }
+  if (is({"mesh"})) {
+    o.file("file", e.file).required().describe("mesh: OBJ file, relative to the scene file.");
+    lengths(o.numbers("position", e.position), {2, 3})
+        .required()
+        .inUnit("m")
+        .describe("mesh: [x, y] rests its lowest vertex on the floor, [x, y, z] places its origin.");
+    if (o.reading() && o.node("scale").IsSequence())
+      lengths(o.numbers("scale", e.scale3), {3});
+    else
+      o.number("scale", e.scale).range(-1e6, 1e6).describe("mesh: scale factor in (0, 1000] (or [sx, sy, sz]).");
+  }
+  o.apply();
+  e.steppable_given = o.has("steppable");
+}
+
+}  // namespace
+
+void describe(Binder& b, SceneFile& f) {
+  b.string("name", f.name).required().describe("Scene name.");
+  b.string("description", f.description).describe("Free text.");
+  if (b.reading() && b.node("floor").IsScalar() && (b.node("floor").Scalar() == "none" || b.node("floor").Scalar() == "false")) {
+    f.floor_present = false;
+    b.ignore("floor");
+  } else {
+    b.section("floor", "The rectangular floor (`floor: none`: no floor).", [&](Binder& s) {
+      f.floor_where = s.at();
+      lengths(s.numbers("x", f.floor_x), {2}).inUnit("m").describe("[min, max] along x.");
+      lengths(s.numbers("y", f.floor_y), {2}).inUnit("m").describe("[min, max] along y.");
+      s.number("z", f.floor_z).range(-1e6, 1e6).inUnit("m").describe("Height of its top.");
+    });
+  }
+  pose(b, "start", f.start, "Robot start pose");
+  pose(b, "goal", f.goal, "Goal pose (default: the start)");
+  f.goal_given = b.has("goal");
+  b.section("camera", "The suggested head-camera path.", [&](Binder& s) {
+    positive(s.number("height", f.camera.height), 10.0).inUnit("m").describe("Above the floor.");
+    s.number("pitch", f.camera.pitch).range(-1.5707963, 1.5707963).inUnit("rad").describe("Tilted down.");
+    positive(s.number("speed", f.camera.speed), 10.0).inUnit("m/s").describe("Along the path.");
+    positive(s.number("rate", f.camera.rate), 1000.0).inUnit("Hz").describe("Frame rate.");
+    s.rows("path", f.camera_path).size(2, 3).range(-1e6, 1e6).describe("Waypoints [x, y, yaw]; default: start -> goal.");
+  });
+  b.list<SceneFile::Object>("objects", "The objects, in file order (their ids follow it).", f.objects, describeObject);
+}
+
+namespace {
 
 Eigen::Isometry3d planarPose(double x, double y, double z, double yaw) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -217,214 +160,131 @@ std::array<float, 3> defaultColor(std::size_t i) {
   return palette[i % palette.size()];
 }
 
-SceneObject parseObject(const Ctx& c, const YAML::Node& n, const std::string& path, std::size_t index,
-                        const SceneFloor& floor) {
-  expectMap(c, n, path);
-  const std::string type = getString(c, n, path, "type");
+Vec3 at3(const std::vector<double>& v, double rest_z) { return Vec3(v[0], v[1], v.size() == 3 ? v[2] : rest_z); }
+
+SceneObject placeObject(const SceneFile::Object& e, const std::string& path, std::size_t index, const SceneFloor& floor,
+                        const std::filesystem::path& base_dir) {
   SceneObject o;
-  o.name = getString(c, n, path, "name", type + "_" + std::to_string(index));
-  if (o.name.empty()) fail(c, n["name"], join(path, "name"), "must not be empty");
-  o.color = getColor(c, n, path, defaultColor(index));
+  o.name = e.name.empty() ? e.type + "_" + std::to_string(index) : e.name;
+  if (o.name.empty()) fail(e.where, path + ".name", "must not be empty");
+  o.color = e.color.empty() ? defaultColor(index)
+                            : std::array<float, 3>{static_cast<float>(e.color[0]), static_cast<float>(e.color[1]),
+                                                   static_cast<float>(e.color[2])};
+  for (double x : e.color)
+    if (x < 0.0 || x > 1.0) fail(e.where, path + ".color", "components must be in [0, 1]");
   const double fz = floor.z;
-
-  // Position: [x, y] rests the object on the floor, [x, y, z] places it.
-  auto position = [&](const char* key, double rest_half_height) {
-    if (!n[key].IsDefined()) fail(c, n, join(path, key), "missing required key");
-    auto v = getList(c, n[key], join(path, key), {2, 3});
-    return Vec3(v[0], v[1], v.size() == 3 ? v[2] : fz + rest_half_height);
-  };
-  auto need = [&](const char* key) {
-    if (!n[key].IsDefined()) fail(c, n, join(path, key), "missing required key");
-  };
-
+  const std::string& type = e.type;
   if (type == "box" || type == "platform") {
-    checkKeys(c, n, path, {"type", "name", "centre", "size", "yaw", "steppable", "color"});
     o.kind = type == "box" ? ObjectKind::Box : ObjectKind::Platform;
-    need("size");
-    auto s = getList(c, n["size"], join(path, "size"), {3});
     for (int i = 0; i < 3; ++i)
-      if (!(s[i] > 0.0) || s[i] > 100.0) fail(c, n["size"], join(path, "size"), "extents must be in (0, 100] m");
-    o.size = Vec3(s[0], s[1], s[2]);
-    need("centre");
-    Vec3 centre = position("centre", o.size.z() / 2);
-    o.pose = planarPose(centre.x(), centre.y(), centre.z(), getDouble(c, n, path, "yaw", 0.0));
-    o.steppable = getBool(c, n, path, "steppable", o.kind == ObjectKind::Platform);
+      if (!(e.size[static_cast<std::size_t>(i)] > 0.0) || e.size[static_cast<std::size_t>(i)] > 100.0)
+        fail(e.where, path + ".size", "extents must be in (0, 100] m");
+    o.size = Vec3(e.size[0], e.size[1], e.size[2]);
+    const Vec3 c = at3(e.centre, fz + o.size.z() / 2);
+    o.pose = planarPose(c.x(), c.y(), c.z(), e.yaw);
+    o.steppable = e.steppable_given ? e.steppable : o.kind == ObjectKind::Platform;
     if (o.kind == ObjectKind::Platform && !o.steppable)
-      fail(c, n["steppable"], join(path, "steppable"), "a platform is always steppable (use a box)");
+      fail(e.where, path + ".steppable", "a platform is always steppable (use a box)");
   } else if (type == "cylinder") {
-    checkKeys(c, n, path, {"type", "name", "centre", "radius", "length", "axis", "color"});
     o.kind = ObjectKind::Cylinder;
-    o.radius = positive(c, n, path, "radius", std::nullopt, 50.0);
-    o.length = positive(c, n, path, "length", std::nullopt, 100.0);
-    if (n["axis"].IsDefined()) {
-      auto a = getList(c, n["axis"], join(path, "axis"), {3});
-      Vec3 ax(a[0], a[1], a[2]);
-      if (ax.norm() < 1e-9) fail(c, n["axis"], join(path, "axis"), "must not be zero");
-      o.axis = ax.normalized();
-    }
+    o.radius = e.radius;
+    o.length = e.length;
+    const Vec3 ax(e.axis[0], e.axis[1], e.axis[2]);
+    if (ax.norm() < 1e-9) fail(e.where, path + ".axis", "must not be zero");
+    o.axis = ax.normalized();
     const double az = std::abs(o.axis.z());
     const double half_h = o.radius * std::sqrt(std::max(0.0, 1.0 - az * az)) + 0.5 * o.length * az;
-    need("centre");
-    Vec3 centre = position("centre", half_h);
     o.pose = Eigen::Isometry3d::Identity();
     o.pose.linear() = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), o.axis).toRotationMatrix();
-    o.pose.translation() = centre;
+    o.pose.translation() = at3(e.centre, fz + half_h);
   } else if (type == "sphere") {
-    checkKeys(c, n, path, {"type", "name", "centre", "radius", "color"});
     o.kind = ObjectKind::Sphere;
-    o.radius = positive(c, n, path, "radius", std::nullopt, 50.0);
-    need("centre");
-    Vec3 centre = position("centre", o.radius);
-    o.pose = planarPose(centre.x(), centre.y(), centre.z(), 0.0);
+    o.radius = e.radius;
+    const Vec3 c = at3(e.centre, fz + o.radius);
+    o.pose = planarPose(c.x(), c.y(), c.z(), 0.0);
   } else if (type == "stairs") {
-    checkKeys(c, n, path, {"type", "name", "origin", "yaw", "count", "rise", "run", "width", "color"});
     o.kind = ObjectKind::Stairs;
     o.steppable = true;
-    o.count = getInt(c, n, path, "count", 1, 100);
-    o.rise = positive(c, n, path, "rise", std::nullopt, 1.0);
-    o.run = positive(c, n, path, "run", std::nullopt, 5.0);
-    o.width = positive(c, n, path, "width", std::nullopt, 50.0);
-    need("origin");
-    Vec3 origin = position("origin", 0.0);
-    o.pose = planarPose(origin.x(), origin.y(), origin.z(), getDouble(c, n, path, "yaw", 0.0));
-  } else if (type == "mesh") {
-    checkKeys(c, n, path, {"type", "name", "file", "position", "yaw", "scale", "steppable", "color"});
+    o.count = e.count;
+    o.rise = e.rise;
+    o.run = e.run;
+    o.width = e.width;
+    const Vec3 origin = at3(e.origin, fz);
+    o.pose = planarPose(origin.x(), origin.y(), origin.z(), e.yaw);
+  } else {  // mesh (the schema admits no other type)
     o.kind = ObjectKind::Mesh;
-    const std::string file = getString(c, n, path, "file");
-    std::filesystem::path p(file);
-    if (p.is_relative()) p = c.base_dir / p;
+    std::filesystem::path p(e.file);
+    if (p.is_relative()) p = base_dir / p;
     o.mesh_file = p;
-    if (n["scale"].IsDefined()) {
-      YAML::Node s = n["scale"];
-      if (s.IsScalar()) {
-        double k = toDouble(c, s, join(path, "scale"));
-        o.scale = Vec3::Constant(k);
-      } else {
-        auto v = getList(c, s, join(path, "scale"), {3});
-        o.scale = Vec3(v[0], v[1], v[2]);
-      }
-      for (int i = 0; i < 3; ++i)
-        if (!(o.scale[i] > 0.0) || o.scale[i] > 1e3) fail(c, s, join(path, "scale"), "must be in (0, 1000]");
-    }
-    o.steppable = getBool(c, n, path, "steppable", false);
+    o.scale = e.scale3.empty() ? Vec3::Constant(e.scale) : Vec3(e.scale3[0], e.scale3[1], e.scale3[2]);
+    for (int i = 0; i < 3; ++i)
+      if (!(o.scale[i] > 0.0) || o.scale[i] > 1e3) fail(e.where, path + ".scale", "must be in (0, 1000]");
+    o.steppable = e.steppable;
     TriangleMesh m;
     try {
       m = loadObj(p);
-    } catch (const std::exception& e) {
-      fail(c, n["file"], join(path, "file"), e.what());
+    } catch (const std::exception& ex) {
+      fail(e.where, path + ".file", ex.what());
     }
-    if (m.triangles.empty()) fail(c, n["file"], join(path, "file"), "mesh has no faces");
+    if (m.triangles.empty()) fail(e.where, path + ".file", "mesh has no faces");
     for (auto& v : m.vertices) {
       v = v.cwiseProduct(o.scale);
-      if (!(v.cwiseAbs().maxCoeff() <= 1e4))
-        fail(c, n["file"], join(path, "file"), "mesh vertex beyond 10 km after scaling");
+      if (!(v.cwiseAbs().maxCoeff() <= 1e4)) fail(e.where, path + ".file", "mesh vertex beyond 10 km after scaling");
     }
     o.local_mesh = std::move(m);
     double zmin = 1e300;
     for (const auto& v : o.local_mesh.vertices) zmin = std::min(zmin, v.z());
-    need("position");
-    auto pv = getList(c, n["position"], join(path, "position"), {2, 3});
-    const double z = pv.size() == 3 ? pv[2] : fz - zmin;
-    o.pose = planarPose(pv[0], pv[1], z, getDouble(c, n, path, "yaw", 0.0));
-  } else {
-    static const char* kinds[] = {"box", "cylinder", "sphere", "platform", "stairs", "mesh"};
-    std::string best;
-    std::size_t best_d = ~std::size_t{0};
-    for (const char* k : kinds) {
-      std::size_t d = editDistance(type, k);
-      if (d < best_d) { best_d = d; best = k; }
-    }
-    std::string msg = "unknown object type '" + type + "'";
-    if (best_d <= 2) msg += " (did you mean '" + best + "'?)";
-    else msg += " (valid: box cylinder sphere platform stairs mesh)";
-    fail(c, n["type"], join(path, "type"), msg);
+    const Vec3 c = at3(e.position, fz - zmin);
+    o.pose = planarPose(c.x(), c.y(), c.z(), e.yaw);
   }
   return o;
 }
 
-Scene parseRoot(const Ctx& c, const YAML::Node& root) {
-  if (!root.IsDefined() || root.IsNull()) fail(c, root, "", "empty scene file");
-  checkKeys(c, root, "", {"name", "description", "floor", "start", "goal", "camera", "objects"});
+Scene build(const SceneFile& f, const std::string& name, const std::filesystem::path& base_dir) {
   Scene s;
-  s.name = getString(c, root, "", "name");
-  s.description = getString(c, root, "", "description", std::string());
-  if (YAML::Node f = root["floor"]; f.IsDefined()) {
-    if (f.IsScalar() && (f.Scalar() == "none" || f.Scalar() == "false")) {
-      s.floor.present = false;
-    } else {
-      checkKeys(c, f, "floor", {"x", "y", "z"});
-      auto x = getList(c, f["x"], "floor.x", {2});
-      auto y = getList(c, f["y"], "floor.y", {2});
-      if (!(x[1] > x[0])) fail(c, f["x"], "floor.x", "must be [min, max] with min < max");
-      if (!(y[1] > y[0])) fail(c, f["y"], "floor.y", "must be [min, max] with min < max");
-      s.floor.x_min = x[0]; s.floor.x_max = x[1];
-      s.floor.y_min = y[0]; s.floor.y_max = y[1];
-      s.floor.z = getDouble(c, f, "floor", "z", 0.0);
-    }
+  s.name = f.name;
+  s.description = f.description;
+  s.floor.present = f.floor_present;
+  if (f.floor_present) {
+    if (!(f.floor_x[1] > f.floor_x[0])) fail(f.floor_where, "floor.x", "must be [min, max] with min < max");
+    if (!(f.floor_y[1] > f.floor_y[0])) fail(f.floor_where, "floor.y", "must be [min, max] with min < max");
+    s.floor.x_min = f.floor_x[0];
+    s.floor.x_max = f.floor_x[1];
+    s.floor.y_min = f.floor_y[0];
+    s.floor.y_max = f.floor_y[1];
+    s.floor.z = f.floor_z;
   }
-  if (root["start"].IsDefined()) s.start = getPose2D(c, root["start"], "start");
-  if (root["goal"].IsDefined()) s.goal = getPose2D(c, root["goal"], "goal");
-  else s.goal = s.start;
-
-  if (YAML::Node cam = root["camera"]; cam.IsDefined()) {
-    checkKeys(c, cam, "camera", {"height", "pitch", "speed", "rate", "path"});
-    s.camera.height = positive(c, cam, "camera", "height", s.camera.height, 10.0);
-    s.camera.pitch = getDouble(c, cam, "camera", "pitch", s.camera.pitch);
-    if (std::abs(s.camera.pitch) > 1.5707963) fail(c, cam["pitch"], "camera.pitch", "must be within ±pi/2");
-    s.camera.speed = positive(c, cam, "camera", "speed", s.camera.speed, 10.0);
-    s.camera.rate = positive(c, cam, "camera", "rate", s.camera.rate, 1000.0);
-    if (YAML::Node p = cam["path"]; p.IsDefined()) {
-      if (!p.IsSequence() || p.size() == 0) fail(c, p, "camera.path", "expected a non-empty list of [x, y, yaw]");
-      for (std::size_t i = 0; i < p.size(); ++i)
-        s.camera.waypoints.push_back(getPose2D(c, p[i], "camera.path[" + std::to_string(i) + "]"));
-    }
-  }
+  s.start = f.start;
+  s.goal = f.goal_given ? f.goal : f.start;
+  s.camera = f.camera;
+  for (const auto& w : f.camera_path) s.camera.waypoints.push_back(Pose2D{w[0], w[1], w.size() > 2 ? w[2] : 0.0});
   if (s.camera.waypoints.empty()) {
     s.camera.waypoints.push_back(s.start);
     if (std::hypot(s.goal.x - s.start.x, s.goal.y - s.start.y) > 1e-9) s.camera.waypoints.push_back(s.goal);
   }
-
-  if (YAML::Node objs = root["objects"]; objs.IsDefined() && !objs.IsNull()) {
-    if (!objs.IsSequence()) fail(c, objs, "objects", "expected a list, got " + describeNode(objs));
-    std::set<std::string> names;
-    for (std::size_t i = 0; i < objs.size(); ++i) {
-      const std::string path = "objects[" + std::to_string(i) + "]";
-      SceneObject o = parseObject(c, objs[i], path, i, s.floor);
-      if (!names.insert(o.name).second) fail(c, objs[i]["name"], join(path, "name"), "duplicate object name '" + o.name + "'");
-      s.objects.push_back(std::move(o));
-    }
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < f.objects.size(); ++i) {
+    const std::string path = "objects[" + std::to_string(i) + "]";
+    SceneObject o = placeObject(f.objects[i], path, i, s.floor, base_dir);
+    if (!names.insert(o.name).second) fail(f.objects[i].where, path + ".name", "duplicate object name '" + o.name + "'");
+    s.objects.push_back(std::move(o));
   }
+  (void)name;
   return s;
 }
 
 }  // namespace
 
 Scene parseScene(std::string_view yaml, const std::string& name, const std::filesystem::path& base_dir) {
-  Ctx c{name, base_dir};
-  YAML::Node root;
-  try {
-    root = YAML::Load(std::string(yaml));
-  } catch (const YAML::Exception& e) {
-    std::ostringstream s;
-    s << where(c, e.mark) << ": " << e.msg;
-    throw std::runtime_error(s.str());
-  }
-  try {
-    return parseRoot(c, root);
-  } catch (const YAML::Exception& e) {
-    // Conversions yaml-cpp refuses (e.g. nodes of unexpected shape) still get a position.
-    std::ostringstream s;
-    s << where(c, e.mark) << ": " << e.msg;
-    throw std::runtime_error(s.str());
-  }
+  const YAML::Node root = model::loadYaml(yaml, name);
+  if (!root.IsDefined() || root.IsNull()) fail(model::locationOf(name, root), "", "empty scene file");
+  SceneFile f;
+  model::readInto(root, name, f, describe);
+  return build(f, name, base_dir);
 }
 
 Scene loadScene(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw std::runtime_error(file.string() + ": cannot open scene file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  Scene s = parseScene(ss.str(), file.string(), file.parent_path());
+  Scene s = parseScene(model::readTextFile(file, "scene file"), file.string(), file.parent_path());
   s.file = file;
   return s;
 }

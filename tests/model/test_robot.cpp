@@ -265,7 +265,7 @@ TEST(Robot, RobotYamlErrors) {
   expectError("urdf: two.urdf\ntasks:\n  - {name: t, type: frame_pose, frame: nowhere}\n", "nowhere");
   expectError("urdf: two.urdf\ntasks:\n  - {name: t, type: frame_pos, frame: tip}\n", "frame_pos");
   expectError("urdf: two.urdf\ntasks: [ {name: t, type: com, mask: [w]} ]\n", "mask");
-  expectError("urdf: two.urdf\nfloating_base: [1\n", "malformed YAML");
+  expectError("urdf: two.urdf\nfloating_base: [1\n", "YAML syntax error");  // one message for every file kind
   // Missing URDF named in the message.
   writeFile(dir + "/robot.yaml", "urdf: missing.urdf\n");
   try {

@@ -164,4 +164,25 @@ TEST(Walk, ControlFileErrorsNameFileLineAndKey) {
   EXPECT_EQ(s.feedback.angular_momentum_joints.size(), 6u);
 }
 
+TEST(Walk, ControlGainsHaveOneDefaultAndTheRobotFileWins) {
+  // The declared default is FeedbackConfig's (RCA and arm compensation off); WalkOptions does not
+  // carry a second one, and Lola's control.yaml gives Lola's gains.
+  const overstep::control::FeedbackConfig declared;
+  const WalkOptions o;
+  EXPECT_EQ(o.feedback.rca_gain, declared.rca_gain);
+  EXPECT_EQ(o.feedback.angular_momentum, declared.angular_momentum);
+  EXPECT_EQ(declared.rca_gain, 0.0);
+  EXPECT_EQ(declared.angular_momentum, 0.0);
+  WalkOptions lola;
+  overstep::runtime::loadControlFile(overstep::runtime::defaultControlFile("lola"), lola);
+  EXPECT_EQ(lola.feedback.rca_gain, 0.002);
+  EXPECT_EQ(lola.feedback.angular_momentum, 0.2);
+  // A file that sets one key keeps every other value it is read over.
+  const std::string f = ::testing::TempDir() + "/overstep_control_one_key.yaml";
+  std::ofstream(f) << "feedback:\n  rca_gain: 0.004\n";
+  overstep::runtime::loadControlFile(f, lola);
+  EXPECT_EQ(lola.feedback.rca_gain, 0.004);
+  EXPECT_EQ(lola.feedback.angular_momentum, 0.2);
+}
+
 }  // namespace

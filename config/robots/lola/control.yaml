@@ -1,8 +1,8 @@
 # Feedback control of the Lola-like humanoid (paper §4.1.2, eqs. 23–26, 28, 29), its cost weights
-# and the kinematic evaluation (§4.3.1). Read by `overstep walk` and overstepd's control stage
-# (planning::loadControlFile). Every key is optional; the defaults are documented in
-# control/include/overstep/control/feedback_controller.hpp (feedback), control/costs.hpp (costs)
-# and planning/kinematic_evaluation.hpp (evaluation).
+# and the kinematic evaluation (§4.3.1). Read by `overstep walk`, `overstep plan` and overstepd's
+# walking stage (runtime::loadControlFile). Every key is optional; the values here are Lola's, the
+# declared defaults (RCA and angular momentum off) and every key's doc, type and unit are printed by
+# `overstep config --print-defaults control`.
 feedback:
   alpha: 1.0                 # nullspace gain
   task_drift_gain: 50.0      # K_w [1/s]

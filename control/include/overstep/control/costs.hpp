@@ -26,6 +26,9 @@
 namespace YAML {
 class Node;
 }
+namespace overstep::model {
+class Binder;
+}
 
 namespace overstep::model {
 struct Data;
@@ -233,6 +236,10 @@ struct CostConfig {
   double obstacle_collision = 1.0;  ///< c_coll,obs
   double obstacle_activation_distance = 0.10;  ///< [m]
 };
+
+/// The keys of the `costs` section bound to c's fields (binder.hpp); the member initialisers are
+/// the declared defaults.
+void describe(model::Binder& b, CostConfig& c);
 
 /// Reads a CostConfig from a YAML mapping. Throws std::runtime_error naming `source` (file),
 /// line, column and key on a wrong type, an out-of-range value or an unknown key (with the nearest

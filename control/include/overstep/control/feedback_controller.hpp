@@ -41,10 +41,15 @@
 namespace YAML {
 class Node;
 }
+namespace overstep::model {
+class Binder;
+}
 
 namespace overstep::control {
 
-/// Tunables of the feedback controller (YAML keys = member names, all optional).
+/// Tunables of the feedback controller (YAML keys = member names, all optional). The member
+/// initialisers are the one declared default of each key (describe() documents them); a robot's
+/// control.yaml gives that robot's values.
 struct FeedbackConfig {
   double alpha = 1.0;              ///< nullspace gain α
   double task_drift_gain = 50.0;   ///< K_w [1/s]
@@ -67,8 +72,11 @@ struct FeedbackConfig {
   double damping_lambda_max = 0.05;
 };
 
+/// The keys of the `feedback` section (type, range, unit, doc), bound to c's fields (binder.hpp).
+void describe(model::Binder& b, FeedbackConfig& c);
+
 /// Reads a FeedbackConfig from a YAML mapping; errors name `source`, line, column and key
-/// (unknown keys suggest the nearest valid one). Throws std::runtime_error.
+/// (unknown keys suggest the nearest valid one). Throws model::ConfigError (a std::runtime_error).
 FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& source);
 
 /// The reference of one cycle. Preallocate with FeedbackController::makeReference().
@@ -137,6 +145,17 @@ class FeedbackController {
   const model::TaskSpace& tasks() const noexcept { return *tasks_; }
 
  private:
+  // The steps of one cycle (step()), in order; none allocates.
+  void positionGradients() noexcept;
+  void selectRcaTask(const ControlReference& ref) noexcept;
+  Eigen::Vector3d rcaVelocity(int first_row) noexcept;
+  void reactiveCollisionAvoidance(const ControlReference& ref, double dt) noexcept;
+  void trackReference() noexcept;
+  void nullspaceInput(const ControlReference& ref, const JointState* measured) noexcept;
+  bool compensateAngularMomentum(double dt) noexcept;
+  void recordCosts() noexcept;
+  void integrate(double dt) noexcept;
+
   const model::Model* model_;
   const model::TaskSpace* tasks_;
   FeedbackConfig cfg_;

@@ -23,9 +23,13 @@ class HttpServer;
 class MetricsRegistry;
 }  // namespace overstep::web
 
+namespace overstep::model {
+class Config;
+}  // namespace overstep::model
+
 namespace overstep::daemon {
 
-class Config;
+using model::Config;
 class Lifecycle;
 class TelemetryHub;
 

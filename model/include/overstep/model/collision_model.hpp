@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "overstep/model/binder.hpp"
 #include "overstep/model/collision_world.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/model/ssv.hpp"
@@ -49,6 +50,26 @@ struct SelfPair {
   int b = 0;
   int group = 0;  ///< index into CollisionModel::pairGroupNames()
 };
+
+/// collision.yaml as written: the schema of the file kind (member initialisers: the defaults).
+struct CollisionFile {
+  struct Part {
+    std::string type;                         ///< point, line, triangle
+    std::vector<std::vector<double>> points;  ///< 1, 2 or 3 points [x, y, z] in the link frame
+    double radius = 0.0;
+    SourceLocation where;
+  };
+  struct PairGroup {
+    std::string name;
+    std::vector<std::string> a, b;
+    SourceLocation where;
+  };
+  double activation_distance = 0.1;  ///< [m]
+  std::vector<Binder::NamedList<Part>> links;
+  std::vector<PairGroup> self_pairs;
+};
+/// The keys of collision.yaml bound to a CollisionFile (binder.hpp).
+void describe(Binder& b, CollisionFile& f);
 
 class CollisionModel {
  public:
@@ -78,7 +99,7 @@ class CollisionModel {
   std::vector<SelfPair> pairs_;
   std::vector<std::string> group_names_;
   std::vector<std::vector<int>> link_parts_;
-  double activation_distance_ = 0.1;
+  double activation_distance_ = CollisionFile{}.activation_distance;
   std::string source_;
   friend struct CollisionModelBuilder;
 };

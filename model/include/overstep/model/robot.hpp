@@ -31,7 +31,11 @@
 #include <string_view>
 #include <vector>
 
+#include "overstep/model/schema.hpp"
+
 namespace overstep::model {
+
+class Binder;
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
@@ -193,6 +197,7 @@ class Model {
 
  private:
   friend struct ModelBuilder;
+  friend struct RobotFileResolver;
   friend Model loadRobot(const std::string&);
   std::string name_;
   bool floating_base_ = false;
@@ -234,6 +239,47 @@ class Model {
 /// perception, walking) are accepted and ignored here. Unknown keys are errors.
 /// Throws std::runtime_error naming the file and element on any error.
 Model loadRobot(const std::string& name_or_path);
+
+/// robot.yaml as written (before it is resolved against the URDF): the schema of the file kind.
+/// The member initialisers are the declared defaults.
+struct RobotFile {
+  struct Camera {
+    bool present = false;  ///< the file has a `camera:` section
+    std::string frame;
+    int width = 640;
+    int height = 480;
+    double hfov_deg = 0.0;
+    double vfov_deg = 0.0;
+    double min_range = 0.5;
+    double max_range = 4.0;
+    SourceLocation where;
+  };
+  struct FrameEntry {
+    std::string name, link, parent;
+    std::vector<double> xyz{0.0, 0.0, 0.0}, rpy{0.0, 0.0, 0.0};
+    SourceLocation where;
+  };
+  struct TaskEntry {
+    std::string name, type, frame, joint;
+    std::vector<std::string> mask;
+    SourceLocation where;
+  };
+  std::string name;
+  std::string urdf;
+  bool floating_base = false;
+  std::vector<double> gravity{0.0, 0.0, -9.81};
+  std::vector<std::string> ground_frames;
+  std::vector<std::pair<std::string, double>> comfort_pose;
+  SourceLocation comfort_where, ground_where;
+  Camera camera;
+  std::vector<FrameEntry> frames;
+  std::vector<TaskEntry> tasks;
+};
+/// The keys of robot.yaml bound to a RobotFile (binder.hpp).
+void describe(Binder& b, RobotFile& f);
+/// Reads robot.yaml (structure, types and ranges; names are resolved by loadRobot). Throws
+/// ConfigError "file:line:col: key: message".
+RobotFile readRobotFile(const std::string& file);
 
 /// Resolve a robot name or path to its robot.yaml (see loadRobot), looked up from `base` (empty:
 /// the working directory; the service passes its configuration file's directory). Throws when not

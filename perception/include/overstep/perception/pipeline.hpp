@@ -29,6 +29,10 @@
 #include "overstep/perception/surfaces.hpp"
 #include "overstep/perception/tracking.hpp"
 
+namespace overstep::model {
+class Binder;
+}
+
 namespace overstep::perception {
 
 struct PipelineParams {
@@ -41,6 +45,8 @@ struct PipelineParams {
   FusionParams fusion;
 };
 
+/// The keys of the perception parameters (sections projection … fusion) bound to p's fields.
+void describe(model::Binder& b, PipelineParams& p);
 /// Reads pipeline parameters from YAML (sections projection, normals, surfaces, obstacles, fit,
 /// tracking, fusion; every key optional). Throws std::runtime_error "name:line:col: key: message".
 PipelineParams parsePipelineParams(std::string_view yaml, const std::string& name = "<string>");

@@ -26,6 +26,9 @@
 namespace YAML {
 class Node;
 }
+namespace overstep::model {
+class Binder;
+}
 
 namespace overstep::planning {
 
@@ -73,6 +76,9 @@ struct EvaluationConfig {
   double t_step_max = 1.2;            ///< [s]
 };
 
+/// The keys of the `evaluation` section of control.yaml bound to c's fields (binder.hpp).
+void describe(model::Binder& b, EvaluationConfig& c);
+/// Reads an EvaluationConfig from a YAML mapping; throws model::ConfigError at file:line:col.
 EvaluationConfig parseEvaluationConfig(const YAML::Node& node, const std::string& source);
 
 /// Why a step is infeasible (bit flags).

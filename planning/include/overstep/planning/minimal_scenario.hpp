@@ -22,6 +22,10 @@
 #include "overstep/planning/optimizer.hpp"
 #include "overstep/planning/shooting.hpp"
 
+namespace overstep::model {
+class Binder;
+}
+
 namespace overstep::planning {
 
 enum class Method { Local, Parameter, Nullspace, Combined };
@@ -52,7 +56,9 @@ struct MinimalScenarioConfig {
   double p_step_scale = 1.0;        ///< diagonal scaling P of the parameter direction
 };
 
-/// Reads a scenario; throws std::runtime_error naming file, line, column and key on bad input.
+/// The keys of a scenario file (config/scenarios/minimal.yaml) bound to c's fields (binder.hpp).
+void describe(model::Binder& b, MinimalScenarioConfig& c);
+/// Reads a scenario; throws model::ConfigError naming file, line, column and key on bad input.
 MinimalScenarioConfig loadMinimalScenario(const std::string& path);
 
 struct MethodResult {

@@ -5,6 +5,10 @@
 #include <string>
 #include <vector>
 
+namespace overstep::model {
+class Binder;
+}
+
 namespace overstep::planning {
 
 /// The sole of one foot, in the sole frame (origin at the sole centre on the ground, x forward,
@@ -133,6 +137,10 @@ struct WalkingConfig {
   TimingConfig timing;
   PatternConfig pattern;
 };
+
+/// The keys of walking.yaml bound to c's fields (binder.hpp); the member initialisers above are
+/// the declared defaults.
+void describe(model::Binder& b, WalkingConfig& c);
 
 /// Loads a walking configuration. Throws std::runtime_error naming file:line:column and the key
 /// path for a malformed file, a wrong type, an out-of-range value or an unknown key (with the

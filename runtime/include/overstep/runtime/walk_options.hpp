@@ -20,7 +20,9 @@ struct WalkOptions {
   /// Non-empty: the walking configuration file instead of the robot's walking.yaml.
   std::string walking_file;
   bool evaluate = true;              ///< kinematic evaluation + re-initialisation before executing
-  control::FeedbackConfig feedback = defaultFeedback();
+  /// The declared defaults (FeedbackConfig's initialisers: RCA and angular momentum off); the
+  /// robot's control.yaml (control_file, defaultControlFile) gives the robot's gains.
+  control::FeedbackConfig feedback;
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
   control::ServoParams servo;
@@ -36,19 +38,20 @@ struct WalkOptions {
   double evaluation_time_budget = 0.0;
   /// Non-empty: a control file (see loadControlFile) read by the pipeline over the fields above.
   std::string control_file;
-
-  static control::FeedbackConfig defaultFeedback() {
-    control::FeedbackConfig f;
-    f.rca_gain = 0.002;
-    f.angular_momentum = 0.0;
-    f.input_drift_gain = 0.0;
-    return f;
-  }
 };
 
+/// A robot's control.yaml: feedback gains, cost weights and evaluation bounds.
+struct ControlFile {
+  control::FeedbackConfig feedback;
+  control::CostConfig costs;
+  planning::EvaluationConfig evaluation;
+};
+/// Its keys: the sections `feedback`, `costs` and `evaluation` (each described by its module).
+void describe(model::Binder& b, ControlFile& c);
+
 /// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.
-/// config/robots/lola/control.yaml) into `o`; absent sections keep `o`'s values. Errors name the
-/// file, line, column and key; throws std::runtime_error.
+/// config/robots/lola/control.yaml) into `o`; absent keys keep `o`'s values. Errors name the
+/// file, line, column and key; throws model::ConfigError (a std::runtime_error).
 void loadControlFile(const std::string& path, WalkOptions& o);
 /// The robot's own control file (`<robot dir>/control.yaml`), or "" when the robot has none.
 std::string defaultControlFile(const std::string& robot);

@@ -24,6 +24,7 @@
 #include <string_view>
 #include <vector>
 
+#include "overstep/model/binder.hpp"
 #include "overstep/model/geometry.hpp"
 #include "overstep/model/ssv.hpp"
 #include "overstep/model/world.hpp"
@@ -168,6 +169,37 @@ class Scene {
   /// Index of the object named `name`, if any.
   std::optional<std::size_t> find(std::string_view object_name) const;
 };
+
+/// A scene file as written (before objects are placed and meshes loaded): the schema of the file
+/// kind. The defaults come from SceneFloor, CameraPath and Pose2D.
+struct SceneFile {
+  struct Object {
+    std::string type, name;
+    std::vector<double> color;  ///< empty: the palette colour of its index
+    std::vector<double> centre, origin, position, size, scale3;
+    std::vector<double> axis{0.0, 0.0, 1.0};
+    double yaw = 0.0, radius = 0.0, length = 0.0, rise = 0.0, run = 0.0, width = 0.0, scale = 1.0;
+    int count = 0;
+    bool steppable = false;
+    bool steppable_given = false;
+    std::string file;
+    model::SourceLocation where;
+  };
+  std::string name, description;
+  bool floor_present = true;
+  std::vector<double> floor_x{SceneFloor{}.x_min, SceneFloor{}.x_max};
+  std::vector<double> floor_y{SceneFloor{}.y_min, SceneFloor{}.y_max};
+  double floor_z = SceneFloor{}.z;
+  Pose2D start;
+  Pose2D goal;
+  bool goal_given = false;
+  CameraPath camera;
+  std::vector<std::vector<double>> camera_path;  ///< waypoints [x, y(, yaw)]; empty: start -> goal
+  std::vector<Object> objects;
+  model::SourceLocation floor_where;
+};
+/// The keys of a scene file bound to a SceneFile (model/binder.hpp).
+void describe(model::Binder& b, SceneFile& f);
 
 /// Loads and validates a scene file; mesh paths are relative to the scene file's folder.
 Scene loadScene(const std::filesystem::path& file);
