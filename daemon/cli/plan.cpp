@@ -204,7 +204,7 @@ int runPlan(int argc, char** argv) {
       "multi-body ZMP. Prints every step's p_wp, the planning time and expansions.\n"
       "Exit codes: 0 plan found and dynamically feasible, 1 no plan or infeasible, 2 bad usage or input.");
   app.add_option("--scene", scene_path, "The scene file")->required()->type_name("SCENE.yaml");
-  app.add_option("--goal", goal_str, "Goal pose of the robot (default: the scene's goal)")->check(cli::goalValidator());
+  app.add_option("--goal", goal_str, "Goal pose of the robot (default: the scene's goal)")->check(cli::goalValidator())->type_name("X,Y,YAW");
   app.add_option("--robot", robot, "Robot name or path")->capture_default_str()->type_name("NAME|PATH");
   app.add_option("--walking", walking_path, "Walking configuration instead of the robot's walking.yaml")->type_name("FILE");
   app.add_option("--budget", budget, "Planner wall-clock budget")->check(CLI::PositiveNumber)->type_name("SECONDS");

@@ -140,7 +140,7 @@ int runWalkCmd(int argc, char** argv) {
       "the evaluation verdicts.\n"
       "Exit code 0 when the goal is reached without collision, limit violation or > 1 mm task error.");
   app.add_option("--scene", opt.scene, "The scene file")->required()->type_name("SCENE.yaml");
-  app.add_option("--goal", goal, "Goal pose (default: the scene's goal)")->check(overstep::cli::goalValidator());
+  app.add_option("--goal", goal, "Goal pose (default: the scene's goal)")->check(overstep::cli::goalValidator())->type_name("X,Y,YAW");
   app.add_flag("--realtime", opt.realtime, "Run the control loop at 1 kHz wall clock");
   app.add_flag("--no-evaluate", no_evaluate, "Skip the kinematic evaluation and re-initialisation");
   app.add_option("--control", opt.control_file, "Feedback gains, cost weights and evaluation limits (default: the robot's control.yaml)")->type_name("FILE");

@@ -13,7 +13,8 @@ t::RunResult runCli(std::vector<std::string> args) { return t::run(t::binary("ov
 }  // namespace
 
 TEST(Cli, HelpIsGeneratedForEveryCommand) {
-  for (const char* cmd : {"check-config", "config", "minimal", "model", "plan", "render", "scene", "version"}) {
+  for (const char* cmd : {"check-config", "config", "minimal", "model", "perceive", "perception-bench", "plan", "render",
+                          "scene", "version", "walk"}) {
     const auto r = runCli({cmd, "--help"});
     EXPECT_EQ(r.code, 0) << cmd << ": " << r.err;
     EXPECT_NE(r.out.find("overstep " + std::string(cmd)), std::string::npos) << r.out;
@@ -41,6 +42,9 @@ TEST(Cli, BadArgumentsAreClearErrorsWithExitCode2) {
       {{"config", "--check", "robot"}, "needs at least one FILE"},
       {{"check-config"}, "At least 1 option"},
       {{"version", "extra"}, "extra"},
+      {{"walk", "--scene", "x.yaml", "--goal", "1,2,z"}, "x,y,yaw"},
+      {{"walk"}, "--scene is required"},
+      {{"walk", "--scene", "x.yaml", "--planner-budget", "0"}, "--planner-budget"},
   };
   for (const auto& c : cases) {
     const auto r = runCli(c.args);
