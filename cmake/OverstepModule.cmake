@@ -21,6 +21,11 @@ set(OVERSTEP_ALLOWED_daemon "model;control;sim;perception;planning;runtime;viz;w
 set_property(GLOBAL PROPERTY OVERSTEP_MODULE_LIST "")
 
 set(OVERSTEP_WARNINGS -Wall -Wextra -Werror -Wno-error=deprecated-declarations)
+if(OVERSTEP_BUILD_FUZZ)
+  # The fuzz tree (clang) looks for crashes, not lint: warnings that the GCC trees do not
+  # enforce stay warnings there.
+  set(OVERSTEP_WARNINGS -Wall -Wextra)
+endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # GCC 12's flow-based warnings give false positives inside libstdc++/Eigen at -O3 (Release):
   # keep them visible, but not fatal.

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/perception/source.hpp"
@@ -25,28 +26,6 @@ namespace {
 using namespace overstep;
 using namespace overstep::perception;
 
-void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: overstep perceive --input SOURCE [--json FILE] [--svg FILE] [--truth SCENE.yaml]\n"
-               "                         [--params FILE.yaml] [--quiet] [--frames N]\n"
-               "                         [--camera fr1|fr2|fr3|ros] [--max-pose-gap S] [--no-poses]\n"
-               "  Runs the perception pipeline over a TUM RGB-D recording (frames without a pose are\n"
-               "  skipped and counted) or an OpenNI2 source and prints per-frame timing. SOURCE: a TUM\n"
-               "  folder (DIR or tum:DIR), FILE.oni, openni2 (the first camera) or openni2:URI.\n"
-               "  Exit code 1 when no frame was processed.\n"
-               "  --frames N     stop after N processed frames (a camera runs until then; 0: all)\n"
-               "  --camera NAME  TUM intrinsics preset (Freiburg 1/2/3, ros = 525/525/319.5/239.5) over\n"
-               "                 camera.yaml; without both the folder name (freiburg1/2/3) decides\n"
-               "  --max-pose-gap S  ground-truth samples further apart are not interpolated (0.25 s)\n"
-               "  --no-poses     read a TUM folder without groundtruth.txt (frames without poses)\n"
-               "  --json FILE    every snapshot (obstacles with ids and SSVs, surfaces, timing) as JSON\n"
-               "  --svg FILE     top-down drawing of the last snapshot (surfaces, SSVs, ground truth)\n"
-               "  --truth SCENE  accuracy against the scene's ground truth (e.g. DIR/scene.yaml)\n"
-               "  --params FILE  pipeline parameters (YAML; sections projection, normals, surfaces,\n"
-               "                 obstacles, fit, tracking, fusion)\n"
-               "  --quiet        no per-frame lines, only the summary\n"
-               "  --print-params print the effective parameters as YAML and exit\n");
-}
 
 nlohmann::json toJson(const model::Ssv& s) {
   nlohmann::json pts = nlohmann::json::array();
@@ -91,64 +70,54 @@ nlohmann::json toJson(const WorldSnapshot& w) {
 }
 
 int runPerceive(int argc, char** argv) {
-  std::string input, json_file, svg_file, truth_file, params_file;
-  bool quiet = false, print_params = false;
+  std::string input, json_file, svg_file, truth_file, params_file, camera;
+  bool quiet = false, print_params = false, no_poses = false;
   std::size_t max_frames = 0;
   TumOptions topt;
   topt.load_rgb = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* what) -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "overstep perceive: %s needs %s\n", a.c_str(), what);
-        return nullptr;
-      }
-      return argv[++i];
-    };
-    const char* v = nullptr;
-    if (a == "-h" || a == "--help") { usage(stdout); return 0; }
-    else if (a == "--quiet") quiet = true;
-    else if (a == "--print-params") print_params = true;
-    else if (a == "--input") { if (!(v = value("a source"))) return 2; input = v; }
-    else if (a == "--camera") {
-      if (!(v = value("fr1, fr2, fr3 or ros"))) return 2;
-      try {
-        tumCameraPreset(v);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "overstep perceive: --camera: %s\n", e.what());
-        return 2;
-      }
-      topt.camera = v;
-    }
-    else if (a == "--max-pose-gap") {
-      if (!(v = value("seconds"))) return 2;
-      char* end = nullptr;
-      topt.max_interpolation_gap = std::strtod(v, &end);
-      if (end == v || *end != '\0' || !(topt.max_interpolation_gap > 0.0)) {
-        std::fprintf(stderr, "overstep perceive: --max-pose-gap needs a time in seconds > 0\n");
-        return 2;
-      }
-    }
-    else if (a == "--no-poses") { topt.require_groundtruth = false; topt.require_pose = false; }
-    else if (a == "--frames") {
-      if (!(v = value("a count"))) return 2;
-      char* end = nullptr;
-      const long n = std::strtol(v, &end, 10);
-      if (end == v || *end != '\0' || n < 0) {
-        std::fprintf(stderr, "overstep perceive: --frames needs a count >= 0\n");
-        return 2;
-      }
-      max_frames = static_cast<std::size_t>(n);
-    }
-    else if (a == "--json") { if (!(v = value("a file"))) return 2; json_file = v; }
-    else if (a == "--svg") { if (!(v = value("a file"))) return 2; svg_file = v; }
-    else if (a == "--truth") { if (!(v = value("a scene file"))) return 2; truth_file = v; }
-    else if (a == "--params") { if (!(v = value("a YAML file"))) return 2; params_file = v; }
-    else {
-      std::fprintf(stderr, "overstep perceive: unknown argument '%s'\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
+  overstep::cli::App app(
+      "perceive",
+      "Runs the perception pipeline over a TUM RGB-D recording (frames without a pose are skipped and\n"
+      "counted) or an OpenNI2 source and prints per-frame timing. SOURCE: a TUM folder (DIR or\n"
+      "tum:DIR), FILE.oni, openni2 (the first camera) or openni2:URI.\n"
+      "Exit code 1 when no frame was processed.");
+  app.add_option("--input", input, "The source (required unless --print-params)")->type_name("SOURCE");
+  app.add_option("--frames", max_frames, "Stop after N processed frames (a camera runs until then; 0: all)")
+      ->check(CLI::NonNegativeNumber)
+      ->type_name("N");
+  app.add_option("--camera", camera,
+                 "TUM intrinsics preset (Freiburg 1/2/3, ros = 525/525/319.5/239.5) over camera.yaml; without\n"
+                 "both the folder name (freiburg1/2/3) decides")
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            try {
+              tumCameraPreset(v);
+              return std::string();
+            } catch (const std::exception& e) {
+              return std::string(e.what());
+            }
+          },
+          "fr1|fr2|fr3|ros"));
+  app.add_option("--max-pose-gap", topt.max_interpolation_gap,
+                 "Ground-truth samples further apart are not interpolated")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("SECONDS");
+  app.add_flag("--no-poses", no_poses, "Read a TUM folder without groundtruth.txt (frames without poses)");
+  app.add_option("--json", json_file, "Every snapshot (obstacles with ids and SSVs, surfaces, timing) as JSON")->type_name("FILE");
+  app.add_option("--svg", svg_file, "Top-down drawing of the last snapshot (surfaces, SSVs, ground truth)")->type_name("FILE");
+  app.add_option("--truth", truth_file, "Accuracy against the scene's ground truth (e.g. DIR/scene.yaml)")->type_name("SCENE.yaml");
+  app.add_option("--params", params_file,
+                 "Pipeline parameters (YAML; sections projection, normals, surfaces, obstacles, fit, tracking,\n"
+                 "fusion)")
+      ->type_name("FILE.yaml");
+  app.add_flag("--quiet", quiet, "No per-frame lines, only the summary");
+  app.add_flag("--print-params", print_params, "Print the effective parameters as YAML and exit");
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
+  if (!camera.empty()) topt.camera = camera;
+  if (no_poses) {
+    topt.require_groundtruth = false;
+    topt.require_pose = false;
   }
   if (print_params) {
     try {
@@ -160,8 +129,7 @@ int runPerceive(int argc, char** argv) {
     return 0;
   }
   if (input.empty()) {
-    std::fprintf(stderr, "overstep perceive: --input is required\n");
-    usage(stderr);
+    std::fprintf(stderr, "overstep perceive: --input is required\nRun with --help for more information.\n");
     return 2;
   }
   PipelineParams params;

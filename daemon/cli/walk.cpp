@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "args.hpp"
 #include "command.hpp"
 #include "overstep/daemon/perceived_walk.hpp"
 #include "overstep/daemon/walk_recording.hpp"
@@ -30,49 +31,39 @@ namespace {
 namespace svg = overstep::viz::svg;
 using overstep::runtime::WalkReport;
 
-void usage(std::ostream& o) {
-  o << "usage: overstep walk --scene SCENE.yaml [--goal x,y,yaw] [--realtime] [--no-evaluate]\n"
-       "                     [--control FILE] [--planner-budget SECONDS] [--replan-budget SECONDS]\n"
-       "                     [--step-budget SECONDS]\n"
-       "                     [--hardware sim|udp] [--robot HOST[:PORT]] [--local [HOST:]PORT]\n"
-       "                     [--watchdog-timeout S] [--estop-timeout S] [--activation-timeout S]\n"
-       "                     [--json FILE] [--svg DIR] [--mcap FILE]\n"
-       "  Walks the scene (goal: --goal or the scene's) step by step on the robot at 1 kHz: while\n"
-       "  step k runs, the footsteps are replanned, step k+1 is generated, evaluated with the\n"
-       "  feedback-control model (6x the control cycle, infeasible steps re-initialised, then planned\n"
-       "  around) and spliced in at the touch-down of step k. Its budget is T_step,k minus walking.yaml\n"
-       "  receding.margin (--step-budget: a fixed one); a step not ready in time is not run: the robot\n"
-       "  takes the safe stop and stands. Faster than real time unless --realtime (simulated time:\n"
-       "  the loop waits while a step is planned; a step is late when its planning took longer than\n"
-       "  its budget). Prints per step its planning time and budget, L_y and each cost term, min self /\n"
-       "  obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and the\n"
-       "  evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
-       "  --mcap FILE records the walk with the channels of overstepd's live stream (posed collision\n"
-       "  model, balance, plan, costs, each step's integrated cost, scene) for the dashboard, Foxglove or\n"
-       "  Lichtblick.\n"
-       "  --control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
-       "  control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
-       "  wall-clock budget of the plan made while standing (default 2 s; a large one gives the same\n"
-       "  plan on any machine); --replan-budget: of each replanning while walking (default walking.yaml\n"
-       "  receding.replan_time_budget).\n"
-       "  --hardware udp drives a robot over the joint stream of control/UDP_PROTOCOL.md (implies\n"
-       "  --realtime): --robot its address (default 127.0.0.1:50100), --local the local port (default\n"
-       "  0.0.0.0:50101); activation waits --activation-timeout (1 s) for its first state. State older\n"
-       "  than --watchdog-timeout (0.02 s) holds, older than --estop-timeout (0.1 s) e-stops.\n"
-       "  Exit code 0 when the goal is reached step by step (no safe stop) without collision, limit\n"
-       "  violation, > 1 mm task error or the executed multi-body ZMP leaving the support polygon.\n"
-       "\n"
-       "  --perceive: perception in the loop, judged on truth. The simulated head camera (robot.yaml's\n"
-       "  camera frame at the simulated posture) renders the scene with the noise model; perception\n"
-       "  runs on its own thread; the planner, the evaluation and the controller see only its world.\n"
-       "  The judge checks the executed motion against the true scene (collisions, feet on true\n"
-       "  surfaces) and reports per step whether its foothold had been observed. Simulated clock.\n"
-       "    [--camera-rate HZ] (30) [--camera-scale S] (1: robot.yaml's image size) [--seed N]\n"
-       "    [--steps-per-plan N] (4: replan after N steps) [--out-and-back] [--async]\n"
-       "    [--perception-params FILE] [--max-time SECONDS] (180) [--evaluation-budget SECONDS]\n"
-       "  Exit code 0 when the goal is reached with no true collision, every foot on a true surface\n"
-       "  and no limit clamped.\n";
-}
+const char* const kDescription =
+    "Walks the scene (goal: --goal or the scene's) step by step on the robot at 1 kHz: while\n"
+    "step k runs, the footsteps are replanned, step k+1 is generated, evaluated with the\n"
+    "feedback-control model (6x the control cycle, infeasible steps re-initialised, then planned\n"
+    "around) and spliced in at the touch-down of step k. Its budget is T_step,k minus walking.yaml\n"
+    "receding.margin (--step-budget: a fixed one); a step not ready in time is not run: the robot\n"
+    "takes the safe stop and stands. Faster than real time unless --realtime (simulated time:\n"
+    "the loop waits while a step is planned; a step is late when its planning took longer than\n"
+    "its budget). Prints per step its planning time and budget, L_y and each cost term, min self /\n"
+    "obstacle distance, joint-limit margin, velocity ratio, task error, ZMP margin and the\n"
+    "evaluation verdicts. --svg DIR writes DIR/walk_costs.svg and DIR/walk_distances.svg.\n"
+    "--mcap FILE records the walk with the channels of overstepd's live stream (posed collision\n"
+    "model, balance, plan, costs, each step's integrated cost, scene) for the dashboard, Foxglove or\n"
+    "Lichtblick.\n"
+    "--control FILE: feedback gains, cost weights and evaluation limits (default: the robot's\n"
+    "control.yaml, config/robots/lola/control.yaml). --planner-budget: the footstep planner's\n"
+    "wall-clock budget of the plan made while standing (default 2 s; a large one gives the same\n"
+    "plan on any machine); --replan-budget: of each replanning while walking (default walking.yaml\n"
+    "receding.replan_time_budget).\n"
+    "--hardware udp drives a robot over the joint stream of control/UDP_PROTOCOL.md (implies\n"
+    "--realtime): --robot its address (default 127.0.0.1:50100), --local the local port (default\n"
+    "0.0.0.0:50101); activation waits --activation-timeout (1 s) for its first state. State older\n"
+    "than --watchdog-timeout (0.02 s) holds, older than --estop-timeout (0.1 s) e-stops.\n"
+    "Exit code 0 when the goal is reached step by step (no safe stop) without collision, limit\n"
+    "violation, > 1 mm task error or the executed multi-body ZMP leaving the support polygon.\n"
+    "\n"
+    "--perceive: perception in the loop, judged on truth. The simulated head camera (robot.yaml's\n"
+    "camera frame at the simulated posture) renders the scene with the noise model; perception\n"
+    "runs on its own thread; the planner, the evaluation and the controller see only its world.\n"
+    "The judge checks the executed motion against the true scene (collisions, feet on true\n"
+    "surfaces) and reports per step whether its foothold had been observed. Simulated clock.\n"
+    "Exit code 0 when the goal is reached with no true collision, every foot on a true surface\n"
+    "and no limit clamped.\n";
 
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
@@ -228,13 +219,6 @@ bool parseEndpoint(const char* s, overstep::control::UdpEndpoint& e, bool port_a
   return true;
 }
 
-bool parseSeconds(const char* v, double& out) {
-  char* end = nullptr;
-  const double d = v ? std::strtod(v, &end) : 0.0;
-  if (!v || end == v || *end != '\0' || !(d > 0.0) || !std::isfinite(d)) return false;
-  out = d;
-  return true;
-}
 #ifdef OVERSTEP_HAVE_PERCEPTION
 nlohmann::json toJson(const overstep::daemon::PerceivedWalkReport& r) {
   using nlohmann::json;
@@ -316,146 +300,116 @@ int runPerceived(overstep::daemon::PerceivedWalkOptions& po, const std::string& 
 }
 #endif
 
-bool parseGoal(const char* s, double& x, double& y, double& yaw) {
-  return std::sscanf(s, "%lf,%lf,%lf", &x, &y, &yaw) == 3 && std::isfinite(x) && std::isfinite(y) && std::isfinite(yaw);
-}
 
 int runWalkCmd(int argc, char** argv) {
   overstep::runtime::WalkOptions opt;
   // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
   // replanning budget of the running service).
   opt.planner_time_budget = 2.0;
-  std::string json_path, svg_dir, mcap_path;
-  bool perceive = false;
+  std::string json_path, svg_dir, mcap_path, goal, robot, local;
+  bool perceive = false, no_evaluate = false;
+  double watchdog = 0.0, estop = 0.0, activation = 0.0;
+  overstep::cli::App app("walk", kDescription);
+  app.add_option("--scene", opt.scene, "The scene file")->required()->type_name("SCENE.yaml");
+  app.add_option("--goal", goal, "Goal pose (default: the scene's goal)")
+      ->check(overstep::cli::goalValidator())
+      ->type_name("X,Y,YAW");
+  app.add_flag("--realtime", opt.realtime, "Run the control loop at 1 kHz wall clock");
+  app.add_flag("--no-evaluate", no_evaluate, "Skip the kinematic evaluation and re-initialisation");
+  app.add_option("--control", opt.control_file,
+                 "Feedback gains, cost weights and evaluation limits (default: the robot's control.yaml)")
+      ->type_name("FILE");
+  app.add_option("--planner-budget", opt.planner_time_budget,
+                 "The footstep planner's wall-clock budget of the plan made while standing (a large one\n"
+                 "gives the same plan on any machine)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("SECONDS");
+  app.add_option("--replan-budget", opt.replan_time_budget,
+                 "The footstep planner's budget of each replanning while walking (default walking.yaml\n"
+                 "receding.replan_time_budget)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("SECONDS");
+  app.add_option("--step-budget", opt.step_budget,
+                 "A fixed planning budget of every step instead of T_step,k - receding.margin (0: every\n"
+                 "step is late)")
+      ->check(CLI::NonNegativeNumber)
+      ->type_name("SECONDS");
+  app.add_option("--json", json_path, "Write the report as JSON")->type_name("FILE");
+  app.add_option("--svg", svg_dir, "Write DIR/walk_costs.svg and DIR/walk_distances.svg")->type_name("DIR");
+  app.add_option("--mcap", mcap_path,
+                 "Record the walk with the channels of overstepd's live stream (posed collision model,\n"
+                 "balance, plan, costs, each step's integrated cost, scene) for the dashboard, Foxglove or\n"
+                 "Lichtblick")
+      ->type_name("FILE");
+  app.add_option("--hardware", opt.hardware, "sim (the simulated servo) or udp (a robot over control/UDP_PROTOCOL.md)")
+      ->check(CLI::Validator(
+          [](std::string& v) { return v == "sim" || v == "udp" ? std::string() : std::string("--hardware needs sim or udp"); },
+          "sim|udp"))
+      ->capture_default_str();
+  app.add_option("--robot", robot, "udp: the robot's address (default 127.0.0.1:50100)")
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            overstep::control::UdpEndpoint e;
+            return parseEndpoint(v.c_str(), e, false) ? std::string() : std::string("--robot needs HOST[:PORT]");
+          },
+          "HOST[:PORT]"));
+  app.add_option("--local", local, "udp: the local address (default 0.0.0.0:50101)")
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            overstep::control::UdpEndpoint e;
+            return parseEndpoint(v.c_str(), e, true) ? std::string() : std::string("--local needs [HOST:]PORT");
+          },
+          "[HOST:]PORT"));
+  app.add_option("--watchdog-timeout", watchdog, "State older than this holds the last posture (default 0.02)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("SECONDS");
+  app.add_option("--estop-timeout", estop, "State older than this latches the e-stop (default 0.1)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("SECONDS");
+  app.add_option("--activation-timeout", activation, "udp: activation waits this long for the first state (default 1)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("SECONDS");
+  app.add_flag("--perceive", perceive, "Perception in the loop, judged on truth (see above)");
 #ifdef OVERSTEP_HAVE_PERCEPTION
   overstep::daemon::PerceivedWalkOptions po;
-  auto number = [](const char* v, double& out, double lo) {
-    char* end = nullptr;
-    const double x = v ? std::strtod(v, &end) : 0.0;
-    if (!v || end == v || *end != '\0' || !std::isfinite(x) || x < lo) return false;
-    out = x;
-    return true;
-  };
+  app.add_option("--camera-rate", po.camera_rate, "--perceive: head camera frames per second")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--camera-scale", po.camera_scale, "--perceive: image size relative to robot.yaml's")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--seed", po.seed, "--perceive: seed of the depth noise")->capture_default_str();
+  app.add_option("--steps-per-plan", po.steps_per_plan, "--perceive: replan after this many steps")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-time", po.max_time, "--perceive: simulated time limit")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("SECONDS");
+  app.add_option("--evaluation-budget", opt.evaluation_time_budget,
+                 "The kinematic evaluation's budget per step (a large one: load-independent)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("SECONDS");
+  app.add_flag("--out-and-back", po.out_and_back, "--perceive: walk back to the start");
+  bool async = false;
+  app.add_flag("--async", async, "--perceive: perception on its own clock (default: every frame before the walk goes on)");
+  app.add_option("--perception-params", po.perception_params, "--perceive: perception parameters")->type_name("FILE");
 #endif
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    if (a == "--scene") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      opt.scene = v;
-    } else if (a == "--goal") {
-      const char* v = value();
-      if (!v || !parseGoal(v, opt.goal_x, opt.goal_y, opt.goal_yaw)) {
-        std::cerr << "overstep walk: --goal needs x,y,yaw (numbers)\n";
-        return 2;
-      }
-      opt.has_goal = true;
-    } else if (a == "--realtime") {
-      opt.realtime = true;
-    } else if (a == "--planner-budget") {
-      const char* v = value();
-      char* end = nullptr;
-      const double b = v ? std::strtod(v, &end) : 0.0;
-      if (!v || end == v || *end != '\0' || !(b > 0.0) || !std::isfinite(b)) {
-        std::cerr << "overstep walk: --planner-budget needs a time in seconds > 0\n";
-        return 2;
-      }
-      opt.planner_time_budget = b;
-    } else if (a == "--replan-budget" || a == "--step-budget") {
-      const char* v = value();
-      char* end = nullptr;
-      const double b = v ? std::strtod(v, &end) : 0.0;
-      const bool step = a == "--step-budget";
-      if (!v || end == v || *end != '\0' || !std::isfinite(b) || (step ? b < 0.0 : !(b > 0.0))) {
-        std::cerr << "overstep walk: " << a << " needs a time in seconds " << (step ? ">= 0" : "> 0") << "\n";
-        return 2;
-      }
-      (step ? opt.step_budget : opt.replan_time_budget) = b;
-    } else if (a == "--control") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      opt.control_file = v;
-    } else if (a == "--hardware") {
-      const char* v = value();
-      if (!v || (std::strcmp(v, "sim") != 0 && std::strcmp(v, "udp") != 0)) {
-        std::cerr << "overstep walk: --hardware needs sim or udp\n";
-        return 2;
-      }
-      opt.hardware = v;
-    } else if (a == "--robot" || a == "--local") {
-      const char* v = value();
-      if (!v || !parseEndpoint(v, a == "--robot" ? opt.udp.remote : opt.udp.local, a == "--local")) {
-        std::cerr << "overstep walk: " << a << " needs " << (a == "--robot" ? "HOST[:PORT]" : "[HOST:]PORT") << "\n";
-        return 2;
-      }
-    } else if (a == "--watchdog-timeout" || a == "--estop-timeout" || a == "--activation-timeout") {
-      double sec = 0.0;
-      if (!parseSeconds(value(), sec)) {
-        std::cerr << "overstep walk: " << a << " needs a time in seconds > 0\n";
-        return 2;
-      }
-      const auto ns = static_cast<std::int64_t>(sec * 1e9);
-      if (a == "--watchdog-timeout") opt.udp.state_timeout_ns = opt.state_hold_timeout_ns = ns;
-      else if (a == "--estop-timeout") opt.state_estop_timeout_ns = ns;
-      else opt.udp.activation_timeout_ns = ns;
-    } else if (a == "--perceive") {
-      perceive = true;
-#ifdef OVERSTEP_HAVE_PERCEPTION
-    } else if (a == "--camera-rate" || a == "--camera-scale" || a == "--seed" || a == "--steps-per-plan" ||
-               a == "--max-time" || a == "--evaluation-budget") {
-      double x = 0.0;
-      if (!number(value(), x, 0.0) || (a != "--seed" && !(x > 0.0))) {
-        std::cerr << "overstep walk: " << a << " needs a number > 0\n";
-        return 2;
-      }
-      if (a == "--camera-rate") po.camera_rate = x;
-      else if (a == "--camera-scale") po.camera_scale = x;
-      else if (a == "--seed") po.seed = static_cast<std::uint64_t>(x);
-      else if (a == "--steps-per-plan") po.steps_per_plan = std::max(1, static_cast<int>(x));
-      else if (a == "--max-time") po.max_time = x;
-      else opt.evaluation_time_budget = x;
-    } else if (a == "--out-and-back") {
-      po.out_and_back = true;
-    } else if (a == "--async") {
-      po.synchronous = false;
-    } else if (a == "--perception-params") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      po.perception_params = v;
-#endif
-    } else if (a == "--no-evaluate") {
-      opt.evaluate = false;
-    } else if (a == "--json") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      json_path = v;
-    } else if (a == "--mcap") {
-      const char* v = value();
-      if (!v) {
-        std::cerr << "overstep walk: --mcap needs a file\n";
-        return 2;
-      }
-      mcap_path = v;
-      opt.posture_interval = 1.0 / 30.0;
-    } else if (a == "--svg") {
-      const char* v = value();
-      if (!v) return usage(std::cerr), 2;
-      svg_dir = v;
-    } else if (a == "-h" || a == "--help") {
-      usage(std::cout);
-      return 0;
-    } else {
-      std::cerr << "overstep walk: unknown argument '" << a << "'\n";
-      usage(std::cerr);
-      return 2;
-    }
+  if (auto rc = overstep::cli::parse(app, argc, argv)) return *rc;
+  if (const auto g = overstep::cli::parseGoal(goal); !goal.empty() && g) {
+    opt.goal_x = g->x;
+    opt.goal_y = g->y;
+    opt.goal_yaw = g->yaw;
+    opt.has_goal = true;
   }
-  if (opt.scene.empty()) {
-    std::cerr << "overstep walk: --scene is required\n";
-    usage(std::cerr);
-    return 2;
-  }
+  opt.evaluate = !no_evaluate;
+  if (!robot.empty()) parseEndpoint(robot.c_str(), opt.udp.remote, false);  // validated above
+  if (!local.empty()) parseEndpoint(local.c_str(), opt.udp.local, true);
+  if (watchdog > 0.0) opt.udp.state_timeout_ns = opt.state_hold_timeout_ns = static_cast<std::int64_t>(watchdog * 1e9);
+  if (estop > 0.0) opt.state_estop_timeout_ns = static_cast<std::int64_t>(estop * 1e9);
+  if (activation > 0.0) opt.udp.activation_timeout_ns = static_cast<std::int64_t>(activation * 1e9);
+  if (!mcap_path.empty()) opt.posture_interval = 1.0 / 30.0;
   if (opt.state_estop_timeout_ns < opt.state_hold_timeout_ns) {
     std::cerr << "overstep walk: --estop-timeout must not be shorter than --watchdog-timeout\n";
     return 2;
@@ -463,6 +417,7 @@ int runWalkCmd(int argc, char** argv) {
   if (opt.hardware == "udp") opt.realtime = true;  // a real robot lives on the wall clock
   if (perceive) {
 #ifdef OVERSTEP_HAVE_PERCEPTION
+    po.synchronous = !async;
     po.walk = opt;
     return runPerceived(po, json_path);
 #else

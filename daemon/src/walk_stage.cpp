@@ -263,6 +263,7 @@ class WalkingStage final : public Stage {
     }
     runtime::StepRuntimeOptions so;
     so.evaluate = o.evaluate;
+    so.goal_within_world = feed_ != nullptr;
     steps_runtime_ = std::make_unique<runtime::StepRuntime>(*pipeline_, *handover_, so);
     // Perception's latest world before each plan (walking.world: perception/auto with the
     // perception stage); the scene's ground truth otherwise, set once.

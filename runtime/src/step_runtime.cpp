@@ -159,6 +159,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     int exclusions_here = 0;
     bool goal_reached = false;
     bool plan_complete = false;
+    bool goal_moved = false;  // planned towards a stand-in for a goal not yet perceived
     try {
       for (;;) {
         // 1. Footsteps from the committed steps on: the last plan's rest while it is still valid
@@ -173,7 +174,12 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           steps = remainder;
           plan_complete = true;
         } else {
-          FootstepPlan plan = p_->planFootsteps(stance, goal, first ? first_budget : replan_budget, excluded);
+          // On a perceived world the goal may not be seen yet: plan towards the farthest valid
+          // stance on the way to it, and plan again at the next step (the plan is not complete).
+          bool moved = false;
+          const planning::FootstepGoal target = opt_.goal_within_world ? p_->goalWithinWorld(stance, goal, &moved) : goal;
+          goal_moved = moved;
+          FootstepPlan plan = p_->planFootsteps(stance, target, first ? first_budget : replan_budget, excluded);
           rec.footstep_time += since(tf);
           rec.plan_status = toString(plan.status);
           if (first && exclusions_here == 0) {
@@ -183,7 +189,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           const bool partial = plan.status == planning::PlanStatus::Partial && !plan.steps.empty();
           if (plan.ok()) {
             steps = plan.steps;
-            plan_complete = true;
+            plan_complete = !moved;
           } else if (!remainder.empty() && exclusions_here == 0) {
             steps = remainder;  // the replanning failed in its budget: the previous plan goes on
             rec.kept_plan = true;
@@ -198,6 +204,10 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         }
         rec.remaining = static_cast<int>(steps.size());
         if (steps.empty()) {
+          if (goal_moved) {
+            failure = "the goal is not in the perceived world yet and no step brings the robot closer";
+            break;
+          }
           goal_reached = true;
           break;
         }

@@ -54,6 +54,10 @@ struct StepRuntimeOptions {
   double step_budget = -1.0;
   bool evaluate = true;  ///< kinematic evaluation (with re-initialisation) of every step
   bool balance = true;   ///< multi-body ZMP feedback of every horizon pattern
+  /// Perceived worlds: a goal that is not (yet) a valid stance in the world is planned towards up to
+  /// the farthest valid stance on the line to it (WalkPipeline::goalWithinWorld), replanned at every
+  /// step as more is seen; the walk ends only at the goal itself.
+  bool goal_within_world = false;
 };
 
 /// What planning one step took and decided.
