@@ -1,6 +1,7 @@
 # libFuzzer targets for the input parsers (built with -DOVERSTEP_BUILD_FUZZ=ON and clang++).
-# They compile the parser sources directly (no PCL, OpenCV, urdfdom or FCL), so this tree builds
-# in seconds; scripts/fuzz configures it (build-fuzz/) and runs each target for a bounded time.
+# They link the module libraries of the fuzz tree (instrumented; no perception, so no PCL or
+# OpenCV), except the TUM index target, which compiles its parser directly; scripts/fuzz
+# configures the tree (build-fuzz/) and runs each target for a bounded time.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "overstep: OVERSTEP_BUILD_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++), "
                       "got ${CMAKE_CXX_COMPILER_ID}. Install the Debian packages 'clang libclang-rt-14-dev'.")
@@ -22,34 +23,18 @@ overstep_fuzzer(fuzz_tum_index
   INCLUDES ${PROJECT_SOURCE_DIR}/perception/include ${PROJECT_SOURCE_DIR}/model/include
   LIBS Eigen3::Eigen)
 
-# Scene files (YAML) and the OBJ meshes they reference.
-file(GLOB _scene_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sim/src/scene*.cpp)
-list(APPEND _scene_srcs ${PROJECT_SOURCE_DIR}/model/src/text.cpp      # "did you mean" suggestions
-                        ${PROJECT_SOURCE_DIR}/model/src/geometry.cpp)  # hulls, SSV point queries
-overstep_fuzzer(fuzz_scene
-  SOURCES fuzz_scene.cpp ${_scene_srcs}
-  INCLUDES ${PROJECT_SOURCE_DIR}/model/include ${PROJECT_SOURCE_DIR}/sim/include
-  LIBS Eigen3::Eigen yaml-cpp)
+# Scene files (YAML) and the OBJ meshes they reference: the sim module's own parser.
+overstep_fuzzer(fuzz_scene SOURCES fuzz_scene.cpp LIBS overstep_sim)
 target_compile_definitions(fuzz_scene PRIVATE OVERSTEP_SCENES_DIR="${PROJECT_SOURCE_DIR}/config/scenes")
 
 # OBJ meshes on their own.
-overstep_fuzzer(fuzz_obj
-  SOURCES fuzz_obj.cpp ${_scene_srcs}
-  INCLUDES ${PROJECT_SOURCE_DIR}/model/include ${PROJECT_SOURCE_DIR}/sim/include
-  LIBS Eigen3::Eigen yaml-cpp)
-
+overstep_fuzzer(fuzz_obj SOURCES fuzz_obj.cpp LIBS overstep_sim)
 
 # UDP datagrams of the hardware link (control/UDP_PROTOCOL.md).
-overstep_fuzzer(fuzz_udp
-  SOURCES fuzz_udp.cpp ${PROJECT_SOURCE_DIR}/control/src/udp_protocol.cpp
-  INCLUDES ${PROJECT_SOURCE_DIR}/control/include
-  LIBS Eigen3::Eigen)
+overstep_fuzzer(fuzz_udp SOURCES fuzz_udp.cpp LIBS overstep_control)
 
 # HTTP requests through the server's own parser and limits (web/src/http_server.cpp).
-overstep_fuzzer(fuzz_http
-  SOURCES fuzz_http.cpp ${PROJECT_SOURCE_DIR}/web/src/http_server.cpp ${PROJECT_SOURCE_DIR}/web/src/metrics.cpp
-  INCLUDES ${PROJECT_SOURCE_DIR}/web/include
-  LIBS Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
+overstep_fuzzer(fuzz_http SOURCES fuzz_http.cpp LIBS overstep_web)
 
 # The robot's files (URDF, robot.yaml, collision.yaml, walking.yaml, control.yaml) and the
 # service's overstepd.yaml, through the real loaders. These link the module libraries, which the

@@ -23,7 +23,15 @@ void PostureTap::onCycle(double t, bool has_reference, const control::ControlDia
     const std::uint64_t pattern = handover_->patternsStarted();
     const std::uint64_t done = handover_->stepsCompleted();
     if (pattern != acc_.pattern) {
-      // A new pattern: what ran after the previous pattern's last touch-down is no step's.
+      // A pattern spliced in at a touch-down (the step runtime): the step that ended there is
+      // handed over first, under the pattern it ran in.
+      if (done != acc_done_ && acc_.duration > 0.0) {
+        acc_.step = static_cast<int>(acc_done_ - acc_base_);
+        const std::uint64_t h = head_.load(std::memory_order_relaxed);
+        ring_[h % kRing] = acc_;
+        head_.store(h + 1, std::memory_order_release);
+      }
+      // Otherwise what ran after the previous pattern's last touch-down is no step's.
       acc_ = StepCostSample{};
       acc_.pattern = pattern;
       acc_base_ = acc_done_ = done;
@@ -139,7 +147,7 @@ void TelemetryHub::detachWalk() {
 }
 
 void TelemetryHub::planPublished(std::shared_ptr<const planning::WalkingPattern> pattern, long leg,
-                                 double planning_time, std::uint64_t ordinal) {
+                                 double planning_time, std::uint64_t ordinal, std::size_t first_step) {
   std::lock_guard lk(mu_);
   if (!v_.attached) return;
   PlanRecord r;
@@ -147,6 +155,12 @@ void TelemetryHub::planPublished(std::shared_ptr<const planning::WalkingPattern>
   r.leg = leg;
   r.planning_time = planning_time;
   r.ordinal = ordinal ? ordinal : v_.walk.handover ? v_.walk.handover->patternsStarted() + 1 : 0;
+  // The evaluations arrive indexed by the walk's step; the pattern's steps begin at first_step.
+  if (first_step > 0 && pending_evaluations_.size() > first_step)
+    pending_evaluations_.erase(pending_evaluations_.begin(),
+                               pending_evaluations_.begin() + static_cast<std::ptrdiff_t>(first_step));
+  else if (first_step > 0)
+    pending_evaluations_.clear();
   r.evaluations = std::move(pending_evaluations_);
   pending_evaluations_.clear();
   plans_.push_back(std::move(r));

@@ -271,9 +271,12 @@ class WalkingStage final : public Stage {
       if (feed_ && feed_->update(p, feet)) world_updates_->inc();
     };
     steps_runtime_->on_step = [this](const runtime::StepRecord& r) { stepPlanned(r); };
-    steps_runtime_->on_running = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int) {
-      // dashboard: the pattern the loop has just started (its ordinal is the current count)
-      if (hub_) hub_->planPublished(p, leg_.load(), last_footstep_time_, handover_->patternsStarted());
+    steps_runtime_->on_running = [this](const std::shared_ptr<const planning::WalkingPattern>& p, int k) {
+      // dashboard: the pattern the loop has just started (its ordinal is the current count; its
+      // first step is the walk's step k)
+      if (hub_)
+        hub_->planPublished(p, leg_.load(), last_footstep_time_, handover_->patternsStarted(),
+                            static_cast<std::size_t>(std::max(0, k)));
     };
     spdlog::info("walking: robot {} on {}, course ({:.2f}, {:.2f}) <-> ({:.2f}, {:.2f}) {}, control file {}",
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,

@@ -54,8 +54,10 @@ export class Overstepd {
       `http: {address: 127.0.0.1, port: ${port}}`,
       "realtime: {mlockall: false}",
       "systemd: {notify: false, watchdog: false}",
-      perception ? "perception: {enabled: true, rate: 2}" : "perception: {enabled: false}",
-      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, realtime: ${realtime}, pause: 0.2, stop_timeout: 5}`,
+      // The bundled recording (a cluttered course) feeds the perception channels; the robot walks
+      // the flat floor on its ground truth (walking.world: scene), so the two do not mix.
+      perception ? "perception: {enabled: true, rate: 2, source: recordings/cluttered_course}" : "perception: {enabled: false}",
+      `walking: {scene: ${join(root, "config/scenes/flat_floor.yaml")}, world: scene, realtime: ${realtime}, pause: 0.2, stop_timeout: 5}`,
       `dashboard: {token: ${TOKEN}, mcap: "${this.mcap}"}`,
       extra,
     ].join("\n") + "\n");

@@ -185,9 +185,10 @@ class TelemetryHub final : public runtime::PipelineObserver {
   /// will run as the handover's next pattern). Takes the step evaluations seen since the leg's
   /// footsteps were planned.
   /// `ordinal`: the PatternHandover::patternsStarted() the pattern runs as; 0: the next one (the
-  /// caller is about to hand it over).
+  /// caller is about to hand it over). `first_step`: the walk's index of the pattern's first step
+  /// (the evaluations heard since the last plan are indexed by the walk's step).
   void planPublished(std::shared_ptr<const planning::WalkingPattern> pattern, long leg, double planning_time,
-                     std::uint64_t ordinal = 0);
+                     std::uint64_t ordinal = 0, std::size_t first_step = 0);
   // runtime::PipelineObserver (planner thread)
   void footstepsPlanned(const planning::FootstepPlan& plan) override;
   void stepEvaluated(std::size_t k, const planning::StepParameters& planned,
