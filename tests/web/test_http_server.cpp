@@ -441,3 +441,30 @@ TEST(HttpServer, StopsPromptlyWithOpenConnections) {
   EXPECT_FALSE(s.running());
   for (auto& c : open) EXPECT_TRUE(t::readToClose(c, Millis(3000)).closed);
 }
+
+// Regression (fuzz_http): bytes that are only the start of a request — here what follows a
+// complete request on a kept-alive connection — are "need more", not an endless loop.
+TEST(HttpParse, PartialRequestAfterACompleteOneNeedsMore) {
+  const std::string bytes = "POST /submit?x=1 HTTP/1.1\r\nHost: x\r\noCntent-Length: 5\r\n\r\nhello";
+  overstep::web::HttpLimits limits;
+  overstep::web::HttpRequest r;
+  std::size_t used = 0;
+  ASSERT_EQ(overstep::web::parseRequest(bytes, limits, r, &used), 0u);  // the POST without a body
+  EXPECT_EQ(r.path, "/submit");
+  EXPECT_TRUE(r.body.empty());
+  const std::string rest = bytes.substr(used);
+  EXPECT_EQ(rest, "hello");
+  overstep::web::HttpRequest next;
+  std::size_t used_next = 0;
+  EXPECT_EQ(overstep::web::parseRequest(rest, limits, next, &used_next), 1u);  // need more
+  EXPECT_EQ(used_next, 0u);
+}
+
+// Regression (fuzz_http): a chunk announced longer than the bytes that follow is "need more".
+TEST(HttpParse, ShortChunkNeedsMore) {
+  const std::string bytes = "POST ?/ HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n5\r\n\r\n";
+  overstep::web::HttpLimits limits;
+  overstep::web::HttpRequest r;
+  std::size_t used = 0;
+  EXPECT_EQ(overstep::web::parseRequest(bytes, limits, r, &used), 1u);
+}

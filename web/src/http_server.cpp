@@ -102,19 +102,25 @@ unsigned parseRequest(std::string_view bytes, const HttpLimits& limits, HttpRequ
   error_code ec;
   std::size_t used = 0;
   while (!p.is_done()) {
-    used += p.put(asio::buffer(bytes.data() + used, bytes.size() - used), ec);
-    if (ec == http::error::need_more) {
-      if (used >= bytes.size()) {
-        if (consumed) *consumed = used;
-        return 1;
-      }
-      ec = {};
-      continue;
+    // Every byte given and the request not complete, or the parser took none of them (an
+    // incomplete start line or header block is only taken whole): wait for more. Looping on here
+    // would spin for ever on a partial request (found by fuzz_http: a partial pipelined request,
+    // a chunk announced longer than the bytes that follow).
+    if (used >= bytes.size()) {
+      if (consumed) *consumed = used;
+      return 1;
     }
+    const std::size_t n = p.put(asio::buffer(bytes.data() + used, bytes.size() - used), ec);
+    used += n;
+    if (ec == http::error::need_more) ec = {};
     if (ec) {
       if (consumed) *consumed = used;
       const unsigned status = parseErrorStatus(ec);
       return status != 0 ? status : 400;
+    }
+    if (n == 0) {
+      if (consumed) *consumed = used;
+      return 1;
     }
   }
   if (consumed) *consumed = used;
