@@ -262,8 +262,15 @@ TEST(Overstepd, SigtermWhileWalkingStandsBeforeExiting) {
   const std::string err = d.err();
   EXPECT_NE(err.find("walking: stopping: finishing leg"), std::string::npos) << err;
   EXPECT_NE(err.find("walking: stopping: leg finished, the robot stands"), std::string::npos) << err;
-  // The steps of the leg were all walked (the count in the final log line).
+  // The steps of the leg were all walked (the count in the final log line) — unless the step
+  // runtime itself ended the leg with a safe stop (a planning overrun on a loaded machine, an
+  // infeasible step), which it logs; then every step walked by SIGTERM still counts.
   std::smatch sm;
-  ASSERT_TRUE(std::regex_search(err, sm, std::regex(R"(stopped after \d+ cycles \(\d+ missed\), (\d+) steps)")));
-  EXPECT_GE(std::stod(sm[1].str()), planned);
+  ASSERT_TRUE(std::regex_search(err, sm, std::regex(R"(stopped after \d+ cycles \(\d+ missed\), (\d+) steps)")))
+      << err;
+  const double walked = std::stod(sm[1].str());
+  EXPECT_GE(walked, m.value("overstep_walk_steps_completed_total")) << err;
+  if (err.find(") stopped after ") == std::string::npos) {
+    EXPECT_GE(walked, planned) << err;
+  }
 }
