@@ -300,22 +300,23 @@ TEST(Footstep, GoalOffTheSurfaces) {
 }
 
 TEST(Footstep, UnreachableGoalTerminates) {
-  // The goal lies on a second floor behind a 1.2 m wide gap: nothing reaches it.
+  // The goal lies on a second floor behind a 1.2 m wide gap: nothing reaches it. The first floor
+  // is small (1.5 m x 1 m) so that its whole lattice is exhausted quickly.
   FootstepPlanner planner(lolaConfig(), lola().foot);
-  planner.setWorld({rectSurface(1, -1, 1, -1, 1, 0), rectSurface(2, 2.2, 4, -1, 1, 0)}, {});
+  planner.setWorld({rectSurface(1, -0.5, 1, -0.5, 0.5, 0), rectSurface(2, 2.2, 4, -1, 1, 0)}, {});
   FootstepRequest req;
   req.start = standingStance(lolaConfig(), 0, 0, 0);
   req.goal = FootstepGoal::pose(3, 0, 0);
-  req.time_budget = 600.0;  // results, not speed: the search space is exhausted long before (8 s in Release)
+  req.time_budget = 600.0;  // results, not speed: the search space is exhausted long before
   const auto p = planner.plan(req);
   EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
   EXPECT_TRUE(p.steps.empty());
 }
 
 TEST(Footstep, WallTooHighIsUnreachableAndCapIsPartial) {
-  // A 0.5 m wall across the whole floor.
+  // A 0.5 m wall across the whole (1 m wide) floor.
   FootstepPlanner planner(lolaConfig(), lola().foot);
-  planner.setWorld({rectSurface(1, -1, 4, -1, 1, 0)}, {boxObstacle(5, 1.5, 1.6, -1.2, 1.2, 0.0, 0.5)});
+  planner.setWorld({rectSurface(1, -0.5, 4, -0.5, 0.5, 0)}, {boxObstacle(5, 1.5, 1.6, -0.7, 0.7, 0.0, 0.5)});
   FootstepRequest req;
   req.start = standingStance(lolaConfig(), 0, 0, 0);
   req.goal = FootstepGoal::pose(3, 0, 0);

@@ -8,6 +8,7 @@
 
 #include "overstep/sim/scene.hpp"
 #include "overstep/sim/scene_random.hpp"
+#include "support/sanitized.hpp"
 
 using namespace overstep::sim;
 
@@ -41,10 +42,12 @@ double polygonSegmentDistance(const std::vector<Vec2>& poly, const Vec2& a, cons
   return d;
 }
 
+// 12 seeds per difficulty; 2 under the sanitizers (the same code, minutes per seed there).
 std::vector<RandomSceneOptions> cases() {
   std::vector<RandomSceneOptions> v;
+  const std::uint64_t seeds = overstep::test::kSanitized ? 2 : 12;
   for (auto d : {SceneDifficulty::Easy, SceneDifficulty::Medium, SceneDifficulty::Hard})
-    for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    for (std::uint64_t seed = 1; seed <= seeds; ++seed) {
       RandomSceneOptions o;
       o.seed = seed;
       o.difficulty = d;
