@@ -15,12 +15,15 @@
 
 #include "daemon/daemon_process.hpp"
 #include "web/test_http.hpp"
+#include "support/wait.hpp"
 
 namespace t = overstep::testing;
 using namespace std::chrono_literals;
 using t::Millis;
 
 namespace {
+
+using overstep::test::waitUntil;
 
 std::string walkingConfig(std::uint16_t port) {
   return "log:\n  level: info\n  format: text\nhttp:\n  port: " + std::to_string(port) +
@@ -30,16 +33,6 @@ std::string walkingConfig(std::uint16_t port) {
 }
 
 t::Exposition scrape(std::uint16_t port) { return t::parseExposition(t::get(port, "/metrics", Millis(2000)).body); }
-
-template <class Pred>
-bool waitUntil(Pred pred, Millis timeout) {
-  const auto end = t::SteadyClock::now() + timeout;
-  while (t::SteadyClock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
-}
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 #include "overstep/sim/scene.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "support/wait.hpp"
 
 namespace rt = overstep::runtime;
 namespace pl = overstep::planning;
@@ -17,6 +18,8 @@ using namespace std::chrono_literals;
 using Millis = std::chrono::milliseconds;
 
 namespace {
+
+using overstep::test::waitUntil;
 
 rt::WalkOptions shortWalk() {
   rt::WalkOptions o;
@@ -38,16 +41,6 @@ struct ShortWalk {
   }
   pl::FootstepGoal sceneGoal() const { return pl::FootstepGoal::pose(0.6, 0.0, 0.0); }
 };
-
-template <class Pred>
-bool waitUntil(Pred pred, Millis timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
-}
 
 }  // namespace
 

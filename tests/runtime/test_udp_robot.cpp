@@ -17,6 +17,7 @@
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/wait.hpp"
 
 namespace rt = overstep::runtime;
 namespace ctl = overstep::control;
@@ -27,15 +28,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-template <class Pred>
-bool waitUntil(Pred pred, std::chrono::milliseconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return pred();
-}
+using overstep::test::waitUntil;
 
 rt::WalkOptions udpWalk() {
   rt::WalkOptions o;
