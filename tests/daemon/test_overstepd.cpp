@@ -436,9 +436,11 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   EXPECT_LT(m.value("overstep_perception_confirmation_latency_max_seconds"), recordingSpanSeconds(rec));
   EXPECT_GE(m.value("overstep_perception_frames_total"), 1);
   EXPECT_GE(m.value("overstep_perception_frame_seconds_count"), 1);
+  // The stage stops between frames: a frame in flight finishes first (seconds under the
+  // sanitizers on a loaded machine), so the bound is the service's stop timeout, not a frame time.
   d.signal(SIGTERM);
-  const auto code = d.wait(Millis(2000));
-  ASSERT_TRUE(code.has_value()) << "did not stop within 2 s with perception running";
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value()) << "did not stop within 30 s with perception running";
   EXPECT_EQ(*code, 0) << d.err();
 }
 #endif
