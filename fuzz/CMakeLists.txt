@@ -46,3 +46,6 @@ endif()
 if(TARGET overstep_daemon)
   overstep_fuzzer(fuzz_service_config SOURCES fuzz_service_config.cpp LIBS overstep_daemon)
 endif()
+
+# Foxglove WebSocket client messages through the sessions' parser (web/src/foxglove_server.cpp).
+overstep_fuzzer(fuzz_foxglove SOURCES fuzz_foxglove.cpp LIBS overstep_web)

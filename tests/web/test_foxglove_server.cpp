@@ -452,3 +452,44 @@ TEST_F(FoxgloveServerTest, StopClosesOpenWebSockets) {
 }
 
 }  // namespace
+
+// The sessions' parser of client messages (parseFoxgloveClientMessage, also fuzz/fuzz_foxglove.cpp):
+// well-formed entries are kept in order, every bad one is a problem of its own, the rest of the
+// message still applies; nothing a client sends throws.
+TEST(FoxgloveClientMessage, SubscribeKeepsTheGoodEntriesAndNamesTheBadOnes) {
+  const auto m = parseFoxgloveClientMessage(
+      R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":2},{"id":-1,"channelId":2},)"
+      R"({"id":4294967296,"channelId":1},{"id":3},"x",{"id":4294967295,"channelId":0}]})");
+  EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Subscribe);
+  ASSERT_EQ(m.subscriptions.size(), 2u);
+  EXPECT_EQ(m.subscriptions[0].id, 1u);
+  EXPECT_EQ(m.subscriptions[0].channel, 2u);
+  EXPECT_EQ(m.subscriptions[1].id, 4294967295u);
+  EXPECT_EQ(m.subscriptions[1].channel, 0u);
+  EXPECT_EQ(m.problems.size(), 4u);
+  for (const auto& p : m.problems) EXPECT_NE(p.find("unsigned 32-bit"), std::string::npos) << p;
+}
+
+TEST(FoxgloveClientMessage, UnsubscribeUnsupportedAndInvalid) {
+  auto m = parseFoxgloveClientMessage(R"({"op":"unsubscribe","subscriptionIds":[7,1.5,8]})");
+  EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Unsubscribe);
+  EXPECT_EQ(m.subscription_ids, (std::vector<std::uint32_t>{7, 8}));
+  EXPECT_EQ(m.problems.size(), 1u);
+  m = parseFoxgloveClientMessage(R"({"op":"unsubscribe","subscriptionIds":"all"})");
+  EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Invalid);
+  ASSERT_EQ(m.problems.size(), 1u);
+  m = parseFoxgloveClientMessage(R"({"op":"fetchAsset","uri":"x"})");
+  EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Unsupported);
+  ASSERT_EQ(m.problems.size(), 1u);
+  EXPECT_NE(m.problems[0].find("needs a capability"), std::string::npos);
+  m = parseFoxgloveClientMessage(R"({"op":")" + std::string(5000, 'z') + R"("})");
+  EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Unsupported);
+  ASSERT_EQ(m.problems.size(), 1u);
+  EXPECT_LT(m.problems[0].size(), 100u);  // the client's text is cut, not echoed in full
+  for (const std::string& bad : {std::string("{not json"), std::string("[1]"), std::string(R"({"op":1})"),
+                                std::string(), std::string("\xff\xfe", 2), std::string(100000, '[')}) {
+    m = parseFoxgloveClientMessage(bad);
+    EXPECT_EQ(m.op, FoxgloveClientMessage::Op::Invalid) << bad.substr(0, 20);
+    EXPECT_EQ(m.problems.size(), 1u);
+  }
+}

@@ -80,6 +80,70 @@ std::string chooseSubprotocol(const std::vector<std::string_view>& offered) {
   return {};
 }
 
+namespace {
+bool isU32(const json& v) { return v.is_number_unsigned() && v.get<std::uint64_t>() <= 0xffffffffu; }
+}  // namespace
+
+FoxgloveClientMessage parseFoxgloveClientMessage(std::string_view text) {
+  using Op = FoxgloveClientMessage::Op;
+  FoxgloveClientMessage m;
+  json j = json::parse(text, nullptr, false);
+  if (j.is_discarded()) {
+    m.problems.push_back("malformed JSON message");
+    return m;
+  }
+  if (!j.is_object() || !j.contains("op") || !j["op"].is_string()) {
+    m.problems.push_back("a message must be a JSON object with a string field \"op\"");
+    return m;
+  }
+  const std::string op = j["op"].get<std::string>();
+  if (op == "subscribe") {
+    if (!j.contains("subscriptions") || !j["subscriptions"].is_array()) {
+      m.problems.push_back("subscribe: \"subscriptions\" must be an array");
+      return m;
+    }
+    m.op = Op::Subscribe;
+    for (const auto& s : j["subscriptions"]) {
+      if (!s.is_object() || !s.contains("id") || !s.contains("channelId") || !isU32(s["id"]) ||
+          !isU32(s["channelId"])) {
+        m.problems.push_back("subscribe: each subscription needs unsigned 32-bit \"id\" and \"channelId\"");
+        continue;
+      }
+      m.subscriptions.push_back({s["id"].get<std::uint32_t>(), s["channelId"].get<std::uint32_t>()});
+    }
+    return m;
+  }
+  if (op == "unsubscribe") {
+    if (!j.contains("subscriptionIds") || !j["subscriptionIds"].is_array()) {
+      m.problems.push_back("unsubscribe: \"subscriptionIds\" must be an array");
+      return m;
+    }
+    m.op = Op::Unsubscribe;
+    for (const auto& v : j["subscriptionIds"]) {
+      if (!isU32(v)) {
+        m.problems.push_back("unsubscribe: subscription ids are unsigned 32-bit integers");
+        continue;
+      }
+      m.subscription_ids.push_back(v.get<std::uint32_t>());
+    }
+    return m;
+  }
+  m.op = Op::Unsupported;
+  static const char* const known[] = {"advertise",         "unadvertise",
+                                      "getParameters",     "setParameters",
+                                      "subscribeParameterUpdates", "unsubscribeParameterUpdates",
+                                      "subscribeConnectionGraph",  "unsubscribeConnectionGraph",
+                                      "fetchAsset"};
+  for (const char* k : known) {
+    if (op == k) {
+      m.problems.push_back("operation \"" + op + "\" needs a capability this server does not have");
+      return m;
+    }
+  }
+  m.problems.push_back("unknown operation \"" + op.substr(0, 64) + "\"");
+  return m;
+}
+
 // ---- shared state --------------------------------------------------------------------------------
 
 namespace {
@@ -293,7 +357,8 @@ class Client : public std::enable_shared_from_this<Client> {
     if (!ws_.got_text()) {
       reply(2, "binary client messages are not supported (no clientPublish capability)");
     } else {
-      handleText(beast::buffers_to_string(rbuf_.data()));
+      const auto data = rbuf_.cdata();
+      handleText(std::string_view(static_cast<const char*>(data.data()), data.size()));
     }
     rbuf_.consume(rbuf_.size());
     doRead();
@@ -301,42 +366,19 @@ class Client : public std::enable_shared_from_this<Client> {
 
   void reply(int level, std::string_view msg) { enqueueControl(statusJson(level, msg)); }
 
-  void handleText(const std::string& text) {
-    json j = json::parse(text, nullptr, false);
-    if (j.is_discarded()) return reply(2, "malformed JSON message");
-    if (!j.is_object() || !j.contains("op") || !j["op"].is_string()) {
-      return reply(2, "a message must be a JSON object with a string field \"op\"");
-    }
-    const std::string op = j["op"].get<std::string>();
-    if (op == "subscribe") return subscribe(j);
-    if (op == "unsubscribe") return unsubscribe(j);
-    static const char* const known[] = {"advertise",         "unadvertise",
-                                        "getParameters",     "setParameters",
-                                        "subscribeParameterUpdates", "unsubscribeParameterUpdates",
-                                        "subscribeConnectionGraph",  "unsubscribeConnectionGraph",
-                                        "fetchAsset"};
-    for (const char* k : known) {
-      if (op == k) return reply(2, "operation \"" + op + "\" needs a capability this server does not have");
-    }
-    reply(2, "unknown operation \"" + op.substr(0, 64) + "\"");
+  // A text message: parsed by parseFoxgloveClientMessage, applied here (channel ids against the
+  // server's channels, subscription ids against this client's).
+  void handleText(std::string_view text) {
+    FoxgloveClientMessage m = parseFoxgloveClientMessage(text);
+    for (const auto& p : m.problems) reply(2, p);
+    if (m.op == FoxgloveClientMessage::Op::Subscribe) subscribe(m.subscriptions);
+    if (m.op == FoxgloveClientMessage::Op::Unsubscribe) unsubscribe(m.subscription_ids);
   }
 
-  static bool isU32(const json& v) {
-    return v.is_number_unsigned() && v.get<std::uint64_t>() <= 0xffffffffu;
-  }
-
-  void subscribe(const json& j) {
-    if (!j.contains("subscriptions") || !j["subscriptions"].is_array()) {
-      return reply(2, "subscribe: \"subscriptions\" must be an array");
-    }
-    for (const auto& s : j["subscriptions"]) {
-      if (!s.is_object() || !s.contains("id") || !s.contains("channelId") || !isU32(s["id"]) ||
-          !isU32(s["channelId"])) {
-        reply(2, "subscribe: each subscription needs unsigned 32-bit \"id\" and \"channelId\"");
-        continue;
-      }
-      const auto sub = s["id"].get<std::uint32_t>();
-      const auto ch = s["channelId"].get<std::uint32_t>();
+  void subscribe(const std::vector<FoxgloveClientMessage::Subscription>& subs) {
+    for (const auto& s : subs) {
+      const auto sub = s.id;
+      const auto ch = s.channel;
       bool known;
       {
         std::lock_guard lk(core_->mu);
@@ -364,16 +406,8 @@ class Client : public std::enable_shared_from_this<Client> {
     }
   }
 
-  void unsubscribe(const json& j) {
-    if (!j.contains("subscriptionIds") || !j["subscriptionIds"].is_array()) {
-      return reply(2, "unsubscribe: \"subscriptionIds\" must be an array");
-    }
-    for (const auto& v : j["subscriptionIds"]) {
-      if (!isU32(v)) {
-        reply(2, "unsubscribe: subscription ids are unsigned 32-bit integers");
-        continue;
-      }
-      const auto sub = v.get<std::uint32_t>();
+  void unsubscribe(const std::vector<std::uint32_t>& ids) {
+    for (const auto sub : ids) {
       std::uint32_t ch = 0;
       {
         std::lock_guard lk(mu_);

@@ -74,6 +74,22 @@ bool originAllowed(std::string_view origin, std::string_view host,
 /// a comma-separated list): the first supported one, empty when none is.
 std::string chooseSubprotocol(const std::vector<std::string_view>& offered);
 
+/// A client's text message, parsed: the one parser of the server's sessions (the session applies
+/// the result to its subscriptions; fuzz/fuzz_foxglove.cpp feeds it arbitrary bytes). Never throws.
+struct FoxgloveClientMessage {
+  enum class Op { Subscribe, Unsubscribe, Unsupported, Invalid };
+  struct Subscription {
+    std::uint32_t id = 0, channel = 0;
+  };
+  Op op = Op::Invalid;
+  std::vector<Subscription> subscriptions;      ///< subscribe: the well-formed entries, in order
+  std::vector<std::uint32_t> subscription_ids;  ///< unsubscribe: the well-formed ids, in order
+  /// What was wrong (one error status each): the whole message (Invalid, Unsupported) or entries
+  /// that were skipped.
+  std::vector<std::string> problems;
+};
+FoxgloveClientMessage parseFoxgloveClientMessage(std::string_view text);
+
 class FoxgloveServer final : public UpgradeHandler {
  public:
   explicit FoxgloveServer(FoxgloveOptions options = {}, MetricsRegistry* metrics = nullptr);
