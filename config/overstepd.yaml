@@ -42,8 +42,11 @@ perception:
 walking:
   enabled: true
   scene: scenes/cluttered_course.yaml   # the course the robot walks (and the head camera sees)
-  world: auto            # perception: plan on what the camera saw (auto: when perception runs);
-                         # scene: on the scene's ground truth. The scene always judges.
+  world: auto            # perception: plan on what the camera saw (auto: when perception.enabled;
+                         # the udp robot needs it); scene: on the scene's ground truth. The scene
+                         # always judges. On perception there is no fallback: a failed or stalled
+                         # perception stage leaves the robot standing (/readyz says why).
+  perception_timeout: 2.0  # s without a new snapshot: perception counts as stalled
   goal: []               # [x, y, yaw] of the outbound legs; []: the scene's goal
   course: out_and_back   # turn round at each end; back_and_forth: walk back backwards
   robot: lola

@@ -11,6 +11,7 @@
 #ifdef OVERSTEP_HAVE_PERCEPTION
 #include <atomic>
 #include <chrono>
+#include <mutex>
 #include <thread>
 
 #include "overstep/daemon/telemetry.hpp"
@@ -140,6 +141,8 @@ class PerceptionStage final : public Stage {
                           "Frames the source skipped (malformed, missing, no pose)");
     snapshots_ = &m.counter("overstep_perception_snapshots_total", "World snapshots published");
     rewinds_ = &m.counter("overstep_perception_rewinds_total", "Times the recording restarted");
+    failed_g_ = &m.gauge("overstep_perception_source_failed",
+                         "1 once the frame source failed while running (camera lost); the stage is then not ready");
     obstacles_ = &m.gauge("overstep_perception_obstacles", "Obstacles in the latest snapshot");
     surfaces_ = &m.gauge("overstep_perception_surfaces", "Step surfaces in the latest snapshot");
     confirmations_ = &m.gauge("overstep_perception_confirmations",
@@ -179,11 +182,19 @@ class PerceptionStage final : public Stage {
     pipeline_.reset();
   }
 
-  bool ready() const override { return channel_.published() > 0; }
+  // Ready once a snapshot is out, until the source fails (a camera unplugged: the walking stage
+  // then stands, see walk_stage.cpp's PerceptionWatch).
+  bool ready() const override { return channel_.published() > 0 && !failed_.load(); }
 
   std::string status() const override {
-    return "frames " + std::to_string(delivered_.load()) + ", snapshots " +
-           std::to_string(channel_.published()) + (ended_.load() ? ", recording ended" : "");
+    std::string r = "frames " + std::to_string(delivered_.load()) + ", snapshots " + std::to_string(channel_.published());
+    if (failed_.load()) {
+      std::lock_guard lk(error_mu_);
+      r += ", source failed: " + error_;
+    } else if (ended_.load()) {
+      r += ", recording ended";
+    }
+    return r;
   }
 
   /// The snapshots, for the planner stage.
@@ -215,7 +226,14 @@ class PerceptionStage final : public Stage {
       } else if (scene_) {
         // The head camera has no posture yet (the walking stage's loop has not run): wait for it.
       } else {
-        spdlog::error("perception: source failed: {}", source_->stats().last_error);
+        const std::string why = source_->stats().last_error;
+        spdlog::error("perception: source failed: {}", why);
+        {
+          std::lock_guard lk(error_mu_);
+          error_ = why.empty() ? "(no reason given)" : why;
+        }
+        failed_ = true;
+        failed_g_->set(1);
         ended_ = true;
       }
       if (auto snap = channel_.latest(); snap && snap->version != seen_version) {
@@ -249,12 +267,14 @@ class PerceptionStage final : public Stage {
   std::unique_ptr<DepthPreviewSlot> preview_;
   TelemetryHub* hub_ = nullptr;
   std::thread thread_;
-  std::atomic<bool> stop_{false}, ended_{false};
+  std::atomic<bool> stop_{false}, ended_{false}, failed_{false};
+  mutable std::mutex error_mu_;
+  std::string error_;  ///< why the source failed (under error_mu_)
   std::atomic<std::uint64_t> delivered_{0};
   std::chrono::nanoseconds period_{33'333'333};
   bool loop_ = true;
   web::Counter *frames_ = nullptr, *skipped_ = nullptr, *snapshots_ = nullptr, *rewinds_ = nullptr;
-  web::Gauge *obstacles_ = nullptr, *surfaces_ = nullptr;
+  web::Gauge *obstacles_ = nullptr, *surfaces_ = nullptr, *failed_g_ = nullptr;
   web::Gauge *confirmations_ = nullptr, *confirm_mean_ = nullptr, *confirm_max_ = nullptr;
   web::Histogram* processing_ = nullptr;
 };

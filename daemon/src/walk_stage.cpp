@@ -30,6 +30,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <mutex>
@@ -39,6 +40,7 @@
 
 #include "overstep/control/udp_hardware.hpp"
 #include "overstep/model/data_path.hpp"
+#include "overstep/model/world_snapshot.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
@@ -71,9 +73,20 @@ void addWalkingSchema(Schema& s) {
             }));
   s.add(Key::choice("walking.world", "auto", {"auto", "perception", "scene"})
             .describe("What the planner, the kinematic evaluation and the controller's collision costs\n"
-                      "see: perception (the perception stage's latest snapshot before each plan; the\n"
+                      "see: perception (the perception stage's latest snapshot before each step; the\n"
                       "scene's ground truth only judges), scene (the scene's ground truth), or auto\n"
-                      "(perception when the perception stage runs, else the scene)."));
+                      "(perception when perception.enabled, else the scene; on the udp robot, which\n"
+                      "has no ground truth, auto needs perception). On perception the robot never\n"
+                      "falls back to the scene: while the perception stage has failed, or has\n"
+                      "published nothing new for walking.perception_timeout, no step is planned and\n"
+                      "the robot stands (it finishes the steps already handed to the control loop);\n"
+                      "/readyz says why."));
+  s.add(Key::number("walking.perception_timeout", 2.0)
+            .range(0.05, 600.0)
+            .inUnit("s")
+            .describe("Planning on perception: no new snapshot for this long counts as a stalled\n"
+                      "perception stage (the robot stops after the step it is in and stands until\n"
+                      "snapshots come again)."));
   s.add(Key::choice("walking.course", "out_and_back", {"out_and_back", "back_and_forth"})
             .describe("out_and_back: turn round at each end of the course; back_and_forth: keep the\n"
                       "start's heading and walk backwards on the return legs."));
@@ -151,6 +164,42 @@ void addWalkingSchema(Schema& s) {
                       "fed, /healthz answers 503) when it has not run a cycle for this long."));
 }
 
+WalkWorld chooseWalkWorld(std::string_view world, bool perception_configured, std::string_view backend) {
+  if (world == "scene") return WalkWorld::Scene;
+  if (world == "perception") {
+    if (!perception_configured)
+      throw std::runtime_error("walking.world: perception needs the perception stage (perception.enabled: true)");
+    return WalkWorld::Perception;
+  }
+  if (world != "auto") throw std::runtime_error("walking.world: '" + std::string(world) + "' is not auto, perception or scene");
+  if (perception_configured) return WalkWorld::Perception;
+  if (backend == "udp")
+    throw std::runtime_error(
+        "walking.world: auto on the udp robot needs perception (perception.enabled: true): a real robot has no "
+        "ground truth; walking.world: scene plans on the scene file as if it were the world");
+  return WalkWorld::Scene;
+}
+
+PerceptionWatch::PerceptionWatch(const model::SnapshotChannel* channel, std::chrono::nanoseconds timeout,
+                                 Clock::time_point now)
+    : channel_(channel), timeout_(timeout), since_(now) {}
+
+std::string PerceptionWatch::check(Clock::time_point now) {
+  if (!channel_) return "the perception stage is not running (see /readyz): no world to plan on";
+  const std::uint64_t n = channel_->published();
+  if (n != seen_) {
+    seen_ = n;
+    since_ = now;
+    return {};
+  }
+  if (n == 0) return "waiting for perception's first world snapshot";
+  if (now - since_ <= timeout_) return {};
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "perception stalled: no new world snapshot for %.1f s (walking.perception_timeout %.1f s)",
+                std::chrono::duration<double>(now - since_).count(), std::chrono::duration<double>(timeout_).count());
+  return buf;
+}
+
 namespace {
 
 // Files named in the configuration: the data lookup of model/data_path.hpp from the configuration
@@ -222,14 +271,28 @@ class WalkingStage final : public Stage {
     hardwareOptions(c, o);
     scene_ = sim::loadScene(o.scene);  // throws naming the file
     const sim::Scene& scene = scene_;
-    // The world: perception's snapshots (the scene only judges) or the scene's ground truth.
+    // The world: perception's snapshots (the scene only judges) or the scene's ground truth
+    // (chooseWalkWorld). On perception there is no fallback: without fresh snapshots (a failed or
+    // stalled perception stage) the robot stands (watch_, checked before every step).
+#ifdef OVERSTEP_HAVE_PERCEPTION
+    const bool perception_configured = c.getBool("perception.enabled");
+#else
+    const bool perception_configured = false;  // this overstepd has no perception stage
+#endif
     const std::string world = c.getString("walking.world");
+    world_ = chooseWalkWorld(world, perception_configured, o.hardware);
     const model::SnapshotChannel* snapshots = ctx.links ? ctx.links->snapshots : nullptr;
-    if (world == "perception" && !snapshots)
-      throw std::runtime_error("walking.world: perception needs the perception stage (perception.enabled: true)");
-    if (world != "scene" && snapshots) feed_ = std::make_unique<runtime::WorldFeed>(*snapshots);
-    pipeline_ = std::make_unique<runtime::WalkPipeline>(o, feed_ ? runtime::World{} : runtime::sceneWorld(scene));
-    if (feed_) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
+    if (world_ == WalkWorld::Perception) {
+      if (snapshots) feed_ = std::make_unique<runtime::WorldFeed>(*snapshots);
+      watch_ = std::make_unique<PerceptionWatch>(
+          snapshots,
+          std::chrono::duration_cast<std::chrono::nanoseconds>(
+              std::chrono::duration<double>(c.getDouble("walking.perception_timeout"))),
+          PerceptionWatch::Clock::now());
+    }
+    pipeline_ = std::make_unique<runtime::WalkPipeline>(
+        o, world_ == WalkWorld::Perception ? runtime::World{} : runtime::sceneWorld(scene));
+    if (world_ == WalkWorld::Perception) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
 
     // Course points.
     const auto& st = scene.start;
@@ -263,7 +326,7 @@ class WalkingStage final : public Stage {
     }
     runtime::StepRuntimeOptions so;
     so.evaluate = o.evaluate;
-    so.goal_within_world = feed_ != nullptr;
+    so.goal_within_world = world_ == WalkWorld::Perception;
     steps_runtime_ = std::make_unique<runtime::StepRuntime>(*pipeline_, *handover_, so);
     // Perception's latest world before each plan (walking.world: perception/auto with the
     // perception stage); the scene's ground truth otherwise, set once.
@@ -282,8 +345,18 @@ class WalkingStage final : public Stage {
                  pipeline_->model().name(), o.scene, st.x, st.y, far_goal_.x, far_goal_.y,
                  turn_round_ ? "turning round at each end" : "walking back backwards",
                  o.control_file.empty() ? "(none)" : o.control_file);
-    if (feed_)
-      spdlog::info("walking: planning on perception's world (taken before each step is planned); the scene only judges");
+    if (world_ == WalkWorld::Perception && !snapshots)
+      spdlog::error("walking: walking.world {} plans on perception, but the perception stage did not come up (see "
+                    "/readyz): the robot stands; it never falls back to the scene's ground truth",
+                    world);
+    else if (world_ == WalkWorld::Perception)
+      spdlog::info("walking: planning on perception's world (taken before each step is planned; no step while it is "
+                   "older than {:.1f} s); the scene only judges",
+                   c.getDouble("walking.perception_timeout"));
+    else if (udp_)
+      spdlog::warn("walking: planning the udp robot's steps on the scene file {} (walking.world: scene): the robot "
+                   "walks blind on what the file says",
+                   o.scene);
     else
       spdlog::warn("walking: planning on the scene's ground truth (walking.world: {}{})", world,
                    world == "auto" ? ", no perception stage" : "");
@@ -364,7 +437,8 @@ class WalkingStage final : public Stage {
   }
 
   bool ready() const override {
-    return active_.load() && control_ && control_->stats().running && handover_->patternsStarted() > 0;
+    return active_.load() && control_ && control_->stats().running && handover_->patternsStarted() > 0 &&
+           !blocked_.load();
   }
 
   std::string status() const override {
@@ -374,11 +448,12 @@ class WalkingStage final : public Stage {
                     std::to_string(handover_->stepsCompleted()) + " steps, " + std::to_string(s.cycles) +
                     " cycles, " + std::to_string(s.missed_cycles) + " missed";
     if (s.estop_latched) r += ", E-STOP";
+    if (blocked_.load()) r += ", standing: " + standingWhy();
     return r;
   }
 
  private:
-  enum Phase : int { kStanding = 0, kPlanning, kWalking, kWaiting };
+  enum Phase : int { kStanding = 0, kPlanning, kWalking, kWaiting, kBlocked };
   static const char* phase_name(int p) {
     switch (p) {
       case kPlanning:
@@ -387,6 +462,8 @@ class WalkingStage final : public Stage {
         return "walking";
       case kWaiting:
         return "waiting to retry";
+      case kBlocked:
+        return "standing: no fresh perception world";
       default:
         return "standing";
     }
@@ -518,6 +595,34 @@ class WalkingStage final : public Stage {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(now).count() >= stop_deadline_ns_.load();
   }
 
+  // Planner thread. Walking on perception: whether its world is fresh (PerceptionWatch); the
+  // reason it is not goes to status() (/readyz), the log (when the robot starts or stops waiting)
+  // and overstep_walk_perception_blocked. Always true on the scene's world.
+  bool perceptionFresh() {
+    if (!watch_) return true;
+    std::string why = watch_->check(PerceptionWatch::Clock::now());
+    const bool blocked = !why.empty();
+    if (blocked) {
+      std::lock_guard lk(why_mu_);
+      standing_why_ = std::move(why);
+    }
+    if (blocked != blocked_.load()) {
+      blocked_ = blocked;
+      perception_blocked_->set(blocked ? 1 : 0);
+      if (blocked && watch_->waitingForFirst())
+        spdlog::info("walking: no step is planned yet: {}", standingWhy());
+      else if (blocked)
+        spdlog::error("walking: no step is planned: {}", standingWhy());
+      else
+        spdlog::info("walking: perception's world is fresh again: walking resumes");
+    }
+    return !blocked;
+  }
+  std::string standingWhy() const {
+    std::lock_guard lk(why_mu_);
+    return standing_why_;
+  }
+
   // Planner thread: a step was planned (metrics, log).
   void stepPlanned(const runtime::StepRecord& r) {
     steps_planned_->inc();
@@ -566,6 +671,11 @@ class WalkingStage final : public Stage {
       if (!sleepFor(pause_)) break;
       // dashboard: walking stopped from the page: stand until it is started again.
       if (!walk_enabled_.load()) continue;
+      // Walking on perception: no leg starts without a fresh world (never the scene instead).
+      if (!perceptionFresh()) {
+        phase_ = kBlocked;
+        continue;
+      }
       phase_ = kPlanning;
       takeDashboardGoal();
       const long leg = leg_.load();
@@ -582,7 +692,9 @@ class WalkingStage final : public Stage {
       const runtime::StepRunResult res =
           steps_runtime_->walk(stance_, goal, com_, q_, [this] {
             judge();  // polled on this thread while the step runs: the executed posture against the truth
-            return abandonLeg();
+            // A stalled perception: no further step is planned; the loop takes the safe stop
+            // after the step it runs (and the one already handed over) and the robot stands.
+            return abandonLeg() || !perceptionFresh();
           });
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       walking_g_->set(0);
@@ -593,7 +705,13 @@ class WalkingStage final : public Stage {
       infeasible_->inc(static_cast<std::uint64_t>(res.infeasible_steps));
       if (res.stop_steps > 0) stop_steps_->inc(static_cast<std::uint64_t>(res.stop_steps));
       if (!res.steps.empty()) patterns_->inc(res.steps.size());
-      if (res.end == runtime::StepRunResult::End::Cancelled) break;
+      if (res.end == runtime::StepRunResult::End::Cancelled) {
+        if (stop_.load(std::memory_order_acquire)) break;
+        perception_stops_->inc();
+        spdlog::error("walking: leg {} stopped after {} step(s): {}; the robot stands until perception's world is fresh",
+                      leg, res.steps.size(), standingWhy());
+        continue;  // the same leg again from where the robot stands, once perception is back
+      }
       if (res.reached()) {
         legs_done_.fetch_add(1);
         legs_completed_->inc();
@@ -693,6 +811,11 @@ class WalkingStage final : public Stage {
     walking_g_ = &m.gauge("overstep_walk_walking", "1 while a leg is being walked, 0 while standing");
     leg_gauge_ = &m.gauge("overstep_walk_leg", "Index of the current (or last) leg of the course");
     planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg (as planned at its last step)");
+    perception_blocked_ = &m.gauge("overstep_walk_perception_blocked",
+                                   "1 while walking on perception is held: the perception stage failed or stalled "
+                                   "(no step is planned; /readyz says why)");
+    perception_stops_ = &m.counter("overstep_walk_perception_stops_total",
+                                   "Legs stopped after their current step because perception stalled");
     world_updates_ = &m.counter("overstep_walk_world_updates_total",
                                 "Perception snapshots taken as the planning world (before a plan)");
     truth_min_ = &m.gauge("overstep_walk_truth_min_obstacle_distance_meters",
@@ -829,7 +952,12 @@ class WalkingStage final : public Stage {
 
   sim::Scene scene_;  ///< the course's scene (the judge's truth; the planner's only with walking.world: scene)
   std::unique_ptr<runtime::WalkPipeline> pipeline_;
-  std::unique_ptr<runtime::WorldFeed> feed_;  ///< perception's world (null: the scene's)
+  WalkWorld world_ = WalkWorld::Scene;
+  std::unique_ptr<runtime::WorldFeed> feed_;  ///< perception's world (null: the scene's, or no perception stage)
+  std::unique_ptr<PerceptionWatch> watch_;    ///< walking on perception: is its world fresh (planner thread)
+  mutable std::mutex why_mu_;
+  std::string standing_why_;                  ///< why the robot stands instead of walking (empty: it may walk)
+  std::atomic<bool> blocked_{false};          ///< standing_why_ is not empty
   std::unique_ptr<TruthJudge> judge_;
   std::unique_ptr<PostureTap> judge_tap_;
   Eigen::VectorXd judge_q_;
@@ -866,6 +994,8 @@ class WalkingStage final : public Stage {
   web::Counter *steps_planned_ = nullptr, *overruns_step_ = nullptr, *stop_steps_ = nullptr, *exclusions_ = nullptr;
   web::Gauge *step_budget_g_ = nullptr, *step_planning_g_ = nullptr;
   web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr, *truth_min_ = nullptr;
+  web::Gauge* perception_blocked_ = nullptr;
+  web::Counter* perception_stops_ = nullptr;
   web::Counter *world_updates_ = nullptr, *truth_collisions_ = nullptr, *unsupported_ = nullptr;
   web::Counter *cycles_ = nullptr, *missed_ = nullptr, *overruns_ = nullptr, *ctrl_fail_ = nullptr,
                *hw_errors_ = nullptr;
