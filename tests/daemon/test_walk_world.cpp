@@ -13,12 +13,14 @@
 #include "daemon/daemon_process.hpp"
 #include "overstep/daemon/walk_stage.hpp"
 #include "overstep/model/world_snapshot.hpp"
+#include "support/wait.hpp"
 #include "web/test_http.hpp"
 
 namespace t = overstep::testing;
 namespace d = overstep::daemon;
 using namespace std::chrono_literals;
 using t::Millis;
+using overstep::test::waitUntil;
 
 TEST(WalkWorld, ChoiceNeverPlansTheRealRobotOnAFileByDefault) {
   using W = d::WalkWorld;
@@ -82,16 +84,6 @@ std::string walkConfig(std::uint16_t port, const std::string& perception, const 
 }
 
 t::Exposition scrape(std::uint16_t port) { return t::parseExposition(t::get(port, "/metrics", Millis(2000)).body); }
-
-template <class Pred>
-bool waitUntil(Pred pred, Millis timeout) {
-  const auto end = t::SteadyClock::now() + timeout;
-  while (t::SteadyClock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(20ms);
-  }
-  return pred();
-}
 
 }  // namespace
 

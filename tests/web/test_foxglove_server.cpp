@@ -421,6 +421,9 @@ TEST_F(FoxgloveServerTest, ASlowReaderLosesOldMessagesNotMemoryAndOthersKeepUp) 
 TEST_F(FoxgloveServerTest, ABusyChannelDoesNotStarveAQuietOneOfASlowClient) {
   FoxgloveOptions o;
   o.queue_per_channel = 2;
+  // The client reads only after 800 publications; on a slow build (ThreadSanitizer) those take
+  // longer than the default write_stall, which would disconnect it — not what this test is about.
+  o.write_stall = std::chrono::seconds(300);
   startWith(o);
   WsClient c;
   connectAndSubscribe(c, scene_, 1);
