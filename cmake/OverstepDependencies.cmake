@@ -38,6 +38,8 @@ overstep_find_cmake(CLI11 libcli11-dev CONFIG)
 # sim/ (the camera renderer)
 if("sim" IN_LIST _mods)
   overstep_find_cmake(embree libembree-dev 3)
+  # the physics backend (sim/mujoco_robot.hpp): Debian 12 ships MuJoCo 2.2
+  overstep_find_cmake(mujoco libmujoco-dev 2.2)
 endif()
 
 # perception/

@@ -53,7 +53,8 @@ walking:
   pause: 1.0             # s standing between legs
   retry_delay: 2.0       # s after a leg failed to plan or stopped safely
   hardware:
-    backend: sim         # sim: the simulated servo; udp: the robot over control/UDP_PROTOCOL.md
+    backend: sim         # sim: the simulated servo; udp: the robot over control/UDP_PROTOCOL.md;
+                         # mujoco: the robot in a physics simulation of walking.scene
     robot_address: 127.0.0.1   # udp: where the robot listens
     robot_port: 50100
     local_address: 0.0.0.0     # udp: where its state packets arrive

@@ -26,6 +26,16 @@ ControlStage::ControlStage(const model::Model& model, const model::TaskSpace& ta
   if (!(config.approach_speed_fraction > 0.0 && config.approach_speed_fraction <= 1.0) ||
       !(config.approach_min_duration >= 0.0) || !(config.approach_tolerance >= 0.0))
     throw std::invalid_argument("control stage: approach speed fraction in (0, 1], duration and tolerance >= 0");
+  {
+    const StabilizerConfig& sc = config.stabilizer;
+    const bool have = tasks.findTask(sc.left_foot_task) >= 0 && tasks.findTask(sc.right_foot_task) >= 0 &&
+                      tasks.findTask(sc.torso_task) >= 0;
+    if (have) stab_ = std::make_unique<Stabilizer>(model, tasks, sc);
+    else if (sc.enabled)
+      throw std::invalid_argument("control stage: the stabilizer needs the tasks " + sc.left_foot_task + ", " +
+                                  sc.right_foot_task + " and " + sc.torso_task);
+  }
+  for (auto& a : stab_pub_) a.store(NAN, std::memory_order_relaxed);
   ref_ = fc_.makeReference();
   const int na = hw_->numJoints();
   meas_.resize(na);
@@ -73,6 +83,7 @@ HardwareStatus ControlStage::activate(RtSetupReport* report, bool start_thread) 
   }
   // Start from the measured posture; approach the initial state when it lies elsewhere.
   fc_.reset(q_init_);
+  if (stab_) stab_->reset();
   fc_.setActuatedFromMeasurement(meas_);
   const int na = hw_->numJoints();
   approach_to_ = q_init_.tail(na);
@@ -250,6 +261,8 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
       } else {
         ref_cycles_.fetch_add(1, std::memory_order_relaxed);
         ref_time_.store(t, std::memory_order_relaxed);
+        // Walking stabilisation: the measured wrenches and inclination modify w_id before the IK.
+        if (stab_ && measured != nullptr) stab_->apply(*measured, ref_, step_dt);
       }
       return fc_.step(ref_, measured, step_dt);
     };
@@ -318,6 +331,12 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
   pub_robot_estop_.store(robot_estop_, std::memory_order_relaxed);
   pub_approaching_.store(approaching_, std::memory_order_relaxed);
   state_age_.store(static_cast<double>(age) * 1e-9, std::memory_order_relaxed);
+  if (stab_ && stab_->state().sensors) {
+    const StabilizerState& st = stab_->state();
+    const double v[9] = {st.cop.x(),         st.cop.y(),          st.cop_ref.x(),        st.cop_ref.y(), st.inclination.x(),
+                         st.inclination.y(), st.normal_force[0], st.normal_force[1], st.height_offset};
+    for (std::size_t i = 0; i < stab_pub_.size(); ++i) stab_pub_[i].store(v[i], std::memory_order_relaxed);
+  }
   last_cycle_ns_.store(now_ns, std::memory_order_release);
   return ok;
 }
@@ -363,6 +382,10 @@ ControlStageStats ControlStage::stats() const noexcept {
   s.approaching = pub_approaching_.load(std::memory_order_relaxed);
   s.state_age = state_age_.load(std::memory_order_relaxed);
   s.approach_duration = approach_s_.load(std::memory_order_relaxed);
+  s.stabilizer_enabled = stab_ && stab_->config().enabled;
+  double* dst[9] = {&s.cop_x, &s.cop_y, &s.cop_ref_x, &s.cop_ref_y, &s.inclination_roll, &s.inclination_pitch,
+                    &s.force_left, &s.force_right, &s.height_offset};
+  for (std::size_t i = 0; i < stab_pub_.size(); ++i) *dst[i] = stab_pub_[i].load(std::memory_order_relaxed);
   return s;
 }
 

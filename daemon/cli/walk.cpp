@@ -54,8 +54,14 @@ const char* const kDescription =
     "--realtime): --robot its address (default 127.0.0.1:50100), --local the local port (default\n"
     "0.0.0.0:50101); activation waits --activation-timeout (1 s) for its first state. State older\n"
     "than --watchdog-timeout (0.02 s) holds, older than --estop-timeout (0.1 s) e-stops.\n"
+    "--physics (= --hardware mujoco) runs the robot in a multibody simulation of the scene\n"
+    "(MuJoCo: URDF inertias, collision model, compliant contacts, joint servos, ankle F/T sensors,\n"
+    "IMU) and judges it: no fall, no foot slip or landing off its foothold, the measured CoP in the\n"
+    "support polygon, contact forces in bounds. The walking stabilisation of the control file's\n"
+    "`stabilizer:` section runs on its sensors (--no-stabilize: off).\n"
     "Exit code 0 when the goal is reached step by step (no safe stop) without collision, limit\n"
-    "violation, > 1 mm task error or the executed multi-body ZMP leaving the support polygon.\n"
+    "violation, > 1 mm task error or the executed multi-body ZMP leaving the support polygon\n"
+    "(and, with --physics, the physics verdict above).\n"
     "\n"
     "--perceive: perception in the loop, judged on truth. The simulated head camera (robot.yaml's\n"
     "camera frame at the simulated posture) renders the scene with the noise model; perception\n"
@@ -139,6 +145,24 @@ nlohmann::json toJson(const WalkReport& r) {
                   {"missed_cycles", r.missed_cycles},
                   {"cycle_p50_us", r.cycle_p50_us},
                   {"cycle_p99_us", r.cycle_p99_us}};
+  if (r.physics) {
+    const auto& v = r.physics_verdict;
+    j["physics"] = {{"ok", v.ok},
+                    {"message", v.message},
+                    {"stabilized", r.stabilized},
+                    {"duration_s", v.duration},
+                    {"fell", v.fell},
+                    {"fall_time_s", num(v.fall_time)},
+                    {"min_base_height", num(v.min_base_height)},
+                    {"max_inclination", v.max_inclination},
+                    {"max_slip", v.max_slip},
+                    {"max_landing_error", num(v.max_landing_error)},
+                    {"touchdowns", v.touchdowns},
+                    {"max_force_ratio", v.max_force_ratio},
+                    {"min_cop_margin", num(v.min_cop_margin)},
+                    {"cop_outside_samples", v.cop_outside},
+                    {"cop_error_median", num(v.cop_error_median)}};
+  }
   for (const auto& s : r.steps) {
     json js;
     js["index"] = s.index;
@@ -342,10 +366,22 @@ int runWalkCmd(int argc, char** argv) {
                  "balance, plan, costs, each step's integrated cost, scene) for the dashboard, Foxglove or\n"
                  "Lichtblick")
       ->type_name("FILE");
-  app.add_option("--hardware", opt.hardware, "sim (the simulated servo) or udp (a robot over control/UDP_PROTOCOL.md)")
+  app.add_option("--hardware", opt.hardware,
+                 "sim (the simulated servo), udp (a robot over control/UDP_PROTOCOL.md) or mujoco (physics)")
       ->check(CLI::Validator(
-          [](std::string& v) { return v == "sim" || v == "udp" ? std::string() : std::string("--hardware needs sim or udp"); },
-          "sim|udp"))
+          [](std::string& v) {
+            return v == "sim" || v == "udp" || v == "mujoco" ? std::string() : std::string("--hardware needs sim, udp or mujoco");
+          },
+          "sim|udp|mujoco"))
+      ->capture_default_str();
+  bool physics = false, no_stabilize = false;
+  app.add_flag("--physics", physics, "Run on the physics backend (--hardware mujoco) and judge the walk in physics");
+  app.add_flag("--no-stabilize", no_stabilize, "Switch the walking stabilisation off (control file `stabilizer:`)");
+  app.add_option("--physics-stiffness", opt.physics.stiffness, "--physics: joint servo stiffness kp [N m/rad]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--physics-damping", opt.physics.damping, "--physics: joint servo damping kd [N m s/rad]")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--robot", robot, "udp: the robot's address (default 127.0.0.1:50100)")
       ->check(CLI::Validator(
@@ -414,6 +450,8 @@ int runWalkCmd(int argc, char** argv) {
     std::cerr << "overstep walk: --estop-timeout must not be shorter than --watchdog-timeout\n";
     return 2;
   }
+  if (physics) opt.hardware = "mujoco";
+  opt.allow_stabilizer = !no_stabilize;
   if (opt.hardware == "udp") opt.realtime = true;  // a real robot lives on the wall clock
   if (perceive) {
 #ifdef OVERSTEP_HAVE_PERCEPTION
@@ -468,6 +506,15 @@ int runWalkCmd(int argc, char** argv) {
       std::printf(" [%d:%s%s%s]", v.attempt, overstep::planning::reasonsToString(v.reasons).c_str(),
                   v.reinit.empty() ? "" : " -> ", v.reinit.c_str());
     std::printf("\n");
+  }
+  if (r.physics) {
+    const auto& v = r.physics_verdict;
+    std::printf("physics%s: %s | %.2f s simulated, base >= %.3f m above the lower sole, inclination <= %.3f rad, "
+                "slip %.1f mm, landing %.1f mm off (%d touch-downs), CoP margin %.1f mm (%d samples outside), peak "
+                "foot force %.2f x weight\n",
+                r.stabilized ? " (stabilised)" : "", v.message.c_str(), v.duration, v.min_base_height, v.max_inclination,
+                v.max_slip * 1e3, std::isfinite(v.max_landing_error) ? v.max_landing_error * 1e3 : 0.0, v.touchdowns,
+                std::isfinite(v.min_cop_margin) ? v.min_cop_margin * 1e3 : 0.0, v.cop_outside, v.max_force_ratio);
   }
   std::printf("summary: %s | min self %.4f m, min obstacle %.4f m, min joint margin %.4f rad, max v/vmax %.3f, "
               "max task error %.3f mm, min ZMP margin %.4f m, feet off plan %.4f m, re-initialised %d, infeasible %d, "

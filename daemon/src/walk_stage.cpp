@@ -106,11 +106,13 @@ void addWalkingSchema(Schema& s) {
                       "step is planned: the robot takes the safe stop after the step it is in, and\n"
                       "the loop stops once it stands). Keep the unit's TimeoutStopSec= above it."));
   s.section("walking.hardware",
-            "The robot the 1 kHz loop drives: `sim` (the simulated servo) or `udp` (the robot's joint\n"
-            "controllers over the joint stream of control/UDP_PROTOCOL.md). Every backend has the state\n"
+            "The robot the 1 kHz loop drives: `sim` (the simulated servo), `udp` (the robot's joint\n"
+            "controllers over the joint stream of control/UDP_PROTOCOL.md) or `mujoco` (the robot in a\n"
+            "multibody simulation of walking.scene with contacts, F/T sensors and IMU; the walking\n"
+            "stabilisation of control.yaml runs on its sensors). Every backend has the state\n"
             "watchdog: state older than watchdog_timeout holds the last posture, older than\n"
             "estop_timeout latches the e-stop (reset: POST /api/reset, then reset the robot).");
-  s.add(Key::choice("walking.hardware.backend", "sim", {"sim", "udp"}).describe("sim or udp."));
+  s.add(Key::choice("walking.hardware.backend", "sim", {"sim", "udp", "mujoco"}).describe("sim, udp or mujoco."));
   auto ipv4 = [](const Value& v) -> std::optional<std::string> {
     in_addr a{};
     if (inet_pton(AF_INET, std::get<std::string>(v).c_str(), &a) != 1)
@@ -229,6 +231,7 @@ class WalkingStage final : public Stage {
       throw std::runtime_error("walking.world: perception needs the perception stage (perception.enabled: true)");
     if (world != "scene" && snapshots) feed_ = std::make_unique<runtime::WorldFeed>(*snapshots);
     pipeline_ = std::make_unique<runtime::WalkPipeline>(o, feed_ ? runtime::World{} : runtime::sceneWorld(scene));
+    pipeline_->setPhysicsScene(&scene_);  // walking.hardware.backend mujoco simulates the scene
     if (feed_) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
 
     // Course points.
@@ -733,6 +736,17 @@ class WalkingStage final : public Stage {
     margin_ = &m.gauge("overstep_control_joint_limit_margin_radians", "Smallest distance of a joint to its limit");
     task_err_ = &m.gauge("overstep_control_task_error_meters", "Task-space position tracking error");
     task_err_max_ = &m.gauge("overstep_control_task_error_max_meters", "Largest task tracking error since activation");
+    // The walking stabilisation's estimate (NaN without F/T and IMU readings: sim and udp backends).
+    const char* axes[2] = {"x", "y"};
+    const char* tilt[2] = {"roll", "pitch"};
+    const char* feet[2] = {"left", "right"};
+    for (int i = 0; i < 2; ++i) {
+      stab_cop_[i] = &m.gauge("overstep_stabilizer_cop_meters", "Measured total CoP (F/T sensors), world", {{"axis", axes[i]}});
+      stab_cop_ref_[i] = &m.gauge("overstep_stabilizer_cop_reference_meters", "The pattern's CoP reference, world", {{"axis", axes[i]}});
+      stab_incl_[i] = &m.gauge("overstep_stabilizer_inclination_radians", "Upper-body inclination against its reference (IMU)",
+                               {{"axis", tilt[i]}});
+      stab_force_[i] = &m.gauge("overstep_stabilizer_foot_force_newtons", "Normal force of each foot (F/T sensor)", {{"foot", feet[i]}});
+    }
 
     state_holds_ = &m.counter("overstep_hardware_state_holds_total",
                               "Times the state watchdog stopped tracking (state older than watchdog_timeout)");
@@ -798,6 +812,14 @@ class WalkingStage final : public Stage {
     margin_->set(s.joint_margin);
     task_err_->set(s.task_error);
     task_err_max_->set(s.task_error_max);
+    stab_cop_[0]->set(s.cop_x);
+    stab_cop_[1]->set(s.cop_y);
+    stab_cop_ref_[0]->set(s.cop_ref_x);
+    stab_cop_ref_[1]->set(s.cop_ref_y);
+    stab_incl_[0]->set(s.inclination_roll);
+    stab_incl_[1]->set(s.inclination_pitch);
+    stab_force_[0]->set(s.force_left);
+    stab_force_[1]->set(s.force_right);
     bump(state_holds_, s.state_holds);
     bump(state_estops_, s.state_estops);
     bump(robot_estops_, s.robot_estops);
@@ -871,6 +893,7 @@ class WalkingStage final : public Stage {
                *hw_errors_ = nullptr;
   web::Counter* clamps_[4] = {};
   web::Gauge *estop_ = nullptr, *running_ = nullptr;
+  web::Gauge *stab_cop_[2] = {}, *stab_cop_ref_[2] = {}, *stab_incl_[2] = {}, *stab_force_[2] = {};
   web::Gauge *cycle_q_[kNq] = {}, *jitter_q_[kNq] = {}, *latency_q_[kNq] = {};
   web::Gauge *L_y_ = nullptr, *min_self_ = nullptr, *min_obs_ = nullptr, *margin_ = nullptr, *task_err_ = nullptr,
              *task_err_max_ = nullptr;

@@ -1,6 +1,7 @@
 // The geometry core: hulls, polygon areas and clipping, SSV point queries and volumes. The
 // closest-point kernels are inline in the header.
 #include "overstep/model/geometry.hpp"
+#include "overstep/model/polygon.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -27,6 +28,20 @@ std::vector<Vec2> convexHull2D(std::vector<Vec2> pts) {
   }
   h.resize(k - 1);
   return h;
+}
+
+double polygonMargin(const std::vector<Vec2>& poly, const Vec2& p) {
+  if (poly.size() < 3) return -std::numeric_limits<double>::infinity();
+  double m = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
+    const Vec2 a = poly[i], b = poly[(i + 1) % n];
+    const Vec2 e = b - a;
+    const double len = e.norm();
+    if (len < 1e-12) continue;
+    const Vec2 q = p - a;
+    m = std::min(m, (e.x() * q.y() - e.y() * q.x()) / len);
+  }
+  return m;
 }
 
 double polygonArea(const std::vector<Vec2>& poly) {

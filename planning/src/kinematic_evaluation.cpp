@@ -21,6 +21,9 @@ void patternReference(const WalkingPattern& pattern, double t, const model::Task
   ref.has_u_opt = false;
   ref.swing_task = -1;
   ref.swing_phase = 0.0;
+  ref.has_cop = true;
+  ref.cop = s.cop_ref;
+  ref.contact = {s.left.in_contact, s.right.in_contact};
   if (s.phase == ContactPhase::LeftSupport) ref.swing_task = map.right_foot;
   else if (s.phase == ContactPhase::RightSupport) ref.swing_task = map.left_foot;
   const auto& timing = pattern.timing();

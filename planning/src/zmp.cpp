@@ -1,5 +1,7 @@
 #include "overstep/planning/zmp.hpp"
 
+#include "overstep/model/polygon.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,17 +15,7 @@
 namespace overstep::planning {
 
 double polygonMargin(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
-  if (poly.size() < 3) return -std::numeric_limits<double>::infinity();
-  double m = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
-    const Eigen::Vector2d a = poly[i], b = poly[(i + 1) % n];
-    const Eigen::Vector2d e = b - a;
-    const double len = e.norm();
-    if (len < 1e-12) continue;
-    const Eigen::Vector2d q = p - a;
-    m = std::min(m, (e.x() * q.y() - e.y() * q.x()) / len);
-  }
-  return m;
+  return model::polygonMargin(poly, p);
 }
 
 ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, const model::TaskSpace& tasks,

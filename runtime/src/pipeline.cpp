@@ -10,6 +10,7 @@
 #include "overstep/control/robot_costs.hpp"
 #include "overstep/model/geometry.hpp"
 #include "overstep/control/sim_robot.hpp"
+#include "overstep/sim/physics_hardware.hpp"
 
 namespace overstep::runtime {
 
@@ -398,7 +399,16 @@ std::unique_ptr<control::ControlStage> WalkPipeline::makeControlStage(
   scfg.rt = rt;
   scfg.state_hold_timeout_ns = opt_.state_hold_timeout_ns;
   scfg.state_estop_timeout_ns = opt_.state_estop_timeout_ns;
-  if (!hardware) hardware = control::makeHardware(hardwareConfig(), joints, q0.tail(na));
+  scfg.stabilizer = opt_.stabilizer;
+  scfg.stabilizer.enabled = opt_.stabilizer.enabled && opt_.allow_stabilizer;
+  scfg.stabilizer.sole_front = wcfg_.foot.toe_length;
+  scfg.stabilizer.sole_back = wcfg_.foot.heel_length;
+  scfg.stabilizer.sole_half_width = wcfg_.foot.width / 2;
+  if (!hardware) {
+    sim::PhysicsContext physics{&model_, &cmodel_, physics_scene_, opt_.physics};
+    hardware = sim::makeHardware(hardwareConfig(), joints, q0, physics);
+  }
+  (void)na;
   auto stage = std::make_unique<control::ControlStage>(model_, tasks_, costs_, std::move(hardware), scfg);
   if (stage->configure() != control::HardwareStatus::Ok)
     throw std::runtime_error(std::string("walk: ") + stage->hardware().backendName() +

@@ -266,10 +266,11 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
 }
 
 WalkReport runWalk(const WalkOptions& options) {
-  if (options.hardware != "sim" && !options.realtime)
+  if (options.hardware == "udp" && !options.realtime)
     throw std::invalid_argument("walk: the " + options.hardware + " hardware runs on the wall clock: use --realtime");
   const sim::Scene scene = sim::loadScene(options.scene);
   WalkPipeline p(options, sceneWorld(scene));
+  p.setPhysicsScene(&scene);  // the `mujoco` backend simulates the scene's objects
   const planning::Stance start =
       p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, scene.heightAt(scene.start.x, scene.start.y));
   const planning::FootstepGoal goal = options.has_goal
@@ -363,6 +364,22 @@ WalkReport runWalk(const WalkOptions& options) {
     if (!res.reached()) {
       rep.ok = false;
       rep.message = "stopped: " + res.message;
+    }
+    // The physics judge: a walk in physics succeeds only if the robot stood, its feet held and
+    // landed where planned, and the measured CoP and contact forces stayed in bounds.
+    if (const auto* robot = dynamic_cast<const sim::MujocoRobot*>(&stage->hardware())) {
+      std::vector<sim::PlannedFoothold> footholds{{control::kLeftFoot, res.start.left.position.head<2>()},
+                                                  {control::kRightFoot, res.start.right.position.head<2>()}};
+      for (const planning::StepParameters& s : res.steps)
+        footholds.push_back({s.target.foot == planning::Foot::Left ? control::kLeftFoot : control::kRightFoot,
+                             s.target.position.head<2>()});
+      rep.physics = true;
+      rep.stabilized = stage->stabilizer() != nullptr && stage->stabilizer()->config().enabled;
+      rep.physics_verdict = sim::judgePhysics(*robot, options.physics_limits, footholds);
+      if (!rep.physics_verdict.ok) {
+        rep.ok = false;
+        rep.message = "physics: " + rep.physics_verdict.message;
+      }
     }
     if (const control::ControlStageStats st = stage->stats(); st.estop_latched) {
       rep.ok = false;

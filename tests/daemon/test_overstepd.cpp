@@ -447,7 +447,7 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
 TEST(OverstepCli, WalkOnTheUdpHardware) {
   auto r = t::run(t::binary("overstep"), {"walk", "--scene", "scenes/flat_floor.yaml", "--hardware", "usb"});
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--hardware needs sim or udp"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--hardware needs sim, udp or mujoco"), std::string::npos) << r.err;
   r = t::run(t::binary("overstep"), {"walk", "--scene", "scenes/flat_floor.yaml", "--robot", "1.2.3.4:99999"});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--robot needs HOST[:PORT]"), std::string::npos) << r.err;

@@ -37,3 +37,19 @@ evaluation:
   max_attempts: 6
   t_step_increment: 0.1      # [s] re-initialisation after velocity problems: a slower step
   t_step_max: 1.8            # [s] (the planner chooses 0.7–1.2 s; re-initialisation may slow a hard step further)
+# Walking stabilisation (paper §4.1.2, Fig. 8): the ankle F/T sensors and the upper-body IMU modify
+# the foot trajectories before the IK. Only hardware with these sensors (`mujoco`) feeds it; the
+# kinematic `sim` servo has none, and the reference stays the ideal one. Loop bandwidths with the
+# mujoco servos (20000 N m/rad): foot torque k_τ·kp ≈ 20 rad/s, height k_f·k_leg ≈ 12 rad/s.
+stabilizer:
+  enabled: true
+  contact_threshold: 30.0    # [N]
+  foot_torque_gain: 0.001    # k_τ [rad/(N m s)]
+  foot_torque_relax: 1.0     # [1/s]
+  max_foot_angle: 0.1        # [rad]
+  force_gain: 1.0e-4         # k_f [m/(N s)]
+  force_relax: 0.5           # [1/s]
+  max_height_offset: 0.02    # [m]
+  inclination_gain: 600.0    # K_φ [N m/rad]
+  inclination_damping: 100.0 # D_φ [N m s/rad]
+  cop_margin: 0.02           # [m]

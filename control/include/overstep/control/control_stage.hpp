@@ -62,6 +62,7 @@
 #include "overstep/control/hardware.hpp"
 #include "overstep/control/rt_loop.hpp"
 #include "overstep/control/safety.hpp"
+#include "overstep/control/stabilizer.hpp"
 #include "overstep/control/world_handover.hpp"
 
 namespace overstep::control {
@@ -107,6 +108,9 @@ struct ControlStageConfig {
   double approach_tolerance = 1e-3;      ///< rad: a larger joint difference is approached
   double approach_speed_fraction = 0.2;  ///< peak joint speed as a fraction of its qd_max
   double approach_min_duration = 0.5;    ///< s
+  /// Walking stabilisation (stabilizer.hpp). The stage runs it (its estimate at least) when the
+  /// task space has its foot and torso tasks; enabled without them is a configuration error.
+  StabilizerConfig stabilizer;
 };
 
 inline constexpr int kMaxReportedTerms = 16;
@@ -142,6 +146,13 @@ struct ControlStageStats {
   bool approaching = false;         ///< an approach is running
   double state_age = 0.0;           ///< s, age of the measurement at the last cycle
   double approach_duration = 0.0;   ///< s, of the last approach
+  // Walking stabilisation: its estimate from the F/T sensors and the IMU (NaN: no sensors).
+  bool stabilizer_enabled = false;
+  double cop_x = NAN, cop_y = NAN;            ///< m, measured total CoP (world)
+  double cop_ref_x = NAN, cop_ref_y = NAN;    ///< m, the pattern's CoP reference
+  double inclination_roll = NAN, inclination_pitch = NAN;  ///< rad, upper body vs its reference
+  double force_left = NAN, force_right = NAN;  ///< N, normal force of each foot
+  double height_offset = 0.0;                 ///< m, δz of the height-difference control
 };
 
 class ControlStage final : public CycleTask {
@@ -183,6 +194,9 @@ class ControlStage final : public CycleTask {
   const ControlDiagnostics& diagnostics() const noexcept { return fc_.diagnostics(); }
   const SafetyFilter& safety() const noexcept { return safety_; }
   const FeedbackController& controller() const noexcept { return fc_; }
+  /// The walking stabilisation, nullptr when the task space has no foot/torso tasks. Its state()
+  /// is written by the thread that runs the cycles.
+  const Stabilizer* stabilizer() const noexcept { return stab_.get(); }
   HardwareComponent& hardware() noexcept { return *hw_; }
   /// Runs cycles on the calling thread instead of the loop thread (tests, --no-realtime runs
   /// faster than real time): one update() per call with the given simulated time.
@@ -200,6 +214,7 @@ class ControlStage final : public CycleTask {
   ControlStageConfig cfg_;
   std::unique_ptr<HardwareComponent> hw_;
   FeedbackController fc_;
+  std::unique_ptr<Stabilizer> stab_;
   SafetyFilter safety_;
   RtLoop loop_;
   ControlReference ref_;
@@ -233,6 +248,7 @@ class ControlStage final : public CycleTask {
   std::atomic<bool> pub_hold_{false}, pub_robot_estop_{false}, pub_approaching_{false};
   std::atomic<double> state_age_{0.0}, approach_s_{0.0};
   std::atomic<int> safety_mode_{0};
+  std::array<std::atomic<double>, 9> stab_pub_{};
   std::atomic<std::uint64_t> sc_watchdog_{0}, sc_pos_{0}, sc_vel_{0}, sc_rate_{0};
 };
 

@@ -27,6 +27,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -87,6 +88,11 @@ struct ControlReference {
   double swing_phase = 0.0;     ///< 0..1 through single support (RCA active for 0 < phase < 1)
   bool has_u_opt = false;       ///< feed-forward input given
   Eigen::VectorXd u_opt;        ///< nq, ControlLaw sign convention (q̇ = J# ẇ + α N u)
+  /// The pattern's CoP reference (world xy) and which feet it plans in contact; used by the
+  /// walking stabilisation (stabilizer.hpp), ignored by the controller.
+  bool has_cop = false;
+  Eigen::Vector2d cop = Eigen::Vector2d::Zero();
+  std::array<bool, 2> contact{true, true};  ///< [kLeftFoot], [kRightFoot]
 };
 
 /// What one cycle did. Preallocated; terms are weighted values c_i L_i.

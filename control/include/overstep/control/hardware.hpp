@@ -10,7 +10,9 @@
 // wrong state returns Error and leaves the component unchanged. Only the constructor of a backend
 // may throw (bad configuration). read/write allocate nothing.
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -55,7 +57,35 @@ struct JointCommand {
   int size() const { return static_cast<int>(q_d.size()); }
 };
 
+/// One 6-axis force/torque sensor between a leg and its foot (Lola: in each ankle). The wrench is
+/// the one the foot (and whatever it stands on) exerts on the leg, expressed in the sensor frame
+/// at the sensor origin — the frame of the sensor's link (the foot link: its origin on the ankle
+/// axis). Standing, force.z() > 0 carries the robot's weight. `valid` is false when the backend
+/// has no such sensor.
+struct ForceTorqueReading {
+  bool valid = false;
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N
+  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, about the sensor origin
+};
+
+/// An inertial measurement unit in the upper body: orientation of its frame in the world (a
+/// real IMU's attitude estimate; yaw drifts on a robot, so consumers use roll and pitch only),
+/// angular velocity and specific force (accelerometer: a − g, about +9.81 up at rest) in the
+/// IMU frame.
+struct ImuReading {
+  bool valid = false;
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();     ///< rad/s, IMU frame
+  Eigen::Vector3d linear_acceleration = Eigen::Vector3d::Zero();  ///< m/s², IMU frame
+};
+
+/// Index of the feet in JointState::ft.
+inline constexpr int kLeftFoot = 0;
+inline constexpr int kRightFoot = 1;
+
 /// Measured joint state. `fresh` is false when the backend has nothing newer than last cycle.
+/// The optional sensors (fixed size, never allocated) are filled by backends that have them
+/// (`mujoco`); the kinematic `sim` servo and the `udp` stream leave them invalid.
 struct JointState {
   Eigen::VectorXd q;
   Eigen::VectorXd qd;
@@ -66,6 +96,10 @@ struct JointState {
   bool estop = false;
   /// The robot reports that its own watchdog holds its posture (the UDP state's hold bit).
   bool hold = false;
+  /// Ankle force/torque sensors, [kLeftFoot], [kRightFoot].
+  std::array<ForceTorqueReading, 2> ft{};
+  /// Upper-body IMU.
+  ImuReading imu;
 
   void resize(int n) {
     q.setZero(n);

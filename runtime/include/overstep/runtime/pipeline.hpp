@@ -213,12 +213,16 @@ class WalkPipeline {
                                                           std::unique_ptr<control::HardwareComponent> hardware = nullptr) const;
   /// The hardware configuration of options() (backend, servo, udp).
   control::HardwareConfig hardwareConfig() const;
+  /// The scene the `mujoco` backend simulates (its objects become static geoms); must outlive the
+  /// control stages made afterwards. nullptr: none (then `mujoco` cannot be built).
+  void setPhysicsScene(const sim::Scene* scene) noexcept { physics_scene_ = scene; }
 
  private:
   WalkOptions opt_;
   model::Model model_;
   model::TaskSpace tasks_;
   model::CollisionModel cmodel_;
+  const sim::Scene* physics_scene_ = nullptr;
   planning::WalkingConfig wcfg_;
   World world_;
   model::CollisionWorld control_world_;  ///< the evaluation's (planner thread's) collision world

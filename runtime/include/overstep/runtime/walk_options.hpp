@@ -8,6 +8,8 @@
 #include "overstep/control/costs.hpp"
 #include "overstep/control/hardware_factory.hpp"
 #include "overstep/control/sim_robot.hpp"
+#include "overstep/control/stabilizer.hpp"
+#include "overstep/sim/physics_hardware.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 
 namespace overstep::runtime {
@@ -28,8 +30,16 @@ struct WalkOptions {
   planning::EvaluationConfig evaluation;
   control::ServoParams servo;
   control::SafetyParams safety;
-  /// The robot the control stage drives: "sim" (servo above) or "udp" (udp below).
+  /// The robot the control stage drives: "sim" (servo above), "udp" (udp below) or "mujoco" (the
+  /// physics simulation of the scene, `physics` below; sim::makeHardware).
   std::string hardware = "sim";
+  sim::MujocoParams physics;
+  /// The physics judge of a `mujoco` walk (WalkReport::physics).
+  sim::PhysicsLimits physics_limits;
+  /// Walking stabilisation (control file `stabilizer:`); false here switches it off whatever the
+  /// control file says (`overstep walk --no-stabilize`).
+  control::StabilizerConfig stabilizer;
+  bool allow_stabilizer = true;
   control::UdpParams udp;
   /// The control stage's state watchdog (ControlStageConfig): hold, then a latching e-stop.
   std::int64_t state_hold_timeout_ns = 20'000'000;
@@ -59,11 +69,13 @@ struct ControlFile {
   control::FeedbackConfig feedback;
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
+  control::StabilizerConfig stabilizer;
 };
-/// Its keys: the sections `feedback`, `costs` and `evaluation` (each described by its module).
+/// Its keys: the sections `feedback`, `costs`, `evaluation` and `stabilizer` (each described by its
+/// module).
 void describe(model::Binder& b, ControlFile& c);
 
-/// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.
+/// Reads the sections `feedback`, `costs`, `evaluation` and `stabilizer` of a robot's control file (e.g.
 /// config/robots/lola/control.yaml) into `o`; absent keys keep `o`'s values. Errors name the
 /// file, line, column and key; throws model::ConfigError (a std::runtime_error).
 void loadControlFile(const std::string& path, WalkOptions& o);

@@ -69,6 +69,11 @@ struct WalkReport {
   control::SafetyCounters safety;
   bool realtime = false;
   std::uint64_t missed_cycles = 0;
+  /// The walk ran on the physics backend (`mujoco`): its judge's verdict (fall, slip, landing,
+  /// measured CoP, contact forces) is part of `ok`.
+  bool physics = false;
+  sim::PhysicsVerdict physics_verdict;
+  bool stabilized = false;  ///< the walking stabilisation modified the reference
   double cycle_p50_us = 0.0, cycle_p99_us = 0.0, jitter_p99_us = 0.0;
   // time series (every series_interval)
   std::vector<double> t, L_y, min_self, min_obstacle, task_error;

@@ -1,0 +1,78 @@
+#pragma once
+// The hardware factory with the physics backend, and the physics judge of a run.
+//
+// The seam: control/ may use only model/, so control::makeHardware knows the backends that need
+// nothing but joints (`sim`, `udp`). The `mujoco` backend needs the robot's model, its collision
+// model and the scene (sim/), so sim::makeHardware — the factory every caller above sim uses (the
+// walking pipeline) — builds `mujoco` itself and hands every other name to control::makeHardware.
+// No arrow points upwards.
+#include <Eigen/Core>
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "overstep/control/hardware_factory.hpp"
+#include "overstep/sim/mujoco_robot.hpp"
+
+namespace overstep::sim {
+
+/// What the `mujoco` backend is built from (ignored by the other backends).
+struct PhysicsContext {
+  const model::Model* model = nullptr;
+  const model::CollisionModel* collision = nullptr;
+  const Scene* scene = nullptr;
+  MujocoParams params;
+};
+
+/// control::hardwareBackends() and "mujoco".
+const std::vector<std::string>& hardwareBackends();
+
+/// A new, unconfigured backend. `q_full`: the model state (floating base included) the robot
+/// starts in; the kinematic backends take its actuated part. Throws std::invalid_argument on an
+/// unknown backend, or `mujoco` without a model, collision model or scene in `physics`.
+std::unique_ptr<control::HardwareComponent> makeHardware(const control::HardwareConfig& config,
+                                                         std::vector<control::JointSpec> joints,
+                                                         const Eigen::VectorXd& q_full, const PhysicsContext& physics);
+
+/// Thresholds of the physics judge (walk report `physics`).
+struct PhysicsLimits {
+  double min_base_height = 0.55;    ///< m: root link above the lower sole; below it the robot fell
+  double max_inclination = 0.35;    ///< rad: upper body tilt; beyond it the robot fell
+  double max_other_contact = 50.0;  ///< N on robot parts other than the feet (knee, hand, torso): fell
+  double max_slip = 0.02;           ///< m: a loaded foot's sole moved this far from where it was loaded
+  double max_landing_error = 0.05;  ///< m: touch-down this far from the planned foothold
+  double max_force_ratio = 3.0;     ///< peak normal force of one foot / body weight
+  double cop_tolerance = 0.01;      ///< m: the measured CoP may lie this far outside the support polygon
+  double load_fraction = 0.1;       ///< of body weight: a foot carrying more is loaded (unloaded below half of it)
+};
+
+/// A planned foothold (sole centre) of one foot, for the landing check.
+struct PlannedFoothold {
+  int foot = control::kLeftFoot;
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();
+};
+
+struct PhysicsVerdict {
+  bool ok = false;
+  std::string message;
+  double duration = 0.0;            ///< s simulated
+  bool fell = false;
+  double fall_time = NAN;           ///< s since activation
+  double min_base_height = INFINITY;
+  double max_inclination = 0.0;
+  double max_slip = 0.0;
+  double max_landing_error = 0.0;   ///< NaN without planned footholds
+  int touchdowns = 0;
+  double max_force_ratio = 0.0;
+  double min_cop_margin = INFINITY;  ///< measured (F/T) total CoP inside the support polygon [m]
+  int cop_outside = 0;               ///< samples beyond cop_tolerance
+  double cop_error_median = NAN;     ///< m, |measured CoP − contact-solver CoP| (sensor check)
+};
+
+/// Judges the samples `robot` recorded. Samples after a fall are not judged further.
+PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& limits = {},
+                            const std::vector<PlannedFoothold>& footholds = {});
+
+}  // namespace overstep::sim

@@ -1,0 +1,276 @@
+// The `mujoco` physics backend (sim/mujoco_robot.hpp), its factory and judge
+// (sim/physics_hardware.hpp), and the walking stabilisation closed through physics
+// (control/stabilizer.hpp).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "../support/alloc_counter.hpp"
+#include "overstep/control/control_stage.hpp"
+#include "overstep/control/robot_costs.hpp"
+#include "overstep/model/kinematics.hpp"
+#include "overstep/model/task_space.hpp"
+#include "overstep/sim/mujoco_robot.hpp"
+#include "overstep/sim/physics_hardware.hpp"
+
+namespace os = overstep::sim;
+namespace oc = overstep::control;
+namespace om = overstep::model;
+
+namespace {
+
+const om::Model& lola() {
+  static const om::Model m = om::loadRobot("lola");
+  return m;
+}
+const om::CollisionModel& lolaCollision() {
+  static const om::CollisionModel c = om::CollisionModel::load(lola());
+  return c;
+}
+const os::Scene& flat() {
+  static const os::Scene s = os::parseScene("name: flat\nfloor: {x: [-2, 4], y: [-2, 2]}\n", "flat.yaml");
+  return s;
+}
+
+std::unique_ptr<os::MujocoRobot> standing(const os::MujocoParams& p = {}) {
+  return std::make_unique<os::MujocoRobot>(lola(), lolaCollision(), flat(), oc::actuatedJointSpecs(lola()),
+                                           lola().qComfort(), p);
+}
+
+/// Holds the comfort posture for `cycles` 1 ms cycles.
+void hold(os::MujocoRobot& r, int cycles, oc::JointState& st) {
+  oc::JointCommand cmd;
+  cmd.resize(r.numJoints());
+  const int nb = lola().nBaseJoints();
+  cmd.q_d = lola().qComfort().tail(r.numJoints());
+  for (int k = 0; k < cycles; ++k) {
+    ASSERT_EQ(r.write(k * 1'000'000, cmd), oc::HardwareStatus::Ok);
+    ASSERT_EQ(r.read(k * 1'000'000, 1'000'000, st), oc::HardwareStatus::Ok) << r.lastError();
+  }
+  (void)nb;
+}
+
+double feetMass(const om::Model& m) {
+  double s = 0.0;
+  for (const char* l : {"l_foot", "r_foot", "l_toe_link", "r_toe_link"}) s += m.inertia(m.linkId(l)).mass;
+  return s;
+}
+
+}  // namespace
+
+TEST(Mujoco, StandingRobotStaysUpAndItsSensorsReadItsWeight) {
+  auto r = standing();
+  ASSERT_EQ(r->configure(), oc::HardwareStatus::Ok);
+  ASSERT_EQ(r->activate(), oc::HardwareStatus::Ok);
+  oc::JointState st;
+  st.resize(r->numJoints());
+  hold(*r, 2000, st);
+  ASSERT_FALSE(r->samples().empty());
+  const os::PhysicsSample& s0 = r->samples().front();
+  const os::PhysicsSample& s1 = r->samples().back();
+  EXPECT_NEAR(s1.base.z(), s0.base.z(), 0.01);
+  EXPECT_LT(s1.inclination, 0.02);
+  const os::PhysicsVerdict v = os::judgePhysics(*r);
+  EXPECT_TRUE(v.ok) << v.message;
+  EXPECT_FALSE(v.fell);
+  EXPECT_LT(v.max_slip, 0.005);
+  // Double stance: the two ankle sensors carry the weight above the feet, about half each.
+  const double g = 9.81;
+  const double above = (lola().totalMass() - feetMass(lola())) * g;
+  ASSERT_TRUE(st.ft[0].valid && st.ft[1].valid && st.imu.valid);
+  EXPECT_NEAR(st.ft[0].force.z() + st.ft[1].force.z(), above, 0.03 * above);
+  EXPECT_NEAR(st.ft[0].force.z(), st.ft[1].force.z(), 0.15 * above);
+  // The contact solver's normal forces carry the whole weight.
+  EXPECT_NEAR(s1.normal_force[0] + s1.normal_force[1], lola().totalMass() * g, 0.03 * lola().totalMass() * g);
+  // The IMU at rest: upright, specific force +g.
+  EXPECT_NEAR(st.imu.linear_acceleration.norm(), g, 0.2);
+  EXPECT_GT(st.imu.linear_acceleration.z(), 9.5);
+  EXPECT_LT(st.imu.angular_velocity.norm(), 0.05);
+  // The F/T CoP agrees with the contact solver's.
+  EXPECT_LT((s1.sensor_total_cop - s1.cop).norm(), 0.01);
+  // Joints held close to their targets.
+  const Eigen::VectorXd q0 = lola().qComfort().tail(r->numJoints());
+  EXPECT_LT((st.q - q0).cwiseAbs().maxCoeff(), 0.01);
+}
+
+TEST(Mujoco, WithoutServosTheRobotFalls) {
+  os::MujocoParams p;
+  p.stiffness = 1.0;  // a limp robot
+  p.damping = 0.5;
+  auto r = standing(p);
+  ASSERT_EQ(r->configure(), oc::HardwareStatus::Ok);
+  ASSERT_EQ(r->activate(), oc::HardwareStatus::Ok);
+  oc::JointState st;
+  st.resize(r->numJoints());
+  hold(*r, 3000, st);
+  const os::PhysicsVerdict v = os::judgePhysics(*r);
+  EXPECT_FALSE(v.ok);
+  EXPECT_TRUE(v.fell) << v.message;
+}
+
+TEST(Mujoco, ReadAndWriteAllocateNothing) {
+  auto r = standing();
+  ASSERT_EQ(r->configure(), oc::HardwareStatus::Ok);
+  ASSERT_EQ(r->activate(), oc::HardwareStatus::Ok);
+  oc::JointState st;
+  st.resize(r->numJoints());
+  oc::JointCommand cmd;
+  cmd.resize(r->numJoints());
+  cmd.q_d = lola().qComfort().tail(r->numJoints());
+  ASSERT_EQ(r->write(0, cmd), oc::HardwareStatus::Ok);
+  ASSERT_EQ(r->read(0, 1'000'000, st), oc::HardwareStatus::Ok);
+  overstep::test::AllocationCounter counter;
+  for (int k = 1; k < 200; ++k) {
+    r->write(k * 1'000'000, cmd);
+    r->read(k * 1'000'000, 1'000'000, st);
+  }
+  EXPECT_EQ(counter.count(), 0u);
+}
+
+TEST(Mujoco, BadParametersAndRobotsAreClearErrors) {
+  auto error = [](auto f) {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  os::MujocoParams p;
+  p.timestep = -1e-3;
+  EXPECT_NE(error([&] { standing(p); }).find("timestep must be positive"), std::string::npos);
+  p = {};
+  p.solref[0] = 1e-4;
+  EXPECT_NE(error([&] { standing(p); }).find("solref"), std::string::npos);
+  p = {};
+  p.left_foot = "no_such_link";
+  EXPECT_NE(error([&] { standing(p); }).find("left_foot: no link 'no_such_link'"), std::string::npos);
+  const om::Model planar = om::loadRobot("planar5");
+  const om::CollisionModel pc = om::CollisionModel::load(planar);
+  EXPECT_NE(error([&] {
+              os::MujocoRobot(planar, pc, flat(), oc::actuatedJointSpecs(planar), planar.qComfort());
+            }).find("no floating base"),
+            std::string::npos);
+  // The factory: mujoco needs its context; unknown names list every backend.
+  oc::HardwareConfig h;
+  h.backend = "mujoco";
+  EXPECT_NE(error([&] { os::makeHardware(h, oc::actuatedJointSpecs(lola()), lola().qComfort(), {}); }).find("needs the robot"),
+            std::string::npos);
+  h.backend = "bogus";
+  EXPECT_NE(error([&] { os::makeHardware(h, oc::actuatedJointSpecs(lola()), lola().qComfort(), {}); })
+                .find("not one of sim, udp, mujoco"),
+            std::string::npos);
+  h.backend = "sim";
+  EXPECT_EQ(os::makeHardware(h, oc::actuatedJointSpecs(lola()), lola().qComfort(), {})->backendName(), std::string("sim"));
+}
+
+TEST(Mujoco, SceneObjectsAreStaticGeoms) {
+  const os::Scene s = os::parseScene(R"(
+name: objects
+floor: {x: [-2, 4], y: [-2, 2]}
+objects:
+  - {type: box, name: board, centre: [1.0, 0.0], size: [0.4, 0.4, 0.03]}
+  - {type: stairs, origin: [2.0, 0.0], count: 3, rise: 0.1, run: 0.3, width: 0.8}
+  - {type: box, name: later, centre: [0.0, 1.0], size: [0.2, 0.2, 0.2], appears_at: 2.0}
+)", "objects.yaml");
+  os::MujocoRobot r(lola(), lolaCollision(), s, oc::actuatedJointSpecs(lola()), lola().qComfort());
+  EXPECT_NE(r.xml().find("name=\"object0\" type=\"box\""), std::string::npos);
+  for (int k = 0; k < 3; ++k) EXPECT_NE(r.xml().find("name=\"object1_" + std::to_string(k) + "\""), std::string::npos);
+  EXPECT_NE(r.xml().find("<force site=\"ft0\"/>"), std::string::npos);
+  // Sole footprint from the foot's collision geoms: lola's 0.26 m sole incl. the toe.
+  EXPECT_NEAR(r.soleMax().x() - r.soleMin().x(), 0.26, 0.02);
+  EXPECT_NEAR(r.totalMass(), lola().totalMass(), 0.01);
+}
+
+// The stabiliser closed through physics. The floor under the right foot lies 1 cm lower than the
+// plan believes (the left foot stands on a 1 cm board): the stiff robot stands on its left foot
+// alone, leaning right, its CoP on the left sole's inner edge. The force distribution lowers the
+// right foot until it carries load, the inclination control keeps the upper body upright, and
+// the measured CoP moves towards the reference between the feet.
+namespace {
+
+const os::Scene& board() {
+  static const os::Scene s = os::parseScene(R"(
+name: board
+floor: {x: [-2, 4], y: [-2, 2], z: -0.01}
+objects:
+  - {type: box, name: board, centre: [0.0, 0.16], size: [0.5, 0.28, 0.01]}
+)", "board.yaml");
+  return s;
+}
+
+class StandingReference final : public oc::ReferenceSource {
+ public:
+  StandingReference(const om::Model& m, const om::TaskSpace& tasks) {
+    om::Data d(m);
+    om::forwardKinematics(m, d, m.qComfort());
+    om::taskValue(m, d, tasks, w_);
+    cop_ = w_[static_cast<std::size_t>(tasks.taskIndex("com"))].position.head<2>();  // standing: under the CoM
+  }
+  bool reference(double, oc::ControlReference& ref) noexcept override {
+    for (std::size_t i = 0; i < w_.size(); ++i) ref.w[i] = w_[i];
+    ref.wdot.setZero();
+    ref.swing_task = -1;
+    ref.has_u_opt = false;
+    ref.has_cop = true;
+    ref.cop = cop_;
+    ref.contact = {true, true};
+    return true;
+  }
+  Eigen::Vector2d cop_;
+
+ private:
+  om::TaskValue w_;
+};
+
+struct StandResult {
+  oc::ControlStageStats stats;
+  Eigen::Vector2d cop_ref;
+  os::PhysicsVerdict verdict;
+};
+
+StandResult standOnTheBoard(bool stabilize) {
+  static const om::TaskSpace tasks(lola());
+  oc::ControlStageConfig cfg;
+  cfg.stabilizer.enabled = stabilize;
+  cfg.stabilizer.foot_torque_gain = 0.001;
+  cfg.stabilizer.foot_torque_relax = 0.5;
+  cfg.stabilizer.force_gain = 1e-4;
+  cfg.stabilizer.force_relax = 2.0;
+  cfg.stabilizer.inclination_gain = 600.0;
+  cfg.rt.try_realtime = false;
+  const oc::CostSet costs = oc::makeRobotCosts(lola(), nullptr, nullptr, oc::CostConfig{});
+  auto hw = std::make_unique<os::MujocoRobot>(lola(), lolaCollision(), board(), oc::actuatedJointSpecs(lola()),
+                                              lola().qComfort());
+  os::MujocoRobot* robot = hw.get();
+  oc::ControlStage stage(lola(), tasks, costs, std::move(hw), cfg);
+  EXPECT_EQ(stage.configure(), oc::HardwareStatus::Ok);
+  stage.setInitialState(lola().qComfort());
+  StandingReference ref(lola(), tasks);
+  stage.setReferenceSource(&ref);
+  EXPECT_EQ(stage.activate(nullptr, false), oc::HardwareStatus::Ok);
+  for (int k = 0; k < 1500; ++k) stage.stepOnce(1'000'000'000 + k * 1'000'000LL);
+  StandResult r{stage.stats(), ref.cop_, {}};
+  stage.deactivate();
+  r.verdict = os::judgePhysics(*robot);
+  return r;
+}
+
+}  // namespace
+
+TEST(Stabilizer, OnAnUnevenFloorItMovesLoadsAndCopTowardsTheReference) {
+  const StandResult off = standOnTheBoard(false);
+  const StandResult on = standOnTheBoard(true);
+  EXPECT_FALSE(off.verdict.fell) << off.verdict.message;
+  EXPECT_TRUE(on.verdict.ok) << on.verdict.message;
+  // Off: the right foot hangs in the air, the robot leans right, the CoP lies under the left foot.
+  EXPECT_LT(off.stats.force_right, 50.0);
+  EXPECT_GT(off.stats.inclination_roll, 0.015);
+  // On: both feet carry load, the upper body is upright, the CoP is near the reference.
+  EXPECT_GT(on.stats.force_right, 100.0);
+  EXPECT_LT(std::abs(on.stats.inclination_roll), 0.5 * off.stats.inclination_roll);
+  const double err_off = (Eigen::Vector2d(off.stats.cop_x, off.stats.cop_y) - off.cop_ref).norm();
+  const double err_on = (Eigen::Vector2d(on.stats.cop_x, on.stats.cop_y) - on.cop_ref).norm();
+  EXPECT_LT(err_on, 0.5 * err_off) << "off " << err_off << " on " << err_on;
+  EXPECT_GT(on.stats.height_offset, 0.003);  // the right foot went down
+}
