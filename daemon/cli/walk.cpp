@@ -377,6 +377,11 @@ int runWalkCmd(int argc, char** argv) {
   bool physics = false, no_stabilize = false;
   app.add_flag("--physics", physics, "Run on the physics backend (--hardware mujoco) and judge the walk in physics");
   app.add_flag("--no-stabilize", no_stabilize, "Switch the walking stabilisation off (control file `stabilizer:`)");
+  std::string physics_trace;
+  app.add_option("--physics-trace", physics_trace,
+                 "--physics: write the physics samples (one per control cycle: base, inclination, soles,\n"
+                 "contact forces, CoPs) as CSV")
+      ->type_name("FILE");
   app.add_option("--physics-stiffness", opt.physics.stiffness, "--physics: joint servo stiffness kp [N m/rad]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -452,6 +457,7 @@ int runWalkCmd(int argc, char** argv) {
   }
   if (physics) opt.hardware = "mujoco";
   opt.allow_stabilizer = !no_stabilize;
+  opt.physics_trace = !physics_trace.empty();
   if (opt.hardware == "udp") opt.realtime = true;  // a real robot lives on the wall clock
   if (perceive) {
 #ifdef OVERSTEP_HAVE_PERCEPTION
@@ -515,6 +521,22 @@ int runWalkCmd(int argc, char** argv) {
                 r.stabilized ? " (stabilised)" : "", v.message.c_str(), v.duration, v.min_base_height, v.max_inclination,
                 v.max_slip * 1e3, std::isfinite(v.max_landing_error) ? v.max_landing_error * 1e3 : 0.0, v.touchdowns,
                 std::isfinite(v.min_cop_margin) ? v.min_cop_margin * 1e3 : 0.0, v.cop_outside, v.max_force_ratio);
+  }
+  if (!physics_trace.empty()) {
+    std::FILE* f = std::fopen(physics_trace.c_str(), "w");
+    if (f == nullptr) {
+      std::cerr << "overstep walk: cannot write " << physics_trace << "\n";
+      return 2;
+    }
+    std::fprintf(f, "t,base_x,base_y,base_z,inclination,l_x,l_y,l_z,l_yaw,r_x,r_y,r_z,r_yaw,l_force,r_force,cop_x,cop_y,"
+                    "sensor_cop_x,sensor_cop_y,other_force\n");
+    for (const auto& s : r.physics_samples)
+      std::fprintf(f, "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,%.5f,%.4f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.1f\n",
+                   s.t, s.base.x(), s.base.y(), s.base.z(), s.inclination, s.sole[0].x(), s.sole[0].y(), s.sole[0].z(),
+                   s.sole_yaw[0], s.sole[1].x(), s.sole[1].y(), s.sole[1].z(), s.sole_yaw[1], s.normal_force[0],
+                   s.normal_force[1], s.cop.x(), s.cop.y(), s.sensor_total_cop.x(), s.sensor_total_cop.y(),
+                   s.other_contact_force);
+    std::fclose(f);
   }
   std::printf("summary: %s | min self %.4f m, min obstacle %.4f m, min joint margin %.4f rad, max v/vmax %.3f, "
               "max task error %.3f mm, min ZMP margin %.4f m, feet off plan %.4f m, re-initialised %d, infeasible %d, "

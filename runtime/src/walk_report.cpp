@@ -376,6 +376,7 @@ WalkReport runWalk(const WalkOptions& options) {
       rep.physics = true;
       rep.stabilized = stage->stabilizer() != nullptr && stage->stabilizer()->config().enabled;
       rep.physics_verdict = sim::judgePhysics(*robot, options.physics_limits, footholds);
+      if (options.physics_trace) rep.physics_samples = robot->samples();
       if (!rep.physics_verdict.ok) {
         rep.ok = false;
         rep.message = "physics: " + rep.physics_verdict.message;

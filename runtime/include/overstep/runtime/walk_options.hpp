@@ -40,6 +40,8 @@ struct WalkOptions {
   /// control file says (`overstep walk --no-stabilize`).
   control::StabilizerConfig stabilizer;
   bool allow_stabilizer = true;
+  /// Keep the physics samples of a `mujoco` walk in the report (WalkReport::physics_samples).
+  bool physics_trace = false;
   control::UdpParams udp;
   /// The control stage's state watchdog (ControlStageConfig): hold, then a latching e-stop.
   std::int64_t state_hold_timeout_ns = 20'000'000;

@@ -74,6 +74,7 @@ struct WalkReport {
   bool physics = false;
   sim::PhysicsVerdict physics_verdict;
   bool stabilized = false;  ///< the walking stabilisation modified the reference
+  std::vector<sim::PhysicsSample> physics_samples;  ///< with WalkOptions::physics_trace
   double cycle_p50_us = 0.0, cycle_p99_us = 0.0, jitter_p99_us = 0.0;
   // time series (every series_interval)
   std::vector<double> t, L_y, min_self, min_obstacle, task_error;
