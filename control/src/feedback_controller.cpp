@@ -224,7 +224,9 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   reactiveCollisionAvoidance(ref, dt);
   trackReference();
   nullspaceInput(ref, measured);
-  const bool have_qdot = ang_ && compensateAngularMomentum(dt);
+  // An optimised input already minimised c_ang L_ang over the whole step (the predictive model's
+  // cost set holds it): the per-cycle arm compensation would fight it, so it runs only without one.
+  const bool have_qdot = ang_ && !ref.has_u_opt && compensateAngularMomentum(dt);
   if (!have_qdot) law_.velocity(u_, qdot_);
   if (!qdot_.allFinite()) {
     qdot_.setZero();

@@ -18,7 +18,7 @@ void patternReference(const WalkingPattern& pattern, double t, const model::Task
   PatternSample s;
   pattern.evaluate(t, s);
   WalkingPattern::taskReference(s, tasks, map, ref.w, ref.wdot);
-  ref.has_u_opt = false;
+  ref.has_u_opt = pattern.feedForwardAt(t, ref.u_opt);  // u_opt of an optimised step (eq. 29)
   ref.swing_task = -1;
   ref.swing_phase = 0.0;
   if (s.phase == ContactPhase::LeftSupport) ref.swing_task = map.right_foot;

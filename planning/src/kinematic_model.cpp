@@ -113,6 +113,12 @@ KinematicModel::KinematicModel(const model::Model& robot, const model::TaskSpace
   H_.resize(n, n);
   tmpnn_.resize(n, n);
   tmpmp_.resize(m, np);
+  mask_ = Eigen::VectorXd::Ones(n);
+}
+
+void KinematicModel::setInputMask(const Eigen::VectorXd& mask) {
+  if (mask.size() != nq()) throw std::invalid_argument("KinematicModel: input mask needs nq entries");
+  mask_ = mask;
 }
 
 void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
@@ -122,9 +128,10 @@ void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, c
   law_.setTaskReference(wdes_, wdot_);
   if (mode_ == InputMode::LocalFeedback) {
     law_.localInput(costs_, q, uloc_);
-    uraw_.noalias() = u + uloc_;
+    uraw_ = mask_.cwiseProduct(u);
+    uraw_ += uloc_;
   } else {
-    uraw_ = u;
+    uraw_ = mask_.cwiseProduct(u);
   }
   law_.velocity(uraw_, d.f);
   // Exported: the nullspace component N u_raw. It gives the same q̇ at this q, and as the initial
@@ -145,6 +152,8 @@ void KinematicModel::calcDiff(DifferentialData& d, double t, const CVecRef& q, c
   const int n = nq();
   law_.velocityDerivative(uraw_, d.f, d.Fq);
   law_.inputJacobian(d.Fu);
+  for (int j = 0; j < n; ++j)
+    if (mask_(j) != 1.0) d.Fu.col(j) *= mask_(j);
   if (mode_ == InputMode::LocalFeedback) {
     // ∂(α N u_loc)/∂q = α N ∂u_loc/∂q = −α N H
     for (int j = 0; j < n; ++j) {

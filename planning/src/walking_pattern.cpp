@@ -767,6 +767,22 @@ void WalkingPattern::taskReference(double t, const model::TaskSpace& tasks, cons
   taskReference(s, tasks, map, w, wdot);
 }
 
+void WalkingPattern::setFeedForward(control::InputTrajectory u, double t_end) {
+  if (u.empty()) {
+    clearFeedForward();
+    return;
+  }
+  if (!(t_end >= u.startTime())) throw std::invalid_argument("walking pattern: feed-forward window ends before it starts");
+  feed_forward_ = std::move(u);
+  feed_forward_end_ = t_end;
+}
+
+bool WalkingPattern::feedForwardAt(double t, Eigen::Ref<Eigen::VectorXd> out) const noexcept {
+  if (feed_forward_.empty() || out.size() != feed_forward_.nq()) return false;
+  if (t < feed_forward_.startTime() - 1e-9 || t > feed_forward_end_ + 1e-9) return false;
+  return feed_forward_.evaluate(t, out);
+}
+
 std::vector<Vec2> WalkingPattern::supportPolygon(const PatternSample& s) const {
   auto sole = [&](const FootState& f, Foot which) {
     Foothold fh;

@@ -19,7 +19,9 @@
 //                                                     paper: u_paper = u_opt + K_u (q_M − q_R))
 //     plus the arms' angular-momentum input u_ang, a gradient flow kept from cycle to cycle:
 //     u_ang −= β (∂L_ang/∂q̇)ᵀ at q̇₀ = J# ẇ_cmd + α N (u + u_ang), β = c_ang capped by the exact
-//     line-search step along N ∂L_ang/∂q̇ (L_ang never increases within a cycle), u += u_ang.
+//     line-search step along N ∂L_ang/∂q̇ (L_ang never increases within a cycle), u += u_ang —
+//     only under local control: an optimised u_opt already minimised c_ang L_ang over the step
+//     (planning/humanoid_optimizer.hpp), so with has_u_opt the arms follow u_opt alone.
 //  6. q̇ = J# ẇ_cmd + α N u;  q_M ← q_M + q̇ dt (explicit Euler); targets q_d = q_M, q̇_d = q̇ of
 //     the actuated joints.
 // step() allocates nothing and never throws (tested); it reports per-term costs, distances,

@@ -3,7 +3,7 @@
 // control/ (the same ControlLaw object type the 1 kHz loop runs) driven by a parameterised task
 // trajectory w(p, t), with the running cost of a control::CostSet.
 //
-//   u_applied = u + κ · u_loc(q),     u_loc = −(∂L_pos/∂q)ᵀ       (κ = 1: local control feedback)
+//   u_applied = m ⊙ u + κ · u_loc(q),   m: the input mask (setInputMask; default all ones)     u_loc = −(∂L_pos/∂q)ᵀ       (κ = 1: local control feedback)
 //   q̇ = f(q, u, p, t) = J#(q) (ẇ_d(p,t) + K_w (w_d(p,t) − w(q))) + α N(q) u_applied
 //   L(q, u, p, t) = Σ_i c_i L_i(q, q̇)
 //
@@ -14,7 +14,7 @@
 // the analytic gradient for the collision terms (control::CostTerm::hessianTimes).
 //
 // Total derivatives reported in DifferentialData: Lq = ∂L/∂q + Fqᵀ ∂L/∂q̇, Lu = Fuᵀ ∂L/∂q̇,
-// Lp = Fpᵀ ∂L/∂q̇ (eqs. 35, 36), Fu = α N, Fp = J# (∂ẇ_d/∂p + K_w ∂w_d/∂p).
+// Lp = Fpᵀ ∂L/∂q̇ (eqs. 35, 36), Fu = α N diag(m), Fp = J# (∂ẇ_d/∂p + K_w ∂w_d/∂p).
 #include <Eigen/Core>
 
 #include <memory>
@@ -83,6 +83,12 @@ class KinematicModel final : public DifferentialModel {
   control::ControlLaw& law() noexcept { return law_; }
   control::CostSet& costs() noexcept { return costs_; }
   const TaskTrajectory& trajectory() const noexcept { return *traj_; }
+  /// Restricts the decision input to the joints where mask = 1 (nq entries of 0 / 1): the input
+  /// applied is mask ⊙ u (+ κ u_loc), ∂f/∂u = α N diag(mask). The humanoid's input acts on its
+  /// actuated joints only (the floating base's virtual joints get mask 0). Default: all ones.
+  /// Throws std::invalid_argument on a wrong size.
+  void setInputMask(const Eigen::VectorXd& mask);
+  const Eigen::VectorXd& inputMask() const noexcept { return mask_; }
 
   void calc(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
             const CVecRef& p) override;
@@ -97,7 +103,7 @@ class KinematicModel final : public DifferentialModel {
   InputMode mode_;
   std::vector<std::string> names_;
   model::TaskValue wdes_;
-  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_;
+  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_;
   Eigen::MatrixXd dw_dp_, dwdot_dp_, H_, tmpnn_, tmpmp_;
 };
 

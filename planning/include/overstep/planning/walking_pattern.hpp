@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "overstep/control/input_interpolation.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/step.hpp"
 #include "overstep/planning/walking_config.hpp"
@@ -152,6 +153,18 @@ class WalkingPattern {
   static void taskReference(const PatternSample& s, const model::TaskSpace& tasks, const PatternTaskMap& map,
                             model::TaskValue& w, Eigen::Ref<Eigen::VectorXd> wdot);
 
+  /// The optimised nullspace input u_opt of one step (paper §4.3, eq. 29): its nodes on the
+  /// predictive model's grid, interpolated with third-order polynomials (control::InputTrajectory),
+  /// fed forward by the controller for t in [u.startTime(), t_end] of this pattern's clock
+  /// (patternReference sets ControlReference::has_u_opt there). Set by the step optimiser
+  /// (humanoid_optimizer.hpp); empty: local control throughout.
+  void setFeedForward(control::InputTrajectory u, double t_end);
+  void clearFeedForward() { feed_forward_.clear(); feed_forward_end_ = 0.0; }
+  const control::InputTrajectory& feedForward() const noexcept { return feed_forward_; }
+  double feedForwardEnd() const noexcept { return feed_forward_end_; }
+  /// u_opt(t) into out (nq) when t is inside the feed-forward window; false (out untouched) else.
+  bool feedForwardAt(double t, Eigen::Ref<Eigen::VectorXd> out) const noexcept;
+
   /// The support polygon (world xy, counter-clockwise) at a sample: the stance sole, or the convex
   /// hull of both soles in double support.
   std::vector<Eigen::Vector2d> supportPolygon(const PatternSample& s) const;
@@ -192,6 +205,8 @@ class WalkingPattern {
   double leg_mass_ = 7.0, total_mass_ = 60.0;
   std::vector<Stance> stance_before_;  ///< footholds before step k (k = steps: after the last), yaw unwrapped
   Eigen::Vector2d cop_final_ = Eigen::Vector2d::Zero();
+  control::InputTrajectory feed_forward_;
+  double feed_forward_end_ = 0.0;
   double z_ground_final_ = 0.0;
   Eigen::Vector2d copRef(double t, double& ground_z, int& step, ContactPhase& phase) const;
   void comAt(double t, Eigen::Vector3d& c, Eigen::Vector3d& v, Eigen::Vector3d& a) const;

@@ -1,0 +1,388 @@
+#include "overstep/planning/humanoid_optimizer.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "overstep/control/angular_momentum_cost.hpp"
+#include "overstep/model/binder.hpp"
+#include "overstep/model/kinematics.hpp"
+
+namespace overstep::planning {
+
+using model::TaskSpec;
+
+const char* stepParamName(StepParam p) {
+  switch (p) {
+    case StepParam::DzStep: return "dz_step";
+    case StepParam::Dy: return "dy";
+    case StepParam::HCog: return "h_cog";
+  }
+  return "?";
+}
+
+StepParam parseStepParam(const std::string& s) {
+  if (s == "dz_step") return StepParam::DzStep;
+  if (s == "dy") return StepParam::Dy;
+  if (s == "h_cog") return StepParam::HCog;
+  throw std::invalid_argument("unknown step parameter '" + s + "' (expected dz_step, dy or h_cog)");
+}
+
+double& stepParamRef(StepParameters& s, StepParam p) {
+  switch (p) {
+    case StepParam::DzStep: return s.dz_step;
+    case StepParam::Dy: return s.dy;
+    case StepParam::HCog: return s.h_cog;
+  }
+  return s.dz_step;
+}
+
+void applyTaskRows(const model::TaskSpace& tasks, const CVecRef& dx, model::TaskValue& w) {
+  for (int i = 0; i < tasks.taskCount(); ++i) {
+    const auto r = tasks.range(i);
+    model::TaskPoint& tp = w[static_cast<std::size_t>(i)];
+    switch (tasks.spec(i).kind) {
+      case TaskSpec::Kind::FramePose:
+        tp.position += dx.segment<3>(r.start);
+        tp.rotation = model::exp3(dx.segment<3>(r.start + 3)) * tp.rotation;
+        break;
+      case TaskSpec::Kind::FrameOrientation:
+        tp.rotation = model::exp3(dx.segment<3>(r.start)) * tp.rotation;
+        break;
+      case TaskSpec::Kind::FramePosition:
+      case TaskSpec::Kind::CenterOfMass: {
+        const auto& ax = tasks.axes(i);
+        for (std::size_t a = 0; a < ax.size(); ++a) tp.position[ax[a]] += dx[r.start + static_cast<int>(a)];
+        break;
+      }
+      case TaskSpec::Kind::JointCoordinate:
+        tp.coordinate += dx[r.start];
+        break;
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+PatternTrajectory::PatternTrajectory(const WalkingPatternGenerator& generator, const PatternRequest& request,
+                                     const WalkingPattern& pattern, int step, std::vector<StepParam> params,
+                                     const model::TaskSpace& tasks, double h)
+    : gen_(&generator),
+      tasks_(&tasks),
+      request_(request),
+      step_(step),
+      params_(std::move(params)),
+      h_(h),
+      map_(PatternTaskMap::resolve(tasks)),
+      m_(tasks.rows()),
+      base_(pattern) {
+  if (step < 0 || step >= static_cast<int>(request.steps.size()))
+    throw std::invalid_argument("pattern trajectory: step " + std::to_string(step) + " is not in the request");
+  if (!(h > 0.0)) throw std::invalid_argument("pattern trajectory: derivative step must be > 0");
+  const int np = static_cast<int>(params_.size());
+  p0_.resize(np);
+  StepParameters& s = request_.steps[static_cast<std::size_t>(step)];
+  for (int i = 0; i < np; ++i) p0_[i] = stepParamRef(s, params_[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < np; ++i) {
+    Eigen::VectorXd p = p0_;
+    p[i] += h_;
+    plus_.push_back(gen_->generate(requestAt(p)));
+    p[i] = p0_[i] - h_;
+    minus_.push_back(gen_->generate(requestAt(p)));
+  }
+  const auto n = static_cast<std::size_t>(tasks.taskCount());
+  wp_.resize(n);
+  wm_.resize(n);
+  wdp_.resize(m_);
+  wdm_.resize(m_);
+  row_.resize(m_);
+  dx_.resize(m_);
+}
+
+PatternRequest PatternTrajectory::requestAt(const Eigen::VectorXd& p) const {
+  PatternRequest r = request_;
+  StepParameters& s = r.steps[static_cast<std::size_t>(step_)];
+  for (std::size_t i = 0; i < params_.size(); ++i) stepParamRef(s, params_[i]) = p[static_cast<Eigen::Index>(i)];
+  return r;
+}
+
+void PatternTrajectory::evaluate(const CVecRef& p, double t, model::TaskValue& w, VecRef wdot, MatRef dw_dp,
+                                 MatRef dwdot_dp) const {
+  base_.taskReference(t, *tasks_, map_, w, wdot);
+  const int np = static_cast<int>(params_.size());
+  for (int i = 0; i < np; ++i) {
+    plus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wp_, wdp_);
+    minus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wm_, wdm_);
+    model::taskError(*tasks_, wp_, wm_, row_);  // w(p0 + h) − w(p0 − h) in task rows
+    dw_dp.col(i) = row_ / (2.0 * h_);
+    dwdot_dp.col(i) = (wdp_ - wdm_) / (2.0 * h_);
+  }
+  if (np == 0) return;
+  bool moved = false;
+  for (int i = 0; i < np; ++i) moved = moved || p[i] != p0_[i];
+  if (!moved) return;
+  dx_.setZero();
+  for (int i = 0; i < np; ++i) {
+    const double d = p[i] - p0_[i];
+    dx_.noalias() += d * dw_dp.col(i);
+    wdot.noalias() += d * dwdot_dp.col(i);
+  }
+  applyTaskRows(*tasks_, dx_, w);
+}
+
+double PatternTrajectory::linearisationError(const Eigen::VectorXd& p, double t0, double t1, double dt,
+                                             Eigen::VectorXd* per_task) const {
+  const WalkingPattern regen = gen_->generate(requestAt(p));
+  const int nt = tasks_->taskCount();
+  Eigen::VectorXd worst = Eigen::VectorXd::Zero(nt);
+  model::TaskValue wl(static_cast<std::size_t>(nt)), wr(static_cast<std::size_t>(nt));
+  Eigen::VectorXd wdl(m_), wdr(m_), e(m_);
+  Eigen::MatrixXd a(m_, np()), b(m_, np());
+  for (double t = t0; t <= t1 + 1e-12; t += dt) {
+    evaluate(p, t, wl, wdl, a, b);
+    regen.taskReference(t, *tasks_, map_, wr, wdr);
+    model::taskError(*tasks_, wl, wr, e);
+    for (int i = 0; i < nt; ++i) {
+      const auto r = tasks_->range(i);
+      worst[i] = std::max(worst[i], e.segment(r.start, r.size).cwiseAbs().maxCoeff());
+    }
+  }
+  if (per_task) *per_task = worst;
+  return nt > 0 ? worst.maxCoeff() : 0.0;
+}
+
+// ---------------------------------------------------------------------------------------------
+void describe(model::Binder& b, StepOptimizerConfig& c) {
+  b.string("method", c.method)
+      .describe("Predictive optimisation of every step (paper Algorithm 1): loc (evaluation only),\n"
+                "par (step parameters), nul (nullspace input u(t)), com (both).");
+  b.strings("parameters", c.parameters).describe("Step parameters p of a walking step (dz_step, dy, h_cog; paper §5.2.1).");
+  b.strings("step_over_parameters", c.step_over_parameters)
+      .describe("Step parameters p of a step over an obstacle (paper Table 3: h_cog, dz_step).");
+  b.number("dz_min", c.dz_min).range(0, 1).inUnit("m").describe("Lower bound of dz_step.");
+  b.number("dz_max", c.dz_max).range(0, 1).inUnit("m").describe("Upper bound of dz_step.");
+  b.number("dy_min", c.dy_min).range(0, 1).inUnit("m").describe("Lower bound of dy.");
+  b.number("dy_max", c.dy_max).range(0, 1).inUnit("m").describe("Upper bound of dy.");
+  b.number("h_cog_min", c.h_cog_min).range(0.3, 1.5).inUnit("m").describe("Lower bound of h_cog.");
+  b.number("h_cog_max", c.h_cog_max).range(0.3, 1.5).inUnit("m").describe("Upper bound of h_cog.");
+  b.number("p_scale", c.p_scale).range(1e-12, 1e3).describe("Diagonal scaling of the parameter direction.");
+  b.integer("max_iterations", c.max_iterations).range(0, 1000).describe("Cap of the iterations per step.");
+  b.number("tol", c.tol).range(0, 1).describe("Convergence tolerance on |ΔJ/J|.");
+  b.number("initial_step", c.initial_step).range(1e-9, 1e6).describe("α_0 of the first line search.");
+  b.number("derivative_step", c.derivative_step)
+      .range(1e-6, 0.05)
+      .inUnit("m")
+      .describe("Step of the central differences of the regenerated pattern (∂w/∂p).");
+  b.number("rollouts_per_iteration", c.rollouts_per_iteration)
+      .range(1, 100)
+      .describe("Expected line-search rollouts per iteration (estimate of the iteration count).");
+  b.number("min_improvement", c.min_improvement)
+      .range(0, 1)
+      .describe("Relative decrease of the controller's integrated cost a candidate must achieve.");
+}
+
+StepOptimizerConfig parseStepOptimizerConfig(const YAML::Node& node, const std::string& source) {
+  StepOptimizerConfig c;
+  model::readInto(node, source, c, describe);
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------------
+HumanoidStepOptimizer::HumanoidStepOptimizer(const model::Model& model, const model::TaskSpace& tasks,
+                                             const control::FeedbackConfig& feedback,
+                                             const EvaluationConfig& evaluation,
+                                             const WalkingPatternGenerator& generator,
+                                             const StepOptimizerConfig& config)
+    : model_(&model),
+      tasks_(&tasks),
+      fb_(feedback),
+      ev_(evaluation),
+      gen_(&generator),
+      cfg_(config),
+      method_(parseMethod(config.method)) {
+  for (const auto& s : cfg_.parameters) walk_params_.push_back(parseStepParam(s));
+  for (const auto& s : cfg_.step_over_parameters) over_params_.push_back(parseStepParam(s));
+  if (!(cfg_.dz_min <= cfg_.dz_max && cfg_.dy_min <= cfg_.dy_max && cfg_.h_cog_min <= cfg_.h_cog_max))
+    throw std::invalid_argument("step optimiser: a lower bound exceeds its upper bound");
+}
+
+std::vector<StepParam> HumanoidStepOptimizer::parametersFor(const StepParameters& s) const {
+  return s.kind == StepKind::StepOver ? over_params_ : walk_params_;
+}
+
+HumanoidStepOptimizer::Problem HumanoidStepOptimizer::makeProblem(const PatternRequest& request,
+                                                                  const WalkingPattern& pattern, int k,
+                                                                  const Eigen::VectorXd& q0,
+                                                                  const control::CostSet& costs,
+                                                                  InputMode mode) const {
+  if (k < 0 || k >= static_cast<int>(pattern.timing().size()))
+    throw std::invalid_argument("step optimiser: step " + std::to_string(k) + " is not in the pattern");
+  Problem pb;
+  pb.costs = std::make_unique<control::CostSet>(costs);
+  if (fb_.angular_momentum > 0.0 && pb.costs->find(std::string(control::kAngularMomentumCost)) < 0) {
+    const Eigen::Vector3d w(fb_.angular_momentum_axes[0], fb_.angular_momentum_axes[1], fb_.angular_momentum_axes[2]);
+    pb.costs->add(std::make_unique<control::AngularMomentumCost>(*model_, w, fb_.angular_momentum));
+  }
+  const std::vector<StepParam> params = parametersFor(request.steps[static_cast<std::size_t>(k)]);
+  pb.trajectory = std::make_unique<PatternTrajectory>(*gen_, request, pattern, k, params, *tasks_, cfg_.derivative_step);
+  control::ControlLawOptions law;
+  law.alpha = fb_.alpha;
+  law.drift_gain = fb_.task_drift_gain;
+  law.damping.threshold = fb_.damping_threshold;
+  law.damping.lambda_max = fb_.damping_lambda_max;
+  pb.model = std::make_unique<KinematicModel>(*model_, *tasks_, *pb.trajectory, *pb.costs, law, mode);
+  Eigen::VectorXd mask = Eigen::VectorXd::Ones(model_->nq());
+  mask.head(model_->nBaseJoints()).setZero();  // u acts on the actuated joints
+  pb.model->setInputMask(mask);
+  const StepTiming& st = pattern.timing()[static_cast<std::size_t>(k)];
+  ShootingProblem sp;
+  sp.model = pb.model.get();
+  sp.q0 = q0;
+  sp.t0 = st.t_begin;
+  sp.dt = ev_.integration_multiple * ev_.control_dt;
+  sp.nodes = std::max(1, static_cast<int>(std::lround((st.t_end - st.t_begin) / sp.dt)));
+  const int np = static_cast<int>(params.size());
+  sp.bounds.lower.resize(np);
+  sp.bounds.upper.resize(np);
+  for (int i = 0; i < np; ++i) {
+    switch (params[static_cast<std::size_t>(i)]) {
+      case StepParam::DzStep: sp.bounds.lower[i] = cfg_.dz_min, sp.bounds.upper[i] = cfg_.dz_max; break;
+      case StepParam::Dy: sp.bounds.lower[i] = cfg_.dy_min, sp.bounds.upper[i] = cfg_.dy_max; break;
+      case StepParam::HCog: sp.bounds.lower[i] = cfg_.h_cog_min, sp.bounds.upper[i] = cfg_.h_cog_max; break;
+    }
+  }
+  pb.shooting = std::make_unique<Shooting>(sp);
+  return pb;
+}
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double secondsBetween(SteadyTime a, SteadyTime b) { return std::chrono::duration<double>(b - a).count(); }
+}  // namespace
+
+StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, WalkingPattern& pattern, int k,
+                                                 const Eigen::VectorXd& q0, const control::CostSet& costs,
+                                                 const StepVerifier& verify, EvaluationVerdict& verdict,
+                                                 Eigen::VectorXd& q_end, SteadyTime deadline) const {
+  const auto t_start = Clock::now();
+  StepOptimization out;
+  out.method = methodName(method_);
+  out.cost_evaluated = verdict.metrics.integrated_L;
+  out.cost_executed = out.cost_evaluated;
+  out.budget = deadline == SteadyTime::max() ? INFINITY : std::max(0.0, secondsBetween(t_start, deadline));
+  auto finish = [&](std::string why) {
+    out.stop = std::move(why);
+    out.seconds = secondsBetween(t_start, Clock::now());
+    return out;
+  };
+  if (method_ == Method::Local) return finish("loc: the evaluated step");
+  if (!verdict.feasible) return finish("the evaluated step is infeasible");
+  if (k < 0 || k >= static_cast<int>(request.steps.size()) || k >= static_cast<int>(pattern.timing().size()))
+    return finish("no such step");
+  if (Clock::now() >= deadline || cfg_.max_iterations == 0) return finish("no time left");
+  const bool do_u = method_ == Method::Nullspace || method_ == Method::Combined;
+  const bool do_p = method_ == Method::Parameter || method_ == Method::Combined;
+
+  // The local-control rollout (Algorithm 1's q^0; par's model) and, for nul / com, its input as u_0.
+  Problem fb = makeProblem(request, pattern, k, q0, costs, InputMode::LocalFeedback);
+  Shooting& sfb = *fb.shooting;
+  const int N = sfb.nodes(), nq = sfb.nq();
+  const PatternTrajectory& traj = *fb.trajectory;
+  for (StepParam s : traj.params()) out.param_names.emplace_back(stepParamName(s));
+  out.p0 = traj.p0();
+  Eigen::VectorXd p = traj.p0();
+  Eigen::MatrixXd U = Eigen::MatrixXd::Zero(nq, N);
+  Trajectory tr = sfb.makeTrajectory();
+  sfb.rollout(U, p, tr);
+  out.predicted_before = tr.J;
+  Problem ol;
+  Shooting* sh = &sfb;
+  if (do_u) {
+    ol = makeProblem(request, pattern, k, q0, costs, InputMode::OpenLoop);
+    sh = ol.shooting.get();
+    U = tr.u_applied;  // N u_loc; the mask keeps its actuated part
+    const Eigen::VectorXd& mask = ol.model->inputMask();
+    for (int c = 0; c < N; ++c) U.col(c) = U.col(c).cwiseProduct(mask);
+  }
+  // Time management (§4.3.3): one rollout and one gradient measured, then the iterations that fit.
+  Trajectory t0 = sh->makeTrajectory();
+  const auto r0 = Clock::now();
+  sh->rollout(U, p, t0);
+  out.rollout_seconds = secondsBetween(r0, Clock::now());
+  Eigen::MatrixXd gU;
+  Eigen::VectorXd gp;
+  const auto g0 = Clock::now();
+  sh->adjointGradient(t0, do_u ? &gU : nullptr, do_p ? &gp : nullptr);
+  out.gradient_seconds = secondsBetween(g0, Clock::now());
+  const double per_iteration = out.gradient_seconds + cfg_.rollouts_per_iteration * out.rollout_seconds;
+  // Reserve for the verification: one controller integration of the step (≈ a rollout) and two
+  // pattern generations.
+  const double left = secondsBetween(Clock::now(), deadline) - 3.0 * out.rollout_seconds;
+  out.estimated_iterations =
+      per_iteration > 0.0 ? std::clamp(static_cast<int>(left / per_iteration), 0, cfg_.max_iterations) : cfg_.max_iterations;
+  if (deadline == SteadyTime::max()) out.estimated_iterations = cfg_.max_iterations;
+  if (out.estimated_iterations == 0) return finish("no time for one iteration");
+
+  CgOptions o;
+  o.optimise_u = do_u;
+  o.optimise_p = do_p;
+  o.max_iterations = out.estimated_iterations;
+  o.deadline = deadline;
+  o.tol = cfg_.tol;
+  o.initial_step = cfg_.initial_step;
+  o.p_scale = Eigen::VectorXd::Constant(p.size(), cfg_.p_scale);
+  Trajectory best = sh->makeTrajectory();
+  out.attempted = true;
+  const CgReport rep = conjugateGradient(*sh, U, p, o, best);
+  out.iterations = rep.iterations;
+  out.rollouts = rep.rollouts + 2;
+  out.gradients = rep.gradients + 1;
+  out.cost_history = rep.cost_history;
+  out.predicted_after = best.J;
+  if (rep.iterations == 0) return finish(std::string("no accepted iterate (") + toString(rep.reason) + ")");
+
+  // The candidate: the pattern regenerated at p_opt, u_opt (on the model's nodes) fed forward.
+  WalkingPattern cand = pattern;
+  PatternRequest creq = request;
+  if (do_p) {
+    creq = traj.requestAt(p);
+    try {
+      cand = gen_->generate(creq);
+    } catch (const std::exception& e) {
+      return finish(std::string("pattern at p_opt: ") + e.what());
+    }
+  }
+  const StepTiming& st = cand.timing()[static_cast<std::size_t>(k)];
+  if (do_u) {
+    control::InputTrajectory ff;
+    // The decision input on the actuated joints (the controller applies α N u_opt, as the model).
+    Eigen::MatrixXd nodes = best.u;
+    const Eigen::VectorXd& mask = ol.model->inputMask();
+    for (int c = 0; c < N; ++c) nodes.col(c) = nodes.col(c).cwiseProduct(mask);
+    out.max_input = nodes.cwiseAbs().maxCoeff();
+    ff.setNodes(sh->time(0), sh->dt(), nodes);
+    cand.setFeedForward(std::move(ff), st.t_end);
+  }
+  Eigen::VectorXd qv = q0;
+  EvaluationVerdict v = verify(cand, st.t_begin, st.t_end, qv);
+  out.cost_candidate = v.metrics.integrated_L;
+  const std::string tail = std::string(toString(rep.reason));
+  if (!v.feasible) return finish(tail + "; candidate infeasible (" + reasonsToString(v.reasons) + ")");
+  if (!(v.metrics.integrated_L < out.cost_evaluated * (1.0 - cfg_.min_improvement)))
+    return finish(tail + "; candidate not better on the controller");
+  v.step = verdict.step;
+  v.attempt = verdict.attempt;
+  v.params = creq.steps[static_cast<std::size_t>(k)];
+  verdict = std::move(v);
+  request = std::move(creq);
+  pattern = std::move(cand);
+  q_end = qv;
+  out.improved = true;
+  out.cost_executed = out.cost_candidate;
+  out.p = p;
+  return finish(tail);
+}
+
+}  // namespace overstep::planning
