@@ -106,6 +106,19 @@ nlohmann::json toJson(const WalkReport& r) {
                        {"generation_s", p.generation_time},
                        {"zmp_feedback_s", p.balance_time},
                        {"evaluation_s", p.evaluation_time},
+                       {"optimization", {{"method", p.optimization.method},
+                                         {"attempted", p.optimization.attempted},
+                                         {"improved", p.optimization.improved},
+                                         {"stop", p.optimization.stop},
+                                         {"iterations", p.optimization.iterations},
+                                         {"estimated_iterations", p.optimization.estimated_iterations},
+                                         {"cost_evaluated", p.optimization.cost_evaluated},
+                                         {"cost_candidate", p.optimization.cost_candidate},
+                                         {"cost_executed_predicted", p.optimization.cost_executed},
+                                         {"model_cost_before", p.optimization.predicted_before},
+                                         {"model_cost_after", p.optimization.predicted_after},
+                                         {"seconds", p.optimization.seconds},
+                                         {"budget_s", num(p.optimization.budget)}}},
                        {"overrun", p.overrun},
                        {"executed", p.executed},
                        {"feasible", p.feasible},
@@ -335,6 +348,15 @@ int runWalkCmd(int argc, char** argv) {
                  "step is late)")
       ->check(CLI::NonNegativeNumber)
       ->type_name("SECONDS");
+  app.add_option("--method", opt.method,
+                 "Predictive optimisation of every step (paper Algorithm 1): loc (evaluation only), par\n"
+                 "(step parameters), nul (nullspace input), com (both); default: the control file's\n"
+                 "optimization.method")
+      ->check([](const std::string& v) {
+        return v == "loc" || v == "par" || v == "nul" || v == "com" ? std::string()
+                                                                  : std::string("--method needs loc, par, nul or com");
+      })
+      ->type_name("METHOD");
   app.add_option("--json", json_path, "Write the report as JSON")->type_name("FILE");
   app.add_option("--svg", svg_dir, "Write DIR/walk_costs.svg and DIR/walk_distances.svg")->type_name("DIR");
   app.add_option("--mcap", mcap_path,
@@ -469,6 +491,24 @@ int runWalkCmd(int argc, char** argv) {
                   v.reinit.empty() ? "" : " -> ", v.reinit.c_str());
     std::printf("\n");
   }
+  // Predictive optimisation per step: what the optimiser did, predicted against executed cost.
+  double executed_total = 0.0;
+  for (const auto& s : r.steps)
+    if (s.index >= 0) executed_total += s.exec.integrated_L;
+  for (const auto& p : r.planned_steps) {
+    const auto& o = p.optimization;
+    if (!o.attempted) continue;
+    double executed = NAN;
+    for (const auto& s : r.steps)
+      if (s.index == p.index && s.kind != "settle") executed = s.exec.integrated_L;
+    std::printf("optimisation %s step %d: %d iteration(s) (estimated %d), model J %.4f -> %.4f, controller %.4f -> "
+                "%.4f %s, executed %.4f, %.1f ms of %.1f ms (%s)\n",
+                o.method.c_str(), p.index, o.iterations, o.estimated_iterations, o.predicted_before, o.predicted_after,
+                o.cost_evaluated, o.cost_candidate, o.improved ? "handed over" : "kept the evaluated step", executed,
+                o.seconds * 1e3, std::isfinite(o.budget) ? o.budget * 1e3 : 0.0, o.stop.c_str());
+  }
+  std::printf("executed cost: int L_y over the walk %.4f (method %s)\n", executed_total,
+              opt.method.empty() ? "of the control file" : opt.method.c_str());
   std::printf("summary: %s | min self %.4f m, min obstacle %.4f m, min joint margin %.4f rad, max v/vmax %.3f, "
               "max task error %.3f mm, min ZMP margin %.4f m, feet off plan %.4f m, re-initialised %d, infeasible %d, "
               "safety clamps %llu/%llu, missed cycles %llu\n",

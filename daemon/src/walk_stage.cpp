@@ -87,6 +87,11 @@ void addWalkingSchema(Schema& s) {
             .describe("Kinematic evaluation (with re-initialisation) of every step before it runs. A step\n"
                       "still infeasible afterwards is never run: the footsteps are replanned around its\n"
                       "foothold (walking.yaml receding.max_exclusions times), else the robot stops."));
+  s.add(Key::choice("walking.method", "", {"", "loc", "par", "nul", "com"})
+            .describe("Predictive optimisation of every step inside the step before's time (paper\n"
+                      "Algorithm 1): loc (evaluation only), par (step parameters), nul (nullspace input\n"
+                      "u(t), fed forward with the drift compensation of eq. 29), com (both); empty: the\n"
+                      "control file's optimization.method."));
   s.add(Key::boolean("walking.realtime", true)
             .describe("Run the 1 kHz control thread SCHED_FIFO at realtime.control_priority (pinned to\n"
                       "realtime.control_cpu) when the system permits it; false: SCHED_OTHER."));
@@ -214,6 +219,7 @@ class WalkingStage final : public Stage {
       o.goal_yaw = g[2];
     }
     o.evaluate = c.getBool("walking.evaluate");
+    o.method = c.getString("walking.method");
     turn_round_ = c.getString("walking.course") == "out_and_back";
     pause_ = c.getDouble("walking.pause");
     retry_delay_ = c.getDouble("walking.retry_delay");
@@ -532,6 +538,18 @@ class WalkingStage final : public Stage {
       if (r.budget > 0.0) step_budget_use_->observe(r.planning_time / r.budget);
     }
     if (r.overrun) overruns_step_->inc();
+    if (r.optimization.attempted) {
+      opt_steps_->inc();
+      if (r.optimization.improved) opt_improved_->inc();
+      opt_iterations_->observe(static_cast<double>(r.optimization.iterations));
+      opt_iterations_g_->set(static_cast<double>(r.optimization.iterations));
+      opt_cost_before_->set(r.optimization.cost_evaluated);
+      opt_cost_after_->set(r.optimization.cost_executed);
+      opt_seconds_g_->set(r.optimization.seconds);
+      opt_budget_g_->set(std::isfinite(r.optimization.budget) ? r.optimization.budget : 0.0);
+      if (r.optimization.budget > 0.0 && std::isfinite(r.optimization.budget))
+        opt_budget_use_->observe(r.optimization.seconds / r.optimization.budget);
+    }
     if (r.verdicts.size() > 1) reinit_->inc();
     if (r.exclusions > 0) exclusions_->inc(static_cast<std::uint64_t>(r.exclusions));
     if (r.plan_status == "partial") partial_plans_->inc();
@@ -690,6 +708,22 @@ class WalkingStage final : public Stage {
                              "Safe stops taken instead of a step (late or infeasible step, planning failure)");
     exclusions_ = &m.counter("overstep_walk_excluded_footholds_total",
                              "Foothold regions excluded from replanning after an infeasible verdict");
+    opt_steps_ = &m.counter("overstep_walk_optimized_steps_total",
+                            "Steps whose predictive optimisation ran (walking.method par, nul or com)");
+    opt_improved_ = &m.counter("overstep_walk_optimized_steps_improved_total",
+                               "Optimised steps handed over (feasible and cheaper on the controller)");
+    opt_iterations_ = &m.histogram("overstep_walk_optimization_iterations", "Accepted iterations of Algorithm 1 per step",
+                                   {0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20});
+    opt_iterations_g_ = &m.gauge("overstep_walk_optimization_last_iterations", "Accepted iterations of the last optimised step");
+    opt_cost_before_ = &m.gauge("overstep_walk_optimization_last_cost_before",
+                                "Controller-integrated cost of the last optimised step as evaluated (loc)");
+    opt_cost_after_ = &m.gauge("overstep_walk_optimization_last_cost_after",
+                               "Controller-integrated cost of the last optimised step as handed over");
+    opt_seconds_g_ = &m.gauge("overstep_walk_optimization_last_seconds", "Time the last step's optimisation used");
+    opt_budget_g_ = &m.gauge("overstep_walk_optimization_last_budget_seconds",
+                             "Time the last step's optimisation was given (0: unbounded, the iteration cap)");
+    opt_budget_use_ = &m.histogram("overstep_walk_optimization_budget_use_ratio", "Optimisation time per step over its budget",
+                                   {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.5});
     walking_g_ = &m.gauge("overstep_walk_walking", "1 while a leg is being walked, 0 while standing");
     leg_gauge_ = &m.gauge("overstep_walk_leg", "Index of the current (or last) leg of the course");
     planned_steps_ = &m.gauge("overstep_walk_leg_steps", "Steps of the current leg (as planned at its last step)");
@@ -865,6 +899,10 @@ class WalkingStage final : public Stage {
                  *step_budget_use_ = nullptr;
   web::Counter *steps_planned_ = nullptr, *overruns_step_ = nullptr, *stop_steps_ = nullptr, *exclusions_ = nullptr;
   web::Gauge *step_budget_g_ = nullptr, *step_planning_g_ = nullptr;
+  web::Counter *opt_steps_ = nullptr, *opt_improved_ = nullptr;
+  web::Histogram *opt_iterations_ = nullptr, *opt_budget_use_ = nullptr;
+  web::Gauge *opt_iterations_g_ = nullptr, *opt_cost_before_ = nullptr, *opt_cost_after_ = nullptr,
+             *opt_seconds_g_ = nullptr, *opt_budget_g_ = nullptr;
   web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr, *truth_min_ = nullptr;
   web::Counter *world_updates_ = nullptr, *truth_collisions_ = nullptr, *unsupported_ = nullptr;
   web::Counter *cycles_ = nullptr, *missed_ = nullptr, *overruns_ = nullptr, *ctrl_fail_ = nullptr,

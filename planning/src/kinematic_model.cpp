@@ -114,6 +114,9 @@ KinematicModel::KinematicModel(const model::Model& robot, const model::TaskSpace
   tmpnn_.resize(n, n);
   tmpmp_.resize(m, np);
   mask_ = Eigen::VectorXd::Ones(n);
+  av_.resize(n);
+  ag_.resize(n);
+  anv_.resize(n);
 }
 
 void KinematicModel::setInputMask(const Eigen::VectorXd& mask) {
@@ -173,6 +176,34 @@ void KinematicModel::calcDiff(DifferentialData& d, double t, const CVecRef& q, c
   d.Lq.noalias() += d.Fq.transpose() * gqd_;
   d.Lu.noalias() = d.Fu.transpose() * gqd_;
   d.Lp.noalias() = d.Fp.transpose() * gqd_;
+}
+
+void KinematicModel::calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
+                                 const CVecRef& p, const CVecRef& lambda, VecRef lq) {
+  evaluate(d, t, q, u, p);
+  const int n = nq();
+  law_.inputJacobian(d.Fu);
+  for (int j = 0; j < n; ++j)
+    if (mask_(j) != 1.0) d.Fu.col(j) *= mask_(j);
+  tmpmp_ = dwdot_dp_;
+  tmpmp_.noalias() += law_.options().drift_gain * dw_dp_;
+  d.Fp.noalias() = law_.taskVelocityJacobian() * tmpmp_;
+  d.cost = costs_.gradient(q, d.f, gq_, gqd_, d.terms);
+  d.Lu.noalias() = d.Fu.transpose() * gqd_;
+  d.Lp.noalias() = d.Fp.transpose() * gqd_;
+  // Fqᵀ v with v = ∂L/∂q̇ + λ: Lq + Fqᵀ λ = ∂L/∂q + Fqᵀ (∂L/∂q̇ + λ).
+  av_ = gqd_;
+  av_ += lambda;
+  law_.velocityAdjoint(uraw_, av_, d.f, ag_);
+  if (mode_ == InputMode::LocalFeedback) {
+    // (−α N H)ᵀ v = −H (α N v): N and H are symmetric.
+    law_.nullspace(av_, anv_);
+    anv_ *= law_.options().alpha;
+    costs_.positionHessianTimes(q, anv_, hcol_);
+    ag_ -= hcol_;
+  }
+  lq = gq_;
+  lq += ag_;
 }
 
 }  // namespace overstep::planning

@@ -19,6 +19,13 @@ std::unique_ptr<DifferentialData> DifferentialModel::createData() const {
   return std::make_unique<DifferentialData>(nq_, nu_, np_, static_cast<int>(termNames().size()));
 }
 
+void DifferentialModel::calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
+                                    const CVecRef& p, const CVecRef& lambda, VecRef lq) {
+  calcDiff(d, t, q, u, p);
+  lq = d.Lq;
+  lq.noalias() += d.Fq.transpose() * lambda;
+}
+
 void ParameterBounds::project(VecRef p) const {
   if (lower.size() != 0) {
     if (lower.size() != p.size()) throw std::invalid_argument("ParameterBounds: lower has the wrong size");

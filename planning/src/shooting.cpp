@@ -107,7 +107,8 @@ void Shooting::adjointGradient(const Trajectory& traj, Eigen::MatrixXd* gU, Eige
   }
   for (int k = N - 1; k >= 0; --k) {
     DifferentialData& d = *node_[static_cast<std::size_t>(k)];
-    pb_.model->calcDiff(d, time(k), traj.q.col(k), traj.u.col(k), traj.p);
+    // gq_term_ = L_q,k + F_q,kᵀ λ_{k+1}, without forming F_q where the model can (calcAdjoint).
+    pb_.model->calcAdjoint(d, time(k), traj.q.col(k), traj.u.col(k), traj.p, lambda_next_, gq_term_);
     // A product inside a sum is evaluated into a heap temporary by Eigen: one term per statement.
     if (gU) {
       gU->col(k).noalias() = dt * d.Lu;
@@ -117,8 +118,7 @@ void Shooting::adjointGradient(const Trajectory& traj, Eigen::MatrixXd* gU, Eige
       gp->noalias() += dt * d.Lp;
       gp->noalias() += dt * (d.Fp.transpose() * lambda_next_);
     }
-    lambda_.noalias() = lambda_next_ + dt * d.Lq;
-    lambda_.noalias() += dt * (d.Fq.transpose() * lambda_next_);
+    lambda_.noalias() = lambda_next_ + dt * gq_term_;
     lambda_next_.swap(lambda_);
   }
   ++stats_.gradients;

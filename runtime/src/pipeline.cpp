@@ -30,6 +30,8 @@ WalkOptions withControlFile(const WalkOptions& o) {
   WalkOptions r = o;
   if (!r.control_file.empty()) loadControlFile(r.control_file, r);
   if (r.evaluation_time_budget > 0.0) r.evaluation.time_budget = r.evaluation_time_budget;
+  if (!r.method.empty()) r.optimization.method = r.method;
+  planning::parseMethod(r.optimization.method);  // a bad method is a configuration error
   return r;
 }
 

@@ -1,5 +1,7 @@
 #include "overstep/runtime/step_runtime.hpp"
 
+#include "overstep/runtime/step_optimizer.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -279,6 +281,11 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           ev.q_end = qe;
         }
         rec.evaluation_time += since(te);
+        if (ev.feasible && opt_.optimize) {
+          // 4b. Predictive optimisation (Algorithm 1) in what the budget leaves after the safe stop.
+          rec.optimization = optimiseStep(*p_, request, pattern, qe, ev,
+                                          optimisationDeadline(t0, rec.budget, rec.generation_time + ev.wall_time));
+        }
         if (ev.feasible) break;
         // Infeasible after the last re-initialisation: never run it. Plan around its foothold.
         ++R.infeasible_steps;

@@ -15,14 +15,17 @@ void describe(model::Binder& b, ControlFile& c) {
             [&](model::Binder& s) { control::describe(s, c.costs); });
   b.section("evaluation", "Kinematic evaluation and re-initialisation of each step (paper §4.3.1).",
             [&](model::Binder& s) { planning::describe(s, c.evaluation); });
+  b.section("optimization", "Predictive kinematic optimisation of every step (paper §4.3, Algorithm 1).",
+            [&](model::Binder& s) { planning::describe(s, c.optimization); });
 }
 
 void loadControlFile(const std::string& path, WalkOptions& o) {
-  ControlFile c{o.feedback, o.costs, o.evaluation};
+  ControlFile c{o.feedback, o.costs, o.evaluation, o.optimization};
   model::readInto(model::loadYaml(model::readTextFile(path, "control file"), path), path, c, describe);
   o.feedback = std::move(c.feedback);
   o.costs = std::move(c.costs);
   o.evaluation = std::move(c.evaluation);
+  o.optimization = std::move(c.optimization);
 }
 
 std::string defaultControlFile(const std::string& robot) {

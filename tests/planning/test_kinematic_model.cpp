@@ -138,6 +138,34 @@ TEST_P(KinematicModelModes, CalcAndCalcDiffDoNotAllocate) {
   km.calc(*d, 0.2, q, u, p);
   km.calcDiff(*d, 0.3, q, u, p);
   EXPECT_EQ(c.count(), 0u);
+  const Eigen::VectorXd lambda = Eigen::VectorXd::Constant(5, 0.3);
+  Eigen::VectorXd lq(5);
+  overstep::test::AllocationCounter c2;
+  km.calcAdjoint(*d, 0.3, q, u, p, lambda, lq);
+  EXPECT_EQ(c2.count(), 0u);
+}
+
+// The adjoint fast path equals the formed products Lq + Fqᵀ λ (and the same Fu, Fp, Lu, Lp).
+TEST_P(KinematicModelModes, CalcAdjointEqualsTheFormedProducts) {
+  Planar P;
+  control::ControlLawOptions law;
+  law.alpha = 0.8;
+  law.drift_gain = 10.0;
+  KinematicModel km(P.robot, P.tasks, *P.traj, P.costs, law, GetParam());
+  auto a = km.createData(), b = km.createData();
+  const Eigen::VectorXd q = P.robot.qComfort() + Eigen::VectorXd::Constant(5, 0.1), u = Eigen::VectorXd::Ones(5);
+  Eigen::VectorXd p(1);
+  p << 55.0;
+  const Eigen::VectorXd lambda = Eigen::VectorXd::LinSpaced(5, -1.0, 2.0);
+  Eigen::VectorXd lq(5);
+  km.calcDiff(*a, 0.3, q, u, p);
+  km.calcAdjoint(*b, 0.3, q, u, p, lambda, lq);
+  const Eigen::VectorXd ref = a->Lq + a->Fq.transpose() * lambda;
+  EXPECT_LT((lq - ref).norm(), 1e-6 * std::max(1.0, ref.norm()));
+  EXPECT_LT((a->Fu - b->Fu).norm(), 1e-12);
+  EXPECT_LT((a->Fp - b->Fp).norm(), 1e-12);
+  EXPECT_LT((a->Lu - b->Lu).norm(), 1e-12);
+  EXPECT_LT((a->Lp - b->Lp).norm(), 1e-12);
 }
 
 INSTANTIATE_TEST_SUITE_P(Modes, KinematicModelModes,

@@ -6,7 +6,11 @@
 feedback:
   alpha: 1.0                 # nullspace gain
   task_drift_gain: 50.0      # K_w [1/s]
-  input_drift_gain: 0.0      # K_u [1/s] of eq. 29 (the sim robot tracks closely; 0 = off)
+  # K_u [1/s] of eq. 29, u = u_opt + K_u (q_R − q_M): pulls the model state towards the measured
+  # joints through the nullspace. The servo (40 Hz, ω_s = 251 rad/s) lags q_M by q̇/ω_s, so the
+  # term feeds back K_u/ω_s ≈ 2 % of the nullspace velocity — negligible against tracking — while
+  # a drift of model and robot decays with 1/K_u = 0.2 s, well inside one step (0.7–1.2 s).
+  input_drift_gain: 5.0
   angular_momentum: 0.2      # c_ang
   angular_momentum_axes: [0.1, 0.1, 1.0]
   angular_momentum_leak: 1.0 # [1/s]
@@ -37,3 +41,11 @@ evaluation:
   max_attempts: 6
   t_step_increment: 0.1      # [s] re-initialisation after velocity problems: a slower step
   t_step_max: 1.8            # [s] (the planner chooses 0.7–1.2 s; re-initialisation may slow a hard step further)
+optimization:
+  # Predictive optimisation of every step inside the step before's time (paper §4.3, Algorithm 1):
+  # loc (evaluation only), par (step parameters), nul (nullspace input), com (both). overstepd's
+  # walking.method and `overstep walk --method` override it.
+  method: loc
+  parameters: [dz_step, dy]               # paper §5.2.1
+  step_over_parameters: [h_cog, dz_step]  # paper Table 3
+  max_iterations: 10

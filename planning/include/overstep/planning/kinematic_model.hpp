@@ -10,7 +10,7 @@
 // κ = 0 (InputMode::OpenLoop) is eq. 11/14: the input u(t) is the decision variable of the
 // nullspace and combined optimisations. κ = 1 (InputMode::LocalFeedback) is eq. 4/8: local control,
 // and the model of the parameter optimisation (u stays 0). Its exact ∂f/∂q needs the Hessian of
-// L_pos: ∂u_loc/∂q = −∂²L_pos/∂q², analytic for joint limits and comfort, a central difference of
+// L_pos: ∂u_loc/∂q = −∂²L_pos/∂q² (the adjoint needs only its products with a vector, calcAdjoint), analytic for joint limits and comfort, a central difference of
 // the analytic gradient for the collision terms (control::CostTerm::hessianTimes).
 //
 // Total derivatives reported in DifferentialData: Lq = ∂L/∂q + Fqᵀ ∂L/∂q̇, Lu = Fuᵀ ∂L/∂q̇,
@@ -94,6 +94,11 @@ class KinematicModel final : public DifferentialModel {
             const CVecRef& p) override;
   void calcDiff(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
                 const CVecRef& p) override;
+  /// lq = Lq + Fqᵀ λ = ∂L/∂qᵀ + (∂f/∂q)ᵀ (∂L/∂q̇ + λ) from one adjoint product of the control law
+  /// (ControlLaw::velocityAdjoint) and, with local feedback, one Hessian-vector product
+  /// −H α N (∂L/∂q̇ + λ) of the position costs — instead of forming Fq (nq of each).
+  void calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p,
+                   const CVecRef& lambda, VecRef lq) override;
 
  private:
   void evaluate(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p);
@@ -103,7 +108,7 @@ class KinematicModel final : public DifferentialModel {
   InputMode mode_;
   std::vector<std::string> names_;
   model::TaskValue wdes_;
-  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_;
+  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_, av_, ag_, anv_;
   Eigen::MatrixXd dw_dp_, dwdot_dp_, H_, tmpnn_, tmpmp_;
 };
 

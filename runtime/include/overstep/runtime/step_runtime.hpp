@@ -54,6 +54,9 @@ struct StepRuntimeOptions {
   double step_budget = -1.0;
   bool evaluate = true;  ///< kinematic evaluation (with re-initialisation) of every step
   bool balance = true;   ///< multi-body ZMP feedback of every horizon pattern
+  /// Predictive optimisation of every evaluated step with the pipeline's optimization.method
+  /// (step_optimizer.hpp; loc: none) inside the step's budget, leaving time for its safe stop.
+  bool optimize = true;
   /// Perceived worlds: a goal that is not (yet) a valid stance in the world is planned towards up to
   /// the farthest valid stance on the line to it (WalkPipeline::goalWithinWorld), replanned at every
   /// step as more is seen; the walk ends only at the goal itself.
@@ -76,6 +79,7 @@ struct StepRecord {
   planning::StepParameters planned;     ///< before re-initialisation
   planning::StepParameters params;      ///< as handed over
   std::vector<planning::EvaluationVerdict> verdicts;
+  planning::StepOptimization optimization;  ///< what the optimisation of this step did (step_optimizer.hpp)
   planning::EvaluationVerdict stop;     ///< the safe stop prepared with this step (its evaluation)
   double pattern_min_zmp_margin = std::numeric_limits<double>::infinity();  ///< [m] horizon pattern, IK model
   std::string message;                  ///< why it was not run ("" when it was)

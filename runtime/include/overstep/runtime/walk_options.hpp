@@ -8,6 +8,7 @@
 #include "overstep/control/costs.hpp"
 #include "overstep/control/hardware_factory.hpp"
 #include "overstep/control/sim_robot.hpp"
+#include "overstep/planning/humanoid_optimizer.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 
 namespace overstep::runtime {
@@ -26,6 +27,11 @@ struct WalkOptions {
   control::FeedbackConfig feedback;
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
+  /// Predictive optimisation of every step (control file `optimization:`; paper Algorithm 1).
+  planning::StepOptimizerConfig optimization;
+  /// Non-empty: overrides optimization.method after the control file (`overstep walk --method`,
+  /// overstepd `walking.method`): loc, par, nul or com.
+  std::string method;
   control::ServoParams servo;
   control::SafetyParams safety;
   /// The robot the control stage drives: "sim" (servo above) or "udp" (udp below).
@@ -59,11 +65,13 @@ struct ControlFile {
   control::FeedbackConfig feedback;
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
+  planning::StepOptimizerConfig optimization;
 };
-/// Its keys: the sections `feedback`, `costs` and `evaluation` (each described by its module).
+/// Its keys: the sections `feedback`, `costs`, `evaluation` and `optimization` (each described by
+/// its module).
 void describe(model::Binder& b, ControlFile& c);
 
-/// Reads the sections `feedback`, `costs` and `evaluation` of a robot's control file (e.g.
+/// Reads the sections `feedback`, `costs`, `evaluation` and `optimization` of a robot's control file (e.g.
 /// config/robots/lola/control.yaml) into `o`; absent keys keep `o`'s values. Errors name the
 /// file, line, column and key; throws model::ConfigError (a std::runtime_error).
 void loadControlFile(const std::string& path, WalkOptions& o);

@@ -1,0 +1,146 @@
+// Predictive optimisation of one lola step (issue 13 point 6, next to the paper's Table 2): the
+// predictive model (control law at 6 ms, lola's control.yaml costs with L_ang) over one 0.8 s step
+// — its integration without gradient, with the discrete adjoint (∂J/∂u at every node and ∂J/∂p),
+// with the numeric p-gradient (2·np more integrations) — and Algorithm 1 (com) with the
+// controller's verification, capped at 3 iterations.
+#include <benchmark/benchmark.h>
+#include <yaml-cpp/yaml.h>
+
+#include "overstep/control/robot_costs.hpp"
+#include "overstep/model/collision_model.hpp"
+#include "overstep/model/collision_world.hpp"
+#include "overstep/planning/footstep_planner.hpp"
+#include "overstep/planning/humanoid_optimizer.hpp"
+
+using namespace overstep;
+using namespace overstep::planning;
+
+namespace {
+struct Fix {
+  model::Model m = model::loadRobot("lola");
+  model::TaskSpace tasks{m};
+  model::CollisionModel cm = model::CollisionModel::load(m);
+  WalkingConfig wcfg = loadWalkingConfig(m.robotDirectory() + "/walking.yaml");
+  control::FeedbackConfig fb;
+  control::CostConfig cc;
+  EvaluationConfig ecfg;
+  model::CollisionWorld world;
+  std::unique_ptr<control::CostSet> costs;
+  WalkingPatternGenerator gen{wcfg};
+  PatternRequest req;
+  WalkingPattern pat;
+  std::unique_ptr<KinematicEvaluator> ev;
+  Eigen::VectorXd q0;
+  Fix() {
+    const std::string file = m.robotDirectory() + "/control.yaml";
+    const YAML::Node n = YAML::LoadFile(file);
+    fb = control::parseFeedbackConfig(n["feedback"], file);
+    cc = control::parseCostConfig(n["costs"], file);
+    ecfg = parseEvaluationConfig(n["evaluation"], file);
+    costs = std::make_unique<control::CostSet>(control::makeRobotCosts(m, &cm, &world, cc, 64));
+    req.start = standingStance(wcfg, 0, 0, 0);
+    Stance s = req.start;
+    Foot f = Foot::Left;
+    for (int i = 0; i < 3; ++i) {
+      StepParameters p;
+      p.target = s.of(f);
+      p.target.position.x() = s.of(other(f)).position.x() + (i < 2 ? 0.35 : 0.0);
+      p.t_step = 0.8;
+      p.dz_step = 0.06;
+      p.dy = 0.02;
+      p.p_sf = defaultSwingPoints();
+      req.steps.push_back(p);
+      s.of(f) = p.target;
+      f = other(f);
+    }
+    pat = gen.generate(req);
+    ev = std::make_unique<KinematicEvaluator>(m, tasks, *costs, fb, gen, ecfg);
+    q0 = ev->initialPosture(pat, 0.0, m.qComfort());
+    ev->integrate(pat, 0.0, pat.timing()[0].t_begin, q0);
+  }
+  HumanoidStepOptimizer optimizer(int iterations = 3) const {
+    StepOptimizerConfig c;
+    c.method = "com";
+    c.max_iterations = iterations;
+    return HumanoidStepOptimizer(m, tasks, fb, ecfg, gen, c);
+  }
+};
+Fix& fix() {
+  static Fix f;
+  return f;
+}
+}  // namespace
+
+static void BM_HumanoidStep_Integration(benchmark::State& state) {
+  Fix& f = fix();
+  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::OpenLoop);
+  Trajectory tr = pb.shooting->makeTrajectory();
+  const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(pb.shooting->nu(), pb.shooting->nodes());
+  for (auto _ : state) benchmark::DoNotOptimize(pb.shooting->rollout(U, pb.trajectory->p0(), tr));
+  state.counters["nodes"] = pb.shooting->nodes();
+}
+BENCHMARK(BM_HumanoidStep_Integration)->Unit(benchmark::kMillisecond);
+
+static void BM_HumanoidStep_IntegrationAndAdjoint(benchmark::State& state) {
+  Fix& f = fix();
+  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::OpenLoop);
+  Trajectory tr = pb.shooting->makeTrajectory();
+  const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(pb.shooting->nu(), pb.shooting->nodes());
+  Eigen::MatrixXd gU;
+  Eigen::VectorXd gp;
+  for (auto _ : state) {
+    pb.shooting->rollout(U, pb.trajectory->p0(), tr);
+    pb.shooting->adjointGradient(tr, &gU, &gp);
+    benchmark::DoNotOptimize(gp.data());
+  }
+}
+BENCHMARK(BM_HumanoidStep_IntegrationAndAdjoint)->Unit(benchmark::kMillisecond);
+
+static void BM_HumanoidStep_NumericParameterGradient(benchmark::State& state) {
+  Fix& f = fix();
+  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::LocalFeedback);
+  const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(pb.shooting->nu(), pb.shooting->nodes());
+  Eigen::VectorXd gp;
+  for (auto _ : state) {
+    pb.shooting->finiteDifferenceGradient(U, pb.trajectory->p0(), 1e-5, gp);
+    benchmark::DoNotOptimize(gp.data());
+  }
+  state.counters["np"] = static_cast<double>(pb.trajectory->np());
+}
+BENCHMARK(BM_HumanoidStep_NumericParameterGradient)->Unit(benchmark::kMillisecond);
+
+static void BM_HumanoidStep_ControllerEvaluation(benchmark::State& state) {
+  Fix& f = fix();
+  const StepTiming& st = f.pat.timing()[0];
+  for (auto _ : state) {
+    Eigen::VectorXd q = f.q0;
+    benchmark::DoNotOptimize(f.ev->integrate(f.pat, st.t_begin, st.t_end, q).integrated_L);
+  }
+}
+BENCHMARK(BM_HumanoidStep_ControllerEvaluation)->Unit(benchmark::kMillisecond);
+
+static void BM_HumanoidStep_CombinedOptimisation3(benchmark::State& state) {
+  Fix& f = fix();
+  const HumanoidStepOptimizer opt = f.optimizer(3);
+  const StepTiming st = f.pat.timing()[0];
+  const StepVerifier verify = [&f](const WalkingPattern& p, double t0, double t1, Eigen::VectorXd& q) {
+    EvaluationVerdict v;
+    v.metrics = f.ev->integrate(p, t0, t1, q);
+    v.reasons = f.ev->judge(v.metrics);
+    v.feasible = v.reasons == 0;
+    return v;
+  };
+  StepOptimization r;
+  for (auto _ : state) {
+    PatternRequest req = f.req;
+    WalkingPattern pat = f.pat;
+    Eigen::VectorXd q = f.q0;
+    EvaluationVerdict v = verify(pat, st.t_begin, st.t_end, q);
+    r = opt.optimise(req, pat, 0, f.q0, *f.costs, verify, v, q, SteadyTime::max());
+  }
+  state.counters["iterations"] = r.iterations;
+  state.counters["cost_ratio"] = r.cost_evaluated > 0 ? r.cost_executed / r.cost_evaluated : 1.0;
+}
+BENCHMARK(BM_HumanoidStep_CombinedOptimisation3)->Unit(benchmark::kMillisecond);
+
+BENCHMARK_MAIN();

@@ -1,0 +1,37 @@
+#include "overstep/runtime/step_optimizer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+
+namespace overstep::runtime {
+
+planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternRequest& request,
+                                        planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
+                                        planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline) {
+  planning::StepOptimization out;
+  out.method = p.options().optimization.method;
+  if (!ev.feasible || ev.verdicts.empty()) {
+    out.stop = "the evaluated step is infeasible";
+    return out;
+  }
+  try {
+    const planning::HumanoidStepOptimizer opt(p.model(), p.tasks(), p.options().feedback, p.options().evaluation,
+                                              p.generator(), p.options().optimization);
+    const planning::StepVerifier verify = [&p](const planning::WalkingPattern& pat, double t0, double t1,
+                                               Eigen::VectorXd& q) { return p.evaluateSpan(pat, t0, t1, q); };
+    out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline);
+  } catch (const std::exception& e) {
+    out.stop = std::string("optimisation failed: ") + e.what();
+  }
+  return out;
+}
+
+std::chrono::steady_clock::time_point optimisationDeadline(std::chrono::steady_clock::time_point start, double budget,
+                                                          double reserve) {
+  if (!std::isfinite(budget)) return std::chrono::steady_clock::time_point::max();
+  const double s = std::max(0.0, 0.9 * budget - reserve);
+  return start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(s));
+}
+
+}  // namespace overstep::runtime
