@@ -49,6 +49,8 @@ walking:
   robot: lola
   control_file: ""       # "": the robot's control.yaml (gains, cost weights, evaluation)
   evaluate: true         # infeasible steps are never run (replanned around, or the robot stops)
+  method: ""             # predictive optimisation of every step: loc, par, nul, com (""): the
+                         # control file's optimization.method
   realtime: true         # SCHED_FIFO control thread when permitted
   pause: 1.0             # s standing between legs
   retry_delay: 2.0       # s after a leg failed to plan or stopped safely

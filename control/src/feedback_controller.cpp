@@ -226,6 +226,9 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   nullspaceInput(ref, measured);
   // An optimised input already minimised c_ang L_ang over the whole step (the predictive model's
   // cost set holds it): the per-cycle arm compensation would fight it, so it runs only without one.
+  // Its persistent input restarts from zero afterwards (as the evaluation predicts it: reset per
+  // step), never from a value left from before the optimised steps.
+  if (ref.has_u_opt) u_ang_.setZero();
   const bool have_qdot = ang_ && !ref.has_u_opt && compensateAngularMomentum(dt);
   if (!have_qdot) law_.velocity(u_, qdot_);
   if (!qdot_.allFinite()) {

@@ -215,8 +215,8 @@ std::vector<StepParam> HumanoidStepOptimizer::parametersFor(const StepParameters
 HumanoidStepOptimizer::Problem HumanoidStepOptimizer::makeProblem(const PatternRequest& request,
                                                                   const WalkingPattern& pattern, int k,
                                                                   const Eigen::VectorXd& q0,
-                                                                  const control::CostSet& costs,
-                                                                  InputMode mode) const {
+                                                                  const control::CostSet& costs, InputMode mode,
+                                                                  std::shared_ptr<PatternTrajectory> trajectory) const {
   if (k < 0 || k >= static_cast<int>(pattern.timing().size()))
     throw std::invalid_argument("step optimiser: step " + std::to_string(k) + " is not in the pattern");
   Problem pb;
@@ -226,7 +226,9 @@ HumanoidStepOptimizer::Problem HumanoidStepOptimizer::makeProblem(const PatternR
     pb.costs->add(std::make_unique<control::AngularMomentumCost>(*model_, w, fb_.angular_momentum));
   }
   const std::vector<StepParam> params = parametersFor(request.steps[static_cast<std::size_t>(k)]);
-  pb.trajectory = std::make_unique<PatternTrajectory>(*gen_, request, pattern, k, params, *tasks_, cfg_.derivative_step);
+  pb.trajectory = trajectory ? std::move(trajectory)
+                             : std::make_shared<PatternTrajectory>(*gen_, request, pattern, k, params, *tasks_,
+                                                                   cfg_.derivative_step);
   control::ControlLawOptions law;
   law.alpha = fb_.alpha;
   law.drift_gain = fb_.task_drift_gain;
@@ -286,7 +288,12 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   const bool do_p = method_ == Method::Parameter || method_ == Method::Combined;
 
   // The local-control rollout (Algorithm 1's q^0; par's model) and, for nul / com, its input as u_0.
+  const auto tp = Clock::now();
   Problem fb = makeProblem(request, pattern, k, q0, costs, InputMode::LocalFeedback);
+  // One pattern generation (of the 2·np the trajectory made): the candidate needs one more.
+  const double generation_seconds =
+      secondsBetween(tp, Clock::now()) / std::max<std::size_t>(1, 2 * fb.trajectory->params().size());
+  if (Clock::now() >= deadline) return finish("no time left after the pattern's derivatives");
   Shooting& sfb = *fb.shooting;
   const int N = sfb.nodes(), nq = sfb.nq();
   const PatternTrajectory& traj = *fb.trajectory;
@@ -300,7 +307,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   Problem ol;
   Shooting* sh = &sfb;
   if (do_u) {
-    ol = makeProblem(request, pattern, k, q0, costs, InputMode::OpenLoop);
+    ol = makeProblem(request, pattern, k, q0, costs, InputMode::OpenLoop, fb.trajectory);
     sh = ol.shooting.get();
     U = tr.u_applied;  // N u_loc; the mask keeps its actuated part
     const Eigen::VectorXd& mask = ol.model->inputMask();
@@ -317,9 +324,10 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   sh->adjointGradient(t0, do_u ? &gU : nullptr, do_p ? &gp : nullptr);
   out.gradient_seconds = secondsBetween(g0, Clock::now());
   const double per_iteration = out.gradient_seconds + cfg_.rollouts_per_iteration * out.rollout_seconds;
-  // Reserve for the verification: one controller integration of the step (≈ a rollout) and two
-  // pattern generations.
-  const double left = secondsBetween(Clock::now(), deadline) - 3.0 * out.rollout_seconds;
+  // Reserve for the candidate: a pattern generation (p_opt) and the controller's integration of
+  // the step (≈ a rollout), with a factor for the load.
+  const double reserve = 1.5 * (generation_seconds + 2.0 * out.rollout_seconds);
+  const double left = secondsBetween(Clock::now(), deadline) - reserve;
   out.estimated_iterations =
       per_iteration > 0.0 ? std::clamp(static_cast<int>(left / per_iteration), 0, cfg_.max_iterations) : cfg_.max_iterations;
   if (deadline == SteadyTime::max()) out.estimated_iterations = cfg_.max_iterations;
@@ -329,7 +337,9 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   o.optimise_u = do_u;
   o.optimise_p = do_p;
   o.max_iterations = out.estimated_iterations;
-  o.deadline = deadline;
+  o.deadline = deadline == SteadyTime::max()
+                   ? deadline
+                   : deadline - std::chrono::duration_cast<SteadyTime::duration>(std::chrono::duration<double>(reserve));
   o.tol = cfg_.tol;
   o.initial_step = cfg_.initial_step;
   o.p_scale = Eigen::VectorXd::Constant(p.size(), cfg_.p_scale);

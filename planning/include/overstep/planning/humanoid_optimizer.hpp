@@ -165,12 +165,14 @@ class HumanoidStepOptimizer {
   /// `mode` (with the angular-momentum cost and the actuated-joint input mask) and its shooting.
   struct Problem {
     std::unique_ptr<control::CostSet> costs;
-    std::unique_ptr<PatternTrajectory> trajectory;
+    std::shared_ptr<PatternTrajectory> trajectory;
     std::unique_ptr<KinematicModel> model;
     std::unique_ptr<Shooting> shooting;
   };
+  /// `trajectory`: reuse one built before for the same step (its 2·np pattern generations).
   Problem makeProblem(const PatternRequest& request, const WalkingPattern& pattern, int k, const Eigen::VectorXd& q0,
-                      const control::CostSet& costs, InputMode mode) const;
+                      const control::CostSet& costs, InputMode mode,
+                      std::shared_ptr<PatternTrajectory> trajectory = nullptr) const;
   /// The parameters optimised for step `s` (its kind selects parameters or step_over_parameters).
   std::vector<StepParam> parametersFor(const StepParameters& s) const;
 
