@@ -17,15 +17,18 @@ void describe(model::Binder& b, ControlFile& c) {
             [&](model::Binder& s) { planning::describe(s, c.evaluation); });
   b.section("stabilizer", "Walking stabilisation from the F/T sensors and the IMU (paper Fig. 8).",
             [&](model::Binder& s) { control::describe(s, c.stabilizer); });
+  b.section("optimization", "Predictive kinematic optimisation of every step (paper §4.3, Algorithm 1).",
+            [&](model::Binder& s) { planning::describe(s, c.optimization); });
 }
 
 void loadControlFile(const std::string& path, WalkOptions& o) {
-  ControlFile c{o.feedback, o.costs, o.evaluation, o.stabilizer};
+  ControlFile c{o.feedback, o.costs, o.evaluation, o.stabilizer, o.optimization};
   model::readInto(model::loadYaml(model::readTextFile(path, "control file"), path), path, c, describe);
   o.feedback = std::move(c.feedback);
   o.costs = std::move(c.costs);
   o.evaluation = std::move(c.evaluation);
   o.stabilizer = std::move(c.stabilizer);
+  o.optimization = std::move(c.optimization);
 }
 
 std::string defaultControlFile(const std::string& robot) {

@@ -3,18 +3,18 @@
 // control/ (the same ControlLaw object type the 1 kHz loop runs) driven by a parameterised task
 // trajectory w(p, t), with the running cost of a control::CostSet.
 //
-//   u_applied = u + κ · u_loc(q),     u_loc = −(∂L_pos/∂q)ᵀ       (κ = 1: local control feedback)
+//   u_applied = m ⊙ u + κ · u_loc(q),   m: the input mask (setInputMask; default all ones)     u_loc = −(∂L_pos/∂q)ᵀ       (κ = 1: local control feedback)
 //   q̇ = f(q, u, p, t) = J#(q) (ẇ_d(p,t) + K_w (w_d(p,t) − w(q))) + α N(q) u_applied
 //   L(q, u, p, t) = Σ_i c_i L_i(q, q̇)
 //
 // κ = 0 (InputMode::OpenLoop) is eq. 11/14: the input u(t) is the decision variable of the
 // nullspace and combined optimisations. κ = 1 (InputMode::LocalFeedback) is eq. 4/8: local control,
 // and the model of the parameter optimisation (u stays 0). Its exact ∂f/∂q needs the Hessian of
-// L_pos: ∂u_loc/∂q = −∂²L_pos/∂q², analytic for joint limits and comfort, a central difference of
+// L_pos: ∂u_loc/∂q = −∂²L_pos/∂q² (the adjoint needs only its products with a vector, calcAdjoint), analytic for joint limits and comfort, a central difference of
 // the analytic gradient for the collision terms (control::CostTerm::hessianTimes).
 //
 // Total derivatives reported in DifferentialData: Lq = ∂L/∂q + Fqᵀ ∂L/∂q̇, Lu = Fuᵀ ∂L/∂q̇,
-// Lp = Fpᵀ ∂L/∂q̇ (eqs. 35, 36), Fu = α N, Fp = J# (∂ẇ_d/∂p + K_w ∂w_d/∂p).
+// Lp = Fpᵀ ∂L/∂q̇ (eqs. 35, 36), Fu = α N diag(m), Fp = J# (∂ẇ_d/∂p + K_w ∂w_d/∂p).
 #include <Eigen/Core>
 
 #include <memory>
@@ -83,11 +83,22 @@ class KinematicModel final : public DifferentialModel {
   control::ControlLaw& law() noexcept { return law_; }
   control::CostSet& costs() noexcept { return costs_; }
   const TaskTrajectory& trajectory() const noexcept { return *traj_; }
+  /// Restricts the decision input to the joints where mask = 1 (nq entries of 0 / 1): the input
+  /// applied is mask ⊙ u (+ κ u_loc), ∂f/∂u = α N diag(mask). The humanoid's input acts on its
+  /// actuated joints only (the floating base's virtual joints get mask 0). Default: all ones.
+  /// Throws std::invalid_argument on a wrong size.
+  void setInputMask(const Eigen::VectorXd& mask);
+  const Eigen::VectorXd& inputMask() const noexcept { return mask_; }
 
   void calc(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
             const CVecRef& p) override;
   void calcDiff(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
                 const CVecRef& p) override;
+  /// lq = Lq + Fqᵀ λ = ∂L/∂qᵀ + (∂f/∂q)ᵀ (∂L/∂q̇ + λ) from one adjoint product of the control law
+  /// (ControlLaw::velocityAdjoint) and, with local feedback, one Hessian-vector product
+  /// −H α N (∂L/∂q̇ + λ) of the position costs — instead of forming Fq (nq of each).
+  void calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p,
+                   const CVecRef& lambda, VecRef lq) override;
 
  private:
   void evaluate(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p);
@@ -97,7 +108,7 @@ class KinematicModel final : public DifferentialModel {
   InputMode mode_;
   std::vector<std::string> names_;
   model::TaskValue wdes_;
-  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_;
+  Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_, av_, ag_, anv_;
   Eigen::MatrixXd dw_dp_, dwdot_dp_, H_, tmpnn_, tmpmp_;
 };
 

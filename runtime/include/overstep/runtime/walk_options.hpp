@@ -10,6 +10,7 @@
 #include "overstep/control/sim_robot.hpp"
 #include "overstep/control/stabilizer.hpp"
 #include "overstep/sim/physics_hardware.hpp"
+#include "overstep/planning/humanoid_optimizer.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 
 namespace overstep::runtime {
@@ -28,6 +29,11 @@ struct WalkOptions {
   control::FeedbackConfig feedback;
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
+  /// Predictive optimisation of every step (control file `optimization:`; paper Algorithm 1).
+  planning::StepOptimizerConfig optimization;
+  /// Non-empty: overrides optimization.method after the control file (`overstep walk --method`,
+  /// overstepd `walking.method`): loc, par, nul or com.
+  std::string method;
   control::ServoParams servo;
   control::SafetyParams safety;
   /// The robot the control stage drives: "sim" (servo above), "udp" (udp below) or "mujoco" (the
@@ -72,12 +78,13 @@ struct ControlFile {
   control::CostConfig costs;
   planning::EvaluationConfig evaluation;
   control::StabilizerConfig stabilizer;
+  planning::StepOptimizerConfig optimization;
 };
-/// Its keys: the sections `feedback`, `costs`, `evaluation` and `stabilizer` (each described by its
-/// module).
+/// Its keys: the sections `feedback`, `costs`, `evaluation`, `stabilizer` and `optimization` (each
+/// described by its module).
 void describe(model::Binder& b, ControlFile& c);
 
-/// Reads the sections `feedback`, `costs`, `evaluation` and `stabilizer` of a robot's control file (e.g.
+/// Reads the sections `feedback`, `costs`, `evaluation`, `stabilizer` and `optimization` of a robot's control file (e.g.
 /// config/robots/lola/control.yaml) into `o`; absent keys keep `o`'s values. Errors name the
 /// file, line, column and key; throws model::ConfigError (a std::runtime_error).
 void loadControlFile(const std::string& path, WalkOptions& o);
