@@ -140,8 +140,9 @@ TEST_F(Faults, ShortMissesAreCaughtUpExactly) {
   EXPECT_LE(late.max_task_error, 1e-3);
   EXPECT_LE(late.max_task_error, ref.max_task_error + 20e-6);
   // Catch-up steps are the missed cycles' own steps: the state ends where the reference run ends
-  // (the servo's measurement enters only through the input drift term).
-  EXPECT_LT((late.q_end - ref.q_end).cwiseAbs().maxCoeff(), 1e-4);
+  // up to the input drift term of eq. 29, K_u (q_R − q_M), through which the servo's measurement
+  // (taken at the late cycles' real times) enters: lola's K_u = 5/s leaves 0.2 mrad.
+  EXPECT_LT((late.q_end - ref.q_end).cwiseAbs().maxCoeff(), 5e-4);
   for (const RunResult* r : {&ref, &late}) {
     EXPECT_EQ(r->safety.velocity_clamps, 0u);
     EXPECT_EQ(r->safety.position_clamps, 0u);
