@@ -266,13 +266,24 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
       }
       return fc_.step(ref_, measured, step_dt);
     };
-    const std::int64_t gap = deadline_ns - model_time_;
+    std::int64_t gap = deadline_ns - model_time_;
+    const auto max_gap = static_cast<std::int64_t>(std::max(0.0, cfg_.max_catch_up_time) * 1e9);
+    if (gap > max_gap) {
+      // A stall: the reference clock stands still over what is beyond max_catch_up_time.
+      source_t0_ += gap - max_gap;
+      model_time_ = deadline_ns - max_gap;
+      gap = max_gap;
+      stall_pauses_.fetch_add(1, std::memory_order_relaxed);
+    }
     if (gap > 0) {
       // Skipped deadlines: n steps over [model_time_, deadline_ns), one period each when the gap
       // allows (exactly what the missed cycles would have computed), equal longer ones beyond
-      // max_catch_up_steps. No hardware I/O, no safety filter: they only advance the state.
+      // max_catch_up_steps, none longer than max_catch_up_step (stability of the drift
+      // feedback). No hardware I/O, no safety filter: they only advance the state.
       const std::int64_t want = (gap + period - 1) / period;
-      const std::int64_t n = std::clamp<std::int64_t>(want, 1, std::max(1, cfg_.max_catch_up_steps));
+      const auto h_max = std::max<std::int64_t>(period, static_cast<std::int64_t>(cfg_.max_catch_up_step * 1e9));
+      const std::int64_t n = std::max(std::clamp<std::int64_t>(want, 1, std::max(1, cfg_.max_catch_up_steps)),
+                                      (gap + h_max - 1) / h_max);
       catch_up_events_.fetch_add(1, std::memory_order_relaxed);
       const std::int64_t t_begin = model_time_;
       for (std::int64_t i = 0; i < n; ++i) {
@@ -357,6 +368,7 @@ ControlStageStats ControlStage::stats() const noexcept {
   s.controller_failures = ctrl_failures_.load(std::memory_order_relaxed);
   s.catch_up_events = catch_up_events_.load(std::memory_order_relaxed);
   s.catch_up_steps = catch_up_steps_.load(std::memory_order_relaxed);
+  s.stall_pauses = stall_pauses_.load(std::memory_order_relaxed);
   s.watchdog_trips = sc_watchdog_.load(std::memory_order_relaxed);
   s.position_clamps = sc_pos_.load(std::memory_order_relaxed);
   s.velocity_clamps = sc_vel_.load(std::memory_order_relaxed);

@@ -22,8 +22,14 @@
 //  - the integration covers the real elapsed time: before the regular step, the controller
 //    catches up over the skipped interval [D_{k+1}, D_j) in steps of one period, each with the
 //    reference at its own start (what the missed cycles would have computed), at most
-//    max_catch_up_steps of them (longer gaps: that many equal, longer steps). The model state
-//    therefore never lags the reference, and the task error does not grow with misses;
+//    max_catch_up_steps of them. Longer gaps are integrated in equal steps no longer than
+//    max_catch_up_step: the drift feedback (K_w, eq. 29) integrated explicitly is stable only
+//    for steps h < 2/K_w, and a 2 s stall cut into 16 steps of 125 ms made the model diverge
+//    (joint limits overrun by 10^5 rad). A gap longer than max_catch_up_time is a stall, not an
+//    overrun: the first max_catch_up_time of it is caught up, and over the rest the reference
+//    clock stands still, as it does while the robot is held (the pattern resumes where the stall
+//    left it; ControlStageStats::stall_pauses counts them). The model state therefore never lags
+//    the reference, and the task error does not grow with misses;
 //  - the hardware is read with the elapsed time D_j - D_k (the sim servo lives through it), and
 //    the safety filter's rate limit spans the same elapsed time, because the new target lies that
 //    much later than the previous one: the filter sees a continuous command, no jump.
@@ -101,6 +107,12 @@ struct ControlStageConfig {
   /// costs one controller step (about 17 us for lola, BENCHMARKS.md), so the default (a stall of
   /// up to 16 ms is integrated exactly) keeps a catch-up within about a third of a period.
   int max_catch_up_steps = 16;
+  /// Longest step of a catch-up over a longer gap [s]: explicit Euler on the drift feedback
+  /// e' = -K_w e is monotone for h <= 1/K_w (lola: K_w = 50/s, 20 ms); 5 ms keeps h K_w = 0.25.
+  double max_catch_up_step = 0.005;
+  /// Longest gap caught up [s] (at most max_catch_up_time / max_catch_up_step steps, 400 by
+  /// default: ~7 ms of controller time for lola); beyond it the reference clock pauses.
+  double max_catch_up_time = 2.0;
   /// State watchdog (see the header): older measurements hold, then latch the e-stop.
   std::int64_t state_hold_timeout_ns = 20'000'000;
   std::int64_t state_estop_timeout_ns = 100'000'000;
@@ -126,6 +138,7 @@ struct ControlStageStats {
   std::uint64_t watchdog_trips = 0, position_clamps = 0, velocity_clamps = 0, rate_limits = 0;
   std::uint64_t catch_up_events = 0;   ///< cycles that caught up over skipped deadlines
   std::uint64_t catch_up_steps = 0;    ///< controller steps run for skipped deadlines
+  std::uint64_t stall_pauses = 0;      ///< gaps longer than max_catch_up_time (the reference paused)
   std::uint64_t reference_cycles = 0;  ///< controller steps that had a reference
   double reference_time = 0.0;         ///< s, time of the source's clock at the last cycle
   std::int64_t last_cycle_ns = 0;      ///< CLOCK_MONOTONIC wake time of the last cycle (0: none yet)
@@ -235,7 +248,7 @@ class ControlStage final : public CycleTask {
 
   // published (relaxed atomics)
   std::atomic<std::uint64_t> read_errors_{0}, write_errors_{0}, ctrl_failures_{0}, ref_cycles_{0};
-  std::atomic<std::uint64_t> catch_up_events_{0}, catch_up_steps_{0};
+  std::atomic<std::uint64_t> catch_up_events_{0}, catch_up_steps_{0}, stall_pauses_{0};
   std::atomic<std::int64_t> last_cycle_ns_{0};
   std::atomic<double> ref_time_{0.0}, L_y_{0.0}, min_self_{INFINITY}, min_obs_{INFINITY}, task_err_{0.0},
       task_err_max_{0.0}, joint_margin_{INFINITY}, rca_{0.0};
