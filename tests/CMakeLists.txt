@@ -1,7 +1,7 @@
 include(GoogleTest)
 # One test binary per module folder in tests/ (tests/<module>/*.cpp), built only when the module is.
 # A test binary links its own module; the modules its tests need besides are listed here.
-set(OVERSTEP_TEST_LINKS_perception sim)  # synthetic frames and ground truth
+set(OVERSTEP_TEST_LINKS_perception sim planning)  # synthetic frames and ground truth; the foothold check on perceived worlds
 set(OVERSTEP_TEST_LINKS_planning sim)    # scenes
 foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
   if(mod IN_LIST OVERSTEP_MODULES AND TARGET overstep_${mod})

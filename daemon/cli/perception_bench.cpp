@@ -34,7 +34,7 @@ struct KindAgg {
   int objects = 0, confirmed = 0;
   int required_after = 0, detected_after = 0;
   std::uint64_t points_after = 0, enclosed_after = 0;
-  std::vector<double> latency, ratio, spread;
+  std::vector<double> latency, ratio, spread, steps;
 };
 
 int runBench(int argc, char** argv) {
@@ -49,7 +49,7 @@ int runBench(int argc, char** argv) {
       "Renders each scene along its camera path (Xtion-like noise, N frames evenly in time; 0: every\n"
       "pose at the path's rate, 30 Hz), runs the perception pipeline and reports, over all scenes:\n"
       "detection and enclosure from confirmation on, phantom frames per 100 frames, latency from\n"
-      "first view to publication, SSV/true volume and its spread per object kind.");
+      "first view to publication, SSV/true volume, its spread and its frame-to-frame step per object kind.");
   app.add_option("--scene", scene_files, "Scene files")->type_name("FILE.yaml");
   app.add_option("--random", random, "N generated scenes with seeds S..S+N-1 (`overstep scene --random`)")
       ->check(CLI::Range(0, 10000))
@@ -90,6 +90,8 @@ int runBench(int argc, char** argv) {
   double max_height_error = 0;
   std::uint64_t conf_n = 0;
   double conf_sum = 0, conf_max = 0;
+  double fit_ms = 0, total_ms = 0;
+  int timed = 0;
   for (const auto& scene : scenes) {
     SceneRenderer renderer(scene);
     const CameraTrajectory path = trajectoryFromPath(scene.camera, scene.floor.z);
@@ -103,6 +105,9 @@ int runBench(int argc, char** argv) {
       f.sequence = i;
       f.stamp_ns = static_cast<std::int64_t>(traj[i].stamp * 1e9);
       if (pl.process(f, snap) != FrameStatus::Ok) continue;
+      fit_ms += snap.timing.fit;
+      total_ms += snap.timing.total;
+      ++timed;
       acc.addFrame(f, snap.obstacles, snap.surfaces);
     }
     conf_n += snap.confirmations;
@@ -134,6 +139,7 @@ int runBench(int argc, char** argv) {
       k.latency.push_back(o.latencyS());
       if (!o.volume_ratios.empty()) k.ratio.push_back(median(o.volume_ratios));
       if (o.volume_ratios.size() >= 2) k.spread.push_back(o.volumeSpread());
+      k.steps.insert(k.steps.end(), o.volume_steps.begin(), o.volume_steps.end());
     }
   }
   std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene\n", scenes.size(), total_frames, frames);
@@ -142,22 +148,28 @@ int runBench(int argc, char** argv) {
   std::printf("tracker: %llu obstacles confirmed, first detection -> published: mean %.0f ms, max %.0f ms\n",
               static_cast<unsigned long long>(conf_n), conf_n ? 1e3 * conf_sum / static_cast<double>(conf_n) : 0.0,
               1e3 * conf_max);
+  std::printf("pipeline (wall, loaded machine): mean %.1f ms per frame, of which SSV fit %.1f ms\n",
+              timed ? total_ms / timed : 0.0, timed ? fit_ms / timed : 0.0);
   std::printf("surfaces: max height error %.1f mm\n", 1e3 * max_height_error);
   std::printf("objects in view: %d, never published: %d; points before confirmation enclosed: %.2f %% of %llu\n",
               in_view, never, pts_before ? 100.0 * static_cast<double>(enc_before) / static_cast<double>(pts_before) : 100.0,
               static_cast<unsigned long long>(pts_before));
-  std::printf("%-9s %4s %4s %9s %9s %11s %11s %9s %9s %9s\n", "kind", "objs", "conf", "detect%", "enclose%",
-              "lat_med_ms", "lat_max_ms", "vol_med", "vol_max", "spread");
+  std::printf("%-9s %4s %4s %9s %9s %11s %11s %9s %9s %9s %9s %9s\n", "kind", "objs", "conf", "detect%", "enclose%",
+              "lat_med_ms", "lat_max_ms", "vol_med", "vol_max", "spread", "step_med", "step_p90");
   for (const auto& [name, k] : kinds) {
     std::vector<double> lat = k.latency;
     std::sort(lat.begin(), lat.end());
     std::vector<double> ratio = k.ratio;
     std::sort(ratio.begin(), ratio.end());
-    std::printf("%-9s %4d %4d %9.1f %9.2f %11.0f %11.0f %9.2f %9.2f %8.0f%%\n", name.c_str(), k.objects, k.confirmed,
+    std::vector<double> steps = k.steps;
+    std::sort(steps.begin(), steps.end());
+    const double p90 = steps.empty() ? 0.0 : steps[static_cast<std::size_t>(0.9 * static_cast<double>(steps.size() - 1))];
+    std::printf("%-9s %4d %4d %9.1f %9.2f %11.0f %11.0f %9.2f %9.2f %8.0f%% %8.1f%% %8.1f%%\n", name.c_str(), k.objects, k.confirmed,
                 k.required_after ? 100.0 * k.detected_after / k.required_after : 100.0,
                 k.points_after ? 100.0 * static_cast<double>(k.enclosed_after) / static_cast<double>(k.points_after) : 100.0,
                 lat.empty() ? 0.0 : 1e3 * median(lat), lat.empty() ? 0.0 : 1e3 * lat.back(),
-                ratio.empty() ? 0.0 : median(ratio), ratio.empty() ? 0.0 : ratio.back(), 100 * median(k.spread));
+                ratio.empty() ? 0.0 : median(ratio), ratio.empty() ? 0.0 : ratio.back(), 100 * median(k.spread),
+                100 * median(steps), 100 * p90);
   }
   return 0;
 }

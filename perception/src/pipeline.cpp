@@ -1,6 +1,8 @@
 #include "overstep/perception/pipeline.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 namespace overstep::perception {
 
@@ -69,6 +71,18 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
   normals_.compute(cloud_);
   const auto t2 = Clock::now();
   segmenter_.compute(cloud_, regions_, surface_labels_);
+  // Height uncertainty of each surface: far or grazing surfaces carry it to the planner.
+  for (auto& r : regions_) {
+    double s = r.rms;
+    for (const auto& v : r.polygon) {
+      const Eigen::Vector3d ray = v - cloud_.origin.cast<double>();
+      const double range = ray.norm();
+      if (range <= 0) continue;
+      const double cos_n = std::fabs(ray.dot(r.normal)) / range;
+      s = std::max(s, p_.surfaces.noise.sigma(range, f.intrinsics.fx) * cos_n);
+    }
+    r.height_sigma = s;
+  }
   surface_tracker_.update(regions_, f.stamp_ns);
   const auto t3 = Clock::now();
   extractor_.compute(cloud_, regions_, surface_labels_, clusters_, obstacle_labels_);
@@ -84,8 +98,13 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
     d.support = cl.support;
     d.track_id = 0;
     d.points = pts.size();
+    d.observed = &pts;
     const SurfaceRegion* sup = cl.support >= 0 ? &regions_[static_cast<std::size_t>(cl.support)] : nullptr;
-    fitter_.fit(pts, sup, d.parts);
+    double nearest = 1e300;  // range of the cluster's nearest point: its depth noise pads the radii
+    for (const auto& x : pts) nearest = std::min(nearest, static_cast<double>((x - cloud_.origin).norm()));
+    const double noise = pts.empty() ? 0.0
+                                     : p_.fit.noise_sigmas * p_.obstacles.noise.sigma(nearest, f.intrinsics.fx);
+    fitter_.fit(pts, sup, d.parts, noise);
     repairs_ += fitter_.stats().grown;
     d.lo = Eigen::Vector3d::Constant(1e300);
     d.hi = Eigen::Vector3d::Constant(-1e300);

@@ -36,8 +36,11 @@ void validate(const PipelineParams& p, const std::string& name, const YAML::Node
   chk(p.obstacles.cluster_distance > 0, "obstacles.cluster_distance", "must be > 0");
   chk(p.obstacles.min_points >= 1, "obstacles.min_points", "must be >= 1");
   chk(p.fit.margin >= 0, "fit.margin", "must be >= 0");
+  chk(p.fit.noise_sigmas >= 0, "fit.noise_sigmas", "must be >= 0");
+  chk(p.fit.rank_points >= 1, "fit.rank_points", "must be >= 1");
   chk(p.fit.max_depth >= 0 && p.fit.max_depth <= 6, "fit.max_depth", "must be in 0..6");
   chk(p.tracking.confirm_hits >= 1, "tracking.confirm_hits", "must be >= 1");
+  chk(p.tracking.keep_volume_slack >= 0, "tracking.keep_volume_slack", "must be >= 0");
   chk(p.fusion.resolution > 0.005, "fusion.resolution", "must be > 0.005 m");
   chk(p.fusion.every_n_frames >= 1, "fusion.every_n_frames", "must be >= 1");
 }
@@ -96,10 +99,12 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.number("split_fill", p.fit.split_fill).describe("Or when the points fill less than this of its major plane.");
     s.number("split_gain", p.fit.split_gain).describe("Keep a split when the parts' volume < this × the whole's.");
     s.integer("max_depth", p.fit.max_depth).range(0, 6).describe("At most 2^max_depth SSVs per cluster.");
-    s.number("min_split_extent", p.fit.min_split_extent).inUnit("m").describe("Pieces shorter than this along the major axis stay whole.");
+    s.number("min_split_extent", p.fit.min_split_extent).inUnit("m").describe("Pieces shorter than this along an axis are not split across it.");
     s.boolean("extend_to_support", p.fit.extend_to_support).describe("Obstacles standing on a surface extend down to it.");
     s.number("support_gap", p.fit.support_gap).inUnit("m").describe("\"standing\" = lowest point at most this above the surface.");
     s.number("footprint_cell", p.fit.footprint_cell).inUnit("m").describe("Grid of the projected footprint points.");
+    s.number("noise_sigmas", p.fit.noise_sigmas).describe("Radii grow by this × the depth noise σ at the cluster's nearest range.");
+    s.integer("rank_points", p.fit.rank_points).describe("Points sampled to rank the candidate shapes (radii use all points).");
     s.integer("max_pca_points", p.fit.max_pca_points).describe("Points sampled for the axes (radii always use all points).");
   });
   b.section("tracking", "Tracking of obstacles and surfaces over frames.", [&](model::Binder& s) {
@@ -108,6 +113,8 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.integer("confirm_hits", p.tracking.confirm_hits).atLeast(1).describe("Detections before an obstacle is published (lepp3: 8).");
     s.integer("max_misses", p.tracking.max_misses).describe("Frames looked at but not detected before removal (lepp3: 12).");
     s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
+    s.boolean("keep_parts", p.tracking.keep_parts).describe("A track keeps its SSVs while they enclose the new points (steady volumes).");
+    s.number("keep_volume_slack", p.tracking.keep_volume_slack).describe("And while they are at most this fraction larger than the new fit.");
     s.number("max_age_s", p.tracking.max_age_s).inUnit("s").describe("Unseen (out of view) before a track is forgotten.");
     s.number("surface_angle_deg", p.tracking.surface_angle_deg).describe("Surfaces associate when normals are this close.");
     s.number("surface_offset", p.tracking.surface_offset).inUnit("m").describe("And heights this close.");

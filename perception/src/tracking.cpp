@@ -49,6 +49,40 @@ void ObstacleTracker::confirm(ObstacleTrack& t, std::int64_t stamp) {
   confirmation_.latency_last_s = lat;
 }
 
+bool ObstacleTracker::keepParts(ObstacleTrack& tr, const Detection& d) {
+  if (!p_.keep_parts || tr.parts.empty() || !d.observed || d.observed->empty()) return false;
+  double v_new = 0, v_kept = 0;
+  for (const auto& s : d.parts) v_new += ssvVolume(s);
+  kept_ = tr.parts;
+  // Every new point inside the kept parts; one just outside grows its nearest part. The part that
+  // held the previous point is tried first (neighbouring points, the same part).
+  std::size_t last = 0;
+  for (const auto& xf : *d.observed) {
+    const Eigen::Vector3d x = xf.cast<double>();
+    if (skeletonDistance(kept_[last], x) <= kept_[last].radius) continue;
+    double worst = 1e300;
+    std::size_t arg = 0;
+    bool inside = false;
+    for (std::size_t k = 0; k < kept_.size(); ++k) {
+      const double e = skeletonDistance(kept_[k], x) - kept_[k].radius;
+      if (e <= 0) {
+        inside = true;
+        last = k;
+        break;
+      }
+      if (e < worst) { worst = e; arg = k; }
+    }
+    if (!inside) {
+      kept_[arg].radius += worst + 1e-6;
+      last = arg;
+    }
+  }
+  for (const auto& s : kept_) v_kept += ssvVolume(s);
+  if (v_kept > (1.0 + p_.keep_volume_slack) * v_new) return false;
+  tr.parts.swap(kept_);
+  return true;
+}
+
 void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, const OrganizedCloud* view,
                              const std::vector<std::uint32_t>& support_ids) {
   std::vector<std::tuple<double, std::size_t, std::size_t>> pairs;
@@ -66,7 +100,10 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     if (dused[d] || tused[t]) continue;
     dused[d] = tused[t] = 1;
     ObstacleTrack& tr = tracks_[t];
-    tr.parts = dets[d].parts;
+    if (!keepParts(tr, dets[d])) {
+      tr.parts = dets[d].parts;
+      ++tr.refits;
+    }
     tr.centroid = dets[d].centroid;
     tr.lo = dets[d].lo;
     tr.hi = dets[d].hi;
@@ -162,6 +199,7 @@ void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t st
     t.surface.normal = r.normal;
     t.surface.offset = r.offset;
     t.surface.polygon = r.polygon;
+    t.surface.height_sigma = r.height_sigma;
     t.seen_now = true;
     t.last_seen_ns = stamp;
     ++t.hits;

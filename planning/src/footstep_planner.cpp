@@ -302,6 +302,7 @@ FootholdCheck FootstepPlanner::checkFoothold(Foot foot, double x, double y, doub
   r.foothold.position.z() = best_z;
   r.foothold.normal = surfaces_[bs].normal;
   r.foothold.surface_id = surfaces_[bs].id;
+  r.height_sigma = surfaces_[bs].height_sigma;
   {
     const auto& si = surface_info_[bs];
     clipConvex(sole, si.poly, clipped, tmp);

@@ -225,6 +225,8 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
         if (o.id == id && st.true_volume > 0) {
           double vol = 0;
           for (const auto& part : o.parts) vol += ssvVolume(part);
+          if (st.last_detected && st.last_id == id && !st.volume_ratios.empty() && st.volume_ratios.back() > 0)
+            st.volume_steps.push_back(std::fabs(vol / st.true_volume - st.volume_ratios.back()) / st.volume_ratios.back());
           st.volume_ratio_sum += vol / st.true_volume;
           st.volume_ratios.push_back(vol / st.true_volume);
           ++st.volume_samples;

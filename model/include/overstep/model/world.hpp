@@ -14,6 +14,9 @@ struct StepSurface {
   Vec3 normal = Vec3::UnitZ();  ///< unit, pointing up (away from the supporting material)
   double offset = 0.0;          ///< plane: normal.dot(x) == offset
   std::vector<Vec3> polygon;    ///< convex, counter-clockwise seen from above, on the plane
+  /// m; 1σ uncertainty of the plane's height (perception: the depth noise along the normal at
+  /// the surface's farthest vertex, or the fit's rms if larger); 0 = exact (ground truth).
+  double height_sigma = 0.0;
 };
 
 /// One obstacle: a stable id and the union of its SSVs (never smaller than the real object).

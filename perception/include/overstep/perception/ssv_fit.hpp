@@ -1,9 +1,17 @@
 #pragma once
 // Cluster → SSVs that never under-approximate: sphere, capsule or rectangle (two triangle-SSVs),
 // whichever has the least volume; radii are the maximum residual of the points (plus a margin),
-// so every point is enclosed by construction, and a final pass verifies it. Clusters whose best
-// single SSV is much larger than their oriented box are split in two along the major axis,
-// recursively, while that reduces the volume.
+// so every point is enclosed by construction, and a final pass verifies it.
+// Frame: of the principal axes and the gravity frame (support normal, minimum-area rectangle of
+// the points seen from above), the one whose oriented box is smaller; the whole decomposition
+// uses it. Candidates: a sphere, capsules along each of the three axes (each end shortened on its
+// own), rectangles normal to each axis. Pieces whose best SSV is much larger than their box are
+// split in two across the axis that gives the least volume (a box becomes slabs), recursively,
+// while that reduces the volume. Candidates are ranked on a sample of the points; the chosen
+// one's radius is computed from all of them.
+// Footprint: an obstacle whose lowest point is within support_gap of its support extends down to
+// it (the projections of its points onto the support join the fit): the space hidden below what
+// is seen may be occupied.
 #include <Eigen/Core>
 
 #include <vector>
@@ -20,11 +28,13 @@ struct SsvFitParams {
   double split_fill = 0.6;          ///< or when the points fill less than this of its major plane
   double split_gain = 0.85;         ///< keep a split when the parts' volume < this × the whole's
   int max_depth = 3;                ///< at most 2^max_depth SSVs per cluster
-  double min_split_extent = 0.10;   ///< m; pieces shorter than this along the major axis stay whole
+  double min_split_extent = 0.10;   ///< m; pieces shorter than this along an axis are not split across it
   bool extend_to_support = true;    ///< obstacles standing on a surface extend down to it
   double support_gap = 0.10;        ///< m; "standing" = lowest point at most this above the surface
   double footprint_cell = 0.02;     ///< m; grid of the projected footprint points
   int max_pca_points = 2000;        ///< points sampled for the axes (radii always use all points)
+  int rank_points = 200;            ///< points sampled to rank the candidate shapes
+  double noise_sigmas = 0.0;        ///< radii grow by this × σ(z) at the cluster's nearest range (default 0: on rendered scenes it added volume, not enclosure)
 };
 
 // ssvVolume, skeletonDistance(ssv, point) and enclosed(parts, point) are model's geometry core.
@@ -44,14 +54,16 @@ class SsvFitter {
  public:
   explicit SsvFitter(SsvFitParams p = {});
   /// Fits `pts` (observed points of one cluster). `support` may be null. Appends to `out`.
+  /// `noise_margin` (m) is added to every radius besides params().margin: the depth noise at the
+  /// cluster's range, so that the next noisy observation of the same surface is inside too.
   void fit(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion* support,
-           std::vector<model::Ssv>& out);
+           std::vector<model::Ssv>& out, double noise_margin = 0.0);
   const SsvFitStats& stats() const { return stats_; }
   const SsvFitParams& params() const { return p_; }
 
  private:
-  double fitPiece(const std::vector<Eigen::Vector3d>& pts, std::vector<model::Ssv>& out) const;
-  double fitRecursive(std::vector<Eigen::Vector3d>& pts, int depth, std::vector<model::Ssv>& out) const;
+  double fitRecursive(const std::vector<Eigen::Vector3d>& local, const Eigen::Matrix3d& R, int depth,
+                      double margin, std::vector<model::Ssv>& out) const;
 
   SsvFitParams p_;
   SsvFitStats stats_;

@@ -38,6 +38,7 @@ struct SurfaceRegion {
   std::vector<Eigen::Vector2d> polygon2d; ///< the polygon's xy projection
   double area = 0.0;                      ///< m^2, on the plane
   double rms = 0.0;                       ///< m, rms distance of inliers to the plane
+  double height_sigma = 0.0;              ///< m; see model::StepSurface::height_sigma (set by the pipeline)
   std::uint32_t id = 0;                   ///< stable id, assigned by the SurfaceTracker
 
   double signedDistance(const Eigen::Vector3d& x) const { return normal.dot(x) - offset; }

@@ -3,6 +3,10 @@
 // nearest centroid (greedy on distance), are published after `confirm_hits` detections and
 // removed after `max_misses` frames in which the camera looked at them and did not see them, or
 // when the OctoMap reports their space free. Surfaces associate by plane and polygon overlap.
+// Steady volumes: a track keeps its SSVs while they still enclose every point of the new
+// detection (a part grown where a point lies just outside) and are at most keep_volume_slack
+// larger than the new fit; a tighter new fit, or an object that moved or grew beyond that,
+// replaces them.
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -26,6 +30,8 @@ struct TrackingParams {
   double surface_offset = 0.04;     ///< m; and heights this close
   double surface_gap = 0.10;        ///< m; and polygons this close (or overlapping)
   int surface_confirm_hits = 2;     ///< detections before a surface is published
+  bool keep_parts = true;           ///< a track keeps its SSVs while they enclose the new points
+  double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
   double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
 };
 
@@ -36,6 +42,7 @@ struct Detection {
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();  ///< of the points
   std::int32_t support = -1;          ///< index of the supporting SurfaceRegion in this frame
   std::size_t points = 0;             ///< observed (full-resolution) points
+  const std::vector<Eigen::Vector3f>* observed = nullptr;  ///< those points (may be null: no keeping)
   std::uint32_t track_id = 0;         ///< filled by the tracker
 };
 
@@ -52,6 +59,7 @@ struct ObstacleTrack {
   std::int64_t first_seen_ns = 0, last_seen_ns = 0;
   std::int64_t confirmed_ns = 0;      ///< stamp of the frame that confirmed it (0 = not yet)
   std::int32_t support_surface = -1;  ///< stable id of the supporting surface
+  std::uint32_t refits = 0;           ///< associations whose new fit replaced the kept SSVs
 };
 
 /// Confirmation latency: time from an obstacle's first detection to the frame that published it.
@@ -80,6 +88,8 @@ class ObstacleTracker {
  private:
   bool lookedAt(const ObstacleTrack& t, const OrganizedCloud& view) const;
   void confirm(ObstacleTrack& t, std::int64_t stamp);
+  bool keepParts(ObstacleTrack& t, const Detection& d);
+  std::vector<model::Ssv> kept_;
   TrackingParams p_;
   std::vector<ObstacleTrack> tracks_;
   ConfirmationStats confirmation_;

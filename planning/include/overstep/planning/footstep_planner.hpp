@@ -116,6 +116,7 @@ struct FootholdCheck {
   double support_fraction = 0.0;  ///< of the best surface
   double clearance = 0.0;         ///< min distance of the foot volume to obstacles (inf if none)
   std::int64_t obstacle_id = -1;  ///< closest obstacle, -1 when none
+  double height_sigma = 0.0;      ///< the supporting surface's height uncertainty [m] (perceived surfaces)
   bool valid() const { return verdict == FootholdVerdict::Valid; }
 };
 

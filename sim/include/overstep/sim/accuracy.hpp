@@ -19,7 +19,9 @@
 //    latency = capture time of the first detection − that of the first frame in which at least
 //    min_observed of its points were observed within view_range;
 //  - volume spread: per object, (max − min) / median of its volume ratio over the frames from
-//    its first detection on (how steady the SSVs of a static object are).
+//    its first detection on (it includes the object being revealed while the camera approaches);
+//  - volume step: per pair of consecutive frames in which the same obstacle covers the object,
+//    |V_t − V_t−1| / V_t−1 (frame-to-frame flicker of its SSVs).
 #include <array>
 #include <cstdint>
 #include <map>
@@ -57,6 +59,7 @@ struct ObjectStats {
   std::uint64_t points_before = 0, enclosed_before = 0, points_after = 0, enclosed_after = 0;
   int required_after = 0, detected_after = 0;
   std::vector<double> volume_ratios;  ///< per detected frame
+  std::vector<double> volume_steps;   ///< |ΔV|/V between consecutive frames, same obstacle id
   bool confirmed() const { return first_detected_ns >= 0; }
   /// Seconds from first in view to first detection; negative when never detected or never in view.
   double latencyS() const {
