@@ -61,9 +61,11 @@ const char* const kDescription =
     "camera frame at the simulated posture) renders the scene with the noise model; perception\n"
     "runs on its own thread; the planner, the evaluation and the controller see only its world.\n"
     "The judge checks the executed motion against the true scene (collisions, feet on true\n"
-    "surfaces) and reports per step whether its foothold had been observed. Simulated clock.\n"
-    "Exit code 0 when the goal is reached with no true collision, every foot on a true surface\n"
-    "and no limit clamped.\n";
+    "surfaces) and reports per step whether its foothold had been observed. The walk is the same\n"
+    "step runtime as above and overstepd's (perception's latest world taken before each step is\n"
+    "planned), on the simulated clock only; --step-budget 10 makes it independent of the machine.\n"
+    "Exit code 0 only when every criterion above held and, on the truth, no collision and every\n"
+    "foot on a true surface.\n";
 
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
@@ -227,11 +229,11 @@ nlohmann::json toJson(const overstep::daemon::PerceivedWalkReport& r) {
   j["planned_on"] = "perception";
   j["ok"] = r.ok;
   j["message"] = r.message;
+  j["failure"] = r.failure;
   j["goal_reached"] = r.goal_reached;
-  j["legs_done"] = r.legs_done;
-  j["plans"] = r.plans;
-  j["plan_failures"] = r.plan_failures;
+  j["steps_planned"] = r.plans;
   j["world_updates"] = r.world_updates;
+  j["walk"] = toJson(r.walk);
   j["truth"] = {{"min_obstacle_distance", num(r.truth_min_distance)},
                 {"collision", r.truth_collision},
                 {"unsupported_steps", r.unsupported_steps}};
@@ -252,10 +254,11 @@ nlohmann::json toJson(const overstep::daemon::PerceivedWalkReport& r) {
   j["safety_velocity_clamps"] = r.safety.velocity_clamps;
   j["steps"] = json::array();
   for (const auto& s : r.steps)
-    j["steps"].push_back({{"index", s.index}, {"leg", s.leg}, {"plan", s.plan}, {"foot", s.foot},
+    j["steps"].push_back({{"index", s.index}, {"plan_status", s.plan_status}, {"executed", s.executed}, {"foot", s.foot},
                           {"target", {s.target.position.x(), s.target.position.y(), s.target.position.z(), s.target.yaw}},
                           {"t_begin", s.t_begin}, {"t_end", s.t_end}, {"observed", s.observed},
                           {"support_ok", s.support_ok}, {"support_error", num(s.support_error)},
+                          {"min_zmp_margin", num(s.min_zmp_margin)},
                           {"truth_min_distance", num(s.truth_min_distance)},
                           {"perceived_min_distance", num(s.perceived_min_distance)}});
   return j;
@@ -271,22 +274,32 @@ int runPerceived(overstep::daemon::PerceivedWalkOptions& po, const std::string& 
     std::cerr << "overstep walk: " << e.what() << "\n";
     return 2;
   }
-  std::printf("planned on perception, judged on truth: %zu steps in %d plan(s) (%d failed), %d world update(s)\n",
-              r.steps.size(), r.plans, r.plan_failures, r.world_updates);
-  std::printf("%5s %3s %4s %-6s %8s %8s %7s %9s %8s %10s %10s\n", "step", "leg", "plan", "foot", "x", "y", "z",
-              "observed", "support", "truth[m]", "seen[m]");
-  for (const auto& s : r.steps)
-    std::printf("%5d %3d %4d %-6s %8.3f %8.3f %7.3f %9s %8s %10.4f %10.4f\n", s.index, s.leg, s.plan, s.foot.c_str(),
-                s.target.position.x(), s.target.position.y(), s.target.position.z(), s.observed ? "yes" : "NO",
-                s.support_ok ? "ok" : "NO", s.truth_min_distance, s.perceived_min_distance);
+  const auto& w = r.walk;
+  std::printf("planned on perception, judged on truth: %d step(s) planned step by step, %d world update(s); "
+              "%d overrun(s), %d safe stop(s), %d foothold(s) excluded\n",
+              r.plans, r.world_updates, w.overruns, w.stop_steps, w.exclusions);
+  std::printf("%5s %-6s %-8s %8s %8s %7s %9s %8s %10s %10s %8s\n", "step", "foot", "plan", "x", "y", "z", "observed",
+              "support", "truth[m]", "seen[m]", "zmp[m]");
+  for (const auto& s : r.steps) {
+    if (!s.executed) continue;
+    std::printf("%5d %-6s %-8.8s %8.3f %8.3f %7.3f %9s %8s %10.4f %10.4f %8.4f\n", s.index, s.foot.c_str(),
+                s.plan_status.c_str(), s.target.position.x(), s.target.position.y(), s.target.position.z(),
+                s.observed ? "yes" : "NO", s.support_ok ? "ok" : "NO", s.truth_min_distance, s.perceived_min_distance,
+                s.min_zmp_margin);
+  }
+  for (const auto& p : w.planned_steps)
+    if (!p.executed) std::printf("step %d not run: %s\n", p.index, p.message.c_str());
   std::printf("perception: %llu frames, %llu snapshots, %.2f ms per frame (max %.2f), render %.1f ms per frame; "
               "final world %zu obstacles, %zu surfaces\n",
               static_cast<unsigned long long>(r.frames), static_cast<unsigned long long>(r.snapshots), r.perception_ms_mean,
               r.perception_ms_max, r.render_ms_mean, r.final_obstacles, r.final_surfaces);
-  std::printf("summary: %s | truth: min obstacle %.4f m, %d unsupported step(s) | perceived: min obstacle %.4f m | "
-              "%d unobserved foothold(s) | goal error %.3f m | walk %.1f s simulated, %.1f s wall | clamps %llu/%llu\n",
-              r.message.c_str(), r.truth_min_distance, r.unsupported_steps, r.perceived_min_distance, r.unobserved_steps,
-              r.goal_error, r.walk_time, r.wall_time, static_cast<unsigned long long>(r.safety.position_clamps),
+  std::printf("summary: %s%s%s | truth: min obstacle %.4f m, %d unsupported step(s) | perceived: min obstacle %.4f m | "
+              "%d unobserved foothold(s) | min ZMP margin %.4f m, max task error %.3f mm, min joint margin %.4f rad, "
+              "max v/vmax %.3f | goal error %.3f m | walk %.1f s simulated, %.1f s wall | clamps %llu/%llu\n",
+              r.failure.empty() ? "" : r.failure.c_str(), r.failure.empty() ? "" : ": ", r.message.c_str(),
+              r.truth_min_distance, r.unsupported_steps, r.perceived_min_distance, r.unobserved_steps, w.min_zmp_margin,
+              w.max_task_error * 1e3, w.min_joint_margin, w.max_velocity_ratio, r.goal_error, r.walk_time, r.wall_time,
+              static_cast<unsigned long long>(r.safety.position_clamps),
               static_cast<unsigned long long>(r.safety.velocity_clamps));
   if (!json_path.empty()) {
     std::ofstream f(json_path);
@@ -380,9 +393,6 @@ int runWalkCmd(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--seed", po.seed, "--perceive: seed of the depth noise")->capture_default_str();
-  app.add_option("--steps-per-plan", po.steps_per_plan, "--perceive: replan after this many steps")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
   app.add_option("--max-time", po.max_time, "--perceive: simulated time limit")
       ->check(CLI::PositiveNumber)
       ->capture_default_str()
@@ -391,7 +401,6 @@ int runWalkCmd(int argc, char** argv) {
                  "The kinematic evaluation's budget per step (a large one: load-independent)")
       ->check(CLI::PositiveNumber)
       ->type_name("SECONDS");
-  app.add_flag("--out-and-back", po.out_and_back, "--perceive: walk back to the start");
   bool async = false;
   app.add_flag("--async", async, "--perceive: perception on its own clock (default: every frame before the walk goes on)");
   app.add_option("--perception-params", po.perception_params, "--perceive: perception parameters")->type_name("FILE");

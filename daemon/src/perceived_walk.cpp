@@ -1,6 +1,6 @@
 // `overstep walk --perceive`: the simulated head camera, perception on its own thread, the world
-// feed before each plan, the walking pipeline and the 1 kHz control stage on a simulated clock;
-// judged on the true scene. See perceived_walk.hpp.
+// feed before each step is planned, runtime::runWalk (StepRuntime, WalkRecorder) on a simulated
+// clock; judged on the true scene. See perceived_walk.hpp.
 #include "overstep/daemon/perceived_walk.hpp"
 
 #ifdef OVERSTEP_HAVE_PERCEPTION
@@ -17,6 +17,7 @@
 #include "overstep/perception/pipeline.hpp"
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "overstep/runtime/walk_report.hpp"
 #include "overstep/runtime/world_feed.hpp"
 #include "overstep/sim/head_camera.hpp"
 #include "overstep/sim/scene.hpp"
@@ -24,24 +25,14 @@
 namespace overstep::daemon {
 
 namespace {
-
 using Clock = std::chrono::steady_clock;
-
 }  // namespace
 
 PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
   const auto wall0 = Clock::now();
   PerceivedWalkReport rep;
   const sim::Scene scene = sim::loadScene(opt.walk.scene);
-  // The planner starts knowing nothing: the world is what the camera sees.
-  runtime::WalkPipeline p(opt.walk, runtime::World{});
-  const model::Model& model = p.model();
-
-  sim::HeadCameraOptions copt = sim::headCameraOptions(model, opt.camera_scale);
-  copt.rate = opt.camera_rate;
-  copt.seed = opt.seed;
-  sim::HeadCamera camera(scene, model, {}, copt);
-  camera.open();
+  if (opt.walk.realtime) throw std::invalid_argument("walk --perceive runs on the simulated clock (no --realtime)");
 
   perception::PipelineParams pp;
   if (!opt.perception_params.empty()) pp = perception::loadPipelineParams(opt.perception_params);
@@ -49,37 +40,22 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
   perception::Pipeline perception(pp);
   model::SnapshotChannel channel;
   perception::PerceptionRunner runner(perception, channel);
-  runner.start();
   runtime::WorldFeed feed(channel);
+  // Made when the pipeline exists (runWalk owns it): the camera and the judge need its robot.
+  std::unique_ptr<sim::HeadCamera> camera;
+  std::unique_ptr<TruthJudge> judge;
+  const planning::FootGeometry* foot = nullptr;
+  double goal_tolerance = 0.0;
+  planning::Stance start_stance;
 
-  // The robot stands at the start.
-  const auto& st = scene.start;
-  planning::Stance stance = p.standingAt(st.x, st.y, st.yaw, scene.heightAt(st.x, st.y));
-  const auto standing = p.standing(stance);
-  Eigen::VectorXd q = p.initialPosture(*standing);
-  Eigen::Vector3d com = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-  control::RtParams rtp;
-  rtp.try_realtime = false;
-  rtp.lock_memory = false;
-  auto stage = p.makeControlStage(q, rtp);
-  runtime::PatternHandover handover(p.tasks());
-  handover.publish(standing);
-  stage->setReferenceSource(&handover);
-  if (stage->activate(nullptr, false) != control::HardwareStatus::Ok) throw std::runtime_error("walk --perceive: sim hardware activate failed");
-  TruthJudge judge(p, scene);
-
-  // --- the simulated clock ------------------------------------------------------------------
+  // --- the simulated clock: walk time is the scene's (look time included) ----------------------
   std::int64_t cycle = 0;  // ms of walk time
-  const std::int64_t t0_ns = 1'000'000'000;
   const auto camera_period = static_cast<std::int64_t>(std::llround(1000.0 / opt.camera_rate));
   std::int64_t next_frame = 0;
   std::uint64_t seen_version = 0;
   double perception_ms_sum = 0.0, render_ms_sum = 0.0;
   model::RgbdFrame frame;
-  // Steps being walked: judge samples go to the step whose interval holds the time.
-  std::size_t step_cursor = 0;
   auto now = [&] { return static_cast<double>(cycle) * 1e-3; };
-
   auto takeSnapshotFigures = [&] {
     if (auto s = channel.latest(); s && s->version != seen_version) {
       seen_version = s->version;
@@ -89,9 +65,11 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
       rep.max_obstacles = std::max(rep.max_obstacles, s->obstacles.size());
     }
   };
-  auto shoot = [&] {
+  auto shootIfDue = [&](const Eigen::VectorXd& q) {
+    if (cycle < next_frame) return;
+    next_frame += camera_period;
     const auto tr = Clock::now();
-    camera.render(stage->controller().q(), now(), frame);
+    camera->render(q, now(), frame);
     render_ms_sum += std::chrono::duration<double, std::milli>(Clock::now() - tr).count();
     ++rep.frames;
     const std::uint64_t before = runner.processed() + runner.skipped();
@@ -103,100 +81,77 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
     }
     takeSnapshotFigures();
   };
-  auto tick = [&] {
-    if (cycle >= next_frame) {
-      shoot();
-      next_frame += camera_period;
-    }
-    stage->stepOnce(t0_ns + cycle * 1'000'000);
-    const double t = now();
-    rep.max_task_error = std::max(rep.max_task_error, stage->diagnostics().task_error_position);
-    // The step being walked (if any): perceived (controller) and true distances.
-    while (step_cursor < rep.steps.size() && t > rep.steps[step_cursor].t_end) {
-      PerceivedStep& s = rep.steps[step_cursor];
-      s.support_ok = judge.supported(stage->controller().q(), s.target.foot, t, s.support_error);
-      ++step_cursor;
-    }
-    const double dp = stage->diagnostics().min_obstacle_distance;
-    rep.perceived_min_distance = std::min(rep.perceived_min_distance, dp);
-    if (cycle % 10 == 0) {
-      const double dt = judge.distance(stage->controller().q(), t);
-      rep.truth_min_distance = std::min(rep.truth_min_distance, dt);
-      if (step_cursor < rep.steps.size() && t >= rep.steps[step_cursor].t_begin)
-        rep.steps[step_cursor].truth_min_distance = std::min(rep.steps[step_cursor].truth_min_distance, dt);
-    }
-    if (step_cursor < rep.steps.size() && t >= rep.steps[step_cursor].t_begin)
-      rep.steps[step_cursor].perceived_min_distance = std::min(rep.steps[step_cursor].perceived_min_distance, dp);
-    ++cycle;
-  };
-  auto advance = [&](double seconds) {
-    const auto n = static_cast<std::int64_t>(std::llround(seconds * 1000.0));
-    for (std::int64_t k = 0; k < n; ++k) tick();
-  };
 
-  // --- the course ---------------------------------------------------------------------------
-  std::vector<planning::FootstepGoal> goals;
-  goals.push_back(opt.walk.has_goal ? planning::FootstepGoal::pose(opt.walk.goal_x, opt.walk.goal_y, opt.walk.goal_yaw)
-                                    : planning::FootstepGoal::pose(scene.goal.x, scene.goal.y, scene.goal.yaw));
-  if (opt.out_and_back)
-    goals.push_back(planning::FootstepGoal::pose(st.x, st.y, std::remainder(st.yaw + std::numbers::pi, 2.0 * std::numbers::pi)));
-  std::size_t leg = 0;
-  int failures = 0;
-  advance(opt.look_time);
-  while (leg < goals.size() && now() < opt.max_time) {
-    if (feed.update(p, stance)) ++rep.world_updates;
-    runtime::LegOptions lo;
-    lo.evaluate = p.options().evaluate;
-    lo.max_steps = opt.steps_per_plan;
-    lo.goal_within_world = true;
-    const runtime::LegPlan lp = p.planLeg(stance, goals[leg], com, stage->controller().q(), lo);
+  // The steps as handed over (on_step), in order; `executed` maps the loop's step counters to them.
+  std::vector<std::size_t> executed;
+  std::uint64_t begun = 0, done = 0;
+
+  runtime::WalkHooks hooks;
+  hooks.world = runtime::World{};  // the planner starts knowing nothing: the world is what the camera sees
+  hooks.goal_within_world = true;
+  hooks.before_walk = [&](runtime::WalkPipeline& p, const planning::Stance& start) {
+    sim::HeadCameraOptions copt = sim::headCameraOptions(p.model(), opt.camera_scale);
+    copt.rate = opt.camera_rate;
+    copt.seed = opt.seed;
+    camera = std::make_unique<sim::HeadCamera>(scene, p.model(), sim::PostureReader{}, copt);
+    camera->open();
+    judge = std::make_unique<TruthJudge>(p, scene);
+    foot = &p.walkingConfig().foot;
+    goal_tolerance = p.walkingConfig().planner.goal_tolerance;
+    start_stance = start;
+    runner.start();
+    // The robot stands at the start and looks.
+    const Eigen::VectorXd q = p.initialPosture(*p.standing(start));
+    const auto n = static_cast<std::int64_t>(std::llround(opt.look_time * 1000.0));
+    for (std::int64_t k = 0; k < n; ++k, ++cycle) shootIfDue(q);
+  };
+  hooks.before_replan = [&](runtime::WalkPipeline& p, const planning::Stance& feet) {
+    if (feed.update(p, feet)) ++rep.world_updates;
+  };
+  hooks.on_step = [&](runtime::WalkPipeline&, const runtime::StepRecord& r) {
     ++rep.plans;
-    if (!lp.ok || !lp.pattern) {
-      ++rep.plan_failures;
-      if (++failures > opt.max_plan_failures) {
-        rep.message = "leg " + std::to_string(leg) + ": no plan after " + std::to_string(failures) + " tries: " + lp.message;
-        break;
+    PerceivedStep s;
+    s.index = r.index;
+    s.target = r.params.target;
+    s.foot = planning::toString(s.target.foot);
+    s.plan_status = r.plan_status;
+    s.executed = r.executed;
+    s.observed = feed.observed(*foot, s.target);  // on the world it was planned on
+    if (r.executed) executed.push_back(rep.steps.size());
+    rep.steps.push_back(s);
+  };
+  hooks.after_cycle = [&](const control::ControlStage& stage, const runtime::PatternHandover& h) {
+    ++cycle;
+    const Eigen::VectorXd& q = stage.controller().q();
+    const double t = now();
+    auto stepAt = [&](std::uint64_t k) -> PerceivedStep* {
+      return k < executed.size() ? &rep.steps[executed[k]] : nullptr;
+    };
+    for (; begun < h.stepsBegun(); ++begun)
+      if (PerceivedStep* s = stepAt(begun)) s->t_begin = t;
+    for (; done < h.stepsCompleted(); ++done)
+      if (PerceivedStep* s = stepAt(done)) {
+        s->t_end = t;  // touch-down: the foot must stand on a true surface
+        s->support_ok = judge->supported(q, s->target.foot, t, s->support_error);
       }
-      advance(opt.retry_look_time);  // stand and look, then try again
-      continue;
+    PerceivedStep* current = begun > done ? stepAt(done) : nullptr;
+    const double dp = stage.diagnostics().min_obstacle_distance;
+    rep.perceived_min_distance = std::min(rep.perceived_min_distance, dp);
+    if (current) current->perceived_min_distance = std::min(current->perceived_min_distance, dp);
+    if (cycle % 10 == 0) {
+      const double dt = judge->distance(q, t);
+      rep.truth_min_distance = std::min(rep.truth_min_distance, dt);
+      if (current) current->truth_min_distance = std::min(current->truth_min_distance, dt);
     }
-    failures = 0;
-    // The steps as they will be walked: the pattern starts at the next cycle.
-    const double t_start = now();
-    const auto& timing = lp.pattern->timing();
-    for (std::size_t k = 0; k < lp.request.steps.size() && k < timing.size(); ++k) {
-      PerceivedStep s;
-      s.index = static_cast<int>(rep.steps.size());
-      s.leg = static_cast<int>(leg);
-      s.plan = rep.plans - 1;
-      s.target = lp.request.steps[k].target;
-      s.foot = planning::toString(s.target.foot);
-      s.t_begin = t_start + timing[k].t_begin;
-      s.t_end = t_start + timing[k].t_end;
-      s.observed = feed.observed(p.walkingConfig().foot, s.target);
-      rep.steps.push_back(s);
-    }
-    if (!handover.publish(lp.pattern)) {
-      rep.message = "internal: the control loop did not take the previous pattern";
-      break;
-    }
-    // Walk it (the camera keeps looking), then plan on from where it ends.
-    const double until = now() + lp.pattern->duration() + 1.0;
-    do {
-      tick();
-    } while ((!handover.taken() || !handover.idle()) && now() < until);
-    stance = lp.final_stance;
-    com = lp.final_com;
-    if (!lp.partial) {
-      ++leg;
-      rep.legs_done = static_cast<int>(leg);
-    }
-  }
-  advance(0.3);  // settle; the last touch-downs are judged
-  runner.stop();
-  stage->deactivate();
+    shootIfDue(q);
+  };
+  hooks.cancel = [&] { return now() >= opt.max_time; };
 
-  // --- verdict ------------------------------------------------------------------------------
+  rep.walk = runtime::runWalk(opt.walk, hooks);
+  runner.stop();
+
+  // --- verdict: every criterion, the walk's and the truth's --------------------------------------
+  const runtime::WalkReport& w = rep.walk;
   rep.walk_time = now();
   rep.wall_time = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (rep.snapshots) rep.perception_ms_mean = perception_ms_sum / static_cast<double>(rep.snapshots);
@@ -205,27 +160,55 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
     rep.final_obstacles = s->obstacles.size();
     rep.final_surfaces = s->surfaces.size();
   }
-  rep.safety = stage->safety().counters();
+  rep.safety = w.safety;
+  rep.max_task_error = w.max_task_error;
+  // The executed ZMP of each step (the report's segments: initial shift, steps, settling).
+  for (const auto& seg : w.steps)
+    if (seg.index >= 0 && seg.kind != "settle" && static_cast<std::size_t>(seg.index) < executed.size())
+      rep.steps[executed[static_cast<std::size_t>(seg.index)]].min_zmp_margin = seg.min_zmp_margin;
   for (const auto& s : rep.steps) {
+    if (!s.executed) continue;
     if (!s.observed) ++rep.unobserved_steps;
     if (!s.support_ok) ++rep.unsupported_steps;
   }
   {
-    const planning::FootstepGoal& g = goals[std::min(leg, goals.size() - 1)];
-    const Eigen::Vector3d mid = 0.5 * (stance.left.position + stance.right.position);
+    const planning::FootstepGoal g = opt.walk.has_goal ? planning::FootstepGoal::pose(opt.walk.goal_x, opt.walk.goal_y, opt.walk.goal_yaw)
+                                                       : planning::FootstepGoal::pose(scene.goal.x, scene.goal.y, scene.goal.yaw);
+    planning::Stance fin = start_stance;
+    for (const auto& s : rep.steps)
+      if (s.executed) fin.of(s.target.foot) = s.target;
+    const Eigen::Vector2d mid = 0.5 * (fin.left.position + fin.right.position).head<2>();
     rep.goal_error = std::hypot(mid.x() - g.x, mid.y() - g.y);
   }
-  rep.goal_reached = leg == goals.size();
+  // The runtime's word, checked on the feet: their midpoint within twice the planner's goal
+  // tolerance (of the stance foot) of the goal.
+  rep.goal_reached = !w.stopped && !w.planned_steps.empty() && rep.goal_error <= 2.0 * goal_tolerance;
   rep.truth_collision = rep.truth_min_distance <= 0.0;
-  const bool limits = rep.safety.position_clamps > 0 || rep.safety.velocity_clamps > 0;
-  rep.ok = rep.goal_reached && !rep.truth_collision && rep.unsupported_steps == 0 && !limits;
-  if (rep.message.empty()) {
-    if (!rep.goal_reached) rep.message = "goal not reached within " + std::to_string(opt.max_time) + " s of walk time";
-    else if (rep.truth_collision) rep.message = "collision with the true scene";
-    else if (rep.unsupported_steps) rep.message = std::to_string(rep.unsupported_steps) + " step(s) not on a true surface";
-    else if (limits) rep.message = "joint position or velocity limit clamped by the safety filter";
-    else rep.message = "goal reached";
-  }
+  // Judged on truth: a contact in perception's world (whose SSVs over-approximate what was seen) is
+  // reported, not a failure; the true scene decides.
+  const bool estop = !w.stopped && !w.ok && w.message.rfind("e-stop", 0) == 0;
+  rep.ok = rep.goal_reached && !rep.truth_collision && rep.unsupported_steps == 0 && !w.limit_exceeded &&
+           w.zmp_inside && w.tracking_ok && w.goal_error < 0.01 && !estop;
+  auto fail = [&](const char* key, std::string why) {
+    rep.failure = key;
+    rep.message = std::move(why);
+  };
+  if (!rep.goal_reached)
+    fail("stopped", w.stopped || w.planned_steps.empty() ? w.message
+                                                         : "the walk ended " + std::to_string(rep.goal_error) + " m from the goal");
+  else if (rep.truth_collision) fail("truth_collision", "collision with the true scene");
+  else if (rep.unsupported_steps) fail("unsupported", std::to_string(rep.unsupported_steps) + " step(s) not on a true surface");
+  else if (w.limit_exceeded)
+    fail("limits", "joint limit exceeded (min margin " + std::to_string(w.min_joint_margin) + " rad, max v/vmax " +
+                       std::to_string(w.max_velocity_ratio) + ", " +
+                       std::to_string(w.safety.position_clamps + w.safety.velocity_clamps) + " clamp(s))");
+  else if (!w.zmp_inside)
+    fail("zmp", "the executed multi-body ZMP left the support polygon by " +
+                    std::to_string(static_cast<int>(std::lround(-w.min_zmp_margin * 1000.0))) + " mm");
+  else if (!w.tracking_ok) fail("tracking", "task tracking error " + std::to_string(w.max_task_error * 1e3) + " mm");
+  else if (estop) fail("estop", w.message);
+  else if (w.goal_error >= 0.01) fail("off_plan", w.message);
+  else rep.message = w.collision ? "goal reached (a contact in perception's world, none with the truth)" : "goal reached";
   return rep;
 }
 

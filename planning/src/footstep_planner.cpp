@@ -696,12 +696,12 @@ class FootstepSearch {
     for (Foot f : {Foot::Left, Foot::Right}) {
       const auto& s = start_.of(f);
       const auto c = P_.checkFoothold(f, s.position.x(), s.position.y(), s.yaw, s.position.z());
-      if (c.verdict == FootholdVerdict::Collision) {
+      if (c.verdict == FootholdVerdict::Collision && !req_.start_in_contact) {
         bad = PlanStatus::StartInCollision;
         why = std::string(toString(f)) + " start foot intersects obstacle " + std::to_string(c.obstacle_id);
         return false;
       }
-      if (!c.valid()) {
+      if (!c.valid() && c.verdict != FootholdVerdict::Collision) {
         bad = PlanStatus::StartUnsupported;
         why = std::string(toString(f)) + " start foot: " + toString(c.verdict);
         return false;

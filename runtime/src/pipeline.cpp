@@ -110,13 +110,47 @@ World worldFromSnapshot(const model::WorldSnapshot& snapshot, const Stance& stan
     grown.offset = 0.5 * (stance.left.position.z() + stance.right.position.z());
   }
   hull = model::convexHull2D(std::move(hull));
-  if (hull.size() < 3) return w;
-  grown.polygon.clear();
-  for (const auto& p : hull)  // on the surface's plane
-    grown.polygon.emplace_back(p.x(), p.y(), (grown.offset - grown.normal.x() * p.x() - grown.normal.y() * p.y()) / grown.normal.z());
-  if (best) *best = std::move(grown);
-  else w.surfaces.push_back(std::move(grown));
+  if (hull.size() >= 3) {
+    grown.polygon.clear();
+    for (const auto& p : hull)  // on the surface's plane
+      grown.polygon.emplace_back(p.x(), p.y(), (grown.offset - grown.normal.x() * p.x() - grown.normal.y() * p.y()) / grown.normal.z());
+    if (best) *best = std::move(grown);
+    else w.surfaces.push_back(std::move(grown));
+  }
+  clearStandingSoles(w, stance, foot);
   return w;
+}
+
+int clearStandingSoles(World& w, const Stance& stance, const planning::FootGeometry& foot) {
+  // Each sole as a slab: its rectangle lifted by kSlab and swept by kSlab (from the sole plane up
+  // to 2 kSlab above it, kSlab beyond its outline).
+  constexpr double kSlab = 0.02;
+  std::vector<model::Ssv> slabs;
+  for (const Foothold* f : {&stance.left, &stance.right}) {
+    const std::vector<Eigen::Vector2d> c = planning::solePolygon(foot, *f);
+    if (c.size() != 4) continue;
+    const double z = f->position.z() + kSlab;
+    auto at = [&](int i) { return model::Vec3(c[static_cast<std::size_t>(i)].x(), c[static_cast<std::size_t>(i)].y(), z); };
+    for (const model::Ssv& s : model::rectangleSsvs(at(0), at(1), at(2), at(3), kSlab)) slabs.push_back(s);
+  }
+  int changed = 0;
+  auto clear = [&](std::vector<model::Obstacle>& obstacles) {
+    for (model::Obstacle& o : obstacles) {
+      for (model::Ssv& part : o.parts)
+        for (const model::Ssv& slab : slabs) {
+          const double d = model::distance(part, slab).distance;
+          if (d >= 0.0) continue;
+          part.radius += d - 1e-4;  // its surface now just clears the slab (-1: the skeleton itself is inside)
+          ++changed;
+          if (part.radius < 0.0) break;
+        }
+      std::erase_if(o.parts, [](const model::Ssv& p) { return p.radius < 0.0; });
+    }
+    std::erase_if(obstacles, [](const model::Obstacle& o) { return o.parts.empty(); });
+  };
+  clear(w.obstacles);
+  clear(w.control_obstacles);
+  return changed;
 }
 
 std::vector<model::Ssv> footCollisionModel(const model::Model& model, const model::TaskSpace& tasks,
@@ -207,7 +241,8 @@ Eigen::VectorXd WalkPipeline::initialPosture(const WalkingPattern& pattern, cons
   return evaluator_.initialPosture(pattern, 0.0, guess);
 }
 
-planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const FootstepGoal& goal, bool* moved) const {
+planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const FootstepGoal& goal, bool* moved,
+                                                     bool short_of_goal) const {
   if (moved) *moved = false;
   if (goal.type != FootstepGoal::Type::Pose) return goal;
   const double z = 0.5 * (from.left.position.z() + from.right.position.z());
@@ -216,7 +251,7 @@ planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const F
     return planner_.checkFoothold(planning::Foot::Left, st.left.position.x(), st.left.position.y(), yaw, z).valid() &&
            planner_.checkFoothold(planning::Foot::Right, st.right.position.x(), st.right.position.y(), yaw, z).valid();
   };
-  if (valid(goal.x, goal.y, goal.yaw)) return goal;
+  if (!short_of_goal && valid(goal.x, goal.y, goal.yaw)) return goal;
   const Eigen::Vector2d a = 0.5 * (from.left.position + from.right.position).head<2>();
   const Eigen::Vector2d b(goal.x, goal.y);
   const double len = (b - a).norm();
@@ -233,8 +268,9 @@ planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const F
 }
 
 FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget,
-                                         const std::vector<planning::ExcludedRegion>& excluded) {
+                                         const std::vector<planning::ExcludedRegion>& excluded, bool start_in_contact) {
   planning::FootstepRequest req;
+  req.start_in_contact = start_in_contact;
   req.start = from;
   req.goal = goal;
   req.time_budget = time_budget;

@@ -179,7 +179,25 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           bool moved = false;
           const planning::FootstepGoal target = opt_.goal_within_world ? p_->goalWithinWorld(stance, goal, &moved) : goal;
           goal_moved = moved;
-          FootstepPlan plan = p_->planFootsteps(stance, target, first ? first_budget : replan_budget, excluded);
+          // The committed feet stand where they are (and on a perceived world, where the robot
+          // stands): a cover reaching over a stance foot is planned away from, not refused.
+          FootstepPlan plan = p_->planFootsteps(stance, target, first ? first_budget : replan_budget, excluded,
+                                                !first || opt_.goal_within_world);
+          if (opt_.goal_within_world && !moved &&
+              (plan.status == planning::PlanStatus::GoalUnsupported || plan.status == planning::PlanStatus::GoalInCollision)) {
+            // The goal looked valid but the planner refuses its footholds: take it as not seen
+            // well enough yet and walk towards it, short of it.
+            const planning::FootstepGoal nearer = p_->goalWithinWorld(stance, goal, &moved, true);
+            goal_moved = moved;
+            if (moved) {
+              plan = p_->planFootsteps(stance, nearer, first ? first_budget : replan_budget, excluded,
+                                       !first || opt_.goal_within_world);
+            } else if (remainder.empty()) {
+              failure = "the goal is not in the perceived world yet and no step brings the robot closer (" +
+                        plan.message + ")";
+              break;
+            }
+          }
           rec.footstep_time += since(tf);
           rec.plan_status = toString(plan.status);
           if (first && exclusions_here == 0) {
@@ -311,7 +329,10 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
 
     // 5. The safe stop after this step (unless the pattern itself ends after it).
     std::shared_ptr<const WalkingPattern> stop;
-    const bool last_step = failure.empty() && steps.size() == 1;
+    // The last step of the walk only when its plan reaches the goal: the one step left of a
+    // partial plan (or of one towards a stand-in for a goal not yet seen) is followed by its stop
+    // and the next step is planned again.
+    const bool last_step = failure.empty() && steps.size() == 1 && plan_complete;
     Eigen::VectorXd q_after = ev.q_end;
     Eigen::Vector3d com_after = Eigen::Vector3d::Zero();
     Stance stance_after = stance;

@@ -265,11 +265,13 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
   return rep;
 }
 
-WalkReport runWalk(const WalkOptions& options) {
+WalkReport runWalk(const WalkOptions& options, const WalkHooks& hooks) {
   if (options.hardware != "sim" && !options.realtime)
     throw std::invalid_argument("walk: the " + options.hardware + " hardware runs on the wall clock: use --realtime");
+  if (options.realtime && (hooks.before_walk || hooks.after_cycle))
+    throw std::invalid_argument("walk: this walk runs in simulated time only (no --realtime)");
   const sim::Scene scene = sim::loadScene(options.scene);
-  WalkPipeline p(options, sceneWorld(scene));
+  WalkPipeline p(options, hooks.world ? *hooks.world : sceneWorld(scene));
   const planning::Stance start =
       p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, scene.heightAt(scene.start.x, scene.start.y));
   const planning::FootstepGoal goal = options.has_goal
@@ -285,13 +287,17 @@ WalkReport runWalk(const WalkOptions& options) {
   so.replan_budget = options.replan_time_budget;
   so.step_budget = options.step_budget;
   so.evaluate = p.options().evaluate;
+  so.goal_within_world = hooks.goal_within_world;
   StepRuntime runtime(p, handover, so);
   runtime.observer = &rec;
+  runtime.before_replan = hooks.before_replan;
+  if (hooks.on_step) runtime.on_step = [&](const StepRecord& r) { hooks.on_step(p, r); };
   std::unique_ptr<control::ControlStage> stage;
   std::int64_t cycle = 0;
   auto step = [&] {
     stage->stepOnce(1'000'000'000 + cycle * 1'000'000);
     ++cycle;
+    if (hooks.after_cycle) hooks.after_cycle(*stage, handover);
   };
   // The control stage starts at the first pattern's posture; the recorder's buffers hold the
   // first plan's walk with room for replanned and slower steps.
@@ -321,9 +327,10 @@ WalkReport runWalk(const WalkOptions& options) {
   } else {
     runtime.advance = step;
   }
+  if (hooks.before_walk) hooks.before_walk(p, start);
   const auto tx0 = std::chrono::steady_clock::now();
   const StepRunResult res =
-      runtime.walk(start, goal, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()), {});
+      runtime.walk(start, goal, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()), {}, hooks.cancel);
 
   // The walk as it ran: the start and the steps handed over (the timing and footholds of the
   // spliced patterns; their CoM differs, the support polygons do not).

@@ -31,6 +31,7 @@ d::PerceivedWalkOptions cameraOnly(const std::string& scene_file) {
   o.walk.control_file = rt::defaultControlFile(o.walk.robot);
   o.walk.planner_time_budget = 2.0;
   o.walk.evaluation_time_budget = 5.0;
+  o.walk.step_budget = 10.0;  // never late, whatever the machine's load (simulated time)
   o.camera_scale = 0.5;
   o.camera_rate = 15.0;
   o.synchronous = true;
@@ -48,8 +49,8 @@ bool sanitized() {
 }
 
 std::string describe(const d::PerceivedWalkReport& r) {
-  std::string s = r.message + " | plans " + std::to_string(r.plans) + " (" + std::to_string(r.plan_failures) +
-                  " failed), steps " + std::to_string(r.steps.size()) + ", truth min " +
+  std::string s = r.failure + ": " + r.message + " | steps planned " + std::to_string(r.plans) + ", min ZMP margin " +
+                  std::to_string(r.walk.min_zmp_margin) + " m, truth min " +
                   std::to_string(r.truth_min_distance) + " m, unsupported " + std::to_string(r.unsupported_steps) +
                   ", unobserved " + std::to_string(r.unobserved_steps) + ", obstacles " +
                   std::to_string(r.final_obstacles) + ", surfaces " + std::to_string(r.final_surfaces);
@@ -89,11 +90,18 @@ TEST_P(CameraOnlyWalk, ReachesTheGoalJudgedOnTruth) {
   EXPECT_EQ(r.unsupported_steps, 0) << describe(r);
   // Unobserved footholds only in the band in front of the start pose (within 0.8 m of it).
   for (const auto& s : r.steps)
-    if (!s.observed) {
+    if (s.executed && !s.observed) {
       EXPECT_LT(s.target.position.head<2>().norm(), 0.8) << "step " << s.index << " unobserved " << describe(r);
     }
   EXPECT_GT(r.world_updates, 0);
   EXPECT_GT(r.frames, 0u);
+  // "ok" is every criterion: the walk's own (step runtime, executed ZMP, limits) too.
+  EXPECT_FALSE(r.walk.stopped) << r.walk.stop_reason;
+  EXPECT_TRUE(r.walk.zmp_inside) << r.walk.min_zmp_margin;
+  EXPECT_FALSE(r.walk.limit_exceeded);
+  EXPECT_TRUE(r.walk.tracking_ok);
+  EXPECT_LT(r.goal_error, 0.25);
+  EXPECT_TRUE(r.failure.empty()) << r.failure;
 }
 
 auto sceneName = [](const auto& info) {
@@ -140,13 +148,11 @@ objects:
     const bool inside = std::abs(s.target.position.x() - 3.0) < 0.2 + 0.13 && std::abs(s.target.position.y()) < 0.25 + 0.07;
     EXPECT_FALSE(inside) << "step " << s.index << " at " << s.target.position.transpose();
   }
-  // It appeared after the first plan: replanned at least once after t = 2.5 s.
-  int plans_after = 0;
+  // It appeared after the first plan: a step begun after t = 2.5 s came from a new plan.
+  int replanned_after = 0;
   for (const auto& s : r.steps)
-    if (s.t_begin > 2.5) {
-      plans_after = std::max(plans_after, s.plan);
-    }
-  EXPECT_GT(plans_after, 0);
+    if (s.executed && s.t_begin > 2.5 && s.plan_status != "kept") ++replanned_after;
+  EXPECT_GT(replanned_after, 0);
 }
 
 // A box on the straight path vanishes while the robot walks: it leaves perception's world (missed
@@ -168,6 +174,29 @@ objects:
   for (const auto& s : r.steps)
     through = through || (std::abs(s.target.position.x() - 3.0) < 0.4 && std::abs(s.target.position.y()) < 0.5);
   EXPECT_TRUE(through) << "a step where the crate stood " << describe(r);
+}
+
+// A goal behind a wall the robot cannot cross: it walks towards it as far as its world allows and
+// stops; the last step of a plan towards a stand-in for the goal is not the goal, so the walk
+// fails ("stopped", exit code 1), with the reason.
+TEST(PerceivedWalk, AGoalBehindAWallIsNotReached) {
+  if (sanitized()) GTEST_SKIP() << "release tree only";
+  const std::string scene = writeScene("wall", R"(name: wall
+floor: {x: [-1.0, 4.0], y: [-2.5, 2.5]}
+start: {x: 0.0, y: 0.0, yaw: 0.0}
+goal: {x: 2.6, y: 0.0, yaw: 0.0}
+objects:
+  - {type: box, name: wall, centre: [1.8, 0.0], size: [0.2, 5.0, 1.2]}
+)");
+  const d::PerceivedWalkReport r = d::runPerceivedWalk(cameraOnly(scene));
+  EXPECT_FALSE(r.ok) << describe(r);
+  EXPECT_FALSE(r.goal_reached) << describe(r);
+  EXPECT_EQ(r.failure, "stopped") << describe(r);
+  EXPECT_TRUE(r.walk.stopped);
+  EXPECT_FALSE(r.message.empty());
+  EXPECT_FALSE(r.truth_collision) << describe(r);
+  for (const auto& s : r.steps)
+    if (s.executed) EXPECT_LT(s.target.position.x(), 1.7) << "step " << s.index << " beyond the wall";
 }
 
 // Bad input: a scene with a time window that ends before it starts is a clear error.

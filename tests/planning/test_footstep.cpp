@@ -272,6 +272,32 @@ TEST(Footstep, StartInCollision) {
   EXPECT_NE(p.message.find("7"), std::string::npos) << p.message;
 }
 
+// A walking robot's committed stance is where its feet are: with start_in_contact a cover
+// reaching over a start foot (perception over-approximates) is planned away from, and no step of
+// the plan lands in it.
+TEST(Footstep, StartInContactPlansAwayFromACoverOverAStartFoot) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  // A low box 1 cm in front of the left toe (toe 0.18 m ahead of the sole centre): within the
+  // margin, low enough to be stepped over.
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {boxObstacle(7, 0.19, 0.29, 0.03, 0.2, 0.0, 0.04)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2, 0, 0);
+  ASSERT_EQ(planner.plan(req).status, PlanStatus::StartInCollision);
+  req.start_in_contact = true;
+  const auto p = planner.plan(req);
+  ASSERT_TRUE(p.ok()) << toString(p.status) << ": " << p.message;
+  ASSERT_FALSE(p.steps.empty());
+  for (const auto& s : p.steps) {
+    const auto c = planner.checkFoothold(s.target.foot, s.target.position.x(), s.target.position.y(), s.target.yaw,
+                                         s.target.position.z());
+    EXPECT_TRUE(c.valid()) << "step at " << s.target.position.transpose() << ": " << toString(c.verdict);
+  }
+  // Support is still required of the start feet.
+  req.start = standingStance(lolaConfig(), -3, 0, 0);
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::StartUnsupported);
+}
+
 TEST(Footstep, StartUnsupported) {
   FootstepPlanner planner(lolaConfig(), lola().foot);
   planner.setWorld({rectSurface(1, 1, 5, -2, 2, 0)}, {});

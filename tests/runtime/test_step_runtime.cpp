@@ -6,8 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <string>
+
+#include <unistd.h>
 
 #include "planning/gait_fixture.hpp"
 #include "support/alloc_counter.hpp"
@@ -418,4 +422,85 @@ TEST(StepRuntime, FootstepPlannerAvoidsExcludedRegions) {
   const pl::FootstepPlan bad = f.w.planFootsteps(f.start, pl::FootstepGoal::pose(2.0, 0.0, 0.0), 600.0, {r});
   EXPECT_EQ(bad.status, pl::PlanStatus::InvalidRequest);
   EXPECT_NE(bad.message.find("excluded region"), std::string::npos);
+}
+
+// On a world that does not (yet) hold the goal, the runtime walks towards it up to the farthest
+// valid stance (goal_within_world) and plans again at every step; taking the last step of such a
+// plan is not reaching the goal: the robot stops at the edge of what it knows and says why.
+TEST(StepRuntime, LastStepOfAPlanTowardsAnUnseenGoalIsNotTheGoal) {
+  const auto dir = std::filesystem::temp_directory_path() / ("overstep_step_runtime_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto file = dir / "edge.yaml";
+  std::ofstream(file) << "name: edge\nfloor: {x: [-1.0, 2.0], y: [-1.5, 1.5]}\nstart: {x: 0.0, y: 0.0, yaw: 0.0}\n"
+                         "goal: {x: 4.0, y: 0.0, yaw: 0.0}\n";
+  rt::WalkOptions o = options("flat_floor");
+  o.scene = file.string();
+  rt::WalkHooks hooks;
+  hooks.world = rt::sceneWorld(overstep::sim::loadScene(o.scene));
+  hooks.goal_within_world = true;
+  int replans = 0;
+  hooks.before_replan = [&](rt::WalkPipeline&, const pl::Stance&) { ++replans; };
+  const rt::WalkReport r = rt::runWalk(o, hooks);
+  SCOPED_TRACE(r.message);
+  EXPECT_FALSE(r.ok);
+  EXPECT_TRUE(r.stopped);
+  EXPECT_NE(r.stop_reason.find("not in the perceived world"), std::string::npos) << r.stop_reason;
+  ASSERT_GE(r.planned_steps.size(), 3u);
+  EXPECT_EQ(replans, static_cast<int>(r.planned_steps.size()));
+  // It walked up to the edge of the floor, no step beyond it, and stands there cleanly.
+  double x_max = -INFINITY;
+  for (const auto& s : r.planned_steps)
+    if (s.executed) {
+      x_max = std::max(x_max, s.params.target.position.x());
+      EXPECT_LT(s.params.target.position.x(), 2.0);
+    }
+  EXPECT_GT(x_max, 1.4);
+  EXPECT_LT(r.goal_error, 0.01);
+  EXPECT_TRUE(r.zmp_inside) << r.min_zmp_margin;
+  EXPECT_FALSE(r.limit_exceeded);
+  std::filesystem::remove_all(dir);
+}
+
+// The standing soles are known free by contact: a perceived cover reaching into one is shrunk
+// until it clears the sole's slab (dropped when its skeleton is inside), the planner then plans
+// from the stance instead of refusing it, and a cover that does not reach the feet is untouched.
+TEST(WorldFromSnapshot, CoversReachingIntoAStandingSoleAreShrunkToClearIt) {
+  Flat f;
+  const pl::FootGeometry& foot = f.w.walkingConfig().foot;
+  const pl::Foothold& left = f.start.left;
+  overstep::model::WorldSnapshot snap;
+  overstep::model::StepSurface floor;
+  floor.id = 1;
+  floor.polygon = {{-1.0, -1.5, 0.0}, {3.0, -1.5, 0.0}, {3.0, 1.5, 0.0}, {-1.0, 1.5, 0.0}};
+  snap.surfaces = {floor};
+  const double toe = left.position.x() + foot.toe_length;
+  overstep::model::Obstacle bar;  // a bar across, 5 cm ahead of the left toe, its cover 8 cm thick
+  bar.id = 7;
+  bar.parts = {overstep::model::Ssv::line({toe + 0.05, left.position.y() - 0.3, 0.05}, {toe + 0.05, left.position.y() + 0.3, 0.05}, 0.08)};
+  overstep::model::Obstacle blob;  // its skeleton inside the left sole's slab
+  blob.id = 8;
+  blob.parts = {overstep::model::Ssv::point({left.position.x(), left.position.y(), 0.02}, 0.05)};
+  overstep::model::Obstacle far;
+  far.id = 9;
+  far.parts = {overstep::model::Ssv::point({2.0, 0.8, 0.1}, 0.1)};
+  snap.obstacles = {bar, blob, far};
+
+  rt::World w = rt::worldFromSnapshot(snap, f.start, foot);
+  ASSERT_EQ(w.obstacles.size(), 2u);  // the blob is gone
+  EXPECT_EQ(w.obstacles[0].id, 7u);
+  EXPECT_EQ(w.obstacles[1].id, 9u);
+  ASSERT_EQ(w.obstacles[0].parts.size(), 1u);
+  const double r = w.obstacles[0].parts[0].radius;
+  EXPECT_GT(r, 0.0);
+  EXPECT_LT(r, 0.08);
+  EXPECT_EQ(w.obstacles[1].parts[0].radius, 0.1);
+  EXPECT_EQ(w.control_obstacles.size(), 2u);
+  EXPECT_EQ(w.control_obstacles[0].parts[0].radius, r);
+  // Calling it again changes nothing: the covers clear the soles.
+  EXPECT_EQ(rt::clearStandingSoles(w, f.start, foot), 0);
+
+  // The planner plans from that stance (as the step runtime asks it: the feet stand there).
+  rt::WalkPipeline p(options("flat_floor"), std::move(w));
+  const pl::FootstepPlan plan = p.planFootsteps(f.start, pl::FootstepGoal::pose(2.0, 0.0, 0.0), 600.0, {}, true);
+  EXPECT_TRUE(plan.ok()) << pl::toString(plan.status) << ": " << plan.message;
 }

@@ -14,12 +14,16 @@
 // Each step also says whether its foothold had been observed (runtime::footholdObserved on the
 // world it was planned on).
 //
-// The walk runs on a simulated clock, faster than real time: the 1 kHz cycles are stepped on
-// this thread, a frame is rendered every camera period of walk time and, with `synchronous`
-// (default), processed by the perception thread before the walk goes on, so a run is
-// deterministic on any machine load. Replanning granularity: every `steps_per_plan` steps (the
-// robot walks them, the world is updated, the rest is planned from where they end) — the update
-// is the one call WorldFeed::update, which a receding-horizon runtime makes before each replan.
+// The walk is runtime::runWalk — the receding-horizon runtime::StepRuntime of overstepd's walking
+// stage (the next step planned while one runs, perception's latest world taken before each step
+// is planned: runtime::WorldFeed::update in StepRuntime::before_replan), the WalkRecorder and its
+// verdict (executed multi-body ZMP in the support polygon, limits, task error, safe stops) — with
+// the camera, perception and the judge added through runtime::WalkHooks. It runs on a simulated
+// clock, faster than real time: the 1 kHz cycles are stepped on this thread, a frame is rendered
+// every camera period of walk time and, with `synchronous` (default), processed by the perception
+// thread before the walk goes on, so a run is deterministic on any machine load (give
+// walk.step_budget a large value too: otherwise a step whose planning took longer than
+// T_step - margin of wall time is late and the robot stops, as on the robot).
 #ifdef OVERSTEP_HAVE_PERCEPTION
 #include <cstdint>
 #include <string>
@@ -28,6 +32,7 @@
 #include "overstep/control/safety.hpp"
 #include "overstep/planning/step.hpp"
 #include "overstep/runtime/walk_options.hpp"
+#include "overstep/runtime/walk_report.hpp"
 
 namespace overstep::daemon {
 
@@ -38,22 +43,19 @@ struct PerceivedWalkOptions {
   std::uint64_t seed = 1;           ///< noise seed of the camera
   std::string perception_params;    ///< pipeline parameters (YAML file); empty: defaults
   bool synchronous = true;          ///< every frame processed before the walk goes on
-  int steps_per_plan = 4;           ///< steps walked per plan before the world is updated
   double look_time = 1.0;           ///< s standing and looking before the first plan
-  bool out_and_back = false;        ///< walk back to the start (turned round) after the goal
-  double max_time = 180.0;          ///< s of walk time before giving up
-  int max_plan_failures = 8;        ///< consecutive failed plans before giving up
-  double retry_look_time = 0.5;     ///< s looking (standing) after a failed plan
+  double max_time = 180.0;          ///< s of walk time: no step is planned after it (safe stop)
 };
 
 struct PerceivedStep {
   int index = 0;                    ///< over the whole walk
-  int leg = 0;                      ///< 0 outbound, 1 return
-  int plan = 0;                     ///< which plan it came from
+  std::string plan_status;          ///< of the footstep (re)planning that produced it ("kept": the last plan's)
   std::string foot;
   planning::Foothold target;
-  double t_begin = 0.0, t_end = 0.0;  ///< walk time [s]
+  bool executed = false;            ///< handed over to the loop (else: why in the walk's records)
+  double t_begin = 0.0, t_end = 0.0;  ///< walk time [s] (the scene's clock: look time included)
   bool observed = false;            ///< its foothold lay on a perceived surface when it was planned
+  double min_zmp_margin = INFINITY; ///< m, executed multi-body ZMP in the support polygon
   bool support_ok = false;          ///< the foot landed on a true surface (truth at t_end)
   double support_error = 0.0;       ///< m, max |true height - sole height| under the sole
   double truth_min_distance = INFINITY;      ///< executed motion vs the true obstacles
@@ -61,11 +63,20 @@ struct PerceivedStep {
 };
 
 struct PerceivedWalkReport {
-  bool ok = false;                  ///< goal(s) reached, no truth collision, every step supported,
-                                    ///< no limit exceeded
+  /// Every criterion held, judged on truth: the goal reached step by step without a safe stop (the
+  /// feet's midpoint within twice the planner's goal tolerance of it), no collision with the true
+  /// scene, every foot on a true surface, no joint limit exceeded or clamped, task error <= 1 mm,
+  /// executed multi-body ZMP inside the support polygon, final feet on the last footholds. A
+  /// contact in perception's world (the controller's, over-approximated) is reported in `walk`.
+  bool ok = false;
   std::string message;
+  /// The first criterion that failed, as a short key: "" (none), "stopped" (a safe stop: why in
+  /// message), "truth_collision", "unsupported", "limits", "zmp", "tracking", "estop",
+  /// "off_plan" (final feet off the last footholds).
+  std::string failure;
   bool goal_reached = false;
-  int legs_done = 0, plans = 0, plan_failures = 0, world_updates = 0;
+  int plans = 0, world_updates = 0;
+  runtime::WalkReport walk;         ///< the walk's report (as `overstep walk` prints it)
   std::vector<PerceivedStep> steps;
   int unobserved_steps = 0, unsupported_steps = 0;
   double truth_min_distance = INFINITY, perceived_min_distance = INFINITY;

@@ -82,6 +82,11 @@ struct FootstepRequest {
   double time_budget = 0.0;                ///< [s]; <= 0: the configured budget
   int max_expansions = 0;                  ///< <= 0: the configured cap
   std::vector<ExcludedRegion> excluded;    ///< no step of the plan lands in one of these
+  /// The start feet stand there (a walking robot's committed stance, known by contact): a start
+  /// foot within the collision margin of an obstacle, or inside its cover (a perceived cover
+  /// over-approximates what was seen), is planned away from instead of refused
+  /// (StartInCollision). Support is still required.
+  bool start_in_contact = false;
 };
 
 struct PlannerStats {

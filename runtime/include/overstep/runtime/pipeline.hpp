@@ -66,6 +66,14 @@ World worldFromSnapshot(const model::WorldSnapshot& snapshot);
 World worldFromSnapshot(const model::WorldSnapshot& snapshot, const planning::Stance& stance,
                         const planning::FootGeometry& foot);
 inline constexpr std::uint32_t kStanceSurfaceId = 0xFFFF0000u;
+/// The space the standing soles occupy is known free by contact (worldFromSnapshot with a stance
+/// calls it): an obstacle part whose cover reaches into a sole's slab (the sole up to 4 cm above
+/// it and 2 cm beyond its outline) has its radius shrunk until it clears the slab, and is dropped
+/// when its skeleton itself lies inside (perception's covers over-approximate what was seen; next
+/// to a riser they reach over the foot that stands there, which would make the planner refuse the
+/// start and every swing from it, and the controller's collision costs push the stance leg).
+/// Planner and control obstacles alike; returns how many parts were shrunk or dropped.
+int clearStandingSoles(World& world, const planning::Stance& stance, const planning::FootGeometry& foot);
 
 /// The foot collision model the footstep planner checks footholds with, in the sole frame: the
 /// robot's own collision model (the SSV parts of the sole frame's link and every link below it,
@@ -166,11 +174,16 @@ class WalkPipeline {
   /// `goal` when both its footholds are valid in the world, else the farthest standing pose on the
   /// straight line from `from` towards it (5 cm samples) whose footholds are (heading: the goal's
   /// near it, else along the line); `goal` itself when there is none. `moved` says which.
-  planning::FootstepGoal goalWithinWorld(const planning::Stance& from, const planning::FootstepGoal& goal, bool* moved = nullptr) const;
+  /// `short_of_goal`: never the goal itself (the planner refused its footholds, e.g. a perceived
+  /// surface its own check holds too small or too high there).
+  planning::FootstepGoal goalWithinWorld(const planning::Stance& from, const planning::FootstepGoal& goal, bool* moved = nullptr,
+                                         bool short_of_goal = false) const;
   /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
+  /// `start_in_contact`: the feet stand at `from` (FootstepRequest::start_in_contact).
   planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
                                        double time_budget = 0.0,
-                                       const std::vector<planning::ExcludedRegion>& excluded = {});
+                                       const std::vector<planning::ExcludedRegion>& excluded = {},
+                                       bool start_in_contact = false);
   /// Whether `steps` from `from` are still a valid plan in the current world: every foothold on a
   /// step surface at its height and clear of obstacles, within reach, its swing corridor passable
   /// (as the footstep planner judges them), none in an excluded region. Receding-horizon walking

@@ -11,8 +11,10 @@
 #include <Eigen/Core>
 
 #include <atomic>
-#include <memory>
 #include <cmath>
+#include <functional>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -138,9 +140,29 @@ class WalkRecorder final : public PipelineObserver, public control::CycleObserve
   std::vector<std::vector<double>> terms_;
 };
 
-/// Runs the whole walk of options.scene (its ground truth is the world): one leg from the scene's
-/// start to the goal. Throws std::runtime_error on configuration errors (scene, robot files);
-/// planning / feasibility failures are reported in the result.
-WalkReport runWalk(const WalkOptions& options);
+/// What a walk on another world than the scene's ground truth adds (`overstep walk --perceive`,
+/// daemon/perceived_walk.hpp): the same runWalk, StepRuntime, recorder and verdict, with
+///  - the world it starts with (none: the scene's ground truth),
+///  - the hooks of the step runtime (before_replan: a new world before each step is planned;
+///    on_step: each step's record with the world it was planned on),
+///  - work before the walk (the robot stands at the start: e.g. look around) and after every
+///    control cycle (a camera frame, a judge's sample), both in simulated time only.
+struct WalkHooks {
+  std::optional<World> world;
+  bool goal_within_world = false;  ///< StepRuntimeOptions::goal_within_world
+  std::function<void(WalkPipeline&, const planning::Stance& start)> before_walk;
+  std::function<void(WalkPipeline&, const planning::Stance&)> before_replan;
+  std::function<void(WalkPipeline&, const StepRecord&)> on_step;
+  /// After each control cycle with the stage and the handover (the stage's reference time is its own).
+  std::function<void(const control::ControlStage&, const PatternHandover&)> after_cycle;
+  /// Asked before each step is planned: true ends the walk (the robot takes its safe stop).
+  std::function<bool()> cancel;
+};
+
+/// Runs the whole walk of options.scene: one leg from the scene's start to the goal, planned on
+/// the scene's ground truth (or on hooks.world and what the hooks feed in). Throws
+/// std::runtime_error on configuration errors (scene, robot files); planning / feasibility
+/// failures are reported in the result.
+WalkReport runWalk(const WalkOptions& options, const WalkHooks& hooks = {});
 
 }  // namespace overstep::runtime
