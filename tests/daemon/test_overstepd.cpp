@@ -374,14 +374,15 @@ TEST(Overstepd, Openni2SourceWithoutACameraFailsTheStageClearly) {
 }
 
 // walking.hardware.backend: udp with no robot answering: the walking stage fails at activation
-// with the reason; nothing walks.
+// with the reason; nothing walks. (walking.world: scene, explicitly: on the udp robot `auto`
+// needs perception.)
 TEST(Overstepd, UdpHardwareWithoutARobotFailsTheWalkingStage) {
   t::TempDir dir;
   const std::uint16_t port = t::freePort();
   std::string text = config(port);
   text = std::regex_replace(text, std::regex("walking:\n  enabled: false\n"),
-                            "walking:\n  enabled: true\n  evaluate: false\n  realtime: false\n  hardware:\n"
-                            "    backend: udp\n    robot_port: " + std::to_string(t::freePort()) +
+                            "walking:\n  enabled: true\n  evaluate: false\n  realtime: false\n  world: scene\n"
+                            "  hardware:\n    backend: udp\n    robot_port: " + std::to_string(t::freePort()) +
                             "\n    local_address: 127.0.0.1\n    local_port: 0\n    activation_timeout: 0.2\n");
   t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
   ASSERT_EQ(waitForStatus(port, "/healthz", 200, d, Millis(60000)).status, 200) << d.err();

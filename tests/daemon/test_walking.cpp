@@ -120,7 +120,8 @@ TEST(Overstepd, WalksOnTheUdpRobot) {
       10s))
       << peer.err();
   const std::uint16_t port = t::freePort();
-  const std::string cfg = walkingConfig(port) + "  evaluate: false\n  realtime: false\n  hardware:\n    backend: udp\n"
+  // walking.world: scene, explicitly (on the udp robot `auto` needs perception; the peer has no camera).
+  const std::string cfg = walkingConfig(port) + "  evaluate: false\n  realtime: false\n  world: scene\n  hardware:\n    backend: udp\n"
                           "    robot_port: " + std::to_string(robot) +
                           "\n    local_address: 127.0.0.1\n    local_port: 0\n    watchdog_timeout: 0.2\n"
                           "    estop_timeout: 1.0\n    activation_timeout: 10\n";

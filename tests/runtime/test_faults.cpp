@@ -173,7 +173,7 @@ TEST_F(Faults, LongStallsStayBoundedAndUnclamped) {
 }
 
 // Stalls of the whole loop (a stopped thread, a suspended process): a 1 s gap is integrated in
-// steps of at most max_catch_up_step (a 2 s gap in 16 equal steps of 125 ms made the drift
+// steps of at most max_catch_up_step (2 ms; a 2 s gap in 16 equal steps of 125 ms made the drift
 // feedback diverge: 1958 position clamps, joint margins of -3e5 rad); a 2.5 s gap is caught up
 // over max_catch_up_time (2 s) and the reference pauses for the rest, so that the walk ends
 // 0.5 s of grid later at the same reference time. Nothing is clamped, no limit is reached.
@@ -186,7 +186,7 @@ TEST_F(Faults, StallsOfSecondsStayStableAndTheReferencePausesBeyondTheCatchUp) {
     const RunResult late = drive(*world_, leg_->pattern, *q0_, cycles() + paused_ms,
                                  [stall_ms](std::int64_t c) { return c == 1200 ? stall_ms : 0; });
     EXPECT_EQ(late.stats.catch_up_events, 1u);
-    EXPECT_GE(late.stats.catch_up_steps, static_cast<std::uint64_t>(std::min<std::int64_t>(stall_ms, 2000) / 5));
+    EXPECT_GE(late.stats.catch_up_steps, static_cast<std::uint64_t>(std::min<std::int64_t>(stall_ms, 2000) / 2));
     EXPECT_EQ(late.stats.stall_pauses, paused_ms > 0 ? 1u : 0u);
     EXPECT_NEAR(late.final_reference_time, ref.final_reference_time, 1e-9);
     EXPECT_LE(late.max_task_error, 1e-3);

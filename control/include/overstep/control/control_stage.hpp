@@ -108,10 +108,12 @@ struct ControlStageConfig {
   /// up to 16 ms is integrated exactly) keeps a catch-up within about a third of a period.
   int max_catch_up_steps = 16;
   /// Longest step of a catch-up over a longer gap [s]: explicit Euler on the drift feedback
-  /// e' = -K_w e is monotone for h <= 1/K_w (lola: K_w = 50/s, 20 ms); 5 ms keeps h K_w = 0.25.
-  double max_catch_up_step = 0.005;
-  /// Longest gap caught up [s] (at most max_catch_up_time / max_catch_up_step steps, 400 by
-  /// default: ~7 ms of controller time for lola); beyond it the reference clock pauses.
+  /// e' = -K_w e is monotone for h <= 1/K_w (lola: K_w = 50/s, 20 ms); 2 ms keeps h K_w = 0.1
+  /// and the error of holding the reference over a step (v h) below 1 mm at walking speeds
+  /// (5 ms gave 1.26 mm and joint speeds 2 % above their limit in the model).
+  double max_catch_up_step = 0.002;
+  /// Longest gap caught up [s] (at most max_catch_up_time / max_catch_up_step steps, 1000 by
+  /// default: ~17 ms of controller time for lola); beyond it the reference clock pauses.
   double max_catch_up_time = 2.0;
   /// State watchdog (see the header): older measurements hold, then latch the e-stop.
   std::int64_t state_hold_timeout_ns = 20'000'000;
