@@ -44,8 +44,9 @@ void hold(os::MujocoRobot& r, int cycles, oc::JointState& st) {
   const int nb = lola().nBaseJoints();
   cmd.q_d = lola().qComfort().tail(r.numJoints());
   for (int k = 0; k < cycles; ++k) {
-    ASSERT_EQ(r.write(k * 1'000'000, cmd), oc::HardwareStatus::Ok);
-    ASSERT_EQ(r.read(k * 1'000'000, 1'000'000, st), oc::HardwareStatus::Ok) << r.lastError();
+    const std::int64_t t = static_cast<std::int64_t>(k) * 1'000'000;  // ns: past 2.1 s an int overflows
+    ASSERT_EQ(r.write(t, cmd), oc::HardwareStatus::Ok);
+    ASSERT_EQ(r.read(t, 1'000'000, st), oc::HardwareStatus::Ok) << r.lastError();
   }
   (void)nb;
 }
