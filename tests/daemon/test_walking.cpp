@@ -226,6 +226,10 @@ TEST(Overstepd, StalledControlThreadIsNoLongerFedToTheWatchdog) {
   EXPECT_TRUE(waitUntil([&] { return t::get(port, "/healthz", Millis(1000)).status == 200; }, Millis(5000)));
   const t::Exposition m = scrape(port);
   EXPECT_GE(m.value("overstep_watchdog_withheld_total"), 1);
+  // The stall of seconds was caught up stably (control_stage.hpp, "Timing and overruns"): no
+  // position clamp, every joint inside its limits (it once diverged to margins of -3e5 rad).
+  EXPECT_EQ(m.value("overstep_control_safety_clamps_total", {{"kind", "position"}}), 0) << d.err();
+  EXPECT_GT(m.value("overstep_control_joint_limit_margin_radians"), 0.0) << d.err();
   EXPECT_NE(d.err().find("withholding WATCHDOG=1: stage 'walking': control loop stalled"), std::string::npos) << d.err();
   d.signal(SIGTERM);
   ASSERT_TRUE(d.wait(Millis(30000)).has_value());
