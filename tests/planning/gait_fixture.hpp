@@ -40,6 +40,31 @@ inline const Lola& lola() {
   return l;
 }
 
+/// n steps straight ahead from standing at the origin, each `length` beyond the other foot (the
+/// last one closes the stance), 0.8 s each, with the given swing height and lateral offset.
+inline overstep::planning::PatternRequest straightSteps(const overstep::planning::WalkingConfig& cfg, double length,
+                                                        int n, double dz_step,
+                                                        double dy = overstep::planning::StepParameters{}.dy) {
+  using namespace overstep::planning;
+  PatternRequest r;
+  r.start = standingStance(cfg, 0.0, 0.0, 0.0);
+  Stance s = r.start;
+  Foot f = Foot::Left;
+  for (int i = 0; i < n; ++i) {
+    StepParameters p;
+    p.target = s.of(f);
+    p.target.position.x() = s.of(other(f)).position.x() + (i + 1 < n ? length : 0.0);
+    p.t_step = 0.8;
+    p.dz_step = dz_step;
+    p.dy = dy;
+    p.p_sf = defaultSwingPoints();
+    r.steps.push_back(p);
+    s.of(f) = p.target;
+    f = other(f);
+  }
+  return r;
+}
+
 inline overstep::sim::Scene scene(const std::string& name) {
   return overstep::sim::loadScene(sourcePath("config/scenes/" + name + ".yaml"));
 }

@@ -14,6 +14,7 @@
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
 #include "overstep/planning/footstep_planner.hpp"
+#include "gait_fixture.hpp"
 #include "overstep/planning/humanoid_optimizer.hpp"
 
 using namespace overstep;
@@ -42,24 +43,9 @@ Lola& lola() {
   return l;
 }
 
+// Straight steps of this suite: swing height 0.06 m, lateral offset 0.02 m (gait_fixture.hpp).
 PatternRequest straightSteps(const WalkingConfig& cfg, double length, int n) {
-  PatternRequest r;
-  r.start = standingStance(cfg, 0.0, 0.0, 0.0);
-  Stance s = r.start;
-  Foot f = Foot::Left;
-  for (int i = 0; i < n; ++i) {
-    StepParameters p;
-    p.target = s.of(f);
-    p.target.position.x() = s.of(other(f)).position.x() + (i + 1 < n ? length : 0.0);
-    p.t_step = 0.8;
-    p.dz_step = 0.06;
-    p.dy = 0.02;
-    p.p_sf = defaultSwingPoints();
-    r.steps.push_back(p);
-    s.of(f) = p.target;
-    f = other(f);
-  }
-  return r;
+  return gait_test::straightSteps(cfg, length, n, 0.06, 0.02);
 }
 
 struct StepSetup {
