@@ -19,6 +19,7 @@
 #include "overstep/daemon/dashboard.hpp"
 #include "overstep/daemon/daemon_schema.hpp"
 #include "overstep/daemon/logging.hpp"
+#include "overstep/daemon/memory.hpp"
 #include "overstep/control/realtime.hpp"
 #include "overstep/daemon/realtime.hpp"
 #include "overstep/daemon/stage.hpp"
@@ -389,6 +390,7 @@ class Daemon {
 }  // namespace
 
 int overstepdMain(int argc, char** argv) {
+  const MallocSettings heap = configureMalloc();  // before any thread exists (memory.hpp)
   std::optional<fs::path> config_arg;
   bool check_only = false;
   for (int i = 1; i < argc; ++i) {
@@ -460,6 +462,8 @@ int overstepdMain(int argc, char** argv) {
 
   setupLogging(parseLogFormat(cfg->getString("log.format")).value_or(LogFormat::Auto),
                parseLogLevel(cfg->getString("log.level")).value_or(spdlog::level::info));
+  spdlog::debug("malloc: {} arenas, blocks from {} bytes mapped on their own (0: glibc's or the environment's)",
+                heap.arena_max, heap.mmap_threshold);
   int rc = 1;
   try {
     Daemon d(std::move(schema), file, std::move(*cfg));

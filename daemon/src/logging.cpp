@@ -102,4 +102,26 @@ void setupLogging(LogFormat format, spdlog::level::level_enum level) {
 
 void setLogLevel(spdlog::level::level_enum level) { spdlog::default_logger()->set_level(level); }
 
+bool LogRateLimit::allow(std::string_view kind, Clock::time_point now, std::uint64_t& suppressed) {
+  auto it = kinds_.find(kind);
+  if (it == kinds_.end()) {
+    kinds_.emplace(std::string(kind), Kind{now, 0});
+    suppressed = 0;
+    return true;
+  }
+  if (now - it->second.last < interval_) {
+    ++it->second.suppressed;
+    return false;
+  }
+  suppressed = it->second.suppressed;
+  it->second = Kind{now, 0};
+  return true;
+}
+
+std::string LogRateLimit::suffix(std::uint64_t suppressed) const {
+  if (suppressed == 0) return {};
+  return " (" + std::to_string(suppressed) + (suppressed == 1 ? " more like this" : " more like these") +
+         " since the last one logged)";
+}
+
 }  // namespace overstep::daemon

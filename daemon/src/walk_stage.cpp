@@ -16,11 +16,17 @@
 // `pause` seconds. A leg that cannot be planned at all is counted, logged and tried again after
 // `retry_delay`; the loop keeps holding the posture.
 //
+// Log levels (logging.hpp): a leg that stops because the planner gave no step, a step was late or
+// infeasible is a warning — the robot stands and plans again by itself — rate-limited per kind
+// (the first one of a kind, then at most one a minute saying how many were left out; a completed
+// leg resets it); an exception while planning is an error, as is a perception that stalled.
+//
 // Metrics: the loop's figures are read lock-free from ControlStage at every GET /metrics (a
 // collector), the planner's are written by the planner thread; the control thread only writes its
 // own atomics.
 #include "overstep/daemon/walk_stage.hpp"
 
+#include "overstep/daemon/logging.hpp"
 #include "overstep/daemon/telemetry.hpp"
 
 #include <arpa/inet.h>
@@ -661,7 +667,8 @@ class WalkingStage final : public Stage {
     if (r.verdicts.size() > 1) reinit_->inc();
     if (r.exclusions > 0) exclusions_->inc(static_cast<std::uint64_t>(r.exclusions));
     if (r.plan_status == "partial") partial_plans_->inc();
-    if (!r.message.empty()) spdlog::warn("walking: leg {} step {}: {}", leg_.load(), r.index, r.message);
+    // A step not run ends its leg: the planner loop logs why (once, at the level of its kind).
+    if (!r.message.empty()) spdlog::debug("walking: leg {} step {}: {}", leg_.load(), r.index, r.message);
     else
       spdlog::debug("walking: leg {} step {}: planned in {:.0f} ms (budget {:.0f} ms), {} attempt(s), {} exclusion(s)",
                     leg_.load(), r.index, r.planning_time * 1e3, r.budget * 1e3, r.verdicts.size(), r.exclusions);
@@ -734,6 +741,7 @@ class WalkingStage final : public Stage {
         continue;  // the same leg again from where the robot stands, once perception is back
       }
       if (res.reached()) {
+        stop_log_.reset();  // a new stop after a completed leg is news again
         legs_done_.fetch_add(1);
         legs_completed_->inc();
         spdlog::info("walking: leg {} ({}) done: {} steps step by step in {:.1f} s, {} re-initialised, {} overrun(s)",
@@ -744,11 +752,29 @@ class WalkingStage final : public Stage {
       }
       // Stopped: planned again from where the robot stands.
       (res.steps.empty() && res.infeasible_steps == 0 ? plan_failures_ : eval_failures_)->inc();
-      spdlog::error("walking: leg {} to ({:.2f}, {:.2f}, {:.2f}) stopped after {} step(s): {}; planning again in {:.1f} s",
-                    leg, goal.x, goal.y, goal.yaw, res.steps.size(), res.message, retry_delay_);
+      logStop(leg, goal, res);
       phase_ = kWaiting;
       if (!sleepFor(retry_delay_)) break;
     }
+  }
+
+  // Planner thread: why a leg stopped short of its goal. What the robot handles by standing and
+  // planning again (no step from the planner, a late or an infeasible step) is a warning, at most
+  // one a minute of each kind; an exception while planning is an error, every time.
+  void logStop(long leg, const planning::FootstepGoal& goal, const runtime::StepRunResult& res) {
+    using Stop = runtime::StepRunResult::Stop;
+    if (res.stop == Stop::Failed || res.stop == Stop::None) {
+      spdlog::error("walking: leg {} to ({:.2f}, {:.2f}, {:.2f}) stopped after {} step(s): {}; planning again in {:.1f} s",
+                    leg, goal.x, goal.y, goal.yaw, res.steps.size(), res.message, retry_delay_);
+      return;
+    }
+    const char* kind = res.stop == Stop::NoPlan ? "no step planned" : res.stop == Stop::Late ? "step late" : "step infeasible";
+    std::uint64_t left_out = 0;
+    if (!stop_log_.allow(kind, LogRateLimit::Clock::now(), left_out)) return;
+    spdlog::warn("walking: leg {} to ({:.2f}, {:.2f}, {:.2f}) stopped after {} step(s) ({}): {}; the robot stands, "
+                 "planning again in {:.1f} s{}",
+                 leg, goal.x, goal.y, goal.yaw, res.steps.size(), kind, res.message, retry_delay_,
+                 stop_log_.suffix(left_out));
   }
 
   // ---- dashboard hooks (telemetry.hpp): the posture tap on the control thread, commands --------
@@ -1034,6 +1060,7 @@ class WalkingStage final : public Stage {
   std::atomic<int> phase_{kStanding};
   bool turn_round_ = true;
   double pause_ = 1.0, retry_delay_ = 2.0, stop_timeout_ = 20.0;
+  LogRateLimit stop_log_{std::chrono::seconds(60)};  // planner thread: the leg stops it handles itself
   std::int64_t stall_timeout_ns_ = 500'000'000;
   planning::FootstepGoal start_goal_, far_goal_;
   // Planner thread state: where the robot stands after the last handed-over leg.

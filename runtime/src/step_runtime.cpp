@@ -126,6 +126,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     ++R.overruns;
     R.steps.pop_back();
     stands.pop_back();
+    R.stop = StepRunResult::Stop::Late;
     return standAfterStop(StepRunResult::End::Stopped, "step " + std::to_string(k) + " " + last.message, true);
   };
 
@@ -153,6 +154,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     if (before_replan) before_replan(*p_, stance);
 
     std::string failure;  // set: no step can be handed over (the robot stops)
+    StepRunResult::Stop cause = StepRunResult::Stop::NoPlan;  // of a failure
     PatternRequest request;
     WalkingPattern pattern;
     planning::StepEvaluation ev;
@@ -309,6 +311,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         ++R.infeasible_steps;
         if (exclusions_here >= rc.max_exclusions) {
           const auto& v = ev.verdicts.empty() ? planning::EvaluationVerdict() : ev.verdicts.back();
+          cause = StepRunResult::Stop::Infeasible;
           failure = "step " + std::to_string(k) + " infeasible (" + planning::reasonsToString(v.reasons) +
                     ") after re-initialisation and " + std::to_string(exclusions_here) +
                     " replan(s) around excluded footholds";
@@ -325,6 +328,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         rec.kept_plan = false;
       }
     } catch (const std::exception& e) {
+      cause = StepRunResult::Stop::Failed;
       failure = std::string("step ") + std::to_string(k) + " failed: " + e.what();
     }
     rec.exclusions = exclusions_here;
@@ -363,6 +367,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           com_after = finalCom(pattern);
         }
       } catch (const std::exception& e) {
+        cause = StepRunResult::Stop::Failed;
         failure = std::string("step ") + std::to_string(k) + ": safe stop failed: " + e.what();
       }
     }
@@ -379,6 +384,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     if (failure.empty() && rec.planning_time > rec.budget) {
       rec.overrun = true;
       ++R.overruns;
+      cause = StepRunResult::Stop::Late;
       failure = "step " + std::to_string(k) + " not ready in time: planned in " + ms(rec.planning_time) +
                 ", budget " + ms(rec.budget);
     }
@@ -388,6 +394,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
       if (on_step) on_step(R.records.back());
       // Not handed over: the loop runs the stop prepared with the step before (first step: the
       // robot keeps standing).
+      R.stop = cause;
       return standAfterStop(StepRunResult::End::Stopped, failure, !first);
     }
 
@@ -410,6 +417,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
       ++R.overruns;
       R.records.push_back(rec);
       if (on_step) on_step(R.records.back());
+      R.stop = StepRunResult::Stop::Late;
       return standAfterStop(StepRunResult::End::Stopped, "step " + std::to_string(k) + " " + rec.message, true);
     }
     rec.executed = true;

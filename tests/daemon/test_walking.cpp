@@ -174,6 +174,44 @@ TEST(Overstepd, WalkingStageWithAMissingSceneIsReportedNotFatal) {
   EXPECT_EQ(*code, 0) << d.err();
 }
 
+// A goal the footstep planner refuses (off the floor) is a condition the robot handles by
+// standing and planning again: every refusal is counted on /metrics, the log says it once as a
+// warning (rate-limited: the next one at most a minute later, with the count left out), never as
+// an error.
+TEST(Overstepd, ARefusedGoalIsARateLimitedWarningNotAnError) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string text = std::regex_replace(walkingConfig(port), std::regex("goal: \\[0.6, 0.0, 0.0\\]"),
+                                        "goal: [20.0, 0.0, 0.0]\n  retry_delay: 0.1");
+  ASSERT_NE(text.find("goal: [20.0"), std::string::npos) << text;
+  const auto start = t::SteadyClock::now();
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", text).string()}, dir);
+  double refused = 0;
+  const auto end = t::SteadyClock::now() + 90s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    const t::Reply r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200) refused = t::parseExposition(r.body).value("overstep_walk_failures_total", {{"stage", "plan"}});
+    if (refused >= 4) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_GE(refused, 4) << d.err();
+  const auto minutes = std::chrono::duration_cast<std::chrono::minutes>(t::SteadyClock::now() - start).count();
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value());
+  EXPECT_EQ(*code, 0) << d.err();
+  const std::string log = d.err();
+  EXPECT_EQ(log.find("[error]"), std::string::npos) << log;
+  std::size_t warned = 0;
+  for (std::size_t p = log.find("(no step planned)"); p != std::string::npos; p = log.find("(no step planned)", p + 1))
+    ++warned;
+  EXPECT_GE(warned, 1u) << log;
+  EXPECT_LE(warned, static_cast<std::size_t>(1 + minutes)) << log;  // at most one a minute
+  EXPECT_NE(log.find("[warning] walking: leg 0 to (20.00, 0.00, 0.00) stopped after 0 step(s) (no step planned)"),
+            std::string::npos)
+      << log;
+}
+
 namespace {
 
 /// The thread of `pid` named `comm` (0 when there is none).

@@ -329,6 +329,7 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   const rt::StepRunResult res = runtime.walk(start, pl::FootstepGoal::pose(2.0, 0.0, 0.0),
                                              Eigen::Vector3d::Constant(NAN), {});
   EXPECT_EQ(res.end, rt::StepRunResult::End::Stopped) << res.message;
+  EXPECT_EQ(res.stop, rt::StepRunResult::Stop::Late);
   EXPECT_EQ(res.steps.size(), 3u);
   EXPECT_EQ(res.overruns, 1);
   EXPECT_EQ(res.stop_steps, 1);
@@ -338,6 +339,32 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   EXPECT_EQ(h.stepsCompleted(), 3u);
   EXPECT_TRUE(h.idle());
   EXPECT_EQ(stage->stats().controller_failures, 0u);
+}
+
+// A goal the footstep planner refuses (off the floor) gives no step: nothing is handed over, the
+// robot keeps standing, and the result says it was the plan (overstepd logs that as a warning
+// and plans again; an exception would be Stop::Failed, an error).
+TEST(StepRuntime, AGoalOffTheFloorEndsWithNoPlanAndNothingRuns) {
+  const rt::WalkOptions o = options("flat_floor");
+  const overstep::sim::Scene scene = overstep::sim::loadScene(o.scene);
+  rt::WalkPipeline p(o, rt::sceneWorld(scene));
+  rt::PatternHandover h(p.tasks());
+  rt::StepRuntimeOptions so;
+  so.first_plan_budget = 600.0;
+  rt::StepRuntime runtime(p, h, so);
+  bool loop_prepared = false;
+  runtime.prepare_loop = [&](const std::shared_ptr<const pl::WalkingPattern>&, const Eigen::VectorXd&) {
+    loop_prepared = true;
+  };
+  const pl::Stance start = p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
+  const rt::StepRunResult res = runtime.walk(start, pl::FootstepGoal::pose(50.0, 0.0, 0.0),
+                                             Eigen::Vector3d::Constant(NAN), {});
+  EXPECT_EQ(res.end, rt::StepRunResult::End::Stopped) << res.message;
+  EXPECT_EQ(res.stop, rt::StepRunResult::Stop::NoPlan) << res.message;
+  EXPECT_TRUE(res.steps.empty());
+  EXPECT_EQ(res.stop_steps, 0);
+  EXPECT_FALSE(loop_prepared);
+  EXPECT_TRUE(h.idle());
 }
 
 // Infeasible steps are never run. A small obstacle that only the controller (and so the
@@ -400,8 +427,10 @@ TEST(StepRuntime, InfeasibleFootholdIsReplannedAroundOrStopsWithReason) {
   }
   if (res.reached()) {
     EXPECT_GE(res.steps.size(), 4u);
+    EXPECT_EQ(res.stop, rt::StepRunResult::Stop::None);
   } else {
     EXPECT_NE(res.message.find("infeasible"), std::string::npos);
+    EXPECT_EQ(res.stop, rt::StepRunResult::Stop::Infeasible);
   }
   EXPECT_TRUE(h.idle());
 }

@@ -90,6 +90,17 @@ struct StepRunResult {
   End end = End::Stopped;
   bool reached() const noexcept { return end == End::GoalReached; }
   std::string message;                   ///< "goal reached", or why the robot stopped
+  /// Why a walk ended Stopped (None otherwise): what the caller does about it and how loudly it
+  /// says so (overstepd: NoPlan, Infeasible and Late are handled by standing and planning again —
+  /// warnings; Failed is an error).
+  enum class Stop {
+    None,
+    NoPlan,      ///< the footstep planner gave no step (goal refused or not perceived yet, no path)
+    Infeasible,  ///< a step still infeasible after re-initialisation and the foothold exclusions
+    Late,        ///< a step not ready within its budget or handed over after its boundary: the safe stop ran
+    Failed,      ///< an exception while planning, generating or evaluating
+  };
+  Stop stop = Stop::None;
   planning::FootstepPlan first_plan;     ///< the plan made while standing
   planning::Stance start, final_stance;  ///< before the first and after the last step handed over
   std::vector<planning::StepParameters> steps;  ///< the steps handed over, as evaluated, in order
