@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <arpa/inet.h>
+#include <errno.h>
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
@@ -47,23 +48,35 @@ int connectTo(std::uint16_t port, bool nonblocking) {
   return fd;
 }
 
-/// One probe: false when the answer is not a complete 200.
-bool probe(std::uint16_t port) {
+/// How a probe ended.
+enum class Probe { Ok, NoConnect, NoSend, ClosedUnanswered, TimedOut, NotOk };
+
+/// One probe: Ok when the answer is a complete 200.
+Probe probe(std::uint16_t port, double* connect_to_send = nullptr) {
   const int fd = connectTo(port, false);
-  if (fd < 0) return false;
+  if (fd < 0) return Probe::NoConnect;
+  const auto connected = Clock::now();
   timeval tv{2, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   static const char req[] = "GET /metrics HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
-  bool ok = ::send(fd, req, sizeof req - 1, MSG_NOSIGNAL) == static_cast<ssize_t>(sizeof req - 1);
+  if (::send(fd, req, sizeof req - 1, MSG_NOSIGNAL) != static_cast<ssize_t>(sizeof req - 1)) {
+    ::close(fd);
+    return Probe::NoSend;
+  }
+  if (connect_to_send) *connect_to_send = std::chrono::duration<double>(Clock::now() - connected).count();
   std::string got;
   char buf[16384];
-  while (ok) {
+  bool timed_out = false;
+  for (;;) {
     const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) timed_out = true;
     if (n <= 0) break;
     got.append(buf, static_cast<std::size_t>(n));
   }
   ::close(fd);
-  return ok && got.rfind("HTTP/1.1 200", 0) == 0;
+  if (got.rfind("HTTP/1.1 200", 0) == 0) return Probe::Ok;
+  if (!got.empty()) return Probe::NotOk;
+  return timed_out ? Probe::TimedOut : Probe::ClosedUnanswered;
 }
 
 /// Holds `n` slow connections: each sends one more header byte every 100 ms, and is replaced by
@@ -135,13 +148,22 @@ void BM_MetricsUnderSlowClients(benchmark::State& state) {
   server.start();
   std::vector<double> lat;
   lat.reserve(1 << 16);
-  std::uint64_t failed = 0;
+  std::uint64_t failed = 0, unanswered = 0, timed_out = 0;
+  double gap_max = 0.0, unanswered_gap_max = 0.0;  // [s] from the probe's connect() to its send()
   {
     Slowloris crowd(server.port(), slow);
     std::this_thread::sleep_for(std::chrono::milliseconds(slow > 0 ? 1500 : 0));  // the crowd is in
     for (auto _ : state) {
       const auto t0 = Clock::now();
-      if (!probe(server.port())) ++failed;
+      double gap = 0.0;
+      const Probe p = probe(server.port(), &gap);
+      if (p != Probe::Ok) ++failed;
+      if (p == Probe::ClosedUnanswered) {
+        ++unanswered;
+        unanswered_gap_max = std::max(unanswered_gap_max, gap);
+      }
+      gap_max = std::max(gap_max, gap);
+      if (p == Probe::TimedOut) ++timed_out;
       lat.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
     }
     state.counters["slow_reconnects"] = static_cast<double>(crowd.reconnects());
@@ -153,6 +175,16 @@ void BM_MetricsUnderSlowClients(benchmark::State& state) {
   state.counters["p99_ms"] = q(0.99) * 1e3;
   state.counters["max_ms"] = q(1.0) * 1e3;
   state.counters["failed"] = static_cast<double>(failed);
+  state.counters["failed_closed_unanswered"] = static_cast<double>(unanswered);  // closed before any reply byte
+  state.counters["failed_timed_out"] = static_cast<double>(timed_out);
+  state.counters["connect_to_send_max_ms"] = gap_max * 1e3;
+  state.counters["unanswered_connect_to_send_max_ms"] = unanswered_gap_max * 1e3;
+  // The server's side: connections closed at accept (no room: every candidate was being answered
+  // or had unread bytes) and header timeouts.
+  state.counters["server_rejected"] = static_cast<double>(
+      metrics.counter("overstep_http_connections_rejected_total", "HTTP connections closed at accept (max_connections)").value());
+  state.counters["server_timeouts"] = static_cast<double>(
+      metrics.counter("overstep_http_timeouts_total", "HTTP connections closed for not sending a request in time").value());
   server.stop();
 }
 BENCHMARK(BM_MetricsUnderSlowClients)->Arg(0)->Arg(200)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(5.0);
