@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <queue>
 #include <span>
@@ -32,6 +33,34 @@ std::uint64_t cellKey(long ix, long iy, long iyaw, long foot, long iz) {
 }
 
 bool finite(double v) { return std::isfinite(v); }
+
+/// Clips `pts` — a point, a segment or a polygon (x, y, and z carried along linearly), degenerate
+/// ones included (a vertical triangle seen from above is a segment) — to the convex
+/// counter-clockwise polygon `poly` grown by `grow` (each edge moved outwards: the mitred offset,
+/// which contains the rounded one). Sutherland-Hodgman, edge by edge. False when nothing is left.
+bool clipToGrownPolygon(std::vector<Vec3>& pts, const std::vector<Vec2>& poly, double grow, std::vector<Vec3>& tmp) {
+  const std::size_t m = poly.size();
+  if (m < 3) return !pts.empty();
+  for (std::size_t e = 0; e < m && !pts.empty(); ++e) {
+    const Vec2& a = poly[e];
+    const Vec2 edge = poly[(e + 1) % m] - a;
+    const double len = edge.norm();
+    if (len < 1e-12) continue;
+    const Vec2 out(edge.y() / len, -edge.x() / len);  // outward normal of a counter-clockwise edge
+    auto dist = [&](const Vec3& p) { return out.dot(p.head<2>() - a) - grow; };  // <= 0: inside
+    tmp.clear();
+    const std::size_t n = pts.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3& P = pts[i];
+      const Vec3& Q = pts[(i + 1) % n];
+      const double dp = dist(P), dq = dist(Q);
+      if (dp <= 0.0) tmp.push_back(P);
+      if ((dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0)) tmp.push_back(P + (dp / (dp - dq)) * (Q - P));
+    }
+    pts.swap(tmp);
+  }
+  return !pts.empty();
+}
 bool finiteFoothold(const Foothold& f) { return f.position.allFinite() && finite(f.yaw) && f.normal.allFinite(); }
 
 }  // namespace
@@ -49,6 +78,36 @@ const char* toString(PlanStatus s) {
     case PlanStatus::InvalidRequest: return "invalid_request";
   }
   return "?";
+}
+
+std::string StepRefusals::str() const {
+  std::string out;
+  auto add = [&](int n, const char* what, std::string extra = {}) {
+    if (n <= 0) return;
+    if (!out.empty()) out += ", ";
+    out += std::to_string(n) + " " + what + extra;
+  };
+  auto num = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3f", v);
+    return std::string(b);
+  };
+  add(reach, "out of reach");
+  add(unsupported, "unsupported");
+  add(too_tilted, "too tilted");
+  add(surface_above, "surface above");
+  add(collision, "in collision",
+      collision_obstacle >= 0 ? " (nearest: obstacle " + std::to_string(collision_obstacle) + " at " +
+                                    num(collision_clearance) + " m)"
+                              : std::string());
+  add(excluded, "excluded");
+  // (a SwingCheck's obstacle id: >= 0 an obstacle, -1 - id a step surface)
+  const std::string sw = swing_obstacle >= 0 ? " (last: obstacle " + std::to_string(swing_obstacle) + ")"
+                                             : " (last: surface " + std::to_string(-swing_obstacle - 1) + ")";
+  add(swing_too_high, "swings over too high an obstacle", sw);
+  add(swing_too_deep, "swings over too deep an obstacle", sw);
+  add(swing_no_room, "swings with an obstacle at the lifting or landing foot", sw);
+  return out.empty() ? "none" : out;
 }
 
 const char* toString(FootholdVerdict v) {
@@ -378,28 +437,25 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
   Vec2 d = to.position.head<2>() - from.position.head<2>();
   const double L = d.norm();
   const Vec2 u = L > 1e-6 ? Vec2(d / L) : Vec2(std::cos(from.yaw), std::sin(from.yaw));
-  const Vec2 n(-u.y(), u.x());
-  const auto& g = config_.foot;
-  const double ext = std::max(g.toe_length, g.heel_length);
-  const double dyaw = std::max(std::abs(wrapAngle(from.yaw - std::atan2(u.y(), u.x()))),
-                               std::abs(wrapAngle(to.yaw - std::atan2(u.y(), u.x()))));
-  const double yaw_dev = std::min(dyaw, kPi - dyaw);
-  const double hw = 0.5 * g.width * std::cos(yaw_dev) + ext * std::sin(yaw_dev) + fh.swing_corridor_margin;
-  const double a0 = -g.heel_length, a1 = L + g.toe_length;
   const Vec2 o = from.position.head<2>();
-  // Corridor box in xy.
-  Vec2 lo = o, hi = o;
-  for (double a : {a0, a1})
-    for (double b : {-hw, hw}) {
-      const Vec2 p = o + a * u + b * n;
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
+  // The corridor is the area the sole sweeps: the convex hull of the lifting and the landing sole
+  // (the foot translates and turns between them), grown by the corridor margin. What lies behind
+  // the lifting heel or beside the corridor is not in the way, however its cover's bounding box
+  // lies; an obstacle's interval along the step is that of its part inside.
+  std::vector<Vec2> hull = solePolygon(config_.foot, from);
+  for (const Vec2& v : solePolygon(config_.foot, to)) hull.push_back(v);
+  hull = model::convexHull2D(std::move(hull));
+  Vec2 lo = hull.front(), hi = hull.front();
+  for (const Vec2& v : hull) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  lo.array() -= fh.swing_corridor_margin;
+  hi.array() += fh.swing_corridor_margin;
   double top = -kInf;
   double s_begin = kInf, s_end = -kInf;
   std::int64_t top_id = -1;
-  auto consider = [&](double along_lo, double along_hi, double lat_lo, double lat_hi, double z_top, std::int64_t id) {
-    if (along_hi < a0 || along_lo > a1 || lat_hi < -hw || lat_lo > hw) return;
+  auto consider = [&](double along_lo, double along_hi, double z_top, std::int64_t id) {
     if (z_top <= zmax + 1e-3) return;
     s_begin = std::min(s_begin, std::max(along_lo, 0.0));
     s_end = std::max(s_end, std::min(along_hi, L));
@@ -414,42 +470,44 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
     refs_.resize(nr);
     nr = world_.queryAabb(qlo, qhi, std::span<model::WorldPartRef>(refs_));
   }
+  std::vector<Vec3> part, tmp3;
   for (std::size_t i = 0; i < nr && i < refs_.size(); ++i) {
     const auto& ref = refs_[i];
     if (!supportOf(ref.obstacle_id).empty()) continue;  // judged by its surfaces below
+    // The skeleton's part within margin + radius of the swept soles: every point of the SSV over
+    // the corridor lies within the radius of it.
     const model::Ssv& ssv = *ref.ssv;
-    Vec3 plo, phi;
-    model::aabb(ssv, plo, phi);
-    double al = kInf, ah = -kInf, ll = kInf, lh = -kInf;
-    for (int k = 0; k < ssv.pointCount(); ++k) {
-      const Vec2 q = ssv.p[static_cast<std::size_t>(k)].head<2>() - o;
-      const double a = q.dot(u), b = q.dot(n);
+    part.assign(ssv.p.begin(), ssv.p.begin() + ssv.pointCount());
+    if (!clipToGrownPolygon(part, hull, fh.swing_corridor_margin + ssv.radius, tmp3)) continue;
+    double al = kInf, ah = -kInf, zt = -kInf;
+    for (const Vec3& v : part) {
+      const double a = (v.head<2>() - o).dot(u);
       al = std::min(al, a);
       ah = std::max(ah, a);
-      ll = std::min(ll, b);
-      lh = std::max(lh, b);
+      zt = std::max(zt, v.z());
     }
-    const double rr = ssv.radius;
-    consider(al - rr, ah + rr, ll - rr, lh + rr, phi.z(), ref.obstacle_id);
+    consider(al - ssv.radius, ah + ssv.radius, zt + ssv.radius, ref.obstacle_id);
   }
   // Step surfaces higher than both footholds inside the corridor (risers, platforms, boxes).
   for (std::size_t s = 0; s < surfaces_.size(); ++s) {
     const auto& si = surface_info_[s];
     if (si.hi.x() < lo.x() || si.lo.x() > hi.x() || si.hi.y() < lo.y() || si.lo.y() > hi.y()) continue;
     if (surfaces_[s].id == from.surface_id || surfaces_[s].id == to.surface_id) continue;
-    // Clip the polygon to the corridor rectangle to get its extent along the step.
-    const std::vector<Vec2> rect = {o + a0 * u - hw * n, o + a1 * u - hw * n, o + a1 * u + hw * n, o + a0 * u + hw * n};
-    std::vector<Vec2> clipped, tmp;
-    clipConvex(si.poly, rect, clipped, tmp);
-    if (clipped.size() < 3) continue;
-    double al = kInf, ah = -kInf, zt = -kInf;
-    for (const auto& v : clipped) {
-      const double a = (v - o).dot(u);
+    part.clear();
+    for (const Vec2& v : si.poly) part.emplace_back(v.x(), v.y(), 0.0);
+    if (!clipToGrownPolygon(part, hull, fh.swing_corridor_margin, tmp3) || part.size() < 3) continue;
+    double al = kInf, ah = -kInf, zt = -kInf, area2 = 0.0;
+    for (std::size_t k = 0; k < part.size(); ++k) {
+      const Vec3& v = part[k];
+      const Vec3& w = part[(k + 1) % part.size()];
+      area2 += v.x() * w.y() - w.x() * v.y();
+      const double a = (v.head<2>() - o).dot(u);
       al = std::min(al, a);
       ah = std::max(ah, a);
       zt = std::max(zt, surfaceZ(s, v.x(), v.y()));
     }
-    consider(al, ah, -hw, hw, zt, -static_cast<std::int64_t>(surfaces_[s].id) - 1);
+    if (std::abs(area2) < 2e-8) continue;  // touching, not overlapping
+    consider(al, ah, zt, -static_cast<std::int64_t>(surfaces_[s].id) - 1);
   }
   if (top_id == -1 && top == -kInf) return r;
   r.obstacle_top = top;
@@ -464,12 +522,14 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
   r.obstacle_id = top_id;
   r.dz_step = need;
   r.step_over = true;
-  if (top - zmax > fh.step_over_max_height || r.depth > fh.step_over_max_depth) r.feasible = false;
+  if (top - zmax > fh.step_over_max_height) r.block = SwingCheck::Block::TooHigh;
+  else if (r.depth > fh.step_over_max_depth) r.block = SwingCheck::Block::TooDeep;
   // The swing foot needs room to rise on an arc: not straight up at the rear foot's toe, not
   // straight down onto the landing heel.
-  if (s_begin - config_.foot.toe_length < fh.step_over_approach ||
-      L - s_end - config_.foot.heel_length < fh.step_over_approach)
-    r.feasible = false;
+  else if (s_begin - config_.foot.toe_length < fh.step_over_approach ||
+           L - s_end - config_.foot.heel_length < fh.step_over_approach)
+    r.block = SwingCheck::Block::NoRoom;
+  r.feasible = r.block == SwingCheck::Block::None;
   return r;
 }
 
@@ -752,6 +812,14 @@ class FootstepSearch {
     }
     bad = first == PlanStatus::Success ? PlanStatus::GoalUnsupported : first;
     if (why.empty()) why = "no valid goal stance";
+    if (req_.best_effort) {
+      // Aim at the nominal goal stance (at the start's height) and walk as near as the world allows.
+      const double z = 0.5 * (start_.left.position.z() + start_.right.position.z());
+      goal_ = standingStance(cfg, gx_, gy_, gyaw_, z);
+      out_.goal_stance = goal_;
+      goal_refused_ = std::string(toString(bad)) + ": " + why;
+      return true;
+    }
     return false;
   }
 
@@ -926,11 +994,42 @@ class FootstepSearch {
     return false;
   }
 
+  /// Counts a refused successor (over the search, and from the start in the first pass).
+  void refuse(bool root, int StepRefusals::*reason, const FootholdCheck* fc = nullptr, const SwingCheck* sw = nullptr) {
+    for (StepRefusals* r : {&out_.stats.refused, root ? &out_.stats.root_refused : nullptr}) {
+      if (!r) continue;
+      ++(r->*reason);
+      if (fc && fc->verdict == FootholdVerdict::Collision && fc->clearance < r->collision_clearance) {
+        r->collision_clearance = fc->clearance;
+        r->collision_obstacle = fc->obstacle_id;
+      }
+      if (sw) r->swing_obstacle = sw->obstacle_id;
+    }
+  }
+  void refuseFoothold(bool root, const FootholdCheck& fc) {
+    switch (fc.verdict) {
+      case FootholdVerdict::Unsupported: refuse(root, &StepRefusals::unsupported); break;
+      case FootholdVerdict::TooTilted: refuse(root, &StepRefusals::too_tilted); break;
+      case FootholdVerdict::SurfaceAbove: refuse(root, &StepRefusals::surface_above); break;
+      case FootholdVerdict::Collision: refuse(root, &StepRefusals::collision, &fc); break;
+      case FootholdVerdict::Valid: break;
+    }
+  }
+  void refuseSwing(bool root, const SwingCheck& sw) {
+    switch (sw.block) {
+      case SwingCheck::Block::TooHigh: refuse(root, &StepRefusals::swing_too_high, nullptr, &sw); break;
+      case SwingCheck::Block::TooDeep: refuse(root, &StepRefusals::swing_too_deep, nullptr, &sw); break;
+      case SwingCheck::Block::NoRoom: refuse(root, &StepRefusals::swing_no_room, nullptr, &sw); break;
+      case SwingCheck::Block::None: break;
+    }
+  }
+
   /// Successors of `cur`: the swing foot steps relative to the stance foot over the lattice.
   void expand(const Node& cur, int node) {
     const auto& l = P_.config_.limits;
     const Foot sf = cur.swing.foot;
     const double sd = side(sf);
+    const bool root = node == 0 && out_.stats.passes == 1;
     for (double fwd : pc_.forward) {
       for (double lat : pc_.lateral) {
         const double ly = sd * (l.nominal_width + lat);
@@ -954,14 +1053,28 @@ class FootstepSearch {
               continue;
           }
           ++out_.stats.generated;
+          if (root) ++out_.stats.root_successors;
           const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
-          if (!fc.valid()) continue;
+          if (!fc.valid()) {
+            refuseFoothold(root, fc);
+            continue;
+          }
           const Foothold& tgt = fc.foothold;
-          if (excluded(tgt) || !P_.withinReach(cur.stance, tgt)) continue;
+          if (excluded(tgt)) {
+            refuse(root, &StepRefusals::excluded);
+            continue;
+          }
+          if (!P_.withinReach(cur.stance, tgt)) {
+            refuse(root, &StepRefusals::reach);
+            continue;
+          }
           const std::uint64_t k = keyOf(tgt);
           if (closed_.count(k)) continue;
           const SwingCheck sw = P_.checkSwing(cur.swing, tgt);
-          if (!sw.feasible) continue;
+          if (!sw.feasible) {
+            refuseSwing(root, sw);
+            continue;
+          }
           const double g = cur.g + stepCost(cur.stance, tgt, sw);
           auto it = best_g_.find(k);
           if (it != best_g_.end() && it->second <= g) continue;
@@ -993,7 +1106,8 @@ class FootstepSearch {
     root.stance = start_.of(other(start_.next_swing));
     root.swing = start_.of(start_.next_swing);
     nodes_.push_back(root);
-    open_.push({w_ * heuristic(root.stance), 0.0, 0});
+    root_h_ = heuristic(root.stance);
+    open_.push({w_ * root_h_, 0.0, 0});
     while (!open_.empty()) {
       if (out_.stats.expansions >= max_exp_ || elapsed() > budget_) {
         out_of_budget_ = true;
@@ -1041,12 +1155,34 @@ class FootstepSearch {
                                              ? "goal reached (anytime passes: " + std::to_string(out_.stats.passes) + ")"
                                              : "goal reached");
     }
+    if (req_.best_effort) {
+      // The stance nearest to the goal, if it is nearer than the start by at least one step's cost
+      // (a robot at the edge of what it knows must not shuffle there).
+      const std::string refused = goal_refused_.empty() ? std::string() : goal_refused_ + "; ";
+      const std::string searched = exhausted_all_ ? "search space exhausted after " + std::to_string(out_.stats.expansions) +
+                                                        " expansions"
+                                                  : "budget exhausted";
+      if (!out_.steps.empty() && best_partial_h_ < root_h_ - pc_.step_cost)
+        return finish(PlanStatus::Partial, "no plan to the goal yet (" + refused + searched +
+                                               "): partial plan to the stance nearest to it");
+      out_.steps.clear();
+      return finish(PlanStatus::Unreachable, "no step brings the robot nearer to the goal (" + refused + searched +
+                                                 "; the " + std::to_string(out_.stats.root_successors) + " steps of the " +
+                                                 toString(start_.next_swing) + " foot from the start: " +
+                                                 out_.stats.root_refused.str() + ")");
+    }
     if (exhausted_all_) {
       out_.steps.clear();
-      return finish(PlanStatus::Unreachable, "no step sequence reaches the goal (search space exhausted after " +
-                                                 std::to_string(out_.stats.expansions) + " expansions)");
+      // The planner's own diagnostics: why the steps from the start (and all others) were refused.
+      const auto& st = out_.stats;
+      std::string why = "no step sequence reaches the goal (search space exhausted after " +
+                        std::to_string(st.expansions) + " expansions; the " + std::to_string(st.root_successors) +
+                        " steps of the " + toString(start_.next_swing) + " foot from the start: " + st.root_refused.str();
+      if (st.expansions > 1) why += "; all refused steps: " + st.refused.str();
+      return finish(PlanStatus::Unreachable, why + ")");
     }
-    return finish(PlanStatus::Partial, "budget exhausted before the goal: partial plan towards it");
+    return finish(PlanStatus::Partial, "budget exhausted before the goal: partial plan towards it" +
+                                           (goal_refused_.empty() ? std::string() : " (" + goal_refused_ + ")"));
   }
 
   FootstepPlanner& P_;
@@ -1068,6 +1204,8 @@ class FootstepSearch {
   std::vector<StepParameters> best_steps_;
   double best_cost_ = kInf;
   double best_partial_h_ = kInf;
+  double root_h_ = kInf;      ///< cost-to-go estimate of the start
+  std::string goal_refused_;  ///< best_effort: why the goal footholds were refused ("" when valid)
   bool exhausted_all_ = false, out_of_budget_ = false;
   double w_ = 1.5;
 };

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 
 #include "gait_fixture.hpp"
@@ -376,6 +377,100 @@ TEST(Footstep, LowNarrowObstacleIsSteppedOver) {
       EXPECT_EQ(s.obstacle_id, 9);
     }
   EXPECT_EQ(over, 2);
+}
+
+// The swing corridor is the area the sole sweeps (issue 12 point 9: walks stopped with "search
+// space exhausted after 1 expansions" just past a bar). A bar lying 4 cm behind the lifting heel
+// is not in the way of a step forward and to the side, however far the bounding box of its cover
+// reaches in the step's frame (the corridor used to be a rectangle along the step whose rear
+// corners, widened for the foot's yaw, reached behind the heel, and an obstacle part counted with
+// its whole extent); a bar the foot does cross is still stepped over with its height and depth.
+TEST(Footstep, SwingCorridorIsTheAreaTheSoleSweeps) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  const auto behind = boxObstacle(5, -0.22, -0.12, -0.8, 0.8, 0.0, 0.07);  // heel at x = -0.08
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {behind});
+  const Stance st = standingStance(lolaConfig(), 0, 0, 0);
+  Foothold to = st.left;
+  to.position = Eigen::Vector3d(0.3, 0.3, 0.0);
+  to.yaw = 0.3;
+  const SwingCheck sw = planner.checkSwing(st.left, to);
+  EXPECT_TRUE(sw.feasible);
+  EXPECT_FALSE(sw.step_over) << "obstacle " << sw.obstacle_id << " top " << sw.obstacle_top;
+  // From that stance no swing of the left foot is refused for the bar.
+  FootstepRequest req;
+  req.start = st;
+  req.goal = FootstepGoal::pose(1.5, 1.0, 0.6);
+  const auto p = planner.plan(req);
+  ASSERT_TRUE(p.ok()) << p.message;
+  EXPECT_GT(p.stats.root_successors, 0);
+  const StepRefusals& r = p.stats.root_refused;
+  EXPECT_EQ(r.swing_no_room + r.swing_too_high + r.swing_too_deep, 0) << r.str();
+
+  // A bar across the path, 3 cm beyond the toe and 3 cm before the landing heel: stepped over.
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {boxObstacle(6, 0.21, 0.29, -0.8, 0.8, 0.0, 0.07)});
+  Foothold ahead = st.left;
+  ahead.position.x() = 0.4;
+  const SwingCheck over = planner.checkSwing(st.left, ahead);
+  EXPECT_TRUE(over.feasible);
+  EXPECT_TRUE(over.step_over);
+  EXPECT_EQ(over.obstacle_id, 6);
+  EXPECT_NEAR(over.obstacle_top, 0.07, 1e-9);
+  EXPECT_NEAR(over.s_begin, 0.21, 1e-9);
+  EXPECT_NEAR(over.s_end, 0.29, 1e-9);
+  // Moved 4 cm on, under the landing heel, it leaves no room to come down: refused, and why.
+  planner.setWorld({rectSurface(1, -2, 5, -2, 2, 0)}, {boxObstacle(6, 0.25, 0.33, -0.8, 0.8, 0.0, 0.07)});
+  const SwingCheck tight = planner.checkSwing(st.left, ahead);
+  EXPECT_FALSE(tight.feasible);
+  EXPECT_EQ(tight.block, SwingCheck::Block::NoRoom);
+}
+
+// An unreachable goal says why, in the planner's own words: how many steps from the start were
+// refused for what, and the obstacle behind the refusals (here a 0.5 m box 1 cm before the left
+// toe: every swing of the left foot, which must move first, would have to pass over it).
+TEST(Footstep, UnreachableSaysWhyTheStepsFromTheStartWereRefused) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -0.5, 1.0, -0.6, 0.6, 0)}, {boxObstacle(4, 0.19, 0.4, -0.6, 0.6, 0.0, 0.5)});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.start_in_contact = true;
+  req.goal = FootstepGoal::pose(0.8, 0.0, 0.0);
+  req.time_budget = 600.0;
+  const auto p = planner.plan(req);
+  ASSERT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_GT(p.stats.root_successors, 0);
+  EXPECT_GT(p.stats.root_refused.total(), 0);
+  EXPECT_NE(p.message.find("steps of the left foot from the start"), std::string::npos) << p.message;
+  EXPECT_NE(p.message.find("obstacle 4"), std::string::npos) << p.message;
+}
+
+// Towards a goal the world does not hold (behind the robot, where its camera has not looked: the
+// return leg of overstepd's course, issue 12 point 9), a best-effort request walks as near to it
+// as the world allows — here it turns round on the floor it knows — instead of refusing the goal;
+// and where no step brings the robot nearer it says so.
+TEST(Footstep, BestEffortTurnsTowardsAGoalBehindTheRobot) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  planner.setWorld({rectSurface(1, -0.45, 0.8, -0.7, 0.7, 0)}, {});
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.start_in_contact = true;
+  req.goal = FootstepGoal::pose(-3.0, 0.0, std::numbers::pi);
+  req.time_budget = 600.0;
+  req.max_expansions = 4000;  // the same partial plan on any machine
+  EXPECT_EQ(planner.plan(req).status, PlanStatus::GoalUnsupported);
+  req.best_effort = true;
+  const auto p = planner.plan(req);
+  ASSERT_EQ(p.status, PlanStatus::Partial) << p.message;
+  ASSERT_FALSE(p.steps.empty());
+  expectValidPlan(planner, p);
+  EXPECT_GT(std::abs(wrapAngle(p.steps.back().target.yaw)), 0.5 * std::numbers::pi) << "the plan does not turn round";
+  // Nothing nearer: the robot stands at the rear edge of its floor, facing the goal.
+  planner.setWorld({rectSurface(1, -0.3, 0.3, -0.4, 0.4, 0)}, {});
+  req.start = standingStance(lolaConfig(), 0, 0, std::numbers::pi);
+  req.max_expansions = 0;
+  const auto q = planner.plan(req);
+  EXPECT_EQ(q.status, PlanStatus::Unreachable) << q.message;
+  EXPECT_TRUE(q.steps.empty());
+  EXPECT_NE(q.message.find("nearer"), std::string::npos) << q.message;
 }
 
 TEST(Footstep, NonFiniteRequestIsInvalid) {

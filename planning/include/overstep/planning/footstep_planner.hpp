@@ -13,6 +13,7 @@
 //
 // Configuration errors throw; plan() never throws for a bad world or goal, it returns a status.
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <unordered_map>
@@ -87,6 +88,35 @@ struct FootstepRequest {
   /// over-approximates what was seen), is planned away from instead of refused
   /// (StartInCollision). Support is still required.
   bool start_in_contact = false;
+  /// Towards a goal the world may not hold yet (a perceived world: what lies beyond the view is
+  /// unknown): goal footholds the planner refuses are no error (the search aims at the nominal
+  /// goal stance), and when the search space is exhausted before the goal the plan to the stance
+  /// nearest to it (lowest cost-to-go estimate, nearer than the start) is returned as Partial —
+  /// walk it, look, plan again. Unreachable only when no step brings the robot nearer.
+  bool best_effort = false;
+};
+
+/// Why the search refused successor steps (the planner's own diagnostics of an unreachable goal):
+/// counts per reason, and the obstacle behind the last collision and the last blocked swing.
+struct StepRefusals {
+  int reach = 0;            ///< outside the step limits (reach, width, yaw, height, soles overlapping)
+  int unsupported = 0;      ///< foothold on no step surface (or too little of the sole on one)
+  int too_tilted = 0;
+  int surface_above = 0;    ///< a higher surface cuts into the sole
+  int collision = 0;        ///< foot volume within the collision margin of an obstacle
+  int excluded = 0;         ///< in an excluded region
+  int swing_too_high = 0;   ///< the swing corridor holds an obstacle higher than step_over_max_height
+  int swing_too_deep = 0;   ///< ... deeper along the step than step_over_max_depth
+  int swing_no_room = 0;    ///< ... starting at the lifting foot or ending at the landing one (no arc over it)
+  std::int64_t collision_obstacle = -1;  ///< closest obstacle of the nearest collision refused
+  double collision_clearance = INFINITY;  ///< [m] its clearance
+  std::int64_t swing_obstacle = -1;      ///< the last blocked swing's SwingCheck::obstacle_id (>= 0 an obstacle, -1 - id a surface)
+  int total() const {
+    return reach + unsupported + too_tilted + surface_above + collision + excluded + swing_too_high + swing_too_deep +
+           swing_no_room;
+  }
+  /// "3 unsupported, 12 collision (obstacle 5 at 0.012 m), ..." (only the non-zero reasons).
+  std::string str() const;
 };
 
 struct PlannerStats {
@@ -99,6 +129,9 @@ struct PlannerStats {
   double time = 0.0;          ///< wall-clock planning time [s]
   double first_solution_time = -1.0;  ///< [s], -1 when none
   double cost = 0.0;          ///< cost of the returned plan
+  int root_successors = 0;    ///< lattice steps generated from the start (first pass)
+  StepRefusals root_refused;  ///< why those were refused (first pass)
+  StepRefusals refused;       ///< over the whole search
 };
 
 struct FootstepPlan {
@@ -127,7 +160,9 @@ struct FootholdCheck {
 
 /// The swing corridor of one step and what it implies.
 struct SwingCheck {
+  enum class Block : std::uint8_t { None = 0, TooHigh, TooDeep, NoRoom };
   bool feasible = true;           ///< false: an obstacle too high or too deep lies in the way
+  Block block = Block::None;      ///< why not
   bool step_over = false;         ///< an obstacle must be stepped over
   double dz_step = 0.0;           ///< required swing height above the higher foothold [m]
   double obstacle_top = 0.0;      ///< highest obstacle point in the corridor (world z) [m]
@@ -182,7 +217,9 @@ class FootstepPlanner {
   /// Validity of a foothold at (x, y, yaw) for `foot`; the height is snapped onto the surfaces
   /// reachable from `reference_z` (within the step-up / step-down limits).
   FootholdCheck checkFoothold(Foot foot, double x, double y, double yaw, double reference_z) const;
-  /// The swing corridor from `from` to `to` (same foot).
+  /// The swing corridor from `from` to `to` (same foot): the area the sole sweeps (the convex hull
+  /// of both soles) grown by foothold.swing_corridor_margin; the obstacles' parts and the higher
+  /// surfaces inside it, their interval along the step and their top decide the step over.
   SwingCheck checkSwing(const Foothold& from, const Foothold& to) const;
   /// Step-reach test of a swing-foot target relative to the stance foot.
   bool withinReach(const Foothold& stance, const Foothold& target) const;
