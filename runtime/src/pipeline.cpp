@@ -271,9 +271,11 @@ planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const F
 }
 
 FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget,
-                                         const std::vector<planning::ExcludedRegion>& excluded, bool start_in_contact) {
+                                         const std::vector<planning::ExcludedRegion>& excluded, bool start_in_contact,
+                                         bool best_effort) {
   planning::FootstepRequest req;
   req.start_in_contact = start_in_contact;
+  req.best_effort = best_effort;
   req.start = from;
   req.goal = goal;
   req.time_budget = time_budget;

@@ -183,22 +183,40 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           goal_moved = moved;
           // The committed feet stand where they are (and on a perceived world, where the robot
           // stands): a cover reaching over a stance foot is planned away from, not refused.
-          FootstepPlan plan = p_->planFootsteps(stance, target, first ? first_budget : replan_budget, excluded,
-                                                !first || opt_.goal_within_world);
+          const double budget = first ? first_budget : replan_budget;
+          const bool contact = !first || opt_.goal_within_world;
+          FootstepPlan plan = p_->planFootsteps(stance, target, budget, excluded, contact);
+          bool goal_refused = false;  // no stand-in and the planner refuses the goal's footholds
           if (opt_.goal_within_world && !moved &&
               (plan.status == planning::PlanStatus::GoalUnsupported || plan.status == planning::PlanStatus::GoalInCollision)) {
             // The goal looked valid but the planner refuses its footholds: take it as not seen
             // well enough yet and walk towards it, short of it.
             const planning::FootstepGoal nearer = p_->goalWithinWorld(stance, goal, &moved, true);
             goal_moved = moved;
-            if (moved) {
-              plan = p_->planFootsteps(stance, nearer, first ? first_budget : replan_budget, excluded,
-                                       !first || opt_.goal_within_world);
-            } else if (remainder.empty()) {
-              failure = "the goal is not in the perceived world yet and no step brings the robot closer (" +
-                        plan.message + ")";
-              break;
+            if (moved) plan = p_->planFootsteps(stance, nearer, budget, excluded, contact);
+            else goal_refused = true;
+          }
+          if (opt_.goal_within_world && !plan.ok() && !(plan.status == planning::PlanStatus::Partial && !plan.steps.empty())) {
+            // Neither the goal nor a stand-in on the straight line to it can be reached in what is
+            // seen (a stand-in in clutter, a goal behind the robot, a goal foothold refused): walk
+            // as near to the goal as the perceived world allows — around the clutter, or turning
+            // round to look — and plan again from there.
+            FootstepPlan nearest = p_->planFootsteps(stance, goal, budget, excluded, contact, true);
+            if (nearest.ok() || (nearest.status == planning::PlanStatus::Partial && !nearest.steps.empty())) {
+              moved = !nearest.ok();
+              goal_moved = moved;
+              goal_refused = false;
+              plan = std::move(nearest);
+            } else if (goal_refused) {
+              plan.message += "; " + nearest.message;
+            } else {
+              plan.message += std::string(" (best effort towards the goal itself: ") + toString(nearest.status) + ")";
             }
+          }
+          if (goal_refused && remainder.empty()) {
+            failure = "the goal is not in the perceived world yet and no step brings the robot closer (" +
+                      plan.message + ")";
+            break;
           }
           rec.footstep_time += since(tf);
           rec.plan_status = toString(plan.status);
@@ -210,8 +228,11 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           if (plan.ok()) {
             steps = plan.steps;
             plan_complete = !moved;
-          } else if (!remainder.empty() && exclusions_here == 0) {
-            steps = remainder;  // the replanning failed in its budget: the previous plan goes on
+          } else if (!remainder.empty() && exclusions_here == 0 && p_->stepsValid(stance, remainder, excluded)) {
+            // The replanning failed in its budget: the previous plan goes on while it is still
+            // valid in the current world (a foothold seen unsupported or in collision since is
+            // never stepped on).
+            steps = remainder;
             rec.kept_plan = true;
             plan_complete = remainder_complete;
           } else if (partial) {

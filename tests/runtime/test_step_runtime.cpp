@@ -51,6 +51,30 @@ struct Flat {
   }
 };
 
+/// A step runtime on a pipeline whose control loop runs in simulated time, advanced by the runtime
+/// itself (StepRuntime::advance), with budgets that never run out: the same walk on any machine.
+struct SimulatedRuntime {
+  static rt::StepRuntimeOptions budgets() {
+    rt::StepRuntimeOptions so;
+    so.first_plan_budget = 600.0;
+    so.replan_budget = 600.0;
+    so.step_budget = 1e6;
+    return so;
+  }
+  explicit SimulatedRuntime(rt::WalkPipeline& p) : h(p.tasks()), runtime(p, h, budgets()) {
+    runtime.prepare_loop = [this, &p](const std::shared_ptr<const pl::WalkingPattern>&, const Eigen::VectorXd& q0) {
+      stage = p.makeControlStage(q0, {});
+      stage->setReferenceSource(&h);
+      ASSERT_EQ(stage->activate(nullptr, false), overstep::control::HardwareStatus::Ok);
+    };
+    runtime.advance = [this] { stage->stepOnce(1'000'000'000 + 1'000'000 * cycle++); };
+  }
+  rt::PatternHandover h;
+  rt::StepRuntime runtime;
+  std::unique_ptr<overstep::control::ControlStage> stage;
+  std::int64_t cycle = 0;
+};
+
 }  // namespace
 
 // The continuation generated from the running pattern's state at a touch-down starts exactly
@@ -308,20 +332,9 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   }();
   const overstep::sim::Scene scene = overstep::sim::loadScene(o.scene);
   rt::WalkPipeline p(o, rt::sceneWorld(scene));
-  rt::PatternHandover h(p.tasks());
-  rt::StepRuntimeOptions so;
-  so.first_plan_budget = 600.0;
-  so.replan_budget = 600.0;
-  so.step_budget = 1e6;
-  rt::StepRuntime runtime(p, h, so);
-  std::unique_ptr<overstep::control::ControlStage> stage;
-  std::int64_t cycle = 0;
-  runtime.prepare_loop = [&](const std::shared_ptr<const pl::WalkingPattern>&, const Eigen::VectorXd& q0) {
-    stage = p.makeControlStage(q0, {});
-    stage->setReferenceSource(&h);
-    ASSERT_EQ(stage->activate(nullptr, false), overstep::control::HardwareStatus::Ok);
-  };
-  runtime.advance = [&] { stage->stepOnce(1'000'000'000 + 1'000'000 * cycle++); };
+  SimulatedRuntime sim(p);
+  rt::StepRuntime& runtime = sim.runtime;
+  rt::PatternHandover& h = sim.h;
   runtime.planning_delay = [](int k) { return k == 3 ? 2e6 : 0.0; };
   int hooks = 0;
   runtime.before_replan = [&](rt::WalkPipeline&, const overstep::planning::Stance&) { ++hooks; };
@@ -337,7 +350,7 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   EXPECT_EQ(h.stopsTaken(), 1u);
   EXPECT_EQ(h.stepsCompleted(), 3u);
   EXPECT_TRUE(h.idle());
-  EXPECT_EQ(stage->stats().controller_failures, 0u);
+  EXPECT_EQ(sim.stage->stats().controller_failures, 0u);
 }
 
 // Infeasible steps are never run. A small obstacle that only the controller (and so the
@@ -367,20 +380,9 @@ TEST(StepRuntime, InfeasibleFootholdIsReplannedAroundOrStopsWithReason) {
   world.control_obstacles.push_back(pebble);  // the footstep planner does not see it
   o.scene = gait_test::sourcePath("config/scenes/flat_floor.yaml");
   rt::WalkPipeline p(o, world);
-  rt::PatternHandover h(p.tasks());
-  rt::StepRuntimeOptions so;
-  so.first_plan_budget = 600.0;
-  so.replan_budget = 600.0;
-  so.step_budget = 1e6;
-  rt::StepRuntime runtime(p, h, so);
-  std::unique_ptr<overstep::control::ControlStage> stage;
-  std::int64_t cycle = 0;
-  runtime.prepare_loop = [&](const std::shared_ptr<const pl::WalkingPattern>&, const Eigen::VectorXd& q0) {
-    stage = p.makeControlStage(q0, {});
-    stage->setReferenceSource(&h);
-    ASSERT_EQ(stage->activate(nullptr, false), overstep::control::HardwareStatus::Ok);
-  };
-  runtime.advance = [&] { stage->stepOnce(1'000'000'000 + 1'000'000 * cycle++); };
+  SimulatedRuntime sim(p);
+  rt::StepRuntime& runtime = sim.runtime;
+  rt::PatternHandover& h = sim.h;
   const pl::Stance start = p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
   const rt::StepRunResult res = runtime.walk(start, pl::FootstepGoal::pose(2.0, 0.0, 0.0),
                                              Eigen::Vector3d::Constant(NAN), {});
@@ -403,6 +405,40 @@ TEST(StepRuntime, InfeasibleFootholdIsReplannedAroundOrStopsWithReason) {
   } else {
     EXPECT_NE(res.message.find("infeasible"), std::string::npos);
   }
+  EXPECT_TRUE(h.idle());
+}
+
+// A replanning that fails keeps the previous plan only while that plan is still valid in the
+// current world. Here the world changes under the walking robot (perception now sees the floor
+// end just beyond its toes) and the goal is off it: the planner refuses the goal, and the kept
+// steps would lead off the edge — the robot stops instead of stepping onto nothing.
+TEST(StepRuntime, FailedReplanKeepsThePreviousStepsOnlyWhileTheyAreValid) {
+  rt::WalkOptions o = options("flat_floor");
+  const overstep::sim::Scene scene = overstep::sim::loadScene(o.scene);
+  rt::WalkPipeline p(o, rt::sceneWorld(scene));
+  SimulatedRuntime sim(p);
+  rt::StepRuntime& runtime = sim.runtime;
+  rt::PatternHandover& h = sim.h;
+  int replans = 0;
+  double edge = INFINITY;
+  runtime.before_replan = [&](rt::WalkPipeline& pipeline, const pl::Stance& feet) {
+    if (++replans != 3) return;
+    edge = std::max(feet.left.position.x(), feet.right.position.x()) + pipeline.walkingConfig().foot.toe_length + 0.02;
+    rt::World cut;
+    overstep::model::StepSurface floor;
+    floor.id = 1;
+    floor.polygon = {{-1.0, -1.0, 0.0}, {edge, -1.0, 0.0}, {edge, 1.0, 0.0}, {-1.0, 1.0, 0.0}};
+    cut.surfaces = {floor};
+    pipeline.setWorld(std::move(cut));
+  };
+  const pl::Stance start = p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
+  const rt::StepRunResult res = runtime.walk(start, pl::FootstepGoal::pose(2.0, 0.0, 0.0), Eigen::Vector3d::Constant(NAN), {});
+  SCOPED_TRACE(res.message);
+  ASSERT_GE(replans, 3);
+  EXPECT_FALSE(res.reached());
+  EXPECT_NE(res.message.find("goal_unsupported"), std::string::npos);
+  const double toe = p.walkingConfig().foot.toe_length;
+  for (const auto& s : res.steps) EXPECT_LE(s.target.position.x() + toe, edge + 1e-9) << "a step beyond the floor's end ran";
   EXPECT_TRUE(h.idle());
 }
 
@@ -435,6 +471,9 @@ TEST(StepRuntime, LastStepOfAPlanTowardsAnUnseenGoalIsNotTheGoal) {
                          "goal: {x: 4.0, y: 0.0, yaw: 0.0}\n";
   rt::WalkOptions o = options("flat_floor");
   o.scene = file.string();
+  // At the edge the planner searches as near to the goal as the floor allows (best effort) until
+  // its budget ends: nothing nearer either way (the budget only bounds the test's time).
+  o.replan_time_budget = 2.0;
   rt::WalkHooks hooks;
   hooks.world = rt::sceneWorld(overstep::sim::loadScene(o.scene));
   hooks.goal_within_world = true;

@@ -179,11 +179,12 @@ class WalkPipeline {
   planning::FootstepGoal goalWithinWorld(const planning::Stance& from, const planning::FootstepGoal& goal, bool* moved = nullptr,
                                          bool short_of_goal = false) const;
   /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
-  /// `start_in_contact`: the feet stand at `from` (FootstepRequest::start_in_contact).
+  /// `start_in_contact`: the feet stand at `from` (FootstepRequest::start_in_contact);
+  /// `best_effort`: as near to the goal as the world allows (FootstepRequest::best_effort).
   planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
                                        double time_budget = 0.0,
                                        const std::vector<planning::ExcludedRegion>& excluded = {},
-                                       bool start_in_contact = false);
+                                       bool start_in_contact = false, bool best_effort = false);
   /// Whether `steps` from `from` are still a valid plan in the current world: every foothold on a
   /// step surface at its height and clear of obstacles, within reach, its swing corridor passable
   /// (as the footstep planner judges them), none in an excluded region. Receding-horizon walking
