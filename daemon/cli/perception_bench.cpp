@@ -3,6 +3,7 @@
 // confirmation latency, SSV volume ratio and its frame-to-frame spread.
 #ifdef OVERSTEP_HAVE_PERCEPTION
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -37,6 +38,54 @@ struct KindAgg {
   std::vector<double> latency, ratio, spread, steps;
 };
 
+// What the pipeline saw behind each new phantom of this frame (phantom_list[from..]).
+void explainPhantoms(const sim::Scene& scene, const Pipeline& pl, const RgbdFrame& f, const AccuracyReport& r,
+                     std::size_t from) {
+  if (r.phantom_list.size() <= from) return;
+  const auto& regions = pl.regions();
+  const Eigen::Vector3d cam = f.world_T_camera.translation();
+  const ObstacleExtractor ex(pl.params().obstacles);
+  std::printf("%s frame %d: %zu surfaces:", scene.name.c_str(), r.frames - 1, regions.size());
+  for (std::size_t k = 0; k < regions.size(); ++k) {
+    const auto& g = regions[k];
+    std::printf(" [%zu id %u z %.3f tilt %.1f deg area %.2f rms %.1f mm at (%.2f %.2f) %.1f m]", k, g.id, g.centroid.z(),
+                std::acos(std::min(1.0, g.normal.z())) * 180 / M_PI, g.area, 1e3 * g.rms, g.centroid.x(),
+                g.centroid.y(), (g.centroid - cam).norm());
+  }
+  std::printf("\n");
+  for (std::size_t q = from; q < r.phantom_list.size(); ++q) {
+    const PhantomInfo& ph = r.phantom_list[q];
+    for (std::size_t d = 0; d < pl.detections().size(); ++d) {
+      if (pl.detections()[d].track_id != ph.id) continue;
+      const auto& pts = pl.detectionPoints(d);
+      const int sup = pl.detections()[d].support;
+      double hmin = 1e9, hmax = -1e9, fmin = 1e9, fmax = -1e9, rmin = 1e9, rmax = 0, cut_min = 1e9, cut_max = 0;
+      for (const auto& xf : pts) {
+        const Eigen::Vector3d x = xf.cast<double>();
+        const double range = (x - cam).norm();
+        rmin = std::min(rmin, range);
+        rmax = std::max(rmax, range);
+        fmin = std::min(fmin, x.z() - scene.floor.z);
+        fmax = std::max(fmax, x.z() - scene.floor.z);
+        if (sup < 0) continue;
+        const auto& g = regions[static_cast<std::size_t>(sup)];
+        const double h = g.signedDistance(x);
+        hmin = std::min(hmin, h);
+        hmax = std::max(hmax, h);
+        const Eigen::Vector3d ray = (x - cam) / range;
+        const double zc = (f.world_T_camera.inverse() * x).z();
+        const double cut = ex.cutHeight(zc, std::fabs(ray.dot(g.normal)), f.intrinsics.fx);
+        cut_min = std::min(cut_min, cut);
+        cut_max = std::max(cut_max, cut);
+      }
+      std::printf("  phantom id %u: %zu points, range %.2f..%.2f m, above the true floor %.1f..%.1f mm, support %d: "
+                  "height above it %.1f..%.1f mm, cut there %.1f..%.1f mm\n",
+                  ph.id, pts.size(), rmin, rmax, 1e3 * fmin, 1e3 * fmax, sup, 1e3 * hmin, 1e3 * hmax, 1e3 * cut_min,
+                  1e3 * cut_max);
+    }
+  }
+}
+
 int runBench(int argc, char** argv) {
   std::vector<std::string> scene_files;
   int random = 0;
@@ -61,6 +110,10 @@ int runBench(int argc, char** argv) {
   app.add_option("--frames", frames, "Frames per scene (0: every pose)")->capture_default_str()->type_name("N");
   app.add_option("--params", params_file, "Perception parameters file")->type_name("FILE");
   app.add_flag("--per-scene", per_scene, "Also report each scene");
+  bool explain = false;
+  app.add_flag("--explain", explain,
+               "For each phantom: the detection behind it (its support surface, heights of its points above\n"
+               "the support and the true floor, their range, the cut height there) and this frame's surfaces");
   if (auto rc = cli::parse(app, argc, argv)) return *rc;
   const sim::SceneDifficulty difficulty = sim::parseSceneDifficulty(difficulty_name);
   if (scene_files.empty() && random == 0) {
@@ -108,7 +161,9 @@ int runBench(int argc, char** argv) {
       fit_ms += snap.timing.fit;
       total_ms += snap.timing.total;
       ++timed;
+      const std::size_t listed = acc.report().phantom_list.size();
       acc.addFrame(f, snap.obstacles, snap.surfaces);
+      if (explain) explainPhantoms(scene, pl, f, acc.report(), listed);
     }
     conf_n += snap.confirmations;
     conf_sum += snap.confirmation_latency_sum_s;

@@ -14,6 +14,29 @@ bool OrganizedCloud::project(const Eigen::Vector3f& x, float& u, float& v, float
   return true;
 }
 
+bool OrganizedCloud::sees(const Eigen::Vector3f& x, float tol) const {
+  float u, v, z;
+  if (!project(x, u, v, z)) return false;
+  const int iu = static_cast<int>(std::lround(u)), iv = static_cast<int>(std::lround(v));
+  if (iu < 1 || iv < 1 || iu >= width - 1 || iv >= height - 1) return false;
+  int looked = 0, votes = 0;
+  for (int dv = -1; dv <= 1; ++dv)
+    for (int du = -1; du <= 1; ++du) {
+      const float d = depth[index(iu + du, iv + dv)];
+      if (d <= 0) continue;
+      ++votes;
+      if (d >= z - tol) ++looked;
+    }
+  return votes > 0 && 2 * looked > votes;
+}
+
+bool OrganizedCloud::inView(const Eigen::Vector3f& x, int border) const {
+  float u, v, z;
+  if (!project(x, u, v, z)) return false;
+  const float b = static_cast<float>(border);
+  return u >= b && v >= b && u <= static_cast<float>(width - 1) - b && v <= static_cast<float>(height - 1) - b;
+}
+
 DepthProjector::DepthProjector(ProjectionParams p) : p_(p) {
   if (p_.stride < 1) p_.stride = 1;
 }

@@ -83,7 +83,7 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
     }
     r.height_sigma = s;
   }
-  surface_tracker_.update(regions_, f.stamp_ns);
+  surface_tracker_.update(regions_, f.stamp_ns, &cloud_);
   const auto t3 = Clock::now();
   extractor_.compute(cloud_, regions_, surface_labels_, clusters_, obstacle_labels_);
   const auto t4 = Clock::now();
@@ -120,7 +120,18 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
   const auto t5 = Clock::now();
   std::vector<std::uint32_t> support_ids(regions_.size());
   for (std::size_t k = 0; k < regions_.size(); ++k) support_ids[k] = regions_[k].id;
-  obstacle_tracker_.update(detections_, f.stamp_ns, &cloud_, support_ids);
+  // A track refitted on the points it remembers (seen before, not seen now): the same fit.
+  const ObstacleTracker::Refit refit = [&](const std::vector<Eigen::Vector3f>& pts, std::int32_t support,
+                                           std::vector<model::Ssv>& parts) {
+    const SurfaceRegion* sup = support >= 0 && static_cast<std::size_t>(support) < regions_.size()
+                                   ? &regions_[static_cast<std::size_t>(support)] : nullptr;
+    double nearest = 1e300;
+    for (const auto& x : pts) nearest = std::min(nearest, static_cast<double>((x - cloud_.origin).norm()));
+    const double noise = pts.empty() ? 0.0 : p_.fit.noise_sigmas * p_.obstacles.noise.sigma(nearest, f.intrinsics.fx);
+    fitter_.fit(pts, sup, parts, noise);
+    repairs_ += fitter_.stats().grown;
+  };
+  obstacle_tracker_.update(detections_, f.stamp_ns, &cloud_, support_ids, &refit);
   if (fusion_) {
     if (frames_ % static_cast<std::uint64_t>(std::max(1, p_.fusion.every_n_frames)) == 0) submitFusion(f);
     if (auto fo = fusion_->latest()) {

@@ -109,12 +109,16 @@ void describe(model::Binder& b, PipelineParams& p) {
   });
   b.section("tracking", "Tracking of obstacles and surfaces over frames.", [&](model::Binder& s) {
     s.number("gate", p.tracking.gate).inUnit("m").describe("Detection and track associate when their boxes grown by this overlap.");
+    s.number("split_gate", p.tracking.split_gate).inUnit("m").describe("A detection left without a track joins a track updated this frame whose previous box, grown by this, holds it (one object seen as several clusters); < 0: never.");
     s.number("max_centroid_distance", p.tracking.max_centroid_distance).inUnit("m").describe("And their centroids are at most this far apart.");
     s.integer("confirm_hits", p.tracking.confirm_hits).atLeast(1).describe("Detections before an obstacle is published (lepp3: 8).");
     s.integer("max_misses", p.tracking.max_misses).describe("Frames looked at but not detected before removal (lepp3: 12).");
     s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
     s.boolean("keep_parts", p.tracking.keep_parts).describe("A track keeps its SSVs while they enclose the new points (steady volumes).");
     s.number("keep_volume_slack", p.tracking.keep_volume_slack).describe("And while they are at most this fraction larger than the new fit.");
+    s.boolean("keep_unseen_parts", p.tracking.keep_unseen_parts).describe("A track remembers the points it saw, and a surface its polygon's vertices, while a later frame's field of view does not hold them, and is refitted on them (an object the robot walks up to keeps its near edge).");
+    s.integer("view_border", p.tracking.view_border).atLeast(0).describe("Grid cells; points this close to the image edge are out of view.");
+    s.number("memory_cell", p.tracking.memory_cell).inUnit("m").describe("Remembered points are thinned to one per cube of this edge.");
     s.number("max_age_s", p.tracking.max_age_s).inUnit("s").describe("Unseen (out of view) before a track is forgotten.");
     s.number("surface_angle_deg", p.tracking.surface_angle_deg).describe("Surfaces associate when normals are this close.");
     s.number("surface_offset", p.tracking.surface_offset).inUnit("m").describe("And heights this close.");

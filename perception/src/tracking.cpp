@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <tuple>
+#include <unordered_set>
 
 namespace overstep::perception {
 
@@ -15,27 +16,45 @@ bool boxesOverlap(const Eigen::Vector3d& alo, const Eigen::Vector3d& ahi, const 
     if (alo[k] - grow > bhi[k] || blo[k] - grow > ahi[k]) return false;
   return true;
 }
+// Box a inside box b grown by `grow`.
+bool boxInside(const Eigen::Vector3d& alo, const Eigen::Vector3d& ahi, const Eigen::Vector3d& blo,
+               const Eigen::Vector3d& bhi, double grow) {
+  for (int k = 0; k < 3; ++k)
+    if (alo[k] < blo[k] - grow || ahi[k] > bhi[k] + grow) return false;
+  return true;
+}
 }  // namespace
 
 ObstacleTracker::ObstacleTracker(TrackingParams p) : p_(p) {}
 
 bool ObstacleTracker::lookedAt(const ObstacleTrack& t, const OrganizedCloud& c) const {
   // The camera looked at the track when its centre projects into the image and the measured
-  // depth there is not in front of it (not occluded).
-  float u, v, z;
-  if (!c.project(t.centroid.cast<float>(), u, v, z)) return false;
-  const int iu = static_cast<int>(std::lround(u)), iv = static_cast<int>(std::lround(v));
-  if (iu < 1 || iv < 1 || iu >= c.width - 1 || iv >= c.height - 1) return false;
-  const double size = 0.5 * (t.hi - t.lo).norm();
-  int looked = 0, votes = 0;
-  for (int dv = -1; dv <= 1; ++dv)
-    for (int du = -1; du <= 1; ++du) {
-      const float d = c.depth[c.index(iu + du, iv + dv)];
-      if (d <= 0) continue;
-      ++votes;
-      if (d >= z - size - 0.05) ++looked;
-    }
-  return votes > 0 && 2 * looked > votes;
+  // depth there is not in front of it (not occluded), and, for a published track, when all of
+  // its box is in the field of view: an obstacle leaving the image (below the head camera as the
+  // robot walks up to it) is seen as a sliver too small to detect, which is no evidence it is gone.
+  if (!c.sees(t.centroid.cast<float>(), static_cast<float>(0.5 * (t.hi - t.lo).norm() + 0.05))) return false;
+  if (!t.confirmed) return true;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d corner((k & 1) ? t.hi.x() : t.lo.x(), (k & 2) ? t.hi.y() : t.lo.y(), (k & 4) ? t.hi.z() : t.lo.z());
+    if (!c.inView(corner.cast<float>(), 0)) return false;
+  }
+  return true;
+}
+
+void ObstacleTracker::remember(ObstacleTrack& t, const std::vector<Eigen::Vector3f>& observed,
+                              const std::vector<Eigen::Vector3f>& unseen) {
+  // Thinned on a grid: one point per memory_cell cube, the newest first.
+  memory_cells_.clear();
+  t.memory.clear();
+  const double cell = std::max(1e-3, p_.memory_cell);
+  auto add = [&](const Eigen::Vector3f& x) {
+    const std::int64_t kx = static_cast<std::int64_t>(std::floor(x.x() / cell)) & 0x1fffff;
+    const std::int64_t ky = static_cast<std::int64_t>(std::floor(x.y() / cell)) & 0x1fffff;
+    const std::int64_t kz = static_cast<std::int64_t>(std::floor(x.z() / cell)) & 0x1fffff;
+    if (memory_cells_.insert((kx << 42) | (ky << 21) | kz).second) t.memory.push_back(x);
+  };
+  for (const auto& x : observed) add(x);
+  for (const auto& x : unseen) add(x);
 }
 
 void ObstacleTracker::confirm(ObstacleTrack& t, std::int64_t stamp) {
@@ -84,7 +103,7 @@ bool ObstacleTracker::keepParts(ObstacleTrack& tr, const Detection& d) {
 }
 
 void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, const OrganizedCloud* view,
-                             const std::vector<std::uint32_t>& support_ids) {
+                             const std::vector<std::uint32_t>& support_ids, const Refit* refit) {
   std::vector<std::tuple<double, std::size_t, std::size_t>> pairs;
   for (std::size_t d = 0; d < dets.size(); ++d)
     for (std::size_t t = 0; t < tracks_.size(); ++t) {
@@ -95,27 +114,88 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     }
   std::sort(pairs.begin(), pairs.end());
   std::vector<char> dused(dets.size(), 0), tused(tracks_.size(), 0);
+  std::vector<std::vector<std::size_t>> of_track(tracks_.size());  // detections per track, primary first
   for (auto& tr : tracks_) tr.seen_now = false;
   for (const auto& [dist, d, t] : pairs) {
     if (dused[d] || tused[t]) continue;
     dused[d] = tused[t] = 1;
+    of_track[t].push_back(d);
+  }
+  // One object seen as several clusters this frame (a box split at an edge, a bar broken by a
+  // gap in the depth): a detection left over that lies inside the box a track had (grown by
+  // split_gate) belongs to that track, not to a new one that would stay unpublished for its
+  // first frames. Something next to it (floor noise behind a platform) is not inside: it gets
+  // its own track and must be confirmed on its own.
+  for (std::size_t d = 0; d < dets.size(); ++d) {
+    if (dused[d] || p_.split_gate < 0) continue;
+    double best = 1e300;
+    std::size_t arg = tracks_.size();
+    for (std::size_t t = 0; t < tracks_.size(); ++t) {
+      if (!tused[t] || !boxInside(dets[d].lo, dets[d].hi, tracks_[t].lo, tracks_[t].hi, p_.split_gate)) continue;
+      const double dist = (dets[d].centroid - tracks_[t].centroid).norm();
+      if (dist < best) { best = dist; arg = t; }
+    }
+    if (arg == tracks_.size()) continue;
+    dused[d] = 1;
+    of_track[arg].push_back(d);
+  }
+  for (std::size_t t = 0; t < tracks_.size(); ++t) {
+    if (of_track[t].empty()) continue;
     ObstacleTrack& tr = tracks_[t];
-    if (!keepParts(tr, dets[d])) {
-      tr.parts = dets[d].parts;
+    const std::vector<std::size_t>& ds = of_track[t];
+    // The detections of this track as one.
+    Detection merged = dets[ds.front()];
+    if (ds.size() > 1) {
+      merged_points_.clear();
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      std::size_t n = 0;
+      for (std::size_t d : ds) {
+        const Detection& x = dets[d];
+        if (d != ds.front()) merged.parts.insert(merged.parts.end(), x.parts.begin(), x.parts.end());
+        merged.lo = merged.lo.cwiseMin(x.lo);
+        merged.hi = merged.hi.cwiseMax(x.hi);
+        sum += x.centroid * static_cast<double>(std::max<std::size_t>(1, x.points));
+        n += std::max<std::size_t>(1, x.points);
+        if (x.observed) merged_points_.insert(merged_points_.end(), x.observed->begin(), x.observed->end());
+      }
+      merged.centroid = sum / static_cast<double>(n);
+      merged.points = merged_points_.size();
+      merged.observed = &merged_points_;
+    }
+    // What the camera saw of this track before and that is out of its field of view now is still
+    // there: a partial view is no evidence that the rest is gone. Those remembered points join
+    // this frame's, and the detection is refitted on them all. (Occluded or out-of-range parts
+    // are not kept this way: there a wrong association would be remembered for good.)
+    if (p_.keep_unseen_parts && view && refit && merged.observed) {
+      unseen_.clear();
+      for (const auto& q : tr.memory)
+        if (!view->inView(q, p_.view_border)) unseen_.push_back(q);
+      remember(tr, *merged.observed, unseen_);
+      if (!unseen_.empty()) {
+        if (merged.observed != &merged_points_) merged_points_ = *merged.observed;
+        merged_points_.insert(merged_points_.end(), unseen_.begin(), unseen_.end());
+        merged.observed = &merged_points_;
+        merged.points = merged_points_.size();
+        merged.parts.clear();
+        (*refit)(merged_points_, merged.support, merged.parts);
+      }
+    }
+    if (!keepParts(tr, merged)) {
+      tr.parts = merged.parts;
       ++tr.refits;
     }
-    tr.centroid = dets[d].centroid;
-    tr.lo = dets[d].lo;
-    tr.hi = dets[d].hi;
+    tr.centroid = merged.centroid;
+    tr.lo = merged.lo;
+    tr.hi = merged.hi;
     ++tr.hits;
     tr.misses = 0;
     tr.seen_now = true;
     tr.last_seen_ns = stamp;
     if (static_cast<int>(tr.hits) >= p_.confirm_hits) confirm(tr, stamp);
-    tr.support_surface = dets[d].support >= 0 && static_cast<std::size_t>(dets[d].support) < support_ids.size()
-                             ? static_cast<std::int32_t>(support_ids[static_cast<std::size_t>(dets[d].support)])
+    tr.support_surface = merged.support >= 0 && static_cast<std::size_t>(merged.support) < support_ids.size()
+                             ? static_cast<std::int32_t>(support_ids[static_cast<std::size_t>(merged.support)])
                              : -1;
-    dets[d].track_id = tr.id;
+    for (std::size_t d : ds) dets[d].track_id = tr.id;
   }
   for (std::size_t t = 0; t < tracks_.size(); ++t) {
     if (tused[t]) continue;
@@ -126,6 +206,7 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     ObstacleTrack tr;
     tr.id = next_id_++;
     tr.parts = dets[d].parts;
+    if (p_.keep_unseen_parts && view && refit && dets[d].observed) remember(tr, *dets[d].observed, {});
     tr.centroid = dets[d].centroid;
     tr.lo = dets[d].lo;
     tr.hi = dets[d].hi;
@@ -170,7 +251,7 @@ void ObstacleTracker::applyMap(std::uint32_t id, bool occupied, bool seen_free, 
 
 SurfaceTracker::SurfaceTracker(TrackingParams p) : p_(p) {}
 
-void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t stamp) {
+void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t stamp, const OrganizedCloud* view) {
   const double cos_a = std::cos(p_.surface_angle_deg * M_PI / 180.0);
   std::vector<std::tuple<double, std::size_t, std::size_t>> pairs;
   for (std::size_t r = 0; r < regions.size(); ++r) {
@@ -196,9 +277,22 @@ void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t st
   std::vector<char> rused(regions.size(), 0), tused(tracks_.size(), 0);
   for (auto& t : tracks_) t.seen_now = false;
   auto assign = [&](SurfaceTrack& t, const SurfaceRegion& r) {
+    // The old polygon's vertices out of this frame's field of view stay (the near edge of a
+    // platform the robot walks up to leaves the image first): the hull of the new one and them.
+    std::vector<Eigen::Vector2d> hull = r.polygon2d;
+    const std::size_t fresh = hull.size();
+    if (p_.keep_unseen_parts && view && fresh >= 3)
+      for (const auto& q : t.surface.polygon)
+        if (!view->inView(q.cast<float>(), p_.view_border)) hull.emplace_back(q.x(), q.y());
     t.surface.normal = r.normal;
     t.surface.offset = r.offset;
-    t.surface.polygon = r.polygon;
+    if (hull.size() == fresh) {
+      t.surface.polygon = r.polygon;
+    } else {
+      hull = convexHull2D(std::move(hull));
+      t.surface.polygon.clear();
+      for (const auto& q : hull) t.surface.polygon.emplace_back(q.x(), q.y(), r.heightAt(q.x(), q.y()));
+    }
     t.surface.height_sigma = r.height_sigma;
     t.seen_now = true;
     t.last_seen_ns = stamp;

@@ -267,8 +267,27 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
     }
   }
   if (report_.phantoms > phantoms_before) ++report_.phantom_frames;
-  // Surfaces.
-  for (const auto& ts : true_surfaces_) {
+  // Surfaces. Each detected surface stands for the true surface nearest in height at its own
+  // centroid among those its polygon overlaps (the floor polygon runs under a 3 cm board: it is
+  // the floor, not the board's top 3 cm off).
+  std::vector<int> stands_for(surfaces.size(), -1);
+  for (std::size_t d = 0; d < surfaces.size(); ++d) {
+    const auto& ds = surfaces[d];
+    if (ds.polygon.size() < 3) continue;
+    const std::vector<Eigen::Vector2d> dp = xy(ds.polygon);
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    for (const auto& q : dp) c += q;
+    c /= static_cast<double>(dp.size());
+    double best = 1e300;
+    for (std::size_t t = 0; t < true_surfaces_.size(); ++t) {
+      const auto& ts = true_surfaces_[t];
+      if (ts.polygon.size() < 3 || convexIntersectionArea(dp, xy(ts.polygon)) <= 0) continue;
+      const double dh = std::fabs(heightAt(ds, c.x(), c.y()) - heightAt(ts, c.x(), c.y()));
+      if (dh < best) { best = dh; stands_for[d] = static_cast<int>(t); }
+    }
+  }
+  for (std::size_t t = 0; t < true_surfaces_.size(); ++t) {
+    const auto& ts = true_surfaces_[t];
     const std::vector<Eigen::Vector2d> tp = xy(ts.polygon);
     if (tp.size() < 3) continue;
     Eigen::Vector2d c = Eigen::Vector2d::Zero();
@@ -277,7 +296,9 @@ void AccuracyEvaluator::addFrame(const RgbdFrame& f, const std::vector<model::Ob
     const double th = heightAt(ts, c.x(), c.y());
     const model::StepSurface* best = nullptr;
     double best_dh = 0.05;
-    for (const auto& ds : surfaces) {
+    for (std::size_t d = 0; d < surfaces.size(); ++d) {
+      const auto& ds = surfaces[d];
+      if (stands_for[d] != static_cast<int>(t)) continue;
       if (ds.polygon.size() < 3 || ds.normal.dot(ts.normal) < std::cos(10 * M_PI / 180)) continue;
       const double dh = std::fabs(heightAt(ds, c.x(), c.y()) - th);
       if (dh > best_dh) continue;

@@ -82,6 +82,29 @@ TEST(ObstacleTracker, RemovedAfterMissesInViewKeptWhenOccludedOrOutOfView) {
   EXPECT_EQ(tr.tracks().size(), 1u);
 }
 
+TEST(ObstacleTracker, APublishedTrackPartlyOutOfTheImageIsNotMissed) {
+  // Its centre is in view and seen past, but its box reaches out of the image (an obstacle leaving
+  // the view as the robot walks up to it, detected no more): no evidence it is gone. Wholly in
+  // view and seen past, it is removed.
+  TrackingParams p;
+  p.max_misses = 5;
+  for (double y : {1.85, 0.0}) {
+    ObstacleTracker tr(p);
+    for (int f = 0; f < 4; ++f) {
+      std::vector<Detection> d = {det(Vector3d(3, y, 0), 0.15)};
+      tr.update(d, f, nullptr, {});
+    }
+    ASSERT_TRUE(tr.tracks().front().confirmed);
+    const OrganizedCloud c = view(6.0f);
+    ASSERT_TRUE(c.sees(Eigen::Vector3f(3.0f, static_cast<float>(y), 0.0f), 0.3f));
+    for (int f = 4; f < 12; ++f) {
+      std::vector<Detection> none;
+      tr.update(none, f, &c, {});
+    }
+    EXPECT_EQ(tr.tracks().size(), y > 1 ? 1u : 0u) << "y " << y;
+  }
+}
+
 TEST(ObstacleTracker, TentativeNoiseDisappearsQuickly) {
   ObstacleTracker tr;
   std::vector<Detection> d = {det(Vector3d(3, 0, 0))};

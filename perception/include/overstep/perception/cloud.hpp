@@ -62,6 +62,14 @@ struct OrganizedCloud {
   bool hasNormal(std::size_t i) const { return normals[i].squaredNorm() > 0.5f; }
   /// Projects a world point into grid coordinates; false when behind the camera.
   bool project(const Eigen::Vector3f& x, float& u, float& v, float& z) const;
+  /// Whether this frame saw the space at world point x: x projects into the grid (one cell inside
+  /// its border) and most valid depths of its 3×3 cells lie no nearer than z(x) − tol (nothing in
+  /// front of it). False out of the image, behind the camera, behind an occluder and where the
+  /// camera gave no depth (too near, too far, dropouts): there the frame says nothing about x.
+  bool sees(const Eigen::Vector3f& x, float tol) const;
+  /// Whether world point x lies in the camera's field of view (in front of it, projecting into
+  /// the grid, at least `border` cells inside its edge), whatever the depth there.
+  bool inView(const Eigen::Vector3f& x, int border = 1) const;
 };
 
 /// Depth image → organised world cloud (decimation, range limits, camera pose).

@@ -1,15 +1,21 @@
 #pragma once
 // Stable ids across frames for obstacles and step surfaces. Obstacles associate by box overlap and
 // nearest centroid (greedy on distance), are published after `confirm_hits` detections and
-// removed after `max_misses` frames in which the camera looked at them and did not see them, or
-// when the OctoMap reports their space free. Surfaces associate by plane and polygon overlap.
+// removed after `max_misses` frames in which the camera looked at them (for a published track:
+// all of its box in the field of view) and did not see them, or when the OctoMap reports their
+// space free. Surfaces associate by plane and polygon overlap.
 // Steady volumes: a track keeps its SSVs while they still enclose every point of the new
 // detection (a part grown where a point lies just outside) and are at most keep_volume_slack
 // larger than the new fit; a tighter new fit, or an object that moved or grew beyond that,
-// replaces them.
+// replaces them. What a track saw before and is now out of the field of view (an object the
+// robot walks up to leaves the image from its near edge) is remembered (its points, thinned) and
+// the track refitted on them with the new points. Surfaces likewise keep the old polygon's
+// vertices out of view.
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <functional>
+#include <unordered_set>
 #include <vector>
 
 #include "overstep/model/ssv.hpp"
@@ -21,6 +27,9 @@ namespace overstep::perception {
 
 struct TrackingParams {
   double gate = 0.15;            ///< m; detection and track associate when their boxes grown by this overlap
+  /// m; a detection left without a track joins a track updated this frame whose previous box,
+  /// grown by this, holds it (one object seen as several clusters); < 0: never
+  double split_gate = 0.03;
   double max_centroid_distance = 0.6;  ///< m; and their centroids are at most this far apart
   int confirm_hits = 3;          ///< detections before an obstacle is published (lepp3: 8)
   int max_misses = 10;           ///< frames looked at but not detected before removal (lepp3: 12)
@@ -33,6 +42,11 @@ struct TrackingParams {
   bool keep_parts = true;           ///< a track keeps its SSVs while they enclose the new points
   double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
   double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
+  /// A track remembers the points it saw (and a surface its polygon's vertices) while a later
+  /// frame's field of view does not hold them, and refits on them.
+  bool keep_unseen_parts = true;
+  int view_border = 2;              ///< grid cells; points this close to the image edge are out of view
+  double memory_cell = 0.02;        ///< m; remembered points are thinned to one per cube of this edge
 };
 
 /// An obstacle found in one frame.
@@ -60,6 +74,7 @@ struct ObstacleTrack {
   std::int64_t confirmed_ns = 0;      ///< stamp of the frame that confirmed it (0 = not yet)
   std::int32_t support_surface = -1;  ///< stable id of the supporting surface
   std::uint32_t refits = 0;           ///< associations whose new fit replaced the kept SSVs
+  std::vector<Eigen::Vector3f> memory;  ///< points seen (thinned): this frame's and those not seen since
 };
 
 /// Confirmation latency: time from an obstacle's first detection to the frame that published it.
@@ -71,11 +86,17 @@ struct ConfirmationStats {
 
 class ObstacleTracker {
  public:
+  /// Fits SSVs to points of a track on the support surface (index in this frame): the pipeline's
+  /// fitter, used to refit a track on the points it remembers.
+  using Refit = std::function<void(const std::vector<Eigen::Vector3f>& points, std::int32_t support,
+                                   std::vector<model::Ssv>& out)>;
   explicit ObstacleTracker(TrackingParams p = {});
   /// Associates this frame's detections (their track_id is set), updates, creates and removes
   /// tracks. `view` (may be null) is the frame's cloud, used to tell a miss from "not looked at".
+  /// With `refit` (and `view`), a track remembers what it saw and is refitted with what the frame
+  /// did not see of it (keep_unseen_parts).
   void update(std::vector<Detection>& detections, std::int64_t stamp_ns, const OrganizedCloud* view,
-              const std::vector<std::uint32_t>& support_ids);
+              const std::vector<std::uint32_t>& support_ids, const Refit* refit = nullptr);
   /// OctoMap verdicts: tracks whose space was seen free are removed (unless seen now);
   /// `occupied` marks map confirmation.
   /// `map_stamp_ns` is the capture time of the last cloud in the map: "seen free" only counts
@@ -89,7 +110,11 @@ class ObstacleTracker {
   bool lookedAt(const ObstacleTrack& t, const OrganizedCloud& view) const;
   void confirm(ObstacleTrack& t, std::int64_t stamp);
   bool keepParts(ObstacleTrack& t, const Detection& d);
+  /// The track's memory: `observed` and `unseen`, thinned.
+  void remember(ObstacleTrack& t, const std::vector<Eigen::Vector3f>& observed, const std::vector<Eigen::Vector3f>& unseen);
   std::vector<model::Ssv> kept_;
+  std::vector<Eigen::Vector3f> merged_points_, unseen_;
+  std::unordered_set<std::int64_t> memory_cells_;
   TrackingParams p_;
   std::vector<ObstacleTrack> tracks_;
   ConfirmationStats confirmation_;
@@ -106,8 +131,9 @@ struct SurfaceTrack {
 class SurfaceTracker {
  public:
   explicit SurfaceTracker(TrackingParams p = {});
-  /// Assigns stable ids to `regions` (SurfaceRegion::id) and updates the tracks.
-  void update(std::vector<SurfaceRegion>& regions, std::int64_t stamp_ns);
+  /// Assigns stable ids to `regions` (SurfaceRegion::id) and updates the tracks. `view` (may be
+  /// null) is the frame's cloud: a track keeps the old polygon's vertices it did not see.
+  void update(std::vector<SurfaceRegion>& regions, std::int64_t stamp_ns, const OrganizedCloud* view = nullptr);
   const std::vector<SurfaceTrack>& tracks() const { return tracks_; }
   bool confirmed(const SurfaceTrack& t) const { return static_cast<int>(t.hits) >= p_.surface_confirm_hits; }
 

@@ -10,7 +10,9 @@
 //    fraction inside the union of the frame's obstacle SSVs;
 //  - phantoms: obstacles that do not come within phantom_tolerance of any object;
 //  - surfaces: for each true step surface, the detected surface at its height: height error at
-//    the true polygon's centroid, normal error, and polygon IoU when the true polygon is in view;
+//    the true polygon's centroid, normal error, and polygon IoU when the true polygon is in view
+//    (a detected surface stands for the true one nearest in height at its own centroid among
+//    those it overlaps: the floor's polygon, which runs under a low board, is the floor's);
 //  - id stability: per object, the fraction of consecutive frame pairs (both detected) in which
 //    the obstacle covering most of its points kept its id;
 //  - volume ratio: sum of the matched obstacle's SSV volumes over the object's true volume;
