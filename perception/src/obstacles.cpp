@@ -19,13 +19,15 @@ int ObstacleExtractor::support(const std::vector<SurfaceRegion>& s, const Eigen:
   for (std::size_t k = 0; k < s.size(); ++k) {
     if (static_cast<int>(k) == exclude) continue;
     const double h = s[k].signedDistance(x);
-    if (h < -kBelow) continue;
-    // Fallback support: the largest surface below the point (the floor, whose polygon ends where
-    // the camera stops seeing it).
+    // Fallback support: the largest surface (the floor, whose polygon ends where the camera stops
+    // seeing it), whether the point is above or below it. Not the largest of those below: floor
+    // points just below the floor plane then went to a smaller, tilted surface whose plane,
+    // extended metres beyond its polygon, passed 20-30 cm under them (the slabs behind platforms).
     if (lowest < 0 || s[k].area > s[static_cast<std::size_t>(lowest)].area) {
       lowest = static_cast<int>(k);
       lowest_h = h;
     }
+    if (h < -kBelow) continue;
     if (h >= best_h) continue;
     if (k < boxes_.size()) {
       const Eigen::Vector4d& b = boxes_[k];
@@ -36,7 +38,8 @@ int ObstacleExtractor::support(const std::vector<SurfaceRegion>& s, const Eigen:
     best_h = h;
   }
   if (best >= 0) { height = best_h; return best; }
-  if (lowest >= 0) { height = lowest_h; return lowest; }
+  if (lowest >= 0 && lowest_h >= -kBelow) { height = lowest_h; return lowest; }
+  if (lowest >= 0) { height = lowest_h; return -1; }  // below the floor: noise or a hole
   height = s.empty() ? 1e9 : -1e9;
   return -1;
 }
@@ -161,6 +164,12 @@ void ObstacleExtractor::compute(const OrganizedCloud& c, const std::vector<Surfa
     cl.centroid = sum / static_cast<double>(cl.cells.size());
     double h = 0;
     cl.support = support(surfaces, c.points[lowest].cast<double>(), h, surface_labels[lowest]);
+    if (cl.support < 0 && !surfaces.empty()) {  // its lowest point just below the floor: it stands on the floor
+      std::size_t largest = 0;
+      for (std::size_t k = 1; k < surfaces.size(); ++k)
+        if (surfaces[k].area > surfaces[largest].area) largest = k;
+      cl.support = static_cast<int>(largest);
+    }
     remap[k] = static_cast<std::int32_t>(out.size());
     out.push_back(std::move(cl));
   }

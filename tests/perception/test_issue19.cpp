@@ -3,6 +3,7 @@
 // frames before and after an obstacle is published.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "overstep/sim/scene_random.hpp"
@@ -55,6 +56,32 @@ TEST(NoiseModel, CutHeightFollowsRangeIncidenceAndQuantisation) {
   EXPECT_GT(ex.cutHeight(4.0, 0.4, fx), ex.cutHeight(3.0, 0.4, fx));
   // Grazing (small |cos| between ray and normal): the axial noise projects less onto the normal.
   EXPECT_LT(ex.cutHeight(3.0, 0.2, fx), ex.cutHeight(3.0, 0.9, fx));
+}
+
+SurfaceRegion horizontalRegion(double z, double x0, double x1, double y0, double y1, double tilt = 0.0) {
+  SurfaceRegion r;
+  r.normal = Eigen::Vector3d(-std::sin(tilt), 0.0, std::cos(tilt));
+  r.polygon2d = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+  r.offset = r.normal.dot(Eigen::Vector3d(0.5 * (x0 + x1), 0.5 * (y0 + y1), z));
+  r.area = (x1 - x0) * (y1 - y0);
+  return r;
+}
+
+TEST(Phantoms, AFloorPointOutsideEveryPolygonIsNotSupportedByAFarTiltedSurface) {
+  // The slabs behind low platforms on generated scenes (3.4–4.1 m, "above their support" by
+  // 20–30 cm): floor points a few mm below the floor plane, outside every polygon, went to the
+  // largest surface *below* them — a small patch tilted by 10°, whose plane, extended metres away,
+  // passed far under them. The fallback support is the largest surface whether the point is above
+  // or below it; below it, the point is noise.
+  const std::vector<SurfaceRegion> s = {horizontalRegion(0.0, 0.0, 2.0, -1.5, 1.5),
+                                        horizontalRegion(0.08, 2.2, 2.5, -0.2, 0.2, -10 * M_PI / 180)};
+  const ObstacleExtractor ex;
+  double h = 0;
+  EXPECT_EQ(ex.support(s, Eigen::Vector3d(3.8, 0.0, -0.004), h), -1);  // just below the floor: noise
+  EXPECT_NEAR(h, -0.004, 1e-9);
+  EXPECT_EQ(ex.support(s, Eigen::Vector3d(3.8, 0.0, 0.20), h), 0);     // above it, far out: on the floor
+  EXPECT_NEAR(h, 0.20, 1e-9);
+  EXPECT_EQ(ex.support(s, Eigen::Vector3d(2.35, 0.0, 0.25), h), 1);    // over the patch: the patch
 }
 
 TEST(Phantoms, NoneBehindStepsOfTheStepSequence) {
