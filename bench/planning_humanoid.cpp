@@ -2,10 +2,12 @@
 // predictive model (control law at 6 ms, lola's control.yaml costs with L_ang) over one 0.8 s step
 // — its integration without gradient, with the discrete adjoint (∂J/∂u at every node and ∂J/∂p),
 // with the numeric p-gradient (2·np more integrations) — and Algorithm 1 (com) with the
-// controller's verification, capped at 3 iterations.
+// controller's verification, capped at 3 iterations, sequential and over a pool of 2 workers; the
+// angular-momentum cost's ∂L/∂q analytic against the central differences it replaced.
 #include <benchmark/benchmark.h>
 #include <yaml-cpp/yaml.h>
 
+#include "overstep/control/angular_momentum_cost.hpp"
 #include "overstep/control/robot_costs.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
@@ -58,10 +60,11 @@ struct Fix {
     q0 = ev->initialPosture(pat, 0.0, m.qComfort());
     ev->integrate(pat, 0.0, pat.timing()[0].t_begin, q0);
   }
-  HumanoidStepOptimizer optimizer(int iterations = 3) const {
+  HumanoidStepOptimizer optimizer(int iterations = 3, int threads = 1) const {
     StepOptimizerConfig c;
     c.method = "com";
     c.max_iterations = iterations;
+    c.threads = threads;
     return HumanoidStepOptimizer(m, tasks, fb, ecfg, gen, c);
   }
 };
@@ -109,6 +112,63 @@ static void BM_HumanoidStep_NumericParameterGradient(benchmark::State& state) {
 }
 BENCHMARK(BM_HumanoidStep_NumericParameterGradient)->Unit(benchmark::kMillisecond);
 
+// The numeric p-gradient's 2·np rollouts over a pool of 2 workers (the planner thread and one
+// more, each on its own replica of the problem). Wall clock: the point is the elapsed time.
+static void BM_HumanoidStep_NumericParameterGradientPool2(benchmark::State& state) {
+  Fix& f = fix();
+  const HumanoidStepOptimizer opt = f.optimizer();
+  auto a = opt.makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::LocalFeedback);
+  auto b = opt.makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::LocalFeedback, a.trajectory);
+  ThreadPool pool(2);
+  Shooting* rep[2] = {a.shooting.get(), b.shooting.get()};
+  const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(a.shooting->nu(), a.shooting->nodes());
+  const Eigen::VectorXd p0 = a.trajectory->p0();
+  const int np = static_cast<int>(p0.size());
+  Eigen::VectorXd j(2 * np), gp(np);
+  std::vector<Eigen::VectorXd> pw(2, p0);
+  for (auto _ : state) {
+    pool.run(2 * np, [&](int t, int w) {
+      pw[static_cast<std::size_t>(w)] = p0;
+      pw[static_cast<std::size_t>(w)](t / 2) += t % 2 ? -1e-5 : 1e-5;
+      j(t) = rep[w]->rolloutCost(U, pw[static_cast<std::size_t>(w)]);
+    });
+    for (int i = 0; i < np; ++i) gp(i) = (j(2 * i) - j(2 * i + 1)) / 2e-5;
+    benchmark::DoNotOptimize(gp.data());
+  }
+}
+BENCHMARK(BM_HumanoidStep_NumericParameterGradientPool2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// (∂L_ang/∂q)ᵀ at fixed q̇ of the angular-momentum cost: analytic (centroidalMomentumDerivative,
+// what the predictive model uses) against the central differences it replaced (2·nq momentum
+// matrices, as the cost computed it before).
+static void BM_AngularMomentumGradient(benchmark::State& state) {
+  const bool fd = state.range(0) != 0;
+  Fix& f = fix();
+  control::AngularMomentumCost cost(f.m, Eigen::Vector3d(1, 1, 1), 1.0);
+  const Eigen::VectorXd q = f.q0;
+  Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(f.m.nq(), -0.5, 0.5), dq(f.m.nq()), dv(f.m.nq()), qh = q;
+  for (auto _ : state) {
+    if (!fd) {
+      benchmark::DoNotOptimize(cost.gradient(q, v, dq, dv));
+    } else {
+      const double L = cost.velocityGradient(q, v, dv);
+      for (int k = 0; k < f.m.nq(); ++k) {
+        const double h = 1e-6 * std::max(1.0, std::abs(q[k]));
+        qh[k] = q[k] + h;
+        const double lp = cost.value(qh, v);
+        qh[k] = q[k] - h;
+        const double lm = cost.value(qh, v);
+        qh[k] = q[k];
+        dq[k] = (lp - lm) / (2.0 * h);
+      }
+      benchmark::DoNotOptimize(L);
+    }
+    benchmark::DoNotOptimize(dq.data());
+  }
+  state.SetLabel(fd ? "central differences (before)" : "analytic");
+}
+BENCHMARK(BM_AngularMomentumGradient)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
 static void BM_HumanoidStep_ControllerEvaluation(benchmark::State& state) {
   Fix& f = fix();
   const StepTiming& st = f.pat.timing()[0];
@@ -119,9 +179,14 @@ static void BM_HumanoidStep_ControllerEvaluation(benchmark::State& state) {
 }
 BENCHMARK(BM_HumanoidStep_ControllerEvaluation)->Unit(benchmark::kMillisecond);
 
+// Algorithm 1 (com, 3 iterations) with the controller's verification; Arg = pool workers (1:
+// sequential). Wall clock (the parallel line search's point is the elapsed time).
 static void BM_HumanoidStep_CombinedOptimisation3(benchmark::State& state) {
   Fix& f = fix();
-  const HumanoidStepOptimizer opt = f.optimizer(3);
+  const int workers = static_cast<int>(state.range(0));
+  HumanoidStepOptimizer opt = f.optimizer(3, workers);
+  std::unique_ptr<ThreadPool> pool = workers > 1 ? std::make_unique<ThreadPool>(workers) : nullptr;
+  opt.setThreadPool(pool.get());
   const StepTiming st = f.pat.timing()[0];
   const StepVerifier verify = [&f](const WalkingPattern& p, double t0, double t1, Eigen::VectorXd& q) {
     EvaluationVerdict v;
@@ -139,8 +204,10 @@ static void BM_HumanoidStep_CombinedOptimisation3(benchmark::State& state) {
     r = opt.optimise(req, pat, 0, f.q0, *f.costs, verify, v, q, SteadyTime::max());
   }
   state.counters["iterations"] = r.iterations;
+  state.counters["rollouts"] = r.rollouts;
+  state.counters["batches"] = r.batches;
   state.counters["cost_ratio"] = r.cost_evaluated > 0 ? r.cost_executed / r.cost_evaluated : 1.0;
 }
-BENCHMARK(BM_HumanoidStep_CombinedOptimisation3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HumanoidStep_CombinedOptimisation3)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -16,20 +16,24 @@ AngularMomentumCost::AngularMomentumCost(const model::Model& model, const Eigen:
       data_(model),
       A6_(6, model.nq()),
       A_ang_(3, model.nq()),
-      qh_(model.nq()) {
+      dH_(6, model.nq()) {
   if (!axis_weights.allFinite() || (axis_weights.array() < 0.0).any())
     throw std::invalid_argument("angular momentum cost: axis weights must be finite and >= 0");
 }
 
 AngularMomentumCost::AngularMomentumCost(const AngularMomentumCost& o)
-    : CostTerm(o), model_(o.model_), w_(o.w_), data_(*o.model_), A6_(o.A6_), A_ang_(o.A_ang_), qh_(o.qh_) {}
+    : CostTerm(o), model_(o.model_), w_(o.w_), data_(*o.model_), A6_(o.A6_), A_ang_(o.A_ang_), dH_(o.dH_) {}
 
 std::unique_ptr<CostTerm> AngularMomentumCost::clone() const { return std::make_unique<AngularMomentumCost>(*this); }
 
-void AngularMomentumCost::computeMatrix(const CVecRef& q) {
-  model::forwardKinematics(*model_, data_, q);
-  model::centroidalMomentumMatrix(*model_, data_, A6_);
+model::Data& AngularMomentumCost::computeMatrix(const CVecRef& q) {
+  const bool shared = shared_ != nullptr && shared_->q.size() == q.size() && shared_->q == q;
+  model::Data& d = shared ? *shared_ : data_;
+  if (!shared) model::forwardKinematics(*model_, d, q);
+  // Shared kinematics come from a control law's update(), whose task Jacobian ran centerOfMass.
+  model::centroidalMomentumMatrix(*model_, d, A6_, /*com_current=*/shared);
   A_ang_ = A6_.bottomRows<3>();
+  return d;
 }
 
 double AngularMomentumCost::velocityGradientFromMatrix(const CMatRef& A_ang, const CVecRef& qdot,
@@ -53,21 +57,12 @@ double AngularMomentumCost::value(const CVecRef& q, const CVecRef& qdot) {
 }
 
 double AngularMomentumCost::gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot) {
-  const double L = velocityGradient(q, qdot, dqdot);
-  const Eigen::Vector3d h0 = h_;
-  qh_ = q;
-  for (int k = 0; k < nq(); ++k) {
-    const double step = 1e-6 * std::max(1.0, std::abs(q[k]));
-    qh_[k] = q[k] + step;
-    const double lp = value(qh_, qdot);
-    qh_[k] = q[k] - step;
-    const double lm = value(qh_, qdot);
-    qh_[k] = q[k];
-    dq[k] = (lp - lm) / (2.0 * step);
-  }
-  // value() overwrote the matrix: restore the state of q for angularMomentumMatrix().
-  computeMatrix(q);
-  h_ = h0;
+  model::Data& d = computeMatrix(q);
+  h_.noalias() = A_ang_ * qdot;
+  const double L = velocityGradientFromMatrix(A_ang_, qdot, dqdot);  // leaves hw_ = W h
+  // ∂L/∂q = 2 (∂h/∂q)ᵀ W h at fixed q̇, with the analytic derivative of the centroidal momentum.
+  model::centroidalMomentumDerivative(*model_, d, qdot, dH_);
+  dq.noalias() = 2.0 * (dH_.bottomRows<3>().transpose() * hw_);
   return L;
 }
 

@@ -230,6 +230,12 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   // step), never from a value left from before the optimised steps.
   if (ref.has_u_opt) u_ang_.setZero();
   const bool have_qdot = ang_ && !ref.has_u_opt && compensateAngularMomentum(dt);
+  if (ang_ && ref.has_u_opt) {
+    // L_ang is still recorded under u_opt: its momentum matrix at q_M (compensation computes it
+    // otherwise; without this the diagnostics read the last compensated cycle's matrix).
+    model::centroidalMomentumMatrix(*model_, law_.data(), A6_, /*com_current=*/true);
+    A_ang_ = A6_.bottomRows<3>();
+  }
   if (!have_qdot) law_.velocity(u_, qdot_);
   if (!qdot_.allFinite()) {
     qdot_.setZero();

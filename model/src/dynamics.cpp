@@ -162,6 +162,38 @@ void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A
   }
 }
 
+void centroidalMomentumDerivative(const Model& model, Data& data, const Eigen::Ref<const VecX>& v,
+                                  Eigen::Ref<MatX> D) {
+  const int nl = model.nlinks();
+  linkVelocities(model, data, v);
+  // Body momenta I_l V_l about the world origin, accumulated into subtree momenta (data.f).
+  for (int l = 0; l < nl; ++l) {
+    const auto sl = static_cast<std::size_t>(l);
+    const double m = model.inertia(l).mass;
+    if (m > 0.0)
+      data.f[sl] = inertiaTimes(m, data.link_com[sl], worldInertia(model, data, l), data.v[sl]);
+    else
+      data.f[sl].setZero();
+  }
+  for (int l = nl - 1; l > 0; --l) data.f[static_cast<std::size_t>(model.parent(l))] += data.f[static_cast<std::size_t>(l)];
+  const Vec3 p = data.f[0].tail<3>();
+  const Vec3& com = data.com;
+  const double M = data.subtree_mass[0];
+  for (int j = 0; j < model.nq(); ++j) {
+    const int l = Model::linkOfJoint(j);
+    const auto sl = static_cast<std::size_t>(l);
+    const Vector6 S = jointMotion(model, data, j);
+    const double ms = data.subtree_mass[sl];
+    const Vec3& cs = data.subtree_com[sl];
+    const Vector6 dH = crossForce(S, data.f[sl]) -
+                       inertiaTimes(ms, cs, data.subtree_inertia[sl],
+                                    crossMotion(S, data.v[static_cast<std::size_t>(model.parent(l))]));
+    const Vec3 dc = M > 0.0 ? Vec3((ms / M) * (S.tail<3>() + S.head<3>().cross(cs))) : Vec3::Zero();
+    D.block<3, 1>(0, j) = dH.tail<3>();
+    D.block<3, 1>(3, j) = dH.head<3>() - dc.cross(p) - com.cross(dH.tail<3>());
+  }
+}
+
 const VecX& rnea(const Model& model, Data& data, const Eigen::Ref<const VecX>& q, const Eigen::Ref<const VecX>& v,
                  const Eigen::Ref<const VecX>& a, const Vec3& gravity) {
   forwardKinematics(model, data, q);

@@ -40,29 +40,33 @@ double& stepParamRef(StepParameters& s, StepParam p) {
   return s.dz_step;
 }
 
-void applyTaskRows(const model::TaskSpace& tasks, const CVecRef& dx, model::TaskValue& w) {
-  for (int i = 0; i < tasks.taskCount(); ++i) {
-    const auto r = tasks.range(i);
-    model::TaskPoint& tp = w[static_cast<std::size_t>(i)];
-    switch (tasks.spec(i).kind) {
-      case TaskSpec::Kind::FramePose:
-        tp.position += dx.segment<3>(r.start);
-        tp.rotation = model::exp3(dx.segment<3>(r.start + 3)) * tp.rotation;
-        break;
-      case TaskSpec::Kind::FrameOrientation:
-        tp.rotation = model::exp3(dx.segment<3>(r.start)) * tp.rotation;
-        break;
-      case TaskSpec::Kind::FramePosition:
-      case TaskSpec::Kind::CenterOfMass: {
-        const auto& ax = tasks.axes(i);
-        for (std::size_t a = 0; a < ax.size(); ++a) tp.position[ax[a]] += dx[r.start + static_cast<int>(a)];
-        break;
-      }
-      case TaskSpec::Kind::JointCoordinate:
-        tp.coordinate += dx[r.start];
-        break;
+namespace {
+/// Task i of w moved by its rows dx[0 .. size) (see applyTaskRows).
+void applyTaskRow(const model::TaskSpace& tasks, int i, const double* dx, model::TaskPoint& tp) {
+  switch (tasks.spec(i).kind) {
+    case TaskSpec::Kind::FramePose:
+      tp.position += Eigen::Map<const Eigen::Vector3d>(dx);
+      tp.rotation = model::exp3(Eigen::Map<const Eigen::Vector3d>(dx + 3)) * tp.rotation;
+      break;
+    case TaskSpec::Kind::FrameOrientation:
+      tp.rotation = model::exp3(Eigen::Map<const Eigen::Vector3d>(dx)) * tp.rotation;
+      break;
+    case TaskSpec::Kind::FramePosition:
+    case TaskSpec::Kind::CenterOfMass: {
+      const auto& ax = tasks.axes(i);
+      for (std::size_t a = 0; a < ax.size(); ++a) tp.position[ax[a]] += dx[a];
+      break;
     }
+    case TaskSpec::Kind::JointCoordinate:
+      tp.coordinate += dx[0];
+      break;
   }
+}
+}  // namespace
+
+void applyTaskRows(const model::TaskSpace& tasks, const CVecRef& dx, model::TaskValue& w) {
+  for (int i = 0; i < tasks.taskCount(); ++i)
+    applyTaskRow(tasks, i, dx.data() + tasks.range(i).start, w[static_cast<std::size_t>(i)]);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -98,7 +102,6 @@ PatternTrajectory::PatternTrajectory(const WalkingPatternGenerator& generator, c
   wdp_.resize(m_);
   wdm_.resize(m_);
   row_.resize(m_);
-  dx_.resize(m_);
 }
 
 PatternRequest PatternTrajectory::requestAt(const Eigen::VectorXd& p) const {
@@ -108,28 +111,65 @@ PatternRequest PatternTrajectory::requestAt(const Eigen::VectorXd& p) const {
   return r;
 }
 
+void PatternTrajectory::tabulate(double t0, double dt, int nodes) {
+  if (!(dt > 0.0) || nodes < 1) throw std::invalid_argument("pattern trajectory: tabulation needs dt > 0 and nodes >= 1");
+  grid_.clear();  // evaluate() below computes, never looks up
+  const int np = static_cast<int>(params_.size());
+  std::vector<Node> table(static_cast<std::size_t>(nodes));
+  for (int k = 0; k < nodes; ++k) {
+    Node& n = table[static_cast<std::size_t>(k)];
+    n.w.resize(static_cast<std::size_t>(tasks_->taskCount()));
+    n.wdot.resize(m_);
+    n.dw_dp.resize(m_, np);
+    n.dwdot_dp.resize(m_, np);
+    evaluate(p0_, t0 + dt * k, n.w, n.wdot, n.dw_dp, n.dwdot_dp);
+  }
+  grid_ = std::move(table);
+  grid_t0_ = t0;
+  grid_dt_ = dt;
+}
+
+const PatternTrajectory::Node* PatternTrajectory::node(double t) const noexcept {
+  if (grid_.empty()) return nullptr;
+  const double x = (t - grid_t0_) / grid_dt_;
+  if (!(x > -0.5)) return nullptr;
+  const auto k = static_cast<std::size_t>(std::lround(x));
+  if (k >= grid_.size()) return nullptr;
+  // The model's node times are t0 + dt·k, the very expression tabulate() used.
+  if (std::abs(t - (grid_t0_ + grid_dt_ * static_cast<double>(k))) > 1e-12) return nullptr;
+  return &grid_[k];
+}
+
 void PatternTrajectory::evaluate(const CVecRef& p, double t, model::TaskValue& w, VecRef wdot, MatRef dw_dp,
                                  MatRef dwdot_dp) const {
-  base_.taskReference(t, *tasks_, map_, w, wdot);
   const int np = static_cast<int>(params_.size());
-  for (int i = 0; i < np; ++i) {
-    plus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wp_, wdp_);
-    minus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wm_, wdm_);
-    model::taskError(*tasks_, wp_, wm_, row_);  // w(p0 + h) − w(p0 − h) in task rows
-    dw_dp.col(i) = row_ / (2.0 * h_);
-    dwdot_dp.col(i) = (wdp_ - wdm_) / (2.0 * h_);
+  if (const Node* n = node(t)) {
+    w = n->w;  // same sizes: element copies, no allocation
+    wdot = n->wdot;
+    dw_dp = n->dw_dp;
+    dwdot_dp = n->dwdot_dp;
+  } else {
+    base_.taskReference(t, *tasks_, map_, w, wdot);
+    for (int i = 0; i < np; ++i) {
+      plus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wp_, wdp_);
+      minus_[static_cast<std::size_t>(i)].taskReference(t, *tasks_, map_, wm_, wdm_);
+      model::taskError(*tasks_, wp_, wm_, row_);  // w(p0 + h) − w(p0 − h) in task rows
+      dw_dp.col(i) = row_ / (2.0 * h_);
+      dwdot_dp.col(i) = (wdp_ - wdm_) / (2.0 * h_);
+    }
   }
   if (np == 0) return;
   bool moved = false;
   for (int i = 0; i < np; ++i) moved = moved || p[i] != p0_[i];
   if (!moved) return;
-  dx_.setZero();
-  for (int i = 0; i < np; ++i) {
-    const double d = p[i] - p0_[i];
-    dx_.noalias() += d * dw_dp.col(i);
-    wdot.noalias() += d * dwdot_dp.col(i);
+  // w(p) = w(p0) ⊕ ∂w/∂p (p − p0), task by task with fixed-size scratch (no shared workspace).
+  for (int ti = 0; ti < tasks_->taskCount(); ++ti) {
+    const auto r = tasks_->range(ti);
+    Eigen::Matrix<double, 6, 1> dx = Eigen::Matrix<double, 6, 1>::Zero();
+    for (int i = 0; i < np; ++i) dx.head(r.size) += (p[i] - p0_[i]) * dw_dp.col(i).segment(r.start, r.size);
+    applyTaskRow(*tasks_, ti, dx.data(), w[static_cast<std::size_t>(ti)]);
   }
-  applyTaskRows(*tasks_, dx_, w);
+  for (int i = 0; i < np; ++i) wdot.noalias() += (p[i] - p0_[i]) * dwdot_dp.col(i);
 }
 
 double PatternTrajectory::linearisationError(const Eigen::VectorXd& p, double t0, double t1, double dt,
@@ -181,6 +221,13 @@ void describe(model::Binder& b, StepOptimizerConfig& c) {
   b.number("min_improvement", c.min_improvement)
       .range(0, 1)
       .describe("Relative decrease of the controller's integrated cost a candidate must achieve.");
+  b.integer("threads", c.threads)
+      .range(1, 64)
+      .describe("Workers of the optimiser's thread pool, the planner thread included (line-search\n"
+                "rollouts and numeric p-gradient columns in parallel); 1: sequential.");
+  b.string("p_gradient", c.p_gradient)
+      .describe("Gradient of the step parameters: adjoint (with the nullspace gradient) or numeric\n"
+                "(central differences, 2·np rollouts spread over the thread pool).");
 }
 
 StepOptimizerConfig parseStepOptimizerConfig(const YAML::Node& node, const std::string& source) {
@@ -206,6 +253,12 @@ HumanoidStepOptimizer::HumanoidStepOptimizer(const model::Model& model, const mo
   for (const auto& s : cfg_.step_over_parameters) over_params_.push_back(parseStepParam(s));
   if (!(cfg_.dz_min <= cfg_.dz_max && cfg_.dy_min <= cfg_.dy_max && cfg_.h_cog_min <= cfg_.h_cog_max))
     throw std::invalid_argument("step optimiser: a lower bound exceeds its upper bound");
+  if (cfg_.p_gradient == "adjoint") p_gradient_ = ParamGradient::Adjoint;
+  else if (cfg_.p_gradient == "numeric") p_gradient_ = ParamGradient::FiniteDifference;
+  else
+    throw std::invalid_argument("step optimiser: unknown p_gradient '" + cfg_.p_gradient +
+                                "' (expected adjoint or numeric)");
+  if (cfg_.threads < 1) throw std::invalid_argument("step optimiser: threads must be >= 1");
 }
 
 std::vector<StepParam> HumanoidStepOptimizer::parametersFor(const StepParameters& s) const {
@@ -255,6 +308,9 @@ HumanoidStepOptimizer::Problem HumanoidStepOptimizer::makeProblem(const PatternR
       case StepParam::HCog: sp.bounds.lower[i] = cfg_.h_cog_min, sp.bounds.upper[i] = cfg_.h_cog_max; break;
     }
   }
+  // The model evaluates w(p) only at its nodes: tabulate the pattern there once per trajectory
+  // (1 + 2·np pattern evaluations per node saved in every rollout and gradient).
+  if (!pb.trajectory->tabulated(sp.t0, sp.dt, sp.nodes)) pb.trajectory->tabulate(sp.t0, sp.dt, sp.nodes);
   pb.shooting = std::make_unique<Shooting>(sp);
   return pb;
 }
@@ -267,7 +323,8 @@ double secondsBetween(SteadyTime a, SteadyTime b) { return std::chrono::duration
 StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, WalkingPattern& pattern, int k,
                                                  const Eigen::VectorXd& q0, const control::CostSet& costs,
                                                  const StepVerifier& verify, EvaluationVerdict& verdict,
-                                                 Eigen::VectorXd& q_end, SteadyTime deadline) const {
+                                                 Eigen::VectorXd& q_end, SteadyTime deadline,
+                                                 const std::atomic<bool>* abort) const {
   const auto t_start = Clock::now();
   StepOptimization out;
   out.method = methodName(method_);
@@ -284,6 +341,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   if (k < 0 || k >= static_cast<int>(request.steps.size()) || k >= static_cast<int>(pattern.timing().size()))
     return finish("no such step");
   if (Clock::now() >= deadline || cfg_.max_iterations == 0) return finish("no time left");
+  if (abort != nullptr && abort->load()) return finish("aborted");
   const bool do_u = method_ == Method::Nullspace || method_ == Method::Combined;
   const bool do_p = method_ == Method::Parameter || method_ == Method::Combined;
 
@@ -313,17 +371,49 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
     const Eigen::VectorXd& mask = ol.model->inputMask();
     for (int c = 0; c < N; ++c) U.col(c) = U.col(c).cwiseProduct(mask);
   }
-  // Time management (§4.3.3): one rollout and one gradient measured, then the iterations that fit.
+  // The pool's workers integrate on replicas of the same problem (own model workspace; the
+  // trajectory's node table is shared read-only).
+  const int workers = pool_ != nullptr ? std::min(pool_->size(), cfg_.threads) : 1;
+  out.threads = workers;
+  std::vector<Problem> replicas;
+  ParallelShooting parallel;
+  if (workers > 1 && pool_->size() == workers) {
+    parallel.pool = pool_;
+    parallel.replicas.push_back(sh);
+    for (int w = 1; w < workers; ++w) {
+      replicas.push_back(makeProblem(request, pattern, k, q0, costs, do_u ? InputMode::OpenLoop : InputMode::LocalFeedback,
+                                     fb.trajectory));
+      parallel.replicas.push_back(replicas.back().shooting.get());
+    }
+  } else {
+    out.threads = 1;
+  }
+  // Time management (§4.3.3): one rollout, one batch of parallel rollouts and one gradient
+  // measured (with this step's obstacles and this machine's load), then the iterations that fit.
   Trajectory t0 = sh->makeTrajectory();
   const auto r0 = Clock::now();
   sh->rollout(U, p, t0);
   out.rollout_seconds = secondsBetween(r0, Clock::now());
+  out.batch_seconds = out.rollout_seconds;
+  if (parallel.pool != nullptr) {
+    const auto b0 = Clock::now();
+    parallel.pool->run(workers, [&](int, int worker) { parallel.replicas[static_cast<std::size_t>(worker)]->rolloutCost(U, p); });
+    out.batch_seconds = secondsBetween(b0, Clock::now());
+  }
   Eigen::MatrixXd gU;
   Eigen::VectorXd gp;
   const auto g0 = Clock::now();
-  sh->adjointGradient(t0, do_u ? &gU : nullptr, do_p ? &gp : nullptr);
-  out.gradient_seconds = secondsBetween(g0, Clock::now());
-  const double per_iteration = out.gradient_seconds + cfg_.rollouts_per_iteration * out.rollout_seconds;
+  const bool adj_p = do_p && p_gradient_ == ParamGradient::Adjoint;
+  if (do_u || adj_p) sh->adjointGradient(t0, do_u ? &gU : nullptr, adj_p ? &gp : nullptr);
+  if (do_p && !adj_p) {
+    // The numeric p-gradient: 2·np rollouts, i.e. 2·np / workers batches.
+    const double columns = std::ceil(2.0 * static_cast<double>(p.size()) / workers);
+    out.gradient_seconds = columns * out.batch_seconds;
+  }
+  out.gradient_seconds += secondsBetween(g0, Clock::now());
+  // The line search's expected rollouts run `workers` at a time.
+  const double per_iteration =
+      out.gradient_seconds + std::ceil(cfg_.rollouts_per_iteration / workers) * out.batch_seconds;
   // Reserve for the candidate: a pattern generation (p_opt) and the controller's integration of
   // the step (≈ a rollout), with a factor for the load.
   const double reserve = 1.5 * (generation_seconds + 2.0 * out.rollout_seconds);
@@ -343,13 +433,20 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   o.tol = cfg_.tol;
   o.initial_step = cfg_.initial_step;
   o.p_scale = Eigen::VectorXd::Constant(p.size(), cfg_.p_scale);
+  o.p_gradient = p_gradient_;
+  o.fd_step = 1e-5;  // [m]: w(p) is the linearised pattern, smooth in p
+  o.abort = abort;
+  o.parallel = parallel.pool != nullptr ? &parallel : nullptr;
   Trajectory best = sh->makeTrajectory();
   out.attempted = true;
   const CgReport rep = conjugateGradient(*sh, U, p, o, best);
   out.iterations = rep.iterations;
-  out.rollouts = rep.rollouts + 2;
+  out.rollouts = rep.rollouts + 2 + (parallel.pool != nullptr ? workers : 0);
   out.gradients = rep.gradients + 1;
+  out.batches = rep.batches;
   out.cost_history = rep.cost_history;
+  out.term_names = sh->termNames();
+  out.term_history = rep.term_history;
   out.predicted_after = best.J;
   if (rep.iterations == 0) return finish(std::string("no accepted iterate (") + toString(rep.reason) + ")");
 

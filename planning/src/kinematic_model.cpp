@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "overstep/control/angular_momentum_cost.hpp"
+
 namespace overstep::planning {
 
 using model::TaskSpec;
@@ -99,7 +101,12 @@ KinematicModel::KinematicModel(const model::Model& robot, const model::TaskSpace
                                 " rows, the task space " + std::to_string(m));
   }
   if (costs.nq() != n) throw std::invalid_argument("KinematicModel: cost set of another robot");
-  for (int i = 0; i < costs_.size(); ++i) names_.push_back(costs_.term(i).name());
+  for (int i = 0; i < costs_.size(); ++i) {
+    names_.push_back(costs_.term(i).name());
+    // Terms that can reuse the control law's kinematics at q (offered per evaluation).
+    if (auto* c = dynamic_cast<control::CollisionCost*>(&costs_.term(i))) collision_terms_.push_back(c);
+    if (auto* a = dynamic_cast<control::AngularMomentumCost*>(&costs_.term(i))) momentum_terms_.push_back(a);
+  }
   wdes_.resize(static_cast<std::size_t>(tasks.taskCount()));
   wdot_.resize(m);
   uloc_.resize(n);
@@ -128,6 +135,10 @@ void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, c
                               const CVecRef& p) {
   traj_->evaluate(p, t, wdes_, wdot_, dw_dp_, dwdot_dp_);
   law_.update(q);
+  // The collision and momentum terms evaluated at this q reuse the law's forward kinematics (as
+  // the 1 kHz controller's do); at any other q (the Hessian's differences) they run their own.
+  for (control::CollisionCost* c : collision_terms_) c->shareKinematics(&law_.data());
+  for (control::AngularMomentumCost* a : momentum_terms_) a->shareKinematics(&law_.data());
   law_.setTaskReference(wdes_, wdot_);
   if (mode_ == InputMode::LocalFeedback) {
     law_.localInput(costs_, q, uloc_);
@@ -140,7 +151,8 @@ void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, c
   // Exported: the nullspace component N u_raw. It gives the same q̇ at this q, and as the initial
   // open-loop input of nul / com it avoids the large task-space component of the local-control
   // gradient, which would make the open-loop dynamics (∂(N(q) u)/∂q) needlessly stiff.
-  d.u_applied.noalias() = law_.N() * uraw_;
+  // From the factor of J Jᵀ (O(m nq)), so a rollout never forms N (O(m nq²)).
+  law_.nullspace(uraw_, d.u_applied);
 }
 
 void KinematicModel::calc(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,

@@ -3,8 +3,20 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <memory>
 
 namespace overstep::runtime {
+
+namespace {
+/// The optimiser's pool of the calling (planner) thread: started on its first optimised step and
+/// kept for the thread's life (one pool per planner thread, so two walks never share one).
+planning::ThreadPool* plannerPool(int workers) {
+  thread_local std::unique_ptr<planning::ThreadPool> pool;
+  if (workers <= 1) return nullptr;
+  if (!pool || pool->size() != workers) pool = std::make_unique<planning::ThreadPool>(workers);
+  return pool.get();
+}
+}  // namespace
 
 planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternRequest& request,
                                         planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
@@ -16,8 +28,9 @@ planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternReques
     return out;
   }
   try {
-    const planning::HumanoidStepOptimizer opt(p.model(), p.tasks(), p.options().feedback, p.options().evaluation,
-                                              p.generator(), p.options().optimization);
+    planning::HumanoidStepOptimizer opt(p.model(), p.tasks(), p.options().feedback, p.options().evaluation,
+                                        p.generator(), p.options().optimization);
+    opt.setThreadPool(plannerPool(p.options().optimization.threads));
     const planning::StepVerifier verify = [&p](const planning::WalkingPattern& pat, double t0, double t1,
                                                Eigen::VectorXd& q) { return p.evaluateSpan(pat, t0, t1, q); };
     out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline);

@@ -372,7 +372,20 @@ TEST(AngularMomentumCost, MatchesIndependentMomentumAndVelocityGradient) {
     qp[i] += 1e-5;
     qm[i] -= 1e-5;
     const double fq = (cost.value(qp, v) - cost.value(qm, v)) / 2e-5;
-    EXPECT_NEAR(dq[i], fq, 1e-4 * std::max(1.0, std::abs(fq))) << i;
+    EXPECT_NEAR(dq[i], fq, 1e-6 * std::max(1.0, std::abs(fq))) << i;  // analytic ∂h/∂q
+  }
+  // Kinematics offered at q are used (same results); offered at another q they are not.
+  Eigen::VectorXd dq2(m.nq()), dv2(m.nq());
+  for (const Eigen::VectorXd& at : {q, Eigen::VectorXd(m.qComfort())}) {
+    model::Data shared(m);
+    model::forwardKinematics(m, shared, at);
+    model::centerOfMass(m, shared);  // as ControlLaw::update leaves it
+    cost.shareKinematics(&shared);
+    const double L2 = cost.gradient(q, v, dq2, dv2);
+    cost.shareKinematics(nullptr);
+    EXPECT_NEAR(L2, expect, 1e-9 * std::max(1.0, expect));
+    EXPECT_LT((dq2 - dq).norm(), 1e-9 * std::max(1.0, dq.norm()));
+    EXPECT_LT((dv2 - dv).norm(), 1e-9 * std::max(1.0, dv.norm()));
   }
 }
 

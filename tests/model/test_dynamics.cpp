@@ -223,16 +223,51 @@ TEST(Dynamics, ContactWrenchIsMomentumRateMinusGravity) {
   }
 }
 
+TEST(Dynamics, CentroidalMomentumDerivativeMatchesCentralDifferences) {
+  // ∂(A(q) v)/∂q at fixed v, analytic (subtree twists), against central differences of A(q) v
+  // column by column, on lola's floating base and tree and on the planar arm.
+  for (const char* name : {"lola", "planar5"}) {
+    const om::Model m = om::loadRobot(name);
+    om::Data d(m), dh(m);
+    std::mt19937 rng(41);
+    const int nq = m.nq();
+    for (int trial = 0; trial < 4; ++trial) {
+      const om::VecX q = randomQ(m, rng), v = randn(nq, rng);
+      om::MatX A(6, nq), D(6, nq), Dfd(6, nq), Ah(6, nq);
+      om::forwardKinematics(m, d, q);
+      om::centroidalMomentumMatrix(m, d, A);
+      om::centroidalMomentumDerivative(m, d, v, D);
+      for (int k = 0; k < nq; ++k) {
+        const double h = 1e-6;
+        om::VecX qh = q;
+        qh[k] = q[k] + h;
+        om::forwardKinematics(m, dh, qh);
+        om::centroidalMomentumMatrix(m, dh, Ah);
+        const Eigen::Matrix<double, 6, 1> hp = Ah * v;
+        qh[k] = q[k] - h;
+        om::forwardKinematics(m, dh, qh);
+        om::centroidalMomentumMatrix(m, dh, Ah);
+        Dfd.col(k) = (hp - Ah * v) / (2 * h);
+      }
+      EXPECT_LT(relErr(D, Dfd), 1e-7) << name << " trial " << trial << "\nanalytic\n"
+                                      << D.leftCols(8) << "\nfd\n" << Dfd.leftCols(8);
+      // The linear rows are the derivative of M·J_com v.
+      EXPECT_GT(D.norm(), 1e-3) << name;
+    }
+  }
+}
+
 TEST(Dynamics, NoAllocationAfterSetup) {
   const om::Model m = om::loadRobot("lola");
   om::Data d(m);
   const int nq = m.nq();
   const om::VecX q = m.qComfort(), v = om::VecX::Ones(nq), a = om::VecX::Ones(nq);
-  om::MatX A(6, nq);
+  om::MatX A(6, nq), D(6, nq);
   overstep::test::AllocationCounter counter;
   om::rnea(m, d, q, v, a);
   const om::Wrench w = om::contactWrench(m, d, q, v, a);
   om::centroidalMomentumMatrix(m, d, A);
+  om::centroidalMomentumDerivative(m, d, v, D);
   const om::Vector6 h = om::centroidalMomentum(m, d, v);
   EXPECT_EQ(counter.count(), 0u);
   EXPECT_TRUE(h.allFinite() && w.force.allFinite());

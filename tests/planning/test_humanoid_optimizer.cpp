@@ -74,15 +74,19 @@ struct StepSetup {
       return v;
     };
   }
-  HumanoidStepOptimizer optimizer(const std::string& method, int max_iterations = 3) const {
+  HumanoidStepOptimizer optimizer(const std::string& method, int max_iterations = 3, int threads = 1,
+                                  const std::string& p_gradient = "adjoint") const {
     StepOptimizerConfig c;
     c.method = method;
     c.max_iterations = max_iterations;
+    c.threads = threads;
+    c.p_gradient = p_gradient;
     return HumanoidStepOptimizer(lola().m, lola().tasks, lola().fb, lola().ecfg, gen, c);
   }
 };
 
 double rel(double a, double b) { return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-12}); }
+void feedForwardVariant(bool rca, bool arms);
 }  // namespace
 
 TEST(PatternTrajectory, FeetAreAffineInTheStepParametersAndTheComLinearisationErrorIsSmall) {
@@ -194,7 +198,19 @@ TEST(HumanoidModel, PredictsTheControllerItsLawComesFrom) {
 }
 
 TEST(HumanoidModel, FeedForwardReachesTheControllerAsThePatternsInput) {
-  StepSetup s(false, false);
+  // Under u_opt the controller's per-cycle arm compensation is off (the optimised input already
+  // minimised c_ang L_ang over the step; both would double-count it), so with or without lola's
+  // arm compensation configured the controller integrates exactly the model; RCA, which the
+  // model leaves out, is measured.
+  for (int variant = 0; variant < 3; ++variant) {
+    const bool rca = variant == 2, arms = variant >= 1;
+    feedForwardVariant(rca, arms);
+  }
+}
+
+namespace {
+void feedForwardVariant(bool rca, bool arms) {
+  StepSetup s(rca, arms);
   const HumanoidStepOptimizer opt = s.optimizer("nul");
   auto pb = opt.makeProblem(s.req, s.pat, 0, s.q0, s.costs, InputMode::OpenLoop);
   Shooting& sh = *pb.shooting;
@@ -216,9 +232,19 @@ TEST(HumanoidModel, FeedForwardReachesTheControllerAsThePatternsInput) {
   ASSERT_TRUE(ref.has_u_opt);
   EXPECT_LT((ref.u_opt - U.col(5)).norm(), 1e-12);
   Eigen::VectorXd q = s.q0;
-  s.ev->integrate(pat, sh.time(0), sh.time(N), q);
-  EXPECT_LT((q - tr.q.col(N)).cwiseAbs().maxCoeff(), 1e-9);
+  const StepMetrics m = s.ev->integrate(pat, sh.time(0), sh.time(N), q);
+  const double dq = (q - tr.q.col(N)).cwiseAbs().maxCoeff();
+  const int ang = pb.costs->find(std::string(control::kAngularMomentumCost));
+  const double J = arms ? tr.J : tr.J - tr.termIntegrals(sh.dt())[ang];
+  std::printf("u_opt fed forward, RCA %s, arm compensation %s: max |q_model - q_controller| at the step's end "
+              "%.3e rad, integrated cost model %.6g controller %.6g\n",
+              rca ? "on" : "off", arms ? "configured" : "off", dq, J, m.integrated_L);
+  if (!rca) {
+    EXPECT_LT(dq, 1e-9);
+    EXPECT_LT(rel(J, m.integrated_L), 1e-9);
+  }
 }
+}  // namespace
 
 TEST(HumanoidStepOptimizer, CombinedLowersTheControllersCostOrKeepsTheEvaluatedStep) {
   StepSetup s(true);
@@ -252,11 +278,41 @@ TEST(HumanoidStepOptimizer, CombinedLowersTheControllersCostOrKeepsTheEvaluatedS
   }
 }
 
+TEST(HumanoidStepOptimizer, APoolOfTwoWorkersGivesTheSequentialResult) {
+  // par with the numeric p-gradient (its columns over the pool) and com (the line search's
+  // batches): the same iterates, candidate and hand-over as one thread.
+  StepSetup s(false, false);
+  const StepTiming st = s.pat.timing()[0];
+  ThreadPool pool(2);
+  for (const char* method : {"par", "com"}) {
+    StepOptimization r[2];
+    for (int threads = 1; threads <= 2; ++threads) {
+      HumanoidStepOptimizer opt = s.optimizer(method, 2, threads, std::string(method) == "par" ? "numeric" : "adjoint");
+      if (threads == 2) opt.setThreadPool(&pool);
+      PatternRequest req = s.req;
+      WalkingPattern pat = s.pat;
+      Eigen::VectorXd q = s.q0;
+      EvaluationVerdict v = s.verifier()(pat, st.t_begin, st.t_end, q);
+      r[threads - 1] = opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q, SteadyTime::max());
+    }
+    std::printf("%s: %d iterations, %d rollouts in %d batches (one thread) / %d rollouts in %d batches (two)\n", method,
+                r[0].iterations, r[0].rollouts, r[0].batches, r[1].rollouts, r[1].batches);
+    EXPECT_EQ(r[1].threads, 2) << method;
+    EXPECT_EQ(r[0].iterations, r[1].iterations) << method;
+    EXPECT_GT(r[0].iterations, 0) << method;
+    EXPECT_EQ(r[0].cost_history, r[1].cost_history) << method;
+    EXPECT_EQ(r[0].cost_candidate, r[1].cost_candidate) << method;
+    EXPECT_EQ(r[0].improved, r[1].improved) << method;
+    EXPECT_LE(r[1].batches, r[0].batches) << method;
+  }
+}
+
 TEST(HumanoidStepOptimizer, AbortedAtAnyTimeKeepsTheEvaluatedStep) {
   StepSetup s(false, false);
   const StepTiming st = s.pat.timing()[0];
-  for (int variant = 0; variant < 3; ++variant) {
-    // 0: deadline already passed, 1: iteration cap 0, 2: method loc
+  const std::atomic<bool> raised{true};
+  for (int variant = 0; variant < 4; ++variant) {
+    // 0: deadline already passed, 1: iteration cap 0, 2: method loc, 3: abort flag raised
     const HumanoidStepOptimizer opt = s.optimizer(variant == 2 ? "loc" : "com", variant == 1 ? 0 : 5);
     PatternRequest req = s.req;
     WalkingPattern pat = s.pat;
@@ -264,7 +320,8 @@ TEST(HumanoidStepOptimizer, AbortedAtAnyTimeKeepsTheEvaluatedStep) {
     EvaluationVerdict v = s.verifier()(pat, st.t_begin, st.t_end, q);
     Eigen::VectorXd q_end = q;
     const SteadyTime deadline = variant == 0 ? std::chrono::steady_clock::now() : SteadyTime::max();
-    const StepOptimization r = opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q_end, deadline);
+    const StepOptimization r =
+        opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q_end, deadline, variant == 3 ? &raised : nullptr);
     EXPECT_FALSE(r.improved) << variant;
     EXPECT_EQ(r.iterations, 0) << variant;
     EXPECT_EQ(r.cost_executed, r.cost_evaluated) << variant;
@@ -281,6 +338,9 @@ TEST(HumanoidStepOptimizer, RejectsUnknownMethodsAndParameters) {
   EXPECT_THROW(HumanoidStepOptimizer(lola().m, lola().tasks, lola().fb, lola().ecfg, s.gen, c), std::invalid_argument);
   c.method = "com";
   c.parameters = {"dz_step", "width"};
+  EXPECT_THROW(HumanoidStepOptimizer(lola().m, lola().tasks, lola().fb, lola().ecfg, s.gen, c), std::invalid_argument);
+  c.parameters = {"dz_step"};
+  c.p_gradient = "secant";
   EXPECT_THROW(HumanoidStepOptimizer(lola().m, lola().tasks, lola().fb, lola().ecfg, s.gen, c), std::invalid_argument);
   const YAML::Node n = YAML::Load("method: com\nmax_iteration: 3\n");
   try {

@@ -2,7 +2,9 @@
 // term and the whole problem, and the qualitative result of Table 1 as a regression test.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "overstep/planning/minimal_scenario.hpp"
 
@@ -115,6 +117,31 @@ TEST(MinimalScenario, ReproducesTheQualitativeResultOfTable1) {
   }
   EXPECT_GT(com.report.iterations, 1);
   EXPECT_GT(nul.report.iterations, 1);
+}
+
+TEST(MinimalScenario, Table1ScenarioHasAnInteriorOptimumAndOrdersTheObstacleCost) {
+  // config/scenarios/table1.yaml (overstep reproduce): p moves inside its range, and each
+  // method's effect on the obstacle cost shows as in the paper's Table 1: com < nul < par < loc.
+  // A deadline far away: the iteration cap, not the machine's load, ends each method.
+  MinimalScenario sc(loadMinimalScenario(std::string(OVERSTEP_SOURCE_DIR) + "/config/scenarios/table1.yaml"));
+  const auto& cfg = sc.config();
+  const SteadyTime far = std::chrono::steady_clock::now() + std::chrono::hours(1);
+  const MethodResult loc = sc.run(Method::Local, far), par = sc.run(Method::Parameter, far),
+                     nul = sc.run(Method::Nullspace, far), com = sc.run(Method::Combined, far);
+  auto obs = [](const MethodResult& r) { return r.termIntegral("obstacle_collision"); };
+  std::printf("table1: obstacle cost loc %.4f par %.4f (p %.2f) nul %.4f com %.4f (p %.2f)\n", obs(loc), obs(par), par.p,
+              obs(nul), obs(com), com.p);
+  EXPECT_LT(obs(com), obs(nul));
+  EXPECT_LT(obs(nul), obs(par));
+  EXPECT_LT(obs(par), obs(loc));
+  EXPECT_LT(com.total, nul.total);
+  EXPECT_LT(nul.total, par.total);
+  EXPECT_LT(par.total, loc.total);
+  for (const MethodResult* r : {&par, &com}) {
+    EXPECT_GT(r->p, cfg.p_lower + 1.0) << methodName(r->method);
+    EXPECT_LT(r->p, cfg.p_upper - 1.0) << methodName(r->method);
+    EXPECT_NE(r->p, cfg.p_reference) << methodName(r->method);
+  }
 }
 
 TEST(MinimalScenario, AnytimeDeadlineReturnsTheBestSoFar) {

@@ -6,8 +6,9 @@
 //                                                   world axes; A_ang = rows 3..5 of model's
 //                                                   centroidalMomentumMatrix)
 //   (∂L_ang/∂q̇)ᵀ = 2 A_angᵀ W h                    (analytic)
-//   (∂L_ang/∂q)ᵀ at fixed q̇: central finite difference of L_ang over q (2 nq momentum matrices;
-//                                                   used by the planner, not by the 1 kHz loop)
+//   (∂L_ang/∂q)ᵀ at fixed q̇ = 2 (∂h/∂q)ᵀ W h     (analytic, model::centroidalMomentumDerivative,
+//                                                   O(nlinks); used by the planner's adjoint, not
+//                                                   by the 1 kHz loop)
 // It reads q̇ (usesVelocity() == true): in the feedback controller it enters as a gradient step on
 // ∂L_ang/∂q̇ at the nominal joint velocity (see feedback_controller.hpp).
 #include <Eigen/Core>
@@ -39,15 +40,23 @@ class AngularMomentumCost final : public CostTerm {
   /// Last angular momentum h (kg m²/s).
   const Eigen::Vector3d& lastMomentum() const noexcept { return h_; }
   const Eigen::Vector3d& axisWeights() const noexcept { return w_; }
+  /// Offers kinematics of the same model computed elsewhere (the predictive model's control law
+  /// at q): a call at exactly kinematics->q computes the momentum matrix (and its derivative) in
+  /// it instead of running forwardKinematics on its own workspace; its centre of mass must be
+  /// current too (ControlLaw::update runs centerOfMass through the task Jacobian). The term then writes the
+  /// centroidal scratch of *kinematics (subtree_*, com, v, f; the link poses and joint axes are
+  /// left as they are). nullptr withdraws the offer; copies do not inherit it.
+  void shareKinematics(model::Data* kinematics) noexcept { shared_ = kinematics; }
 
  private:
-  void computeMatrix(const CVecRef& q);
+  /// Forward kinematics (unless shared at q) and A_ang at q; returns the Data it used.
+  model::Data& computeMatrix(const CVecRef& q);
 
   const model::Model* model_;
   Eigen::Vector3d w_;
   model::Data data_;
-  Eigen::MatrixXd A6_, A_ang_;
-  Eigen::VectorXd qh_;
+  model::Data* shared_ = nullptr;
+  Eigen::MatrixXd A6_, A_ang_, dH_;
   Eigen::Vector3d h_ = Eigen::Vector3d::Zero();
   mutable Eigen::Vector3d hw_ = Eigen::Vector3d::Zero();
 };

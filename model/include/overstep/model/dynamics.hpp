@@ -36,6 +36,17 @@ Vector6 centroidalMomentum(const Model& model, Data& data, const Eigen::Ref<cons
 /// taskJacobian), so data.com / link_com / subtree_* are reused instead of recomputed.
 void centroidalMomentumMatrix(const Model& model, Data& data, Eigen::Ref<MatX> A, bool com_current = false);
 
+/// ∂(A(q) v)/∂q at fixed v (6 x nq, rows as centroidalMomentumMatrix: linear momentum, then
+/// angular momentum about the CoM): the derivative of the centroidal momentum with respect to the
+/// configuration, analytic and O(nlinks). Needs forwardKinematics and centroidalMomentumMatrix at
+/// the same q (reads data.link_com, com and the subtree_* fields); overwrites data.v and data.f
+/// (scratch). Moving joint k by δ moves its subtree rigidly along the joint twist S_k, so with H_O
+/// the momentum about the world origin, H_k that of joint k's subtree, I_k its composite spatial
+/// inertia and V_λ the velocity of joint k's parent link:
+///   ∂H_O/∂q_k = S_k ×* H_k − I_k (S_k × V_λ),   h_G = L_O − c × p,   ∂c/∂q_k = comJacobian col k.
+void centroidalMomentumDerivative(const Model& model, Data& data, const Eigen::Ref<const VecX>& v,
+                                  Eigen::Ref<MatX> dh_dq);
+
 /// Inverse dynamics by recursive Newton-Euler: tau = M(q) a + C(q, v) v + g(q) for gravity
 /// `gravity` (world). With a floating base the first six entries are the generalized forces of
 /// the virtual joints (forces along world x, y, z and torques about the yaw/pitch/roll axes) that

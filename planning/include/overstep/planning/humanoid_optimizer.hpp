@@ -35,6 +35,7 @@
 // evaluated feasible step is kept unchanged.
 #include <Eigen/Core>
 
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -69,6 +70,13 @@ class PatternTrajectory final : public TaskTrajectory {
                 MatRef dwdot_dp) const override;
   const Eigen::VectorXd& p0() const noexcept { return p0_; }
   const std::vector<StepParam>& params() const noexcept { return params_; }
+  /// Tabulates w(p0), ẇ(p0), ∂w/∂p, ∂ẇ/∂p at the nodes t0 + dt·k, k < nodes (allocates; setup).
+  /// evaluate() at exactly such a time then reads the table: no pattern evaluation, and no
+  /// shared scratch (threads may evaluate the nodes concurrently; off-grid times use scratch).
+  void tabulate(double t0, double dt, int nodes);
+  bool tabulated(double t0, double dt, int nodes) const noexcept {
+    return static_cast<int>(grid_.size()) == nodes && grid_t0_ == t0 && grid_dt_ == dt;
+  }
   /// The request with p written into step `step`'s parameters.
   PatternRequest requestAt(const Eigen::VectorXd& p) const;
   /// Largest difference |w_lin(p, t) − w(regenerated at p, t)| over t in [t0, t1] (step dt), per
@@ -88,8 +96,16 @@ class PatternTrajectory final : public TaskTrajectory {
   Eigen::VectorXd p0_;
   WalkingPattern base_;
   std::vector<WalkingPattern> plus_, minus_;
+  struct Node {
+    model::TaskValue w;
+    Eigen::VectorXd wdot;
+    Eigen::MatrixXd dw_dp, dwdot_dp;
+  };
+  const Node* node(double t) const noexcept;  ///< the tabulated node at t, or nullptr
+  std::vector<Node> grid_;
+  double grid_t0_ = 0.0, grid_dt_ = 0.0;
   mutable model::TaskValue wp_, wm_;
-  mutable Eigen::VectorXd wdp_, wdm_, row_, dx_;
+  mutable Eigen::VectorXd wdp_, wdm_, row_;
 };
 
 /// `w` moved by the task-row vector dx (positions and coordinates added, rotations rotated by
@@ -112,6 +128,8 @@ struct StepOptimizerConfig {
   double derivative_step = 1e-3;          ///< [m] h of the pattern's ∂w/∂p
   double rollouts_per_iteration = 4.0;    ///< expected line-search rollouts (time management)
   double min_improvement = 1e-3;          ///< relative: a candidate must lower the controller's cost by more
+  int threads = 1;                        ///< workers of the optimiser's thread pool, the planner thread included (1: sequential)
+  std::string p_gradient = "adjoint";     ///< adjoint | numeric (central differences, 2·np rollouts over the pool)
 };
 
 void describe(model::Binder& b, StepOptimizerConfig& c);
@@ -130,11 +148,16 @@ struct StepOptimization {
   double cost_executed = 0.0;   ///< of the step handed over (= one of the two)
   double predicted_before = 0.0, predicted_after = 0.0;  ///< model J^0 and J of the best iterate
   double rollout_seconds = 0.0, gradient_seconds = 0.0;  ///< one each, measured
+  int threads = 1;              ///< pool workers used (1: sequential)
+  double batch_seconds = 0.0;   ///< one batch of `threads` parallel rollouts, measured (= rollout_seconds when 1)
+  int batches = 0;              ///< line-search rollout batches
   double seconds = 0.0;         ///< wall clock of the whole stage
   double budget = 0.0;          ///< time it was given [s]
   std::vector<std::string> param_names;
   Eigen::VectorXd p0, p;        ///< parameters before / handed over
   std::vector<double> cost_history;  ///< model J over the accepted iterations
+  std::vector<std::string> term_names;            ///< the model's cost terms
+  std::vector<Eigen::VectorXd> term_history;      ///< their ∫ c_i L_i dt over the accepted iterations
   double max_input = 0.0;       ///< max |u_opt| handed over (0: none)
 };
 
@@ -153,9 +176,17 @@ class HumanoidStepOptimizer {
   /// with the cost set `costs` (the controller's, referencing the current world) until `deadline`.
   /// On improvement request, pattern (regenerated at p_opt, u_opt attached), verdict and q_end are
   /// replaced; otherwise left as they are.
+  /// `abort` (optional): set by any thread, the optimisation stops at its next check (before
+  /// every rollout batch and gradient) and the evaluated step or the best accepted iterate's
+  /// verified candidate is kept as at a deadline.
   StepOptimization optimise(PatternRequest& request, WalkingPattern& pattern, int k, const Eigen::VectorXd& q0,
                             const control::CostSet& costs, const StepVerifier& verify, EvaluationVerdict& verdict,
-                            Eigen::VectorXd& q_end, SteadyTime deadline) const;
+                            Eigen::VectorXd& q_end, SteadyTime deadline,
+                            const std::atomic<bool>* abort = nullptr) const;
+  /// The pool the line search and numeric p-gradients run on (null or size 1: sequential). Not
+  /// owned; one optimise() at a time may use it.
+  void setThreadPool(ThreadPool* pool) noexcept { pool_ = pool; }
+  ThreadPool* threadPool() const noexcept { return pool_; }
 
   const StepOptimizerConfig& config() const noexcept { return cfg_; }
   Method method() const noexcept { return method_; }
@@ -185,6 +216,8 @@ class HumanoidStepOptimizer {
   StepOptimizerConfig cfg_;
   Method method_;
   std::vector<StepParam> walk_params_, over_params_;
+  ParamGradient p_gradient_ = ParamGradient::Adjoint;
+  ThreadPool* pool_ = nullptr;
 };
 
 }  // namespace overstep::planning

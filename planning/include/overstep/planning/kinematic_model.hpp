@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "overstep/control/control_law.hpp"
+#include "overstep/control/angular_momentum_cost.hpp"
 #include "overstep/control/costs.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/predictive_model.hpp"
@@ -78,6 +79,9 @@ class KinematicModel final : public DifferentialModel {
                  const TaskTrajectory& trajectory, const control::CostSet& costs,
                  const control::ControlLawOptions& law, InputMode mode);
 
+  KinematicModel(const KinematicModel&) = delete;  // its terms point into its own cost set
+  KinematicModel& operator=(const KinematicModel&) = delete;
+
   InputMode mode() const noexcept { return mode_; }
   const std::vector<std::string>& termNames() const override { return names_; }
   control::ControlLaw& law() noexcept { return law_; }
@@ -107,6 +111,8 @@ class KinematicModel final : public DifferentialModel {
   control::CostSet costs_;
   InputMode mode_;
   std::vector<std::string> names_;
+  std::vector<control::CollisionCost*> collision_terms_;            // in costs_
+  std::vector<control::AngularMomentumCost*> momentum_terms_;       // in costs_
   model::TaskValue wdes_;
   Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_, av_, ag_, anv_;
   Eigen::MatrixXd dw_dp_, dwdot_dp_, H_, tmpnn_, tmpmp_;

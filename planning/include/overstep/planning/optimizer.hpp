@@ -16,19 +16,36 @@
 // fails too the optimiser stops (stationary to line-search accuracy). Accepted steps therefore
 // decrease J strictly. Converged when |J^{i+1} − J^i| / |J^i| < tol.
 //
-// Anytime: the deadline is checked before each iteration and before every trial rollout of the
-// line search; when it has passed, or the iteration cap is reached, the best solution so far (the
-// last accepted iterate) is returned. The optimiser never exceeds the deadline by more than one
-// rollout + one gradient.
+// Anytime: the deadline and the abort flag are checked before each iteration and before every
+// batch of trial rollouts of the line search; when the deadline has passed, the flag is set, or
+// the iteration cap is reached, the best solution so far (the last accepted iterate) is returned.
+// The optimiser never exceeds the deadline by more than one rollout batch + one gradient.
+//
+// Parallel (CgOptions::parallel: a ThreadPool and one Shooting replica of the same problem per
+// worker): the line search evaluates its trial steps in batches of W = pool size — the next trial
+// and the W − 1 the sequential search would try after it if the trend goes on (backtracking:
+// α ρ, α ρ², …; expansion: α γ, α γ², …; at α_0 the branch the previous search took) — and then
+// decides on them in the sequential order, so the iterates are exactly the sequential ones; the
+// numeric p-gradient's 2·np rollouts are spread over the workers the same way.
 #include <Eigen/Core>
 
+#include <atomic>
 #include <chrono>
 #include <string>
 #include <vector>
 
 #include "overstep/planning/shooting.hpp"
+#include "overstep/planning/thread_pool.hpp"
 
 namespace overstep::planning {
+
+/// Shooting replicas of one problem for the parallel line search and numeric p-gradient: worker w
+/// of `pool` integrates on replicas[w] (each has its own model workspace). replicas[0] may be the
+/// Shooting the optimiser is given. All replicas must be of the same problem.
+struct ParallelShooting {
+  ThreadPool* pool = nullptr;
+  std::vector<Shooting*> replicas;  ///< pool->size() entries
+};
 
 using SteadyTime = std::chrono::steady_clock::time_point;
 using ClockFn = SteadyTime (*)();
@@ -51,17 +68,21 @@ struct CgOptions {
   int max_backtracks = 40;
   Eigen::VectorXd p_scale;             ///< diagonal P (np); empty: identity
   ClockFn clock = &std::chrono::steady_clock::now;  ///< injectable for tests
+  const std::atomic<bool>* abort = nullptr;  ///< set (by any thread) to stop at the next check
+  const ParallelShooting* parallel = nullptr;  ///< null: sequential
 };
 
-enum class StopReason { Converged, IterationCap, Deadline, LineSearchFailed, NonFinite };
+enum class StopReason { Converged, IterationCap, Deadline, LineSearchFailed, NonFinite, Aborted };
 const char* toString(StopReason r);
 
 struct CgReport {
   StopReason reason = StopReason::IterationCap;
   int iterations = 0;                  ///< accepted iterations
-  int rollouts = 0;                    ///< forward integrations (line search included)
+  int rollouts = 0;                    ///< forward integrations (line search included; every replica's)
+  int batches = 0;                     ///< line-search rollout batches (= trial rollouts when sequential)
   int gradients = 0;
   std::vector<double> cost_history;    ///< J^0, J^1, … of the accepted iterates
+  std::vector<Eigen::VectorXd> term_history;  ///< ∫ c_i L_i dt of each of those iterates (termNames order)
   std::vector<double> step_history;    ///< accepted α^i
   std::vector<double> gradient_norm_history;  ///< ∫|g_u|² dt + |g_p|² at each iterate
   std::vector<SteadyTime> iteration_start;  ///< clock() at the start of each iteration attempt

@@ -80,6 +80,9 @@ class Shooting {
   /// Returns +inf (and stops integrating) when the state or the cost becomes non-finite.
   double rollout(const Eigen::MatrixXd& U, const Eigen::VectorXd& p, Trajectory& out);
 
+  /// J of a rollout into this Shooting's own scratch trajectory (rollout() without an output).
+  double rolloutCost(const Eigen::MatrixXd& U, const Eigen::VectorXd& p) { return rollout(U, p, fd_traj_); }
+
   /// Discrete-adjoint gradient of J at the rollout `traj` (which must come from rollout() with
   /// the same U and p): gU (nu × N) = ∂J/∂u_k, gp (np) = ∂J/∂p. Either may be null.
   void adjointGradient(const Trajectory& traj, Eigen::MatrixXd* gU, Eigen::VectorXd* gp);
