@@ -11,6 +11,7 @@
 
 #include "args.hpp"
 #include "command.hpp"
+#include "minimal_plots.hpp"
 #include "overstep/planning/minimal_scenario.hpp"
 #include "overstep/model/data_path.hpp"
 #include "overstep/viz/svg.hpp"
@@ -179,17 +180,7 @@ int runMinimal(int argc, char** argv) {
   }
   if (!svg_dir.empty()) {
     try {
-      svg::LinePlot plot("Fig. 6: total cost over time", "t [s]", "L(t)");
-      for (const auto& r : results) {
-        svg::Series s;
-        s.name = overstep::planning::methodName(r.method);
-        for (Eigen::Index k = 0; k < r.trajectory.running.size(); ++k) {
-          s.x.push_back(cfg.times.front() + cfg.dt * static_cast<double>(k));
-          s.y.push_back(r.trajectory.running(k));
-        }
-        plot.add(std::move(s));
-      }
-      plot.save(svg_dir + "/minimal_cost.svg");
+      overstep::cli::minimalCostPlot(cfg, results, "Fig. 6: total cost over time").save(svg_dir + "/minimal_cost.svg");
       drawSnapshots(*sc, results, svg_dir + "/minimal_snapshots.svg");
     } catch (const std::exception& e) {
       std::cerr << "overstep minimal: " << e.what() << "\n";

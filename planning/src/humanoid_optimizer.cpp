@@ -9,7 +9,9 @@
 
 #include "overstep/control/angular_momentum_cost.hpp"
 #include "overstep/model/binder.hpp"
+#include "overstep/model/dynamics.hpp"
 #include "overstep/model/kinematics.hpp"
+#include "overstep/planning/zmp.hpp"
 
 namespace overstep::planning {
 
@@ -221,6 +223,11 @@ void describe(model::Binder& b, StepOptimizerConfig& c) {
   b.number("min_improvement", c.min_improvement)
       .range(0, 1)
       .describe("Relative decrease of the controller's integrated cost a candidate must achieve.");
+  b.number("zmp_tolerance", c.zmp_tolerance)
+      .range(0, 0.1)
+      .inUnit("m")
+      .describe("A candidate's predicted multi-body ZMP may leave the support polygon by at most this\n"
+                "much more than the evaluated step's (else the evaluated step runs).");
   b.integer("threads", c.threads)
       .range(1, 64)
       .describe("Workers of the optimiser's thread pool, the planner thread included (line-search\n"
@@ -319,6 +326,25 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double secondsBetween(SteadyTime a, SteadyTime b) { return std::chrono::duration<double>(b - a).count(); }
 }  // namespace
+
+double predictedZmpMargin(const model::Model& model, const WalkingPattern& pattern, const Trajectory& tr, double t0,
+                          double dt) {
+  model::Data data(model);
+  PatternSample s;
+  double worst = INFINITY;
+  const auto N = tr.qdot.cols();
+  for (Eigen::Index k = 1; k + 1 < N; ++k) {
+    // q̇ at the node is f(q_k); its central difference over the neighbouring nodes is q̈.
+    const Eigen::VectorXd a = (tr.qdot.col(k + 1) - tr.qdot.col(k - 1)) / (2.0 * dt);
+    const model::Wrench w = model::contactWrench(model, data, tr.q.col(k), tr.qdot.col(k), a);
+    const double t = t0 + dt * static_cast<double>(k);
+    pattern.evaluate(t, s);
+    model::Vec3 zmp;
+    if (!model::zmpFromWrench(w, s.ground_z, zmp)) return -INFINITY;
+    worst = std::min(worst, polygonMargin(pattern.supportPolygon(s), zmp.head<2>()));
+  }
+  return worst;
+}
 
 StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, WalkingPattern& pattern, int k,
                                                  const Eigen::VectorXd& q0, const control::CostSet& costs,
@@ -472,10 +498,19 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
     ff.setNodes(sh->time(0), sh->dt(), nodes);
     cand.setFeedForward(std::move(ff), st.t_end);
   }
+  // Balance: the optimised motion (arms, torso, p) moves the multi-body ZMP, which the cost does
+  // not see. The candidate's predicted ZMP may not leave the support polygon further than the
+  // evaluated step's (model rollouts of both, inverse dynamics at the nodes).
+  out.zmp_margin_evaluated = predictedZmpMargin(*model_, pattern, tr, sh->time(0), sh->dt());
+  out.zmp_margin_candidate = predictedZmpMargin(*model_, cand, best, sh->time(0), sh->dt());
+  const std::string tail = std::string(toString(rep.reason));
+  if (out.zmp_margin_candidate < std::min(out.zmp_margin_evaluated, 0.0) - cfg_.zmp_tolerance)
+    return finish(tail + "; candidate's multi-body ZMP leaves the support polygon (margin " +
+                  std::to_string(out.zmp_margin_candidate) + " m, evaluated step " +
+                  std::to_string(out.zmp_margin_evaluated) + " m)");
   Eigen::VectorXd qv = q0;
   EvaluationVerdict v = verify(cand, st.t_begin, st.t_end, qv);
   out.cost_candidate = v.metrics.integrated_L;
-  const std::string tail = std::string(toString(rep.reason));
   if (!v.feasible) return finish(tail + "; candidate infeasible (" + reasonsToString(v.reasons) + ")");
   if (!(v.metrics.integrated_L < out.cost_evaluated * (1.0 - cfg_.min_improvement)))
     return finish(tail + "; candidate not better on the controller");

@@ -65,3 +65,6 @@ optimization:
   parameters: [dz_step, dy]               # paper §5.2.1
   step_over_parameters: [h_cog, dz_step]  # paper Table 3
   max_iterations: 10
+  # The line search's trial rollouts in batches of 2 and the numeric p-gradient's columns over a
+  # pool of 2 workers (the planner thread and one more); the iterates are those of one thread.
+  threads: 2

@@ -36,6 +36,7 @@
 #include <Eigen/Core>
 
 #include <atomic>
+#include <cmath>
 #include <functional>
 #include <string>
 #include <vector>
@@ -128,6 +129,7 @@ struct StepOptimizerConfig {
   double derivative_step = 1e-3;          ///< [m] h of the pattern's ∂w/∂p
   double rollouts_per_iteration = 4.0;    ///< expected line-search rollouts (time management)
   double min_improvement = 1e-3;          ///< relative: a candidate must lower the controller's cost by more
+  double zmp_tolerance = 0.002;           ///< [m] predicted multi-body ZMP: how much further out than the evaluated step a candidate may go
   int threads = 1;                        ///< workers of the optimiser's thread pool, the planner thread included (1: sequential)
   std::string p_gradient = "adjoint";     ///< adjoint | numeric (central differences, 2·np rollouts over the pool)
 };
@@ -159,7 +161,16 @@ struct StepOptimization {
   std::vector<std::string> term_names;            ///< the model's cost terms
   std::vector<Eigen::VectorXd> term_history;      ///< their ∫ c_i L_i dt over the accepted iterations
   double max_input = 0.0;       ///< max |u_opt| handed over (0: none)
+  /// Smallest predicted multi-body ZMP margin in the support polygon [m] (model rollout, inverse
+  /// dynamics at the nodes) of the evaluated step and of the candidate (INFINITY: not computed).
+  double zmp_margin_evaluated = INFINITY, zmp_margin_candidate = INFINITY;
 };
+
+/// Smallest margin of the multi-body ZMP in the pattern's support polygon along a model rollout
+/// `tr` on the nodes t0 + dt·k (q̈ by central differences of q̇; −inf where the ground wrench has
+/// no ZMP). Allocates (planning time, once per candidate).
+double predictedZmpMargin(const model::Model& model, const WalkingPattern& pattern, const Trajectory& tr, double t0,
+                          double dt);
 
 /// Integrates the controller (the kinematic evaluation) over [t0, t1] of a pattern from q (updated
 /// to the state at t1) and judges it.
