@@ -23,6 +23,8 @@
 #include "overstep/daemon/perceived_walk.hpp"
 #include "overstep/daemon/walk_recording.hpp"
 #include "overstep/model/data_path.hpp"
+#include "overstep/model/kinematics.hpp"
+#include "overstep/model/robot.hpp"
 #include "overstep/runtime/walk_report.hpp"
 #include "overstep/viz/svg.hpp"
 
@@ -173,6 +175,7 @@ nlohmann::json toJson(const WalkReport& r) {
                     {"max_slip", v.max_slip},
                     {"max_landing_error", num(v.max_landing_error)},
                     {"touchdowns", v.touchdowns},
+                    {"recontacts", v.recontacts},
                     {"max_force_ratio", v.max_force_ratio},
                     {"min_cop_margin", num(v.min_cop_margin)},
                     {"cop_outside_samples", v.cop_outside},
@@ -351,6 +354,52 @@ int runPerceived(overstep::daemon::PerceivedWalkOptions& po, const std::string& 
 #endif
 
 
+/// --physics-trace: one row per physics sample (one per control cycle): the simulated robot (base,
+/// inclination, soles, their lowest points, contact forces, CoPs, servo tracking) next to the
+/// planned one — the controller's model posture q_M of the same cycle (its floating base follows
+/// the pattern): its root and sole poses by forward kinematics.
+void writePhysicsTrace(std::FILE* f, const WalkReport& r, const std::string& robot,
+                       const overstep::sim::MujocoParams& params) {
+  namespace om = overstep::model;
+  const om::Model m = om::loadRobot(robot);
+  om::Data d(m);
+  const int root = m.nBaseJoints();
+  const int sole[2] = {m.findFrame(params.left_sole), m.findFrame(params.right_sole)};
+  std::fprintf(f, "t,base_x,base_y,base_z,inclination,base_roll,base_pitch,l_x,l_y,l_z,l_yaw,l_roll,l_pitch,l_bottom,"
+                  "r_x,r_y,r_z,r_yaw,r_roll,r_pitch,r_bottom,l_force,l_toe_force,r_force,r_toe_force,cop_x,cop_y,"
+                  "sensor_cop_x,sensor_cop_y,l_cop_x,l_cop_y,r_cop_x,r_cop_y,other_force,track_err,worst_joint,saturated,"
+                  "plan_base_x,plan_base_y,plan_base_z,plan_base_roll,plan_base_pitch,plan_l_x,plan_l_y,plan_l_z,"
+                  "plan_l_roll,plan_l_pitch,plan_r_x,plan_r_y,plan_r_z,plan_r_roll,plan_r_pitch\n");
+  std::size_t j = 0;
+  for (const auto& s : r.physics_samples) {
+    std::fprintf(f,
+                 "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,"
+                 "%.5f,%.1f,%.1f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.1f,%.5f,%d,%d",
+                 s.t, s.base.x(), s.base.y(), s.base.z(), s.inclination, s.base_rp.x(), s.base_rp.y(), s.sole[0].x(),
+                 s.sole[0].y(), s.sole[0].z(), s.sole_yaw[0], s.sole_rp[0].x(), s.sole_rp[0].y(), s.sole_bottom[0],
+                 s.sole[1].x(), s.sole[1].y(), s.sole[1].z(), s.sole_yaw[1], s.sole_rp[1].x(), s.sole_rp[1].y(),
+                 s.sole_bottom[1], s.normal_force[0], s.toe_force[0], s.normal_force[1], s.toe_force[1], s.cop.x(),
+                 s.cop.y(), s.sensor_total_cop.x(), s.sensor_total_cop.y(), s.sensor_cop[0].x(), s.sensor_cop[0].y(),
+                 s.sensor_cop[1].x(), s.sensor_cop[1].y(), s.other_contact_force, s.max_tracking_error,
+                 s.worst_joint, s.saturated);
+    // The model posture nearest in time (reference time and physics time both start at the first cycle).
+    while (j + 1 < r.posture_t.size() && std::abs(r.posture_t[j + 1] - s.t) <= std::abs(r.posture_t[j] - s.t)) ++j;
+    if (j < r.posture_q.size() && sole[0] >= 0 && sole[1] >= 0) {
+      om::forwardKinematics(m, d, r.posture_q[j]);
+      om::updateFramePlacements(m, d);
+      const om::Transform& b = d.link_pose[static_cast<std::size_t>(root)];
+      const om::Vec3 brpy = om::matrixToRpy(b.R);
+      std::fprintf(f, ",%.5f,%.5f,%.5f,%.5f,%.5f", b.p.x(), b.p.y(), b.p.z(), brpy.x(), brpy.y());
+      for (int k = 0; k < 2; ++k) {
+        const om::Transform T = om::framePose(m, d, sole[k]);
+        const om::Vec3 rpy = om::matrixToRpy(T.R);
+        std::fprintf(f, ",%.5f,%.5f,%.5f,%.5f,%.5f", T.p.x(), T.p.y(), T.p.z(), rpy.x(), rpy.y());
+      }
+    }
+    std::fprintf(f, "\n");
+  }
+}
+
 int runWalkCmd(int argc, char** argv) {
   overstep::runtime::WalkOptions opt;
   // One plan before the walk: give the anytime search room (walking.yaml's 50 ms is the
@@ -423,6 +472,17 @@ int runWalkCmd(int argc, char** argv) {
   app.add_option("--physics-damping", opt.physics.damping, "--physics: joint servo damping kd [N m s/rad]")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  app.add_option("--physics-mass-scale", opt.physics.mass_scale,
+                 "--physics: every simulated link's mass and inertia x this (the controller keeps its model)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  std::vector<double> com_offset, push;
+  app.add_option("--physics-com-offset", com_offset,
+                 "--physics: X Y Z [m]: the simulated upper body's CoM moved (the controller keeps its model)")
+      ->expected(3);
+  app.add_option("--physics-push", push,
+                 "--physics: T FX FY FZ DURATION: a push (N, world) at the pelvis from T s on for DURATION s")
+      ->expected(5);
   app.add_option("--robot", robot, "udp: the robot's address (default 127.0.0.1:50100)")
       ->check(CLI::Validator(
           [](std::string& v) {
@@ -487,6 +547,13 @@ int runWalkCmd(int argc, char** argv) {
     return 2;
   }
   if (physics) opt.hardware = "mujoco";
+  if (com_offset.size() == 3) opt.physics.com_offset = Eigen::Vector3d(com_offset[0], com_offset[1], com_offset[2]);
+  if (push.size() == 5) {
+    opt.physics.push_time = push[0];
+    opt.physics.push_force = Eigen::Vector3d(push[1], push[2], push[3]);
+    opt.physics.push_duration = push[4];
+  }
+  if (!physics_trace.empty()) opt.posture_interval = 1e-3;  // the planned poses of the trace
   opt.allow_stabilizer = !no_stabilize;
   opt.physics_trace = !physics_trace.empty();
   if (opt.hardware == "udp") opt.realtime = true;  // a real robot lives on the wall clock
@@ -547,10 +614,10 @@ int runWalkCmd(int argc, char** argv) {
   if (r.physics) {
     const auto& v = r.physics_verdict;
     std::printf("physics%s: %s | %.2f s simulated, base >= %.3f m above the lower sole, inclination <= %.3f rad, "
-                "slip %.1f mm, landing %.1f mm off (%d touch-downs), CoP margin %.1f mm (%d samples outside), peak "
+                "slip %.1f mm, landing %.1f mm off (%d touch-downs, %d re-contacts), CoP margin %.1f mm (%d samples outside), peak "
                 "foot force %.2f x weight\n",
                 r.stabilized ? " (stabilised)" : "", v.message.c_str(), v.duration, v.min_base_height, v.max_inclination,
-                v.max_slip * 1e3, std::isfinite(v.max_landing_error) ? v.max_landing_error * 1e3 : 0.0, v.touchdowns,
+                v.max_slip * 1e3, std::isfinite(v.max_landing_error) ? v.max_landing_error * 1e3 : 0.0, v.touchdowns, v.recontacts,
                 std::isfinite(v.min_cop_margin) ? v.min_cop_margin * 1e3 : 0.0, v.cop_outside, v.max_force_ratio);
   }
   if (!physics_trace.empty()) {
@@ -559,14 +626,7 @@ int runWalkCmd(int argc, char** argv) {
       std::cerr << "overstep walk: cannot write " << physics_trace << "\n";
       return 2;
     }
-    std::fprintf(f, "t,base_x,base_y,base_z,inclination,l_x,l_y,l_z,l_yaw,r_x,r_y,r_z,r_yaw,l_force,r_force,cop_x,cop_y,"
-                    "sensor_cop_x,sensor_cop_y,other_force\n");
-    for (const auto& s : r.physics_samples)
-      std::fprintf(f, "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,%.5f,%.4f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.1f\n",
-                   s.t, s.base.x(), s.base.y(), s.base.z(), s.inclination, s.sole[0].x(), s.sole[0].y(), s.sole[0].z(),
-                   s.sole_yaw[0], s.sole[1].x(), s.sole[1].y(), s.sole[1].z(), s.sole_yaw[1], s.normal_force[0],
-                   s.normal_force[1], s.cop.x(), s.cop.y(), s.sensor_total_cop.x(), s.sensor_total_cop.y(),
-                   s.other_contact_force);
+    writePhysicsTrace(f, r, opt.robot, opt.physics);
     std::fclose(f);
   }
   // Predictive optimisation per step: what the optimiser did, predicted against executed cost.
@@ -608,6 +668,7 @@ int runWalkCmd(int argc, char** argv) {
   }
   return r.ok ? 0 : 1;
 }
+
 
 }  // namespace
 

@@ -81,11 +81,11 @@ void linkGeoms(const model::CollisionModel& cm, int link, std::ostream& x) {
       << "\"/>\n";
 }
 
-void inertial(const model::Inertia& in, std::ostream& x) {
+void inertial(const model::Inertia& in, double scale, const Vec3& com_offset, std::ostream& x) {
   // MuJoCo rejects moving bodies without mass: massless links get a negligible one.
-  const double mass = std::max(in.mass, 1e-4);
-  const Eigen::Matrix3d I = in.mass > 1e-6 ? in.rotational : Eigen::Matrix3d::Identity() * 1e-8;
-  x << std::setprecision(12) << "<inertial pos=\"" << v3(in.com) << "\" mass=\"" << mass << "\" fullinertia=\""
+  const double mass = std::max(in.mass * scale, 1e-4);
+  const Eigen::Matrix3d I = in.mass > 1e-6 ? Eigen::Matrix3d(in.rotational * scale) : Eigen::Matrix3d::Identity() * 1e-8;
+  x << std::setprecision(12) << "<inertial pos=\"" << v3(in.com + com_offset) << "\" mass=\"" << mass << "\" fullinertia=\""
     << std::max(I(0, 0), 1e-9) << ' ' << std::max(I(1, 1), 1e-9) << ' ' << std::max(I(2, 2), 1e-9) << ' ' << I(0, 1)
     << ' ' << I(0, 2) << ' ' << I(1, 2) << "\"/>\n";
 }
@@ -95,7 +95,7 @@ struct XmlBuilder {
   const model::CollisionModel& cm;
   const MujocoParams& p;
   std::vector<std::vector<int>> children;
-  int ft[2], imu, sole_frame[2];
+  int ft[2], imu, sole_frame[2], com_link;
 
   void body(int l, std::ostream& x) const {
     x << "<body name=\"" << m.linkName(l) << "\"";
@@ -116,7 +116,7 @@ struct XmlBuilder {
         x << " limited=\"true\" range=\"" << m.qLower()[j] << ' ' << m.qUpper()[j] << "\"";
       x << "/>\n";
     }
-    inertial(m.inertia(l), x);
+    inertial(m.inertia(l), p.mass_scale, l == com_link ? p.com_offset : Vec3::Zero(), x);
     linkGeoms(cm, l, x);
     for (int s = 0; s < 2; ++s) {
       if (ft[s] == l) x << "<site name=\"ft" << s << "\"/>\n";
@@ -209,12 +209,17 @@ void validate(const MujocoParams& p) {
   if (!(p.solimp[0] > 0 && p.solimp[0] < 1 && p.solimp[1] > 0 && p.solimp[1] < 1 && p.solimp[2] > 0))
     throw std::invalid_argument("mujoco: solimp needs 0 < d0, dwidth < 1 and width > 0");
   nonneg(p.record_seconds, "record_seconds");
+  positive(p.mass_scale, "mass_scale");
+  if (!p.com_offset.allFinite()) throw std::invalid_argument("mujoco: com_offset must be finite");
+  if (!p.push_force.allFinite() || !std::isfinite(p.push_time)) throw std::invalid_argument("mujoco: push must be finite");
+  nonneg(p.push_duration, "push_duration");
 }
 
 std::string mujocoXml(const model::Model& m, const model::CollisionModel& cm, const Scene& scene, const MujocoParams& p) {
   validate(p);
   if (!m.floatingBase()) throw std::invalid_argument("mujoco: robot " + m.name() + " has no floating base");
-  XmlBuilder b{m, cm, p, {}, {}, 0, {}};
+  XmlBuilder b{m, cm, p, {}, {}, 0, {}, -1};
+  if (p.com_offset.squaredNorm() > 0.0) b.com_link = requireLink(m, p.com_offset_link, "com_offset_link");
   b.ft[0] = requireLink(m, p.left_foot, "left_foot");
   b.ft[1] = requireLink(m, p.right_foot, "right_foot");
   b.imu = requireLink(m, p.imu_link, "imu_link");
@@ -313,12 +318,15 @@ MujocoRobot::MujocoRobot(const model::Model& model, const model::CollisionModel&
   const int toe_body[2] = {params_.left_toe.empty() ? -2 : mj_name2id(m_, mjOBJ_BODY, params_.left_toe.c_str()),
                            params_.right_toe.empty() ? -2 : mj_name2id(m_, mjOBJ_BODY, params_.right_toe.c_str())};
   geom_foot_.assign(static_cast<std::size_t>(m_->ngeom), -2);
+  geom_toe_.assign(static_cast<std::size_t>(m_->ngeom), 0);
   for (int g = 0; g < m_->ngeom; ++g) {
     const int bd = m_->geom_bodyid[g];
     if (bd == 0) continue;
     int f = -1;
-    for (int s = 0; s < 2; ++s)
+    for (int s = 0; s < 2; ++s) {
       if (bd == foot_body[s] || bd == toe_body[s]) f = s;
+      if (bd == toe_body[s]) geom_toe_[static_cast<std::size_t>(g)] = 1;
+    }
     geom_foot_[static_cast<std::size_t>(g)] = f;
   }
   // Timed scene objects: contact only inside their window.
@@ -334,6 +342,11 @@ MujocoRobot::MujocoRobot(const model::Model& model, const model::CollisionModel&
     }
   }
   reset();
+  if (params_.push_time >= 0.0) {
+    push_force_ = params_.push_force;
+    push_from_ = params_.push_time;
+    push_until_ = params_.push_time + params_.push_duration;
+  }
   // Sole footprint (sole-frame xy) and sensor heights from the compiled geometry at q0.
   sole_lo_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
   sole_hi_ = -sole_lo_;
@@ -401,14 +414,19 @@ void MujocoRobot::step() noexcept {
   const double lag = params_.motor_time_constant > 0.0 ? 1.0 - std::exp(-h / params_.motor_time_constant) : 1.0;
   for (int i = 0; i < numJoints(); ++i) {
     const int qa = qpos_adr_[static_cast<std::size_t>(i)], da = dof_adr_[static_cast<std::size_t>(i)];
-    // Damping −kd q̇ is the joint's own (implicit); the servo adds stiffness and feed-forward.
-    double cmd = kp_[i] * (q_d_[i] - d_->qpos[qa]) + kd_[i] * qd_d_[i];
+    const double v = d_->qvel[da];
+    // The motor's torque is the whole PD law, limited as a whole: its damping is part of what
+    // the motor delivers, not a passive brake beyond its effort limit.
+    double cmd = kp_[i] * (q_d_[i] - d_->qpos[qa]) + kd_[i] * (qd_d_[i] - v);
     cmd = std::clamp(cmd, -tau_max_[i], tau_max_[i]);
     tau_[i] += (cmd - tau_[i]) * lag;
-    d_->qfrc_applied[da] = tau_[i];
+    // The joint's damping −kd q̇ is integrated implicitly by MuJoCo (stable for light links at any
+    // kd); +kd q̇ here hands that part back to the motor, so the applied torque is tau_ while it
+    // is unsaturated up to the implicit step, and exactly the limit when saturated.
+    d_->qfrc_applied[da] = tau_[i] + kd_[i] * v;
   }
   for (int k = 0; k < 6; ++k) d_->xfrc_applied[6 * root_body_ + k] = 0.0;
-  if (t_ < push_until_)
+  if (t_ >= push_from_ && t_ < push_until_)
     for (int k = 0; k < 3; ++k) d_->xfrc_applied[6 * root_body_ + k] = push_force_[k];
   for (const TimedGeom& g : timed_)
     m_->geom_conaffinity[g.geom] = (t_ >= g.from && t_ < g.to) ? 1 : 0;
@@ -424,6 +442,7 @@ void MujocoRobot::simulate(double seconds) noexcept {
 
 void MujocoRobot::push(const Eigen::Vector3d& force, double duration) noexcept {
   push_force_ = force;
+  push_from_ = t_;
   push_until_ = t_ + duration;
 }
 
@@ -458,6 +477,35 @@ void MujocoRobot::record() noexcept {
   s.base = Vec3(d_->xpos[3 * root_body_], d_->xpos[3 * root_body_ + 1], d_->xpos[3 * root_body_ + 2]);
   const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Ri(d_->site_xmat + 9 * imu_site_);
   s.inclination = std::acos(std::clamp(Ri(2, 2), -1.0, 1.0));
+  auto rollPitch = [](const auto& R) {
+    return Eigen::Vector2d(std::atan2(R(2, 1), R(2, 2)), std::asin(std::clamp(-R(2, 0), -1.0, 1.0)));
+  };
+  const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Rb(d_->xmat + 9 * root_body_);
+  s.base_rp = rollPitch(Rb);
+  s.sole_bottom = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  for (int g = 0; g < m_->ngeom; ++g) {
+    const int f = geom_foot_[static_cast<std::size_t>(g)];
+    if (f < 0) continue;
+    // Lowest point of the geom: its centre minus its extent along the world z axis.
+    const mjtNum* R = d_->geom_xmat + 9 * g;  // row-major: R[6..8] is the world z row
+    const mjtNum* sz = m_->geom_size + 3 * g;
+    double ext = 0.0;
+    switch (m_->geom_type[g]) {
+      case mjGEOM_BOX: ext = std::abs(R[6]) * sz[0] + std::abs(R[7]) * sz[1] + std::abs(R[8]) * sz[2]; break;
+      case mjGEOM_CAPSULE: ext = std::abs(R[8]) * sz[1] + sz[0]; break;
+      default: ext = sz[0]; break;
+    }
+    double& lo = s.sole_bottom[static_cast<std::size_t>(f)];
+    lo = std::min(lo, d_->geom_xpos[3 * g + 2] - ext);
+  }
+  for (int i = 0; i < numJoints(); ++i) {
+    const double e = std::abs(q_d_[i] - d_->qpos[qpos_adr_[static_cast<std::size_t>(i)]]);
+    if (e > s.max_tracking_error) {
+      s.max_tracking_error = e;
+      s.worst_joint = i;
+    }
+    if (std::isfinite(tau_max_[i]) && std::abs(tau_[i]) >= tau_max_[i] * (1.0 - 1e-9)) ++s.saturated;
+  }
   double fz_sum = 0.0;
   Eigen::Vector2d cop_sum = Eigen::Vector2d::Zero(), sensor_sum = Eigen::Vector2d::Zero();
   double sensor_fz = 0.0;
@@ -467,6 +515,7 @@ void MujocoRobot::record() noexcept {
     const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Rs(d_->site_xmat + 9 * ss);
     s.sole[fi] = Vec3(d_->site_xpos[3 * ss], d_->site_xpos[3 * ss + 1], d_->site_xpos[3 * ss + 2]);
     s.sole_yaw[fi] = std::atan2(Rs(1, 0), Rs(0, 0));
+    s.sole_rp[fi] = rollPitch(Rs);
     // CoP of this foot from its F/T sensor (sensor frame = foot link frame at the ankle; the sole
     // lies ft_height below it): p_x = (−τ_y − d f_x) / f_z, p_y = (τ_x − d f_y) / f_z.
     const int fa = force_adr_[fi], ta = torque_adr_[fi], fs = ft_site_[fi];
@@ -493,6 +542,7 @@ void MujocoRobot::record() noexcept {
     const int robot = a != -2 ? a : b;
     if (robot >= 0) {
       s.normal_force[static_cast<std::size_t>(robot)] += fn;
+      if (geom_toe_[static_cast<std::size_t>(a != -2 ? c.geom1 : c.geom2)] != 0) s.toe_force[static_cast<std::size_t>(robot)] += fn;
       cop_sum += fn * Eigen::Vector2d(c.pos[0], c.pos[1]);
       fz_sum += fn;
     } else {

@@ -53,6 +53,7 @@ PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& lim,
   v.max_landing_error = footholds.empty() ? NAN : 0.0;
   std::array<bool, 2> loaded{S.front().normal_force[0] > load, S.front().normal_force[1] > load};
   std::array<Eigen::Vector2d, 2> anchor{S.front().sole[0].head<2>(), S.front().sole[1].head<2>()};
+  std::array<double, 2> anchor_yaw{S.front().sole_yaw[0], S.front().sole_yaw[1]};
   std::vector<double> cop_err;
   cop_err.reserve(S.size());
   std::vector<model::Vec2> pts;
@@ -73,14 +74,22 @@ PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& lim,
       v.max_force_ratio = std::max(v.max_force_ratio, s.normal_force[i] / weight);
       // Hysteresis: loaded above load_fraction of the weight, unloaded below half of it.
       const bool now = loaded[i] ? s.normal_force[i] > 0.5 * load : s.normal_force[i] > load;
-      if (now && !loaded[i]) {  // touch-down
-        anchor[i] = s.sole[i].head<2>();
-        ++v.touchdowns;
-        if (!footholds.empty()) {
-          double best = INFINITY;
-          for (const PlannedFoothold& p : footholds)
-            if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
-          if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
+      if (now && !loaded[i]) {
+        if ((s.sole[i].head<2>() - anchor[i]).norm() < lim.new_foothold_distance &&
+            std::abs(std::remainder(s.sole_yaw[i] - anchor_yaw[i], 2 * M_PI)) < lim.new_foothold_yaw) {
+          // Loaded again where it stood (a bounce, or a heel put down again): the same foothold,
+          // whose slip is still measured from where it was first loaded.
+          ++v.recontacts;
+        } else {  // touch-down on a new foothold
+          anchor[i] = s.sole[i].head<2>();
+          anchor_yaw[i] = s.sole_yaw[i];
+          ++v.touchdowns;
+          if (!footholds.empty()) {
+            double best = INFINITY;
+            for (const PlannedFoothold& p : footholds)
+              if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
+            if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
+          }
         }
       }
       loaded[i] = now;

@@ -275,3 +275,40 @@ TEST(Stabilizer, OnAnUnevenFloorItMovesLoadsAndCopTowardsTheReference) {
   EXPECT_LT(err_on, 0.5 * err_off) << "off " << err_off << " on " << err_on;
   EXPECT_GT(on.stats.height_offset, 0.003);  // the right foot went down
 }
+
+// The mechanism of the falls in the first step (BENCHMARKS.md "Physics in the loop"): the servo
+// clamped only kp e + kd q̇_d to the effort limit while the joint's damping −kd q̇ braked unlimited,
+// so any joint faster than τ_max / kd (the arms at 0.27 rad/s, the swing hip at 1.3 rad/s) lagged
+// its target by tenths of a radian. The limit bounds the whole PD torque: an arm commanded at
+// 1 rad/s follows at 1 rad/s, its torque far below the limit.
+TEST(Mujoco, AServoFollowsAFastTargetWithinItsEffortLimit) {
+  auto r = standing();
+  ASSERT_EQ(r->configure(), oc::HardwareStatus::Ok);
+  ASSERT_EQ(r->activate(), oc::HardwareStatus::Ok);
+  oc::JointState st;
+  st.resize(r->numJoints());
+  oc::JointCommand cmd;
+  cmd.resize(r->numJoints());
+  const Eigen::VectorXd q0 = lola().qComfort().tail(r->numJoints());
+  int arm = -1;
+  for (int i = 0; i < r->numJoints(); ++i)
+    if (r->joints()[static_cast<std::size_t>(i)].name == "l_shoulder_pitch") arm = i;
+  ASSERT_GE(arm, 0);
+  ASSERT_LT(lola().effortMax()[lola().findJoint("l_shoulder_pitch")], 41.0);  // 40 N m: τ_max / kd = 0.27 rad/s
+  const double speed = -1.0;  // rad/s, forward swing (towards the lower limit)
+  double max_err = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * 1e-3;
+    cmd.q_d = q0;
+    cmd.qd_d.setZero();
+    cmd.q_d[arm] = q0[arm] + speed * t;
+    cmd.qd_d[arm] = speed;
+    const std::int64_t ns = static_cast<std::int64_t>(k) * 1'000'000;
+    ASSERT_EQ(r->write(ns, cmd), oc::HardwareStatus::Ok);
+    ASSERT_EQ(r->read(ns, 1'000'000, st), oc::HardwareStatus::Ok);
+    if (k > 50) max_err = std::max(max_err, std::abs(st.q[arm] - cmd.q_d[arm]));
+  }
+  EXPECT_LT(max_err, 0.02);  // lagged 0.2 rad after 0.3 s with the unlimited brake
+  EXPECT_NEAR(st.qd[arm], speed, 0.1);
+  EXPECT_EQ(r->samples().back().saturated, 0);
+}

@@ -19,10 +19,15 @@
 //
 // Joint servos (one per actuated joint), evaluated at every physics step from the latched
 // targets q_d, q̇_d of the last write():
-//   τ_cmd = kp (q_d − q) + kd q̇_d    and the joint damping kd (− kd q̇, implicit)
-// so the servo is a PD position controller with velocity feed-forward. τ is limited to the URDF
-// effort where one is given. With motor_time_constant T > 0, the applied torque follows τ_cmd
-// through a first-order lag (motor and current-loop dynamics): τ += (τ_cmd − τ) (1 − e^(−h/T)).
+//   τ_cmd = clamp(kp (q_d − q) + kd (q̇_d − q̇), ±τ_max)
+// a PD position controller with velocity feed-forward whose whole torque — damping included — is
+// limited to the URDF effort τ_max where one is given. (The damping is integrated implicitly as the
+// joint's own −kd q̇, and the motor's command is applied as τ_cmd + kd q̇: the same torque, stable
+// on light links at any kd. Clamping only kp e + kd q̇_d while the −kd q̇ brake stayed unlimited
+// braked every joint faster than τ_max / kd — the swing leg, the toe-off, the arms — and made the
+// swing foot pitch 0.23 rad and land on its heel 0.2 s early.) With motor_time_constant T > 0, the
+// applied torque follows τ_cmd through a first-order lag (motor and current-loop dynamics):
+// τ += (τ_cmd − τ) (1 − e^(−h/T)).
 //
 // Sensors (JointState::ft, JointState::imu): a 6-axis force/torque sensor at the origin of each
 // foot link (the ankle), reporting the wrench the foot exerts on the leg in the foot link frame,
@@ -71,6 +76,15 @@ struct MujocoParams {
   std::string right_toe = "r_toe_link";
   std::string imu_link = "torso";
   double record_seconds = 120.0;   ///< PhysicsSample buffer (one per 1 ms read, ~0.2 MB/s); later reads are not recorded
+  // Model errors of the simulated robot only (robustness: the controller keeps its nominal model).
+  double mass_scale = 1.0;         ///< every link's mass and rotational inertia × this
+  Eigen::Vector3d com_offset = Eigen::Vector3d::Zero();  ///< m, moves the CoM of `com_offset_link` (its frame)
+  std::string com_offset_link = "torso";
+  // A push: `push_force` (N, world) at the root link's origin from `push_time` (s since
+  // activation; < 0: none) for `push_duration` s.
+  double push_time = -1.0;
+  Eigen::Vector3d push_force = Eigen::Vector3d::Zero();
+  double push_duration = 0.1;
 };
 
 /// Validates the parameters (positive timestep and gains, ...). Throws std::invalid_argument.
@@ -88,6 +102,14 @@ struct PhysicsSample {
   Eigen::Vector2d cop = Eigen::Vector2d::Zero();         ///< total CoP from the contact forces
   Eigen::Vector2d sensor_total_cop = Eigen::Vector2d::Zero();  ///< total CoP from the F/T sensors
   double other_contact_force = 0.0;      ///< N, on robot geoms other than the feet (a fall)
+  // Diagnosis (the trace): where the physical foot is and what the servos do.
+  Eigen::Vector2d base_rp = Eigen::Vector2d::Zero();  ///< roll, pitch of the root link [rad]
+  std::array<Eigen::Vector2d, 2> sole_rp{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};  ///< roll, pitch of each sole
+  std::array<double, 2> sole_bottom{0.0, 0.0};  ///< lowest point of each foot's collision geoms (world z)
+  std::array<double, 2> toe_force{0.0, 0.0};    ///< N, the part of normal_force on the toe link
+  double max_tracking_error = 0.0;              ///< rad, max |q_d − q| over the actuated joints
+  int worst_joint = -1;                         ///< hardware joint index of that error
+  int saturated = 0;                            ///< joints whose servo torque is at its effort limit
 };
 
 class MujocoRobot final : public control::HardwareComponent {
@@ -143,6 +165,7 @@ class MujocoRobot final : public control::HardwareComponent {
   std::array<int, 2> force_adr_{-1, -1}, torque_adr_{-1, -1};
   int quat_adr_ = -1, gyro_adr_ = -1, acc_adr_ = -1;
   std::vector<int> geom_foot_;                ///< per MuJoCo geom: 0 left foot, 1 right foot, -1 other robot geom, -2 world
+  std::vector<char> geom_toe_;                ///< per MuJoCo geom: on a toe link
   std::array<double, 2> ft_height_{0.0, 0.0}; ///< height of the F/T sensor above the sole
   struct TimedGeom {
     int geom;
@@ -154,7 +177,7 @@ class MujocoRobot final : public control::HardwareComponent {
   std::uint64_t dropped_ = 0, steps_ = 0;
   double t_ = 0.0;
   Eigen::Vector3d push_force_ = Eigen::Vector3d::Zero();
-  double push_until_ = -1.0;
+  double push_from_ = 0.0, push_until_ = -1.0;
   bool have_targets_ = false;
 };
 

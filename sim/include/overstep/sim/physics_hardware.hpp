@@ -46,6 +46,10 @@ struct PhysicsLimits {
   double max_force_ratio = 3.0;     ///< peak normal force of one foot / body weight
   double cop_tolerance = 0.01;      ///< m: the measured CoP may lie this far outside the support polygon
   double load_fraction = 0.1;       ///< of body weight: a foot carrying more is loaded (unloaded below half of it)
+  /// m: a foot loaded again farther than this from where it was last loaded has touched down on a
+  /// new foothold; nearer (and turned less than new_foothold_yaw), it is a re-contact of the same foothold (a bounce), not a step.
+  double new_foothold_distance = 0.05;
+  double new_foothold_yaw = 0.1;    ///< rad: ... or turned farther than this
 };
 
 /// A planned foothold (sole centre) of one foot, for the landing check.
@@ -64,7 +68,8 @@ struct PhysicsVerdict {
   double max_inclination = 0.0;
   double max_slip = 0.0;
   double max_landing_error = 0.0;   ///< NaN without planned footholds
-  int touchdowns = 0;
+  int touchdowns = 0;                ///< a foot loaded on a new foothold (a step)
+  int recontacts = 0;                ///< a foot unloaded and loaded again on the same foothold (bounces)
   double max_force_ratio = 0.0;
   double min_cop_margin = INFINITY;  ///< measured (F/T) total CoP inside the support polygon [m]
   int cop_outside = 0;               ///< samples beyond cop_tolerance
