@@ -54,7 +54,9 @@ class ObstacleExtractor {
   void collectPoints(const RgbdFrame& frame, const OrganizedCloud& cloud,
                      const std::vector<SurfaceRegion>& surfaces, const ObstacleCluster& cluster,
                      std::vector<Eigen::Vector3f>& pts) const;
-  /// Supporting surface of x (index, or -1) and the height of x above it.
+  /// Supporting surface of x (index, or -1) and the height of x above it: the highest surface
+  /// below x whose polygon (grown by support_margin) holds it, else the largest surface (the
+  /// floor, whose polygon ends where the camera stops seeing it) — -1 when x is below that one.
   /// `exclude` is a surface index to ignore (the point's own surface), -1 for none.
   int support(const std::vector<SurfaceRegion>& surfaces, const Eigen::Vector3d& x, double& height,
               int exclude = -1) const;
