@@ -377,6 +377,9 @@ class WalkingStage final : public Stage {
                    world == "auto" ? ", no perception stage" : "");
     registerMetrics(ctx.metrics);
     attachTelemetry(ctx.telemetry);
+    // From here on the HTTP and telemetry threads may read control_ and handover_ (status(),
+    // ready(), live(), the metrics collector): they are never reassigned after this.
+    built_.store(true, std::memory_order_release);
   }
 
   void activate() override {
@@ -440,7 +443,7 @@ class WalkingStage final : public Stage {
   }
 
   bool live(std::string* why) const override {
-    if (!active_.load() || !control_) return true;
+    if (!active_.load() || !built()) return true;
     const control::ControlStageStats st = control_->stats();
     const std::int64_t age = control::monotonicNowNs() - st.last_cycle_ns;
     if (st.running && st.last_cycle_ns != 0 && age <= stall_timeout_ns_) return true;
@@ -452,12 +455,12 @@ class WalkingStage final : public Stage {
   }
 
   bool ready() const override {
-    return active_.load() && control_ && control_->stats().running && handover_->patternsStarted() > 0 &&
+    return active_.load() && built() && control_->stats().running && handover_->patternsStarted() > 0 &&
            !blocked_.load();
   }
 
   std::string status() const override {
-    if (!control_ || !handover_) return {};
+    if (!built()) return {};
     const auto s = control_->stats();
     std::string r = "leg " + std::to_string(leg_.load()) + " (" + phase_name(phase_.load()) + "), " +
                     std::to_string(handover_->stepsCompleted()) + " steps, " + std::to_string(s.cycles) +
@@ -962,7 +965,7 @@ class WalkingStage final : public Stage {
 
   // On the rendering thread, under the registry mutex: lock-free reads of the loop's atomics.
   void collect() {
-    if (!control_ || !handover_) return;
+    if (!built()) return;
     const control::ControlStageStats s = control_->stats();
     auto bump = [](web::Counter* c, std::uint64_t now) {
       const std::uint64_t v = c->value();
@@ -1055,6 +1058,9 @@ class WalkingStage final : public Stage {
   double last_footstep_time_ = 0.0;
   std::thread thread_;
   std::atomic<bool> stop_{false}, active_{false};
+  /// configure() has built control_ and handover_ (other threads read them only after this).
+  std::atomic<bool> built_{false};
+  bool built() const { return built_.load(std::memory_order_acquire); }
   std::atomic<long> leg_{0};
   std::atomic<std::uint64_t> legs_done_{0};
   std::atomic<int> phase_{kStanding};

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -128,11 +129,13 @@ class HardwareComponent {
   /// passed the SafetyFilter already; backends do not clamp again.
   HardwareStatus write(std::int64_t now_ns, const JointCommand& cmd) noexcept;
 
-  LifecycleState state() const { return state_; }
+  /// Safe from any thread (the HTTP and telemetry threads read it while the walking stage
+  /// activates or deactivates the backend).
+  LifecycleState state() const { return state_.load(std::memory_order_acquire); }
   int numJoints() const { return static_cast<int>(joints_.size()); }
   const std::vector<JointSpec>& joints() const { return joints_; }
   /// Human-readable reason of the last Error (static storage or owned; never allocated in loop).
-  const char* lastError() const { return last_error_; }
+  const char* lastError() const { return last_error_.load(std::memory_order_acquire); }
   virtual const char* backendName() const = 0;
 
  protected:
@@ -143,14 +146,15 @@ class HardwareComponent {
   virtual HardwareStatus onRead(std::int64_t now_ns, std::int64_t period_ns, JointState& out) noexcept = 0;
   virtual HardwareStatus onWrite(std::int64_t now_ns, const JointCommand& cmd) noexcept = 0;
   HardwareStatus fail(const char* why) noexcept {
-    last_error_ = why;
+    last_error_.store(why, std::memory_order_release);
     return HardwareStatus::Error;
   }
 
  private:
   std::vector<JointSpec> joints_;
-  LifecycleState state_ = LifecycleState::Unconfigured;
-  const char* last_error_ = "";
+  // Written by the thread that runs the lifecycle, read by any (state(), lastError()).
+  std::atomic<LifecycleState> state_{LifecycleState::Unconfigured};
+  std::atomic<const char*> last_error_{""};
 };
 
 }  // namespace overstep::control
