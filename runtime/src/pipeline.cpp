@@ -200,7 +200,8 @@ WalkPipeline::WalkPipeline(const WalkOptions& options, World world)
 }
 
 void WalkPipeline::publishControlWorld() {
-  unpublished_ = std::make_shared<const model::CollisionWorld>(control_world_);
+  current_world_ = std::make_shared<const model::CollisionWorld>(control_world_);
+  unpublished_ = current_world_;
   flushWorld();
 }
 

@@ -34,7 +34,9 @@ d::PerceivedWalkOptions cameraOnly(const std::string& scene_file) {
   o.walk.planner_time_budget = 600.0;
   o.walk.replan_time_budget = 600.0;
   o.walk.evaluation_time_budget = 100.0;
-  o.walk.step_budget = 10.0;  // never late, whatever the machine's load (simulated time)
+  // Never late, whatever the machine's load (simulated time): a step's planning is wall time, and
+  // 10 s was exceeded under load (14-20 s plans on 2 cores shared by 6 agents).
+  o.walk.step_budget = 1e6;
   o.camera_scale = 0.5;
   o.camera_rate = 15.0;
   o.synchronous = true;

@@ -210,6 +210,73 @@ TEST(Splice, ArmedSpliceIsTakenAtTheBoundaryAfterAnOverrun) {
   EXPECT_NEAR(h.patternTime(), 0.010, 1e-9);
 }
 
+// A step runs in the collision world it was evaluated in. A new world that reaches the pipeline
+// while step 0 runs (a perception snapshot taken to plan step 1) is the world of step 1: the
+// controller's obstacle cost switches to it at the boundary with the spliced pattern, not at the
+// next cycle (the running step was judged feasible without it: a world swapped in mid-step gave
+// the swing leg collision gradients its evaluation never saw). A source that names no world gets
+// the planner's newest one.
+TEST(Splice, TheControllerSwitchesWorldsAtTheBoundaryWithTheStep) {
+  Flat f;
+  ASSERT_TRUE(f.plan.ok());
+  auto a = std::make_shared<const pl::WalkingPattern>(f.w.generatePattern(f.firstRequest()));
+  const double tb = a->timing().front().t_end;
+  const pl::Stance after = rt::stanceAfter(f.start, {f.plan.steps[0]});
+  auto stop = std::make_shared<const pl::WalkingPattern>(f.w.generatePattern(pl::continuationFrom(*a, tb, after, {})));
+  auto b = std::make_shared<const pl::WalkingPattern>(f.w.generatePattern(
+      pl::continuationFrom(*a, tb, after, {f.plan.steps.begin() + 1, f.plan.steps.begin() + 4})));
+  rt::PatternHandover h(f.w.tasks());
+  rt::Handover first;
+  first.pattern = a;
+  first.stop = stop;
+  first.stop_at = tb;
+  first.world = f.w.controlWorld();  // the flat floor: no obstacle
+  ASSERT_TRUE(first.world);
+  ASSERT_TRUE(h.publish(first));
+  overstep::control::RtParams rtp;
+  const auto stage = f.w.makeControlStage(f.w.initialPosture(*a), rtp);
+  stage->setReferenceSource(&h);
+  ASSERT_EQ(stage->activate(nullptr, false), overstep::control::HardwareStatus::Ok);
+  std::int64_t t_ns = 1'000'000'000;
+  for (int i = 0; i < 50; ++i) stage->stepOnce(t_ns += 1'000'000);
+  // The world of step 1: a post beside the foot that lands at the end of step 0.
+  const pl::Foothold& landed = after.of(f.plan.steps[0].target.foot);
+  const double side = f.plan.steps[0].target.foot == pl::Foot::Left ? 1.0 : -1.0;
+  rt::World world = rt::sceneWorld(f.scene);
+  overstep::model::Obstacle post;
+  post.id = 7;
+  post.parts.push_back(overstep::model::Ssv::line(overstep::model::Vec3(landed.position.x(), landed.position.y() + side * 0.17, 0.0),
+                                                     overstep::model::Vec3(landed.position.x(), landed.position.y() + side * 0.17, 0.6),
+                                                     0.03));
+  world.obstacles.push_back(post);
+  world.control_obstacles.push_back(post);
+  f.w.setWorld(world);
+  for (int i = 0; i < 1000 && !(f.w.flushWorld() && f.w.worldHandover().taken()); ++i) stage->stepOnce(t_ns += 1'000'000);
+  ASSERT_TRUE(f.w.worldHandover().taken()) << "the loop adopted the new world from the world hand-over";
+  rt::Handover next;
+  next.pattern = b;
+  next.splice_at = tb;
+  next.world = f.w.controlWorld();
+  ASSERT_TRUE(h.publish(next));
+  double before = INFINITY, after_boundary = INFINITY;
+  while (h.patternTime() < 0.3 || h.splicesTaken() == 0) {
+    stage->stepOnce(t_ns += 1'000'000);
+    const double d = stage->diagnostics().min_obstacle_distance;
+    if (h.splicesTaken() == 0) before = std::min(before, d);
+    else after_boundary = std::min(after_boundary, d);
+    ASSERT_LT(t_ns, 20'000'000'000) << "no splice";
+  }
+  EXPECT_EQ(before, INFINITY) << "step 0 runs in the world it was evaluated in";
+  EXPECT_LT(after_boundary, 0.1) << "step 1 runs in its own world, with the post";
+  EXPECT_GT(after_boundary, 0.0);
+  // A reference source that names no world: the planner's newest.
+  const auto standing = f.w.standing(after);
+  ASSERT_TRUE(h.publish(standing));
+  stage->stepOnce(t_ns += 1'000'000);
+  EXPECT_LT(stage->diagnostics().min_obstacle_distance, 0.1);
+  stage->deactivate();
+}
+
 // ---- the step runtime, in simulated time ----------------------------------------------------
 
 namespace {
