@@ -37,8 +37,6 @@ ControlStage::ControlStage(const model::Model& model, const model::TaskSpace& ta
   }
   for (auto& a : stab_pub_) a.store(NAN, std::memory_order_relaxed);
   ref_ = fc_.makeReference();
-  obstacle_set_ = obstacleDistances(fc_.costs());
-  handed_world_ = obstacle_set_ ? obstacle_set_->world() : nullptr;
   const int na = hw_->numJoints();
   meas_.resize(na);
   cmd_.resize(na);
@@ -60,12 +58,10 @@ HardwareStatus ControlStage::configure() { return hw_->configure(); }
 
 bool ControlStage::setWorldHandover(WorldHandover* handover) noexcept {
   if (loop_.running()) return false;
+  obstacle_set_ = obstacleDistances(fc_.costs());
   world_handover_ = obstacle_set_ ? handover : nullptr;
   if (world_handover_) {
-    if (const model::CollisionWorld* w = world_handover_->adopt()) {
-      handed_world_ = w;
-      obstacle_set_->setWorld(w);
-    }
+    if (const model::CollisionWorld* w = world_handover_->adopt()) obstacle_set_->setWorld(w);
   }
   return world_handover_ != nullptr;
 }
@@ -158,10 +154,10 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
     source_ = pending_source_.load(std::memory_order_acquire);
     source_t0_ = deadline_ns;
   }
-  // The newest collision world of the planner (a pointer swap; the planner frees old ones). The
-  // obstacle cost uses it unless the reference names the world its step was evaluated in (below).
+  // The newest collision world of the planner (a pointer swap; the planner frees old ones).
   if (world_handover_ != nullptr) {
-    if (const model::CollisionWorld* w = world_handover_->adopt(); w != nullptr) handed_world_ = w;
+    if (const model::CollisionWorld* w = world_handover_->adopt(); w != nullptr && w != obstacle_set_->world())
+      obstacle_set_->setWorld(w);
   }
   // The state corresponds to model_time_ (= the previous deadline + one period): the wall time
   // since the previous cycle's deadline is what the hardware lived through and how far the
@@ -253,14 +249,8 @@ bool ControlStage::cycle(std::int64_t now_ns, std::int64_t deadline_ns) noexcept
     const JointState* measured = (meas_.fresh || meas_.stamp_ns != 0) ? &meas_ : nullptr;
     auto run = [&](std::int64_t t_ns, double step_dt) {
       const double t = static_cast<double>(t_ns - source_t0_) * 1e-9;
-      ref_.world = nullptr;
       bool have = source_ != nullptr && source_->reference(t, ref_);
       have_reference_ = have;
-      // The world of the step being run (its evaluation's), else the planner's newest.
-      if (obstacle_set_ != nullptr) {
-        const model::CollisionWorld* w = have && ref_.world != nullptr ? ref_.world : handed_world_;
-        if (w != nullptr && w != obstacle_set_->world()) obstacle_set_->setWorld(w);
-      }
       if (!have) {
         // Hold: track the current task value at rest.
         fc_.law().update(fc_.q());

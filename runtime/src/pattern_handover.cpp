@@ -61,7 +61,6 @@ bool PatternHandover::publish(Handover h) {
     auto s = std::make_unique<Node>();
     s->pattern = std::move(h.stop);
     s->seq = ++seq_;
-    s->world = h.world;
     stop = s.get();
     owned_.push_back(std::move(s));
   }
@@ -72,7 +71,6 @@ bool PatternHandover::publish(Handover h) {
   n->splice_at = h.splice_at;
   n->stop = stop;
   n->stop_at = stop ? h.stop_at : std::numeric_limits<double>::infinity();
-  n->world = std::move(h.world);
   last_published_ = n.get();
   owned_.push_back(std::move(n));
   pending_.store(last_published_, std::memory_order_release);
@@ -153,7 +151,6 @@ bool PatternHandover::reference(double t, control::ControlReference& ref) noexce
   countSteps(tau, false);
   const planning::WalkingPattern& pat = *current_->pattern;
   planning::patternReference(pat, std::min(tau, pat.duration()), *tasks_, map_, ref);
-  ref.world = current_->world.get();
   if (!ended_ && tau > pat.duration()) {
     ended_ = true;
     finished_.fetch_add(1, std::memory_order_acq_rel);

@@ -200,8 +200,7 @@ WalkPipeline::WalkPipeline(const WalkOptions& options, World world)
 }
 
 void WalkPipeline::publishControlWorld() {
-  current_world_ = std::make_shared<const model::CollisionWorld>(control_world_);
-  unpublished_ = current_world_;
+  unpublished_ = std::make_shared<const model::CollisionWorld>(control_world_);
   flushWorld();
 }
 

@@ -398,7 +398,6 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     ho.splice_at = first ? -1.0 : boundary;
     ho.stop = stop;
     ho.stop_at = stop ? shared->timing().front().t_end : std::numeric_limits<double>::infinity();
-    ho.world = p_->controlWorld();  // the world this step and its stop were evaluated in
     if (first) {
       R.first_pattern = shared;
       if (prepare_loop) prepare_loop(shared, R.q_start);

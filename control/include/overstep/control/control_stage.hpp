@@ -196,10 +196,6 @@ class ControlStage final : public CycleTask {
   /// cycle adopts the newest published world before the controller runs (lock-free, no
   /// allocation). Only while the loop is not running; the handover must outlive the stage's loop.
   /// nullptr: keep the world the costs were built with. False when the costs have no obstacle term.
-  /// A reference that names its own world (ControlReference::world: the world a walking step was
-  /// evaluated in) takes precedence while it is given: the obstacle cost switches worlds where the
-  /// reference does (at a step boundary), never in the middle of a step; the handover's world is
-  /// used when the reference names none (holding, a source without worlds).
   bool setWorldHandover(WorldHandover* handover) noexcept;
   void estop() noexcept { safety_.triggerEStop(); }
   /// Requests an e-stop reset; performed by the control thread at its next cycle in a safe state.
@@ -249,7 +245,6 @@ class ControlStage final : public CycleTask {
   CycleObserver* observer_ = nullptr;
   WorldHandover* world_handover_ = nullptr;
   ObstacleDistances* obstacle_set_ = nullptr;
-  const model::CollisionWorld* handed_world_ = nullptr;  ///< the handover's newest (or the costs' own)
   std::atomic<bool> reset_request_{false};
   std::atomic<int> reset_result_{static_cast<int>(EStopResetResult::NotLatched)};
 

@@ -46,7 +46,6 @@ class Node;
 }
 namespace overstep::model {
 class Binder;
-class CollisionWorld;
 }
 
 namespace overstep::control {
@@ -96,11 +95,6 @@ struct ControlReference {
   bool has_cop = false;
   Eigen::Vector2d cop = Eigen::Vector2d::Zero();
   std::array<bool, 2> contact{true, true};  ///< [kLeftFoot], [kRightFoot]
-  /// The collision world the motion was planned and evaluated in (the reference source's; null:
-  /// none given). ControlStage points the obstacle cost at it, so a step runs in the world its
-  /// kinematic evaluation saw, not in one that arrived while it runs. Not owned; the source keeps
-  /// it alive while it hands it out. Ignored by the controller itself.
-  const model::CollisionWorld* world = nullptr;
 };
 
 /// What one cycle did. Preallocated; terms are weighted values c_i L_i.

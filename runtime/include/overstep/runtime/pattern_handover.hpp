@@ -15,15 +15,8 @@
 // unplanned step; it stands). A splice that arrives after the loop took the stop is dropped
 // (droppedLast()). The loop holds the final posture once a pattern has ended.
 //
-// Every publication may also carry the collision world its step was evaluated in: the loop's
-// reference names it (ControlReference::world) while that pattern or its stop runs, so the
-// controller's obstacle cost changes world at the step boundary with the pattern — a world that
-// arrives while a step runs (a new perception snapshot, taken for planning the next step) is not
-// the world the running step was judged feasible in.
-//
-// Single producer: the planner thread owns every pattern (and its world) and frees it only after
-// the loop has moved on, so the control thread never allocates, frees, locks or waits (atomics
-// only).
+// Single producer: the planner thread owns every pattern and frees it only after the loop has
+// moved on, so the control thread never allocates, frees, locks or waits (atomics only).
 #include <atomic>
 #include <cstdint>
 #include <limits>
@@ -31,7 +24,6 @@
 #include <vector>
 
 #include "overstep/control/control_stage.hpp"
-#include "overstep/model/collision_world.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/walking_pattern.hpp"
 
@@ -47,9 +39,6 @@ struct Handover {
   /// Empty: the pattern runs to its end and holds.
   std::shared_ptr<const planning::WalkingPattern> stop;
   double stop_at = std::numeric_limits<double>::infinity();
-  /// The collision world `pattern` and `stop` were evaluated in, given to the controller while
-  /// they run (null: none, the controller keeps the planner's newest world).
-  std::shared_ptr<const model::CollisionWorld> world;
 };
 
 /// A ReferenceSource whose walking pattern is replaced while the control loop runs.
@@ -103,7 +92,6 @@ class PatternHandover final : public control::ReferenceSource {
     double splice_at = -1.0;
     const Node* stop = nullptr;    ///< its safe stop (owned in owned_)
     double stop_at = std::numeric_limits<double>::infinity();
-    std::shared_ptr<const model::CollisionWorld> world;  ///< evaluated in (the stop: the same)
   };
   void switchTo(const Node* n, double t0) noexcept;
   void countSteps(double tau, bool boundary) noexcept;

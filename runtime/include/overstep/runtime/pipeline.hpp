@@ -159,10 +159,6 @@ class WalkPipeline {
   /// How many worlds were set (setWorld calls), and handed over to the controller.
   std::uint64_t worldsSet() const noexcept { return worlds_set_; }
   const control::WorldHandover& worldHandover() const noexcept { return world_handover_; }
-  /// The controller's collision world of the current world (what evaluateStep's costs see now),
-  /// shared: a step handed over carries it (runtime::Handover::world), so the loop runs the step
-  /// in the world it was evaluated in.
-  std::shared_ptr<const model::CollisionWorld> controlWorld() const noexcept { return current_world_; }
   const planning::FootstepPlanner& planner() const noexcept { return planner_; }
   const planning::WalkingPatternGenerator& generator() const noexcept { return generator_; }
 
@@ -248,7 +244,6 @@ class WalkPipeline {
   // The controller's worlds (copies of control_world_), published to the control thread.
   mutable control::WorldHandover world_handover_;
   mutable std::shared_ptr<const model::CollisionWorld> unpublished_;
-  std::shared_ptr<const model::CollisionWorld> current_world_;  ///< a copy of control_world_
   std::uint64_t worlds_set_ = 0;
   planning::FootstepPlanner planner_;
   planning::WalkingPatternGenerator generator_;
