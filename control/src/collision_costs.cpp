@@ -70,7 +70,11 @@ int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRe
       bottom -= foot.radius;
       const model::SsvDistance& sd = hit.distance;
       const double contact_z = sd.witness_a.z() + sd.normal.z() * (foot.radius + sd.distance);
-      if (contact_z <= bottom + support_tolerance_) continue;
+      const char which = support_part_[part];
+      const double z_support = which == 1 || which == 2 ? support_z_[which - 1] : NAN;
+      if (contact_z <= bottom + support_tolerance_ &&
+          (std::isnan(z_support) || std::abs(contact_z - z_support) <= support_tolerance_))
+        continue;
     }
     d(kept) = hit.distance.distance;
     if (d(kept) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(kept));
@@ -84,6 +88,17 @@ void ObstacleDistances::setSupportLinks(const std::vector<int>& links, double to
   for (int i = 0; i < cmodel_->nparts(); ++i)
     for (int l : links)
       if (cmodel_->part(i).link == l) support_part_[static_cast<std::size_t>(i)] = 1;
+  support_tolerance_ = tolerance;
+}
+
+void ObstacleDistances::setSupportLinks(const std::vector<int>& left, const std::vector<int>& right, double tolerance) {
+  support_part_.assign(static_cast<std::size_t>(cmodel_->nparts()), 0);
+  for (int i = 0; i < cmodel_->nparts(); ++i) {
+    const int link = cmodel_->part(i).link;
+    const bool l = std::find(left.begin(), left.end(), link) != left.end();
+    const bool r = std::find(right.begin(), right.end(), link) != right.end();
+    support_part_[static_cast<std::size_t>(i)] = static_cast<char>(l && r ? 3 : l ? 1 : r ? 2 : 0);
+  }
   support_tolerance_ = tolerance;
 }
 

@@ -1,6 +1,7 @@
 #include "overstep/control/feedback_controller.hpp"
 
 #include "overstep/model/binder.hpp"
+#include "overstep/control/collision_costs.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -54,6 +55,11 @@ void describe(model::Binder& b, FeedbackConfig& c) {
   b.strings("rca_terms", c.rca_terms).describe("Cost terms whose gradients drive the RCA.");
   b.number("damping_threshold", c.damping_threshold).atLeast(0).describe("Pseudoinverse damping threshold.");
   b.number("damping_lambda_max", c.damping_lambda_max).atLeast(0).describe("Largest pseudoinverse damping.");
+  b.number("obstacle_gradient_time_constant", c.obstacle_gradient_time_constant)
+      .range(0, 10)
+      .inUnit("s")
+      .describe("First-order time constant of the obstacle-collision gradient in the nullspace input\n"
+                "(0: unfiltered): a new collision world changes it at once, the joints must not.");
 }
 
 FeedbackConfig parseFeedbackConfig(const YAML::Node& node, const std::string& source) {
@@ -108,6 +114,7 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
     if (t.name() == kObstacleCollisionCost && dynamic_cast<const CollisionCost*>(&t)) obstacle_term_ = i;
     if (auto* cc = dynamic_cast<CollisionCost*>(&costs_.term(i))) collision_terms_.push_back(cc);
   }
+  obstacle_set_ = obstacleDistances(costs_);
   for (const auto& name : cfg_.rca_terms)
     if (costs_.find(name) < 0 && cfg_.rca_gain > 0.0 && name != kSelfCollisionCost && name != kObstacleCollisionCost &&
         name != kJointLimitsCost)
@@ -133,6 +140,8 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
   qdot_.setZero(nq);
   u_.setZero(nq);
   g_pos_.setZero(nq);
+  g_obs_.setZero(nq);
+  g_obs_filtered_.setZero(nq);
   g_rca_.setZero(nq);
   gi_.setZero(nq);
   gv_.setZero(nq);
@@ -191,6 +200,7 @@ void FeedbackController::reset(const Eigen::VectorXd& q0) {
   x_rca_applied_.setZero();
   rca_task_ = -1;
   u_ang_.setZero();
+  g_obs_fresh_ = true;
 }
 
 void FeedbackController::setActuatedFromMeasurement(const JointState& measured) noexcept {
@@ -220,8 +230,11 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   if (!(dt > 0.0) || ref.wdot.size() != tasks_->rows() || static_cast<int>(ref.w.size()) != tasks_->taskCount())
     return false;
   diag_.pinv = law_.update(q_);
+  // Which contacts of the feet are support (the surface each stands on or lands on).
+  if (obstacle_set_ != nullptr) obstacle_set_->setSupportHeights(ref.support_z[0], ref.support_z[1]);
   positionGradients();
   reactiveCollisionAvoidance(ref, dt);
+  filterObstacleGradient(dt);
   trackReference();
   nullspaceInput(ref, measured);
   // An optimised input already minimised c_ang L_ang over the whole step (the predictive model's
@@ -254,10 +267,24 @@ void FeedbackController::positionGradients() noexcept {
     const double v = t.gradient(q_, zero_nq_, gi_, gv_);
     diag_.terms[i] = c * v;
     g_pos_.noalias() += c * gi_;
+    if (i == obstacle_term_) g_obs_ = c * gi_;
     if (i == joint_limit_term_) g_jl_ = gi_;
     if (is_rca_term_[static_cast<std::size_t>(i)]) g_rca_.noalias() += c * gi_;
   }
   for (CollisionCost* c : collision_terms_) c->shareKinematics(nullptr);
+}
+
+// 2b. The obstacle term's share of the nullspace input, low-passed (its RCA share is not: x_RCA
+// integrates it anyway).
+void FeedbackController::filterObstacleGradient(double dt) noexcept {
+  if (obstacle_term_ < 0 || !(cfg_.obstacle_gradient_time_constant > 0.0)) return;
+  if (g_obs_fresh_) {
+    g_obs_filtered_ = g_obs_;
+    g_obs_fresh_ = false;
+  } else {
+    g_obs_filtered_ += (1.0 - std::exp(-dt / cfg_.obstacle_gradient_time_constant)) * (g_obs_ - g_obs_filtered_);
+  }
+  g_pos_ += g_obs_filtered_ - g_obs_;
 }
 
 // 3a. The swing foot's task whose position rows RCA offsets (a new one only once x_RCA is back to 0).

@@ -139,7 +139,7 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
     rep.perceived_min_distance = std::min(rep.perceived_min_distance, dp);
     if (current) current->perceived_min_distance = std::min(current->perceived_min_distance, dp);
     if (cycle % 10 == 0) {
-      const double dt = judge->distance(q, t);
+      const double dt = judge->distance(q, t, stage.reference().support_z);
       rep.truth_min_distance = std::min(rep.truth_min_distance, dt);
       if (current) current->truth_min_distance = std::min(current->truth_min_distance, dt);
     }

@@ -18,13 +18,14 @@ TruthJudge::TruthJudge(const runtime::WalkPipeline& p, const sim::Scene& scene)
   const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(p.tasks());
   sole_[0] = p.tasks().frameOf(map.left_foot);
   sole_[1] = p.tasks().frameOf(map.right_foot);
-  distances_.setSupportLinks(control::supportLinks(p.model(), {sole_[0], sole_[1]}));
+  distances_.setSupportLinks(control::supportLinks(p.model(), {sole_[0]}), control::supportLinks(p.model(), {sole_[1]}));
   d_.resize(distances_.capacity());
   g_.resize(distances_.capacity(), p.model().nq());
 }
 
-double TruthJudge::distance(const Eigen::VectorXd& q, double t) {
+double TruthJudge::distance(const Eigen::VectorXd& q, double t, const std::array<double, 2>& support_z) {
   refresh(t);
+  distances_.setSupportHeights(support_z[0], support_z[1]);
   const int n = distances_.evaluate(q, 0.5, d_, g_);
   return n > 0 ? d_.head(n).minCoeff() : std::numeric_limits<double>::infinity();
 }

@@ -24,6 +24,7 @@ void patternReference(const WalkingPattern& pattern, double t, const model::Task
   ref.has_cop = true;
   ref.cop = s.cop_ref;
   ref.contact = {s.left.in_contact, s.right.in_contact};
+  ref.support_z = {pattern.supportHeight(t, Foot::Left), pattern.supportHeight(t, Foot::Right)};
   if (s.phase == ContactPhase::LeftSupport) ref.swing_task = map.right_foot;
   else if (s.phase == ContactPhase::RightSupport) ref.swing_task = map.left_foot;
   const auto& timing = pattern.timing();

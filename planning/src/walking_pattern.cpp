@@ -676,6 +676,15 @@ void WalkingPattern::comAt(double t, Vec3& c, Vec3& v, Vec3& a) const {
   integ(cy_[i], jy_[i], c.y(), v.y(), a.y());
 }
 
+double WalkingPattern::supportHeight(double t, Foot f) const noexcept {
+  if (stance_before_.empty()) return start_.of(f).position.z();
+  std::size_t k = 0;  // the step interval containing t (as footAt)
+  while (k < timing_.size() && timing_[k].t_end <= t) ++k;
+  if (k < timing_.size() && timing_[k].swing == f && t >= timing_[k].t_liftoff)
+    return stance_before_[std::min(k + 1, stance_before_.size() - 1)].of(f).position.z();
+  return stance_before_[std::min(k, stance_before_.size() - 1)].of(f).position.z();
+}
+
 void WalkingPattern::evaluate(double t, PatternSample& out) const {
   t = std::clamp(t, 0.0, duration_);
   out.t = t;

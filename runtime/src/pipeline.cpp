@@ -55,7 +55,8 @@ void setSupport(control::CostSet& costs, const model::Model& model, const model:
   control::ObstacleDistances* od = control::obstacleDistances(costs);
   if (!od) return;
   const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(tasks);
-  od->setSupportLinks(control::supportLinks(model, {tasks.frameOf(map.left_foot), tasks.frameOf(map.right_foot)}));
+  od->setSupportLinks(control::supportLinks(model, {tasks.frameOf(map.left_foot)}),
+                      control::supportLinks(model, {tasks.frameOf(map.right_foot)}));
 }
 }  // namespace
 

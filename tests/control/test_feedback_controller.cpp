@@ -204,6 +204,59 @@ TEST(FeedbackController, ReactiveCollisionAvoidanceSteersTheSwingFoot) {
   EXPECT_EQ(off_off.norm(), 0.0);
 }
 
+// A new collision world arrives (here: an obstacle sphere switched into the obstacle term, as a
+// perception snapshot at a step boundary does): the obstacle gradient enters the nullspace input
+// through a first-order filter, so the joint velocities do not step in one cycle (unfiltered they
+// do, and the joints' acceleration spikes the multi-body ZMP); they reach the same motion after a
+// few time constants.
+TEST(FeedbackController, ANewObstacleChangesTheNullspaceVelocityGradually) {
+  const model::Model& m = lola();
+  const int sole = m.frameId("l_hand");  // a point the tasks leave free: the nullspace moves it
+  const Eigen::VectorXd q0 = m.qComfort();
+  model::Data d(m);
+  model::forwardKinematics(m, d, q0);
+  const Eigen::Vector3d c = model::framePose(m, d, sole).p + Eigen::Vector3d(0.0, 0.07, 0.0);  // beside the left hand
+  struct Switchable final : public DistanceSet {
+    SphereDistance s;
+    bool on = false;
+    Switchable(const model::Model& mm, int f, const Eigen::Vector3d& cc) : s(mm, f, 0.03, cc, 0.02) {}
+    int nq() const noexcept override { return s.nq(); }
+    int capacity() const noexcept override { return 1; }
+    int evaluate(const CVecRef& q, double cut, VecRef dd, MatRef g) override { return on ? s.evaluate(q, cut, dd, g) : 0; }
+    std::unique_ptr<DistanceSet> clone() const override { return std::make_unique<Switchable>(*this); }
+  };
+  auto run = [&](double tau, std::vector<double>& dqdot) {
+    CostSet costs = basicCosts();
+    costs.add(std::make_unique<CollisionCost>(std::string(kObstacleCollisionCost), std::make_unique<Switchable>(m, sole, c),
+                                              0.1, 1.0));
+    FeedbackConfig cfg;
+    cfg.obstacle_gradient_time_constant = tau;
+    FeedbackController fc(m, lolaTasks(), costs, cfg);
+    fc.reset(q0);
+    ControlReference ref = fc.makeReference();
+    ref.w = taskAt(fc, q0);
+    auto* sw = dynamic_cast<Switchable*>(&dynamic_cast<CollisionCost&>(fc.costs().term(fc.costs().find(kObstacleCollisionCost))).distances());
+    EXPECT_NE(sw, nullptr);
+    if (!sw) return;
+    for (int k = 0; k < 300; ++k) fc.step(ref, nullptr, 1e-3);  // settled
+    Eigen::VectorXd prev = fc.qdot();
+    sw->on = true;  // the new world
+    dqdot.clear();
+    for (int k = 0; k < 400; ++k) {
+      EXPECT_TRUE(fc.step(ref, nullptr, 1e-3));
+      dqdot.push_back((fc.qdot() - prev).norm());
+      prev = fc.qdot();
+    }
+  };
+  std::vector<double> raw, filtered;
+  run(0.0, raw);
+  run(0.05, filtered);
+  ASSERT_GT(raw.front(), 1e-3) << "the obstacle is within the activation distance and pushes the leg";
+  // Unfiltered the velocity steps at the switch; filtered the first cycle sees 1 - e^(-1 ms / 50 ms) of it.
+  EXPECT_LT(filtered.front(), 0.05 * raw.front());
+  EXPECT_LT(*std::max_element(filtered.begin(), filtered.end()), 0.2 * raw.front());
+}
+
 TEST(FeedbackController, FeedForwardInputWithDriftCompensation) {
   const model::Model& m = lola();
   FeedbackConfig cfg;

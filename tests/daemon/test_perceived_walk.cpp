@@ -114,26 +114,20 @@ auto sceneName = [](const auto& info) {
   return n.substr(0, n.find('.'));
 };
 
-INSTANTIATE_TEST_SUITE_P(ShippedScenes, CameraOnlyWalk, ::testing::Values("flat_floor.yaml"), sceneName);
+INSTANTIATE_TEST_SUITE_P(ShippedScenes, CameraOnlyWalk, ::testing::Values("flat_floor.yaml", "complex_obstacle.yaml", "cluttered_course.yaml"), sceneName);
 
-// Open findings (BENCHMARKS.md, "perception in the walking loop" and "success rate on generated
-// scenes"): on these shipped scenes the camera-only walk does not pass every criterion yet —
-// complex_obstacle: the executed multi-body ZMP leaves the support polygon by 9.4 cm (it passed
-// before only because the former per-leg path did not judge the ZMP); cluttered_course: the swing
-// foot touches the low bar (3.5 cm radius) while perception's SSVs showed clearance; platform:
-// the judge reports -4 cm while both feet stand on the platform; stairs: the perceived floor
-// polygon reaches under the first tread and a foot lands against the first riser; step_sequence:
-// one foot lands 2 cm off a true surface (last measured on the per-leg path). Enable each when it
-// passes.
+// Open findings (BENCHMARKS.md, "perception in the walking loop", execution side): on these
+// shipped scenes the camera-only walk does not pass every criterion yet — platform: steps are
+// planned at floor height inside the platform's footprint (the perceived floor reaches under it),
+// truth collision and unsupported steps; stairs: the footstep planner finds no way up
+// (unreachable); step_sequence: the 3 cm board is not in the perceived world (feet planned at
+// floor height on it), then no plan. Enable each when it passes.
 class CameraOnlyWalkOpen : public CameraOnlyWalk {};
 TEST_P(CameraOnlyWalkOpen, DISABLED_ReachesTheGoalJudgedOnTruth) {
   const d::PerceivedWalkReport r = d::runPerceivedWalk(cameraOnly(scenePath(GetParam())));
   EXPECT_TRUE(r.ok) << describe(r);
 }
-INSTANTIATE_TEST_SUITE_P(ShippedScenes, CameraOnlyWalkOpen,
-                         ::testing::Values("complex_obstacle.yaml", "cluttered_course.yaml", "platform.yaml", "stairs.yaml",
-                                           "step_sequence.yaml"),
-                         sceneName);
+INSTANTIATE_TEST_SUITE_P(ShippedScenes, CameraOnlyWalkOpen, ::testing::Values("platform.yaml", "stairs.yaml", "step_sequence.yaml"), sceneName);
 
 // A box appears on the straight path while the robot walks: the camera sees it, perception
 // confirms it, the remaining steps are replanned around it; the judge finds no collision.

@@ -225,3 +225,66 @@ TEST(WalkPipelineWorld, SteppableObjectsAreControlObstaclesButTheSupportContactI
   EXPECT_TRUE(std::isfinite(dmin));
   EXPECT_GT(dmin, 0.0) << "the tread the feet stand on is a support contact, not a collision";
 }
+
+// Point 7: only the support contact itself is left out. A bar under a sole is support while that
+// foot stands (or lands) at the bar's height, and an obstacle when the foot lands elsewhere: a
+// bar, an edge or a lower tread under a swinging sole is no longer hidden from the collision cost
+// (before, any contact below a sole counted as support, also under a swinging foot).
+TEST(WalkPipelineWorld, ABarUnderASwingingSoleIsAnObstacleNotSupport) {
+  const auto scene = overstep::sim::loadScene(scenePath("flat_floor.yaml"));
+  rt::WalkPipeline w(options("flat_floor.yaml"), rt::sceneWorld(scene));
+  const pl::Stance st = w.standingAt(0.0, 0.0, 0.0, 0.0);
+  const Eigen::VectorXd q = w.initialPosture(*w.standing(st));
+  // A bar across under the left sole, its top 5 mm into it (a sole scraping over it).
+  const double r = 0.03;
+  const md::Vec3 c(st.left.position.x(), st.left.position.y(), st.left.position.z() - r + 0.005);
+  md::Obstacle bar;
+  bar.id = 5;
+  bar.parts.push_back(md::Ssv::line(c - md::Vec3(0.0, 0.03, 0.0), c + md::Vec3(0.0, 0.03, 0.0), r));  // inside the sole's width
+  rt::World world = rt::sceneWorld(scene);
+  world.control_obstacles.push_back(bar);
+  w.setWorld(world);
+  ctl::CostSet costs = w.costs();
+  ctl::ObstacleDistances* od = ctl::obstacleDistances(costs);
+  ASSERT_NE(od, nullptr);
+  Eigen::VectorXd d(od->capacity());
+  Eigen::MatrixXd g(od->capacity(), q.size());
+  auto minAt = [&] {
+    const int n = od->evaluate(q, 0.03, d, g);  // the pairs in contact (the shank is farther)
+    return n > 0 ? d.head(n).minCoeff() : std::numeric_limits<double>::infinity();
+  };
+  const double zl = st.left.position.z(), zr = st.right.position.z(), nan = std::nan("");
+  od->setSupportHeights(nan, nan);
+  EXPECT_EQ(minAt(), std::numeric_limits<double>::infinity()) << "support height unknown: below a sole is support";
+  od->setSupportHeights(zl, zr);
+  EXPECT_EQ(minAt(), std::numeric_limits<double>::infinity()) << "the left foot stands at the bar's height";
+  od->setSupportHeights(zl, zr - 0.10);
+  EXPECT_EQ(minAt(), std::numeric_limits<double>::infinity()) << "the right foot elsewhere: the left still stands";
+  od->setSupportHeights(zl - 0.10, zr);
+  EXPECT_LT(minAt(), 0.0) << "the left foot lands 10 cm lower: the bar under it is an obstacle";
+}
+
+// The pattern says where each foot is supported: its own foothold while it stands, the foothold
+// it lands on while it swings (a step up: the higher one), and the controller's reference carries
+// it (patternReference).
+TEST(WalkPipelineWorld, ThePatternGivesEachFootsSupportHeight) {
+  const auto scene = overstep::sim::loadScene(scenePath("flat_floor.yaml"));
+  rt::WalkPipeline w(options("flat_floor.yaml"), rt::sceneWorld(scene));
+  const pl::Stance st = w.standingAt(0.0, 0.0, 0.0, 0.0);
+  const pl::FootstepPlan plan = w.planFootsteps(st, pl::FootstepGoal::pose(0.8, 0.0, 0.0), 600.0);
+  ASSERT_TRUE(plan.ok()) << plan.message;
+  pl::PatternRequest req;
+  req.start = st;
+  req.steps.assign(plan.steps.begin(), plan.steps.begin() + 1);
+  req.steps[0].target.position.z() += 0.10;
+  const pl::WalkingPattern p = w.generatePattern(req);
+  const pl::StepTiming& tm = p.timing().front();
+  const pl::Foot f = req.steps[0].target.foot, o = pl::other(f);
+  EXPECT_NEAR(p.supportHeight(0.5 * (tm.t_begin + tm.t_liftoff), f), st.of(f).position.z(), 1e-12);
+  EXPECT_NEAR(p.supportHeight(0.5 * (tm.t_liftoff + tm.t_end), f), st.of(f).position.z() + 0.10, 1e-12);
+  EXPECT_NEAR(p.supportHeight(0.5 * (tm.t_liftoff + tm.t_end), o), st.of(o).position.z(), 1e-12);
+  EXPECT_NEAR(p.supportHeight(p.duration(), f), st.of(f).position.z() + 0.10, 1e-12);
+  ctl::ControlReference ref = ctl::FeedbackController(w.model(), w.tasks(), w.costs(), w.options().feedback).makeReference();
+  pl::patternReference(p, 0.5 * (tm.t_liftoff + tm.t_end), w.tasks(), pl::PatternTaskMap::resolve(w.tasks()), ref);
+  EXPECT_NEAR(ref.support_z[f == pl::Foot::Left ? 0 : 1], st.of(f).position.z() + 0.10, 1e-12);
+}

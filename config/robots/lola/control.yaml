@@ -23,6 +23,10 @@ feedback:
   rca_max_speed: 1.0         # [m/s]
   rca_fade_start: 0.8        # swing phase after which x_RCA fades out (0 at touch-down)
   rca_terms: [joint_limits, self_collision, obstacle_collision]
+  # The obstacle cost changes at once where the collision world does (a new snapshot, an object
+  # leaving the camera's view): its gradient enters the nullspace input through a first-order
+  # filter, so the joints' velocities change within ~3 time constants instead of one cycle.
+  obstacle_gradient_time_constant: 0.05  # [s]
 costs:
   joint_limits: 1.0
   joint_limit_activation: 0.1

@@ -40,11 +40,13 @@ class SelfCollisionDistances final : public DistanceSet {
 /// Every solid thing is in the world, steppable objects included (their risers and edges are
 /// obstacles for the swing foot and the shins). Only the support contact is left out: a pair of a
 /// *support part* (setSupportLinks: the feet's parts) and an obstacle part whose surface point
-/// nearest to the foot part lies no higher than the part's bottom plus `tolerance` — the foot
-/// standing on a tread (also next to its edge, where a swept-sphere cover is rounded), or landing
-/// on it. The same foot against a riser in front of or beside it (a contact above its sole) still
-/// counts, and so does every other link (shins, knees). Not covered: a swing foot's sole grazing an
-/// edge underneath it counts as support.
+/// nearest to the foot part lies no higher than the part's bottom plus `tolerance` and — when the
+/// foot's support height is known (setSupportHeights: the surface it stands on, or lands on while
+/// it swings) — within `tolerance` of that height: the foot standing on a tread (also next to its
+/// edge, where a swept-sphere cover is rounded), or landing on it. The same foot against a riser in
+/// front of or beside it (a contact above its sole) still counts, so does a bar, an edge or a lower
+/// tread underneath a swinging sole (a contact below the height it lands at), and so does every
+/// other link (shins, knees).
 class ObstacleDistances final : public DistanceSet {
  public:
   ObstacleDistances(const model::Model& model, const model::CollisionModel& cmodel,
@@ -54,6 +56,14 @@ class ObstacleDistances final : public DistanceSet {
   /// The links whose parts rest on the ground (the feet: each sole's link and the links below it),
   /// and the height tolerance (m) of the support contact. Configuration time.
   void setSupportLinks(const std::vector<int>& links, double tolerance = 0.02);
+  /// Per foot: the links of the left and of the right foot (supportLinks of each sole frame).
+  void setSupportLinks(const std::vector<int>& left, const std::vector<int>& right, double tolerance = 0.02);
+  /// The height of the surface each foot stands on or lands on (NaN: unknown, any height below the
+  /// sole is support; also for parts given without a foot). Every cycle; no allocation.
+  void setSupportHeights(double left_z, double right_z) noexcept {
+    support_z_[0] = left_z;
+    support_z_[1] = right_z;
+  }
   int nq() const noexcept override { return model_->nq(); }
   int capacity() const noexcept override { return capacity_; }
   int evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) override;
@@ -66,7 +76,8 @@ class ObstacleDistances final : public DistanceSet {
   const model::CollisionModel* cmodel_;
   const model::CollisionWorld* world_;
   int capacity_;
-  std::vector<char> support_part_;  ///< per robot part: a support part
+  std::vector<char> support_part_;  ///< per robot part: 0 none, 1 left foot, 2 right foot, 3 a foot
+  double support_z_[2] = {NAN, NAN};
   double support_tolerance_ = 0.02;
   model::Data data_;
   model::CollisionData cdata_;

@@ -207,6 +207,8 @@ class ControlStage final : public CycleTask {
   const std::vector<std::string>& termNames() const noexcept { return fc_.termNames(); }
   /// Diagnostics of the last cycle (read it on the thread that runs the cycles).
   const ControlDiagnostics& diagnostics() const noexcept { return fc_.diagnostics(); }
+  /// The reference of the last cycle (read it on the thread that runs the cycles).
+  const ControlReference& reference() const noexcept { return ref_; }
   const SafetyFilter& safety() const noexcept { return safety_; }
   const FeedbackController& controller() const noexcept { return fc_; }
   /// The walking stabilisation, nullptr when the task space has no foot/torso tasks. Its state()

@@ -50,6 +50,8 @@ class Binder;
 
 namespace overstep::control {
 
+class ObstacleDistances;
+
 /// Tunables of the feedback controller (YAML keys = member names, all optional). The member
 /// initialisers are the one declared default of each key (describe() documents them); a robot's
 /// control.yaml gives that robot's values.
@@ -73,6 +75,12 @@ struct FeedbackConfig {
   std::vector<std::string> rca_terms{"joint_limits", "self_collision", "obstacle_collision"};
   double damping_threshold = 1e-4; ///< pseudoinverse damping (model::DampingOptions)
   double damping_lambda_max = 0.05;
+  /// [s] time constant of the obstacle-collision gradient in the local control's nullspace input
+  /// (first-order, from its value at the first step after reset; 0: unfiltered). The obstacle
+  /// cost jumps where the collision world changes (a new perception snapshot at a step boundary,
+  /// a pair entering the support contact or the pair capacity): unfiltered, the nullspace velocity
+  /// α N u steps in one cycle and the joints' acceleration spikes the multi-body ZMP.
+  double obstacle_gradient_time_constant = 0.0;
 };
 
 /// The keys of the `feedback` section (type, range, unit, doc), bound to c's fields (binder.hpp).
@@ -95,6 +103,11 @@ struct ControlReference {
   bool has_cop = false;
   Eigen::Vector2d cop = Eigen::Vector2d::Zero();
   std::array<bool, 2> contact{true, true};  ///< [kLeftFoot], [kRightFoot]
+  /// Per foot ([kLeftFoot], [kRightFoot]): the height of the surface it stands on, or — while it
+  /// swings — lands on (NaN: not known). The obstacle cost leaves out only a foot's contact with
+  /// what lies at that height underneath it (control::ObstacleDistances::setSupportHeights): an
+  /// edge, a bar or a lower tread under a swinging sole is an obstacle like any riser.
+  std::array<double, 2> support_z{NAN, NAN};
 };
 
 /// What one cycle did. Preallocated; terms are weighted values c_i L_i.
@@ -157,6 +170,7 @@ class FeedbackController {
  private:
   // The steps of one cycle (step()), in order; none allocates.
   void positionGradients() noexcept;
+  void filterObstacleGradient(double dt) noexcept;
   void selectRcaTask(const ControlReference& ref) noexcept;
   Eigen::Vector3d rcaVelocity(int first_row) noexcept;
   void reactiveCollisionAvoidance(const ControlReference& ref, double dt) noexcept;
@@ -175,9 +189,12 @@ class FeedbackController {
   std::vector<std::string> term_names_;
   std::vector<char> is_rca_term_, is_position_term_;
   int self_term_ = -1, obstacle_term_ = -1, joint_limit_term_ = -1;
+  ObstacleDistances* obstacle_set_ = nullptr;  ///< the obstacle term's distances (support heights per step)
   std::vector<CollisionCost*> collision_terms_;  ///< terms of costs_ offered law_'s kinematics in step()
   std::vector<int> position_rows_, orientation_rows_, joint_rows_;
 
+  Eigen::VectorXd g_obs_, g_obs_filtered_;  ///< the obstacle term's gradient, and filtered
+  bool g_obs_fresh_ = true;                 ///< the filter starts at the next step's value
   Eigen::VectorXd q_, qdot_, u_, g_pos_, g_rca_, gi_, gv_, zero_nq_, wdot_, qdot0_, gang_, nd_, u_ang_, g_jl_, ang_mask_;
   model::TaskValue w_mod_;
   Eigen::Matrix<double, 3, Eigen::Dynamic> SJ_;

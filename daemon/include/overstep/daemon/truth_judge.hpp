@@ -5,6 +5,8 @@
 // truth"). Used by `overstep walk --perceive` and overstepd's walking stage.
 #include <Eigen/Core>
 
+#include <array>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -24,7 +26,10 @@ class TruthJudge {
 
   /// Minimum distance of the robot at q to the true obstacles at time t (s), the support contact
   /// excluded as in the controller (control::ObstacleDistances); +inf when none is within 0.5 m.
-  double distance(const Eigen::VectorXd& q, double t);
+  /// `support_z`: per foot the height it stands or lands on (the controller's reference,
+  /// ControlReference::support_z): a true edge or bar under a swinging sole is then a collision;
+  /// NaN: any contact below a sole counts as support.
+  double distance(const Eigen::VectorXd& q, double t, const std::array<double, 2>& support_z = {NAN, NAN});
   /// Whether the sole of `foot` at posture q lies on a true surface at time t: every sole corner
   /// and its centre within 2 cm of the true height there. `error`: the largest height gap.
   bool supported(const Eigen::VectorXd& q, planning::Foot foot, double t, double& error);

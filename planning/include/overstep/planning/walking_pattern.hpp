@@ -134,6 +134,8 @@ class WalkingPattern {
   const std::vector<PatternSample>& samples() const { return samples_; }
   const std::vector<StepTiming>& timing() const { return timing_; }
   const std::vector<StepParameters>& steps() const { return steps_; }
+  /// The height of the foothold foot `f` stands on at t, or — while it swings — lands on.
+  double supportHeight(double t, Foot f) const noexcept;
   const Stance& start() const { return start_; }
   const PatternStats& stats() const { return stats_; }
   const WalkingConfig& config() const { return config_; }
