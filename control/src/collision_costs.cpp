@@ -87,7 +87,7 @@ void ObstacleDistances::setSupportLinks(const std::vector<int>& links, double to
   support_part_.assign(static_cast<std::size_t>(cmodel_->nparts()), 0);
   for (int i = 0; i < cmodel_->nparts(); ++i)
     for (int l : links)
-      if (cmodel_->part(i).link == l) support_part_[static_cast<std::size_t>(i)] = 1;
+      if (cmodel_->part(i).link == l) support_part_[static_cast<std::size_t>(i)] = 3;  // a foot, not which one: any height below it is support
   support_tolerance_ = tolerance;
 }
 
