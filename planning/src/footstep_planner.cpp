@@ -278,12 +278,22 @@ void FootstepPlanner::setWorld(const std::vector<model::StepSurface>& surfaces,
   for (const auto& s : surfaces_) world_.setSurface(s);
   // Obstacles that carry a step surface (a platform under its top, stairs under their treads):
   // a foot standing on such a surface rests on that obstacle; it is judged by the surface.
+  // A cover carries a surface when the parts of it whose top lies at the surface's height (within
+  // the foothold height tolerance) lie under the surface's polygon for at least a quarter of the
+  // polygon's area, or when the whole polygon lies within the cover's box. The first holds on a
+  // perceived world, where a platform's top polygon reaches past its cover (vertices kept out of
+  // view) or one object's cover is split into tracks each under part of the top; the second on
+  // stairs covered as one obstacle (treads below its top).
   support_of_.clear();
+  const double support_tol = config_.foothold.height_tolerance;
+  std::vector<Vec2> rect(4), clipped, tmp;
   for (const auto& o : obstacles_) {
     Vec3 olo(kInf, kInf, kInf), ohi(-kInf, -kInf, -kInf);
+    std::vector<std::pair<Vec3, Vec3>> boxes;
     for (const auto& part : o.parts) {
       Vec3 lo, hi;
       model::aabb(part, lo, hi);
+      boxes.emplace_back(lo, hi);
       olo = olo.cwiseMin(lo);
       ohi = ohi.cwiseMax(hi);
     }
@@ -292,9 +302,20 @@ void FootstepPlanner::setWorld(const std::vector<model::StepSurface>& surfaces,
       const Vec2 c = 0.5 * (si.lo + si.hi);
       const double z = surfaceZ(s, c.x(), c.y());
       const double tol = 0.08;
-      if (si.lo.x() >= olo.x() - tol && si.hi.x() <= ohi.x() + tol && si.lo.y() >= olo.y() - tol &&
-          si.hi.y() <= ohi.y() + tol && z >= olo.z() - tol && z <= ohi.z() + tol)
-        support_of_[o.id].push_back(static_cast<int>(s));
+      bool carries = si.lo.x() >= olo.x() - tol && si.hi.x() <= ohi.x() + tol && si.lo.y() >= olo.y() - tol &&
+                     si.hi.y() <= ohi.y() + tol && z >= olo.z() - tol && z <= ohi.z() + tol;
+      if (!carries) {
+        double under = 0.0;
+        for (const auto& [lo, hi] : boxes) {
+          const Vec2 pc = 0.5 * (lo.head<2>() + hi.head<2>());
+          if (std::abs(hi.z() - surfaceZ(s, pc.x(), pc.y())) > support_tol) continue;
+          rect = {Vec2(lo.x(), lo.y()), Vec2(hi.x(), lo.y()), Vec2(hi.x(), hi.y()), Vec2(lo.x(), hi.y())};
+          clipConvex(rect, si.poly, clipped, tmp);
+          if (clipped.size() >= 3) under += std::abs(polygonArea(clipped));
+        }
+        carries = under >= 0.25 * std::abs(polygonArea(si.poly));
+      }
+      if (carries) support_of_[o.id].push_back(static_cast<int>(s));
     }
   }
   hits_.resize(256);
@@ -375,8 +396,10 @@ FootholdCheck FootstepPlanner::checkFoothold(Foot foot, double x, double y, doub
     double zmax = -kInf;
     for (const auto& v : sole) zmax = std::max(zmax, surfaceZ(s, v.x(), v.y()));
     if (zmax <= best_z + fh.height_tolerance) continue;
+    // An overlap of at most a strip of the collision margin across the sole is the noise of a
+    // perceived polygon's edge; a riser there is the cover's to judge (foot volume check below).
     clipConvex(sole, si.poly, clipped, tmp);
-    if (clipped.size() >= 3 && std::abs(polygonArea(clipped)) > 1e-4) {
+    if (clipped.size() >= 3 && std::abs(polygonArea(clipped)) > config_.foot.width * fh.collision_margin) {
       r.verdict = FootholdVerdict::SurfaceAbove;
       return r;
     }

@@ -443,6 +443,52 @@ TEST(Footstep, UnreachableSaysWhyTheStepsFromTheStartWereRefused) {
   EXPECT_NE(p.message.find("obstacle 4"), std::string::npos) << p.message;
 }
 
+// A perceived low platform (6.5 cm, issue 12): its cover split into two tracks, each under half of
+// the top, and the top's polygon reaching 6 cm past the cover (vertices kept out of view). A foot on
+// the top rests on the platform: its cover carries the top, it is no obstacle to that foot (it
+// was: the top's bounding box had to lie within one cover's box +-8 cm, so the foot collided with
+// its own platform). Beside it, on the floor, the cover still is an obstacle.
+TEST(Footstep, APerceivedPlatformsSplitCoverCarriesItsTop) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  const double h = 0.065;
+  planner.setWorld({rectSurface(1, -0.5, 2.0, -1.0, 1.0, 0), rectSurface(2, 0.5, 1.36, -0.5, 0.5, h)},
+                   {boxObstacle(7, 0.5, 0.9, -0.5, 0.5, 0.0, h), boxObstacle(8, 0.9, 1.3, -0.5, 0.5, 0.0, h)});
+  for (double x : {0.7, 0.9, 1.1}) {
+    const auto c = planner.checkFoothold(Foot::Left, x, 0.1, 0.0, 0.0);
+    EXPECT_EQ(c.verdict, FootholdVerdict::Valid) << "x " << x << ": " << toString(c.verdict) << " obstacle "
+                                                 << c.obstacle_id << " at " << c.clearance;
+    EXPECT_NEAR(c.foothold.position.z(), h, 1e-9);
+  }
+  Foothold f;
+  f.foot = Foot::Left;
+  f.position = Eigen::Vector3d(0.9, 0.0, 0.0);
+  double inner = 1e9;  // the sole's edge towards the platform, the sole at y = 0
+  for (const auto& v : solePolygon(lolaConfig().foot, f)) inner = std::min(inner, v.y());
+  const auto beside = planner.checkFoothold(Foot::Left, 0.9, 0.51 - inner, 0.0, 0.0);  // 1 cm beside the cover
+  EXPECT_EQ(beside.verdict, FootholdVerdict::Collision) << toString(beside.verdict);
+  // A floor with a 2 cm box on it: the floor's polygon is no top of the box, the box stays an obstacle.
+  planner.setWorld({rectSurface(1, -0.5, 2.0, -1.0, 1.0, 0)}, {boxObstacle(9, 0.8, 1.0, -0.1, 0.1, 0.0, 0.02)});
+  EXPECT_EQ(planner.checkFoothold(Foot::Left, 0.9, 0.0, 0.0, 0.0).verdict, FootholdVerdict::Collision);
+}
+
+// A raised surface whose polygon overlaps the sole by a strip narrower than the collision margin
+// (a perceived edge's noise) does not refuse the foothold as "surface above"; a deeper overlap does.
+TEST(Footstep, SurfaceAboveNeedsMoreThanAMarginOfTheSole) {
+  FootstepPlanner planner(lolaConfig(), lola().foot);
+  Foothold f;
+  f.foot = Foot::Left;
+  f.position = Eigen::Vector3d(0.0, 0.0, 0.0);
+  double toe = -1e9;
+  for (const auto& v : solePolygon(lolaConfig().foot, f)) toe = std::max(toe, v.x());
+  const double margin = lolaConfig().foothold.collision_margin;
+  for (double overlap : {0.5 * margin, 3.0 * margin}) {
+    planner.setWorld({rectSurface(1, -0.5, 1.0, -0.6, 0.6, 0), rectSurface(2, toe - overlap, 1.0, -0.6, 0.6, 0.1)}, {});
+    const auto c = planner.checkFoothold(Foot::Left, 0.0, 0.0, 0.0, 0.0);
+    EXPECT_EQ(c.verdict, overlap < margin ? FootholdVerdict::Valid : FootholdVerdict::SurfaceAbove)
+        << "overlap " << overlap << ": " << toString(c.verdict);
+  }
+}
+
 // Towards a goal the world does not hold (behind the robot, where its camera has not looked: the
 // return leg of overstepd's course, issue 12 point 9), a best-effort request walks as near to it
 // as the world allows — here it turns round on the floor it knows — instead of refusing the goal;
