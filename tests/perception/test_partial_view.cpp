@@ -96,11 +96,19 @@ void expectEdgeRefused(const WorldSnapshot& snap, double x_edge, const char* wha
   EXPECT_NEAR(before.foothold.position.z(), 0.0, 0.02) << what;
 }
 
+// The memory of what left the field of view is off by default (PipelineParams): these tests
+// switch it on.
+PipelineParams remembering() {
+  PipelineParams p;
+  p.tracking.keep_unseen_parts = true;
+  return p;
+}
+
 TEST(PartialView, ALowPlatformLeavingTheImageKeepsItsFootprint) {
   // 8 cm platform, near edge at x = 1.35; the camera ends at x = 1.0: the image's lower edge is
   // then about 0.5 m ahead, so the platform's near 15 cm are out of view.
   const RenderedScene rs(sceneYaml("  - {type: platform, name: p, centre: [1.6, 0.0], size: [0.5, 1.0, 0.08]}\n"));
-  const WorldSnapshot kept = approach(rs, -0.2, 1.0, 16, {});
+  const WorldSnapshot kept = approach(rs, -0.2, 1.0, 16, remembering());
   dump(kept);
   expectEdgeRefused(kept, 1.35, "platform");
   // The platform's top is still a step surface over its whole extent.
@@ -126,7 +134,7 @@ TEST(PartialView, TheFirstTreadLeavingTheImageKeepsItsFootprint) {
   // Four 12 cm steps, first riser at x = 1.5; the camera ends at x = 1.1.
   const RenderedScene rs(sceneYaml(
       "  - {type: stairs, name: s, origin: [1.5, 0.0], yaw: 0.0, count: 4, rise: 0.12, run: 0.30, width: 1.0}\n"));
-  const WorldSnapshot snap = approach(rs, -0.2, 1.1, 16, {});
+  const WorldSnapshot snap = approach(rs, -0.2, 1.1, 16, remembering());
   dump(snap);
   expectEdgeRefused(snap, 1.5, "stairs");
 }

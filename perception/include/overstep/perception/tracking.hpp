@@ -43,8 +43,11 @@ struct TrackingParams {
   double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
   double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
   /// A track remembers the points it saw (and a surface its polygon's vertices) while a later
-  /// frame's field of view does not hold them, and refits on them.
-  bool keep_unseen_parts = true;
+  /// frame's field of view does not hold them, and refits on them. Off by default: combined with
+  /// the walking runtime of 2026-12-22 it made camera-only walks worse (remembered points grow the
+  /// SSVs: box volume ratio 1.02 -> 1.76; the appearing-crate walk and the shipped complex
+  /// obstacle then fail), see BENCHMARKS.md, "perception on shipped and generated scenes".
+  bool keep_unseen_parts = false;
   int view_border = 2;              ///< grid cells; points this close to the image edge are out of view
   double memory_cell = 0.02;        ///< m; remembered points are thinned to one per cube of this edge
 };
