@@ -17,8 +17,17 @@ namespace gait_test {
 
 inline std::string sourcePath(const std::string& rel) { return std::string(OVERSTEP_SOURCE_DIR) + "/" + rel; }
 
+// The robot's walking.yaml with the footstep planner's wall-clock budgets lifted: the tests judge
+// plans, not speed. The robot's 50 ms is wall time, which a loaded machine or the sanitizer tree
+// exhausts long before the search ends, so a test that relied on it passed or failed with the
+// machine's load (a plan came out partial). What a budget or an expansion cap does is tested with
+// an explicit FootstepRequest::time_budget / max_expansions; the speed is bench_planning_footstep's.
 inline const overstep::planning::WalkingConfig& lolaConfig() {
-  static const auto c = overstep::planning::loadWalkingConfig(sourcePath("config/robots/lola/walking.yaml"));
+  static const auto c = [] {
+    auto w = overstep::planning::loadWalkingConfig(sourcePath("config/robots/lola/walking.yaml"));
+    w.planner.time_budget = 600.0;
+    return w;
+  }();
   return c;
 }
 

@@ -43,6 +43,9 @@ struct EvalSetup {
         gen(lola().wcfg) {
     fb.rca_gain = 0.02;
     ecfg.min_joint_margin = 0.0;  // feasible = no limit exceeded (the high swing runs close to the hip limit)
+    // Results, not speed: the evaluation's default budget is the step's duration in wall time,
+    // which the sanitizer tree on a loaded machine exhausts before the re-initialisations end.
+    ecfg.time_budget = 600.0;
   }
 };
 }  // namespace
