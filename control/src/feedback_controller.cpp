@@ -48,6 +48,11 @@ void describe(model::Binder& b, FeedbackConfig& c) {
       .describe("Relaxation of x_RCA outside single support.");
   b.number("rca_max_offset", c.rca_max_offset).range(0, 10).inUnit("m").describe("Bound of |x_RCA|.");
   b.number("rca_max_speed", c.rca_max_speed).range(0, 100).inUnit("m/s").describe("Bound of |ẋ_RCA|.");
+  b.number("rca_velocity_time_constant", c.rca_velocity_time_constant)
+      .range(0, 10)
+      .inUnit("s")
+      .describe("First-order filter of ẋ_RCA (0: unfiltered): collision gradients change abruptly, and an\n"
+                "unfiltered step of the swing foot's velocity reference spikes the multi-body ZMP.");
   b.number("rca_fade_start", c.rca_fade_start)
       .range(0, 0.999)
       .describe("Swing phase after which x_RCA fades out (to 0 at touch-down), so the foot lands\n"
@@ -198,6 +203,7 @@ void FeedbackController::reset(const Eigen::VectorXd& q0) {
   qdot_.setZero();
   x_rca_.setZero();
   x_rca_applied_.setZero();
+  xdot_rca_filtered_.setZero();
   rca_task_ = -1;
   u_ang_.setZero();
   g_obs_fresh_ = true;
@@ -232,6 +238,8 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   diag_.pinv = law_.update(q_);
   // Which contacts of the feet are support (the surface each stands on or lands on).
   if (obstacle_set_ != nullptr) obstacle_set_->setSupportHeights(ref.support_z[0], ref.support_z[1]);
+  diag_.contact = ref.contact;
+  diag_.support_z = ref.support_z;
   positionGradients();
   reactiveCollisionAvoidance(ref, dt);
   filterObstacleGradient(dt);
@@ -302,6 +310,7 @@ void FeedbackController::selectRcaTask(const ControlReference& ref) noexcept {
                       (kind == model::TaskSpec::Kind::FramePosition && tasks_->range(ref.swing_task).size == 3);
     rca_task_ = full ? ref.swing_task : -1;
     x_rca_.setZero();
+    xdot_rca_filtered_.setZero();
   }
 }
 
@@ -335,7 +344,14 @@ void FeedbackController::reactiveCollisionAvoidance(const ControlReference& ref,
     return;
   }
   const int r0 = tasks_->range(rca_task_).start;
-  const Eigen::Vector3d xdot = swinging && cfg_.rca_gain > 0.0 ? rcaVelocity(r0) : Eigen::Vector3d::Zero();
+  Eigen::Vector3d xdot = swinging && cfg_.rca_gain > 0.0 ? rcaVelocity(r0) : Eigen::Vector3d::Zero();
+  if (!swinging) {
+    xdot_rca_filtered_.setZero();  // (outside single support the applied offset is 0 anyway)
+  } else if (cfg_.rca_velocity_time_constant > 0.0) {
+    // Smooth to velocity level: the collision gradients step, the foot's acceleration must not.
+    xdot_rca_filtered_ += (1.0 - std::exp(-dt / cfg_.rca_velocity_time_constant)) * (xdot - xdot_rca_filtered_);
+    xdot = xdot_rca_filtered_;
+  }
   const double decay = swinging ? cfg_.rca_decay : cfg_.rca_landing_decay;
   // Exact decay over dt (stable for any rate), plus the avoidance velocity.
   x_rca_ = x_rca_ * std::exp(-decay * dt) + xdot * dt;
@@ -358,6 +374,7 @@ void FeedbackController::reactiveCollisionAvoidance(const ControlReference& ref,
   if (!swinging && x_rca_.norm() < 1e-9) {
     x_rca_.setZero();
     x_rca_applied_.setZero();
+    xdot_rca_filtered_.setZero();
     if (ref.swing_task != rca_task_) rca_task_ = -1;
   }
   diag_.x_rca = x_rca_applied_;

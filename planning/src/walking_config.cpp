@@ -95,6 +95,7 @@ void describe(model::Binder& b, WalkingConfig& c) {
     s.number("ik_drift_gain", c.pattern.ik_drift_gain).range(0.0, 1e5).inUnit("1/s").describe("K_w of the IK run along the pattern for the ZMP check.");
     s.integer("zmp_feedback_iterations", c.pattern.zmp_feedback_iterations).range(0, 20).describe("Multi-body ZMP feedback passes (generateWithZmpFeedback): each runs the IK + RNEA along the pattern and shifts the three-mass model's target by the full robot's ZMP error; 0: none.");
     s.number("zmp_feedback_gain", c.pattern.zmp_feedback_gain).range(0.0, 2.0).describe("Fraction of the measured ZMP error fed back per pass.");
+    s.boolean("zmp_feedback_controller", c.pattern.zmp_feedback_controller).describe("The ZMP feedback and its final check measure the controller's motion (nullspace input, reactive collision avoidance, arm compensation) instead of the bare inverse kinematics.");
     s.number("zmp_feedback_dt", c.pattern.zmp_feedback_dt).range(0.0, 0.1).describe("IK step of the feedback passes [s] (<= 0: the control period); the final check runs at the control period.");
   });
   b.section("receding", "Receding-horizon walking: the next step is planned while one runs.", [&](model::Binder& s) {

@@ -294,10 +294,21 @@ void WalkingPatternGenerator::buildSwingSplines(WalkingPattern& P) {
 Vec3 WalkingPatternGenerator::buildVerticalCom(WalkingPattern& P, const PatternRequest& req) const {
   const auto& pc = config_.pattern;
   const auto& tc = config_.timing;
-  // CoM height above the lower foothold: stepping down, the leg on the lower surface must reach.
-  auto groundMean = [](const Stance& s) { return std::min(s.left.position.z(), s.right.position.z()); };
+  // The height H_cog is measured from, for a stance whose last step landed with `landed`: the lower
+  // foothold (the leg on the lower surface must reach it), raised by half the height difference
+  // when the foot left behind stands higher (a step down). That rear leg carries the body on the
+  // higher surface until its heel lifts and it swings: with the CoM H_cog above the lower foothold
+  // it would fold up to its ankle's dorsiflexion limit (a 12 cm step down: the rear ankle within
+  // 0.01 rad of it), while the front leg, which only has to reach the lower surface at touch-down,
+  // has room to spare. Half the difference shares the drop between the two legs. A step up keeps
+  // the lower foothold: there the folded leg is the front one, above which the body travels.
+  auto comBase = [](const Stance& s, Foot landed) {
+    const double z_land = s.of(landed).position.z(), z_rear = s.of(other(landed)).position.z();
+    return std::min(z_land, z_rear) + 0.5 * std::max(0.0, z_rear - z_land);
+  };
   const double h0 = P.steps_.empty() ? pc.com_height : P.steps_.front().h_cog;
-  const double z_nominal0 = groundMean(P.start_) + h0;
+  // Standing, the foot that moves first is the one left behind.
+  const double z_nominal0 = comBase(P.start_, other(P.start_.next_swing)) + h0;
   Vec3 c0;
   if (req.initial_com.allFinite()) {
     c0 = req.initial_com;
@@ -324,7 +335,7 @@ Vec3 WalkingPatternGenerator::buildVerticalCom(WalkingPattern& P, const PatternR
     zprev = z_nominal0;
   }
   for (std::size_t k = 0; k < P.steps_.size(); ++k) {
-    const double zn = groundMean(P.stance_before_[k + 1]) + P.steps_[k].h_cog;
+    const double zn = comBase(P.stance_before_[k + 1], P.steps_[k].target.foot) + P.steps_[k].h_cog;
     addQuintic(P.timing_[k].t_begin, P.steps_[k].t_step, zprev, zn);
     zprev = zn;
   }

@@ -11,6 +11,7 @@
 #include "overstep/control/control_law.hpp"
 #include "overstep/model/dynamics.hpp"
 #include "overstep/model/kinematics.hpp"
+#include "overstep/planning/kinematic_evaluation.hpp"
 
 namespace overstep::planning {
 
@@ -59,6 +60,12 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
   lo.alpha = 0.0;
   lo.drift_gain = kw;
   control::ControlLaw law(model, tasks, lo);
+  control::FeedbackController* fc = opt.controller;
+  control::ControlReference ref;
+  if (fc) {
+    ref = fc->makeReference();
+    fc->reset(q);
+  }
   model::Data dyn(model);
   const int n = static_cast<int>(std::floor(pattern.duration() / dt + 1e-9)) + 1;
   if (opt.record_stride > 0) rep.trace.reserve(static_cast<std::size_t>(n / opt.record_stride + 2));
@@ -81,12 +88,22 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
   for (int k = 0; k < n; ++k) {
     const double t = k * dt;
     pattern.evaluate(t, s);
-    WalkingPattern::taskReference(s, tasks, map, w, wdot);
-    const auto& info = law.update(q);
-    if (info.damped) rep.ik_damped = true;
-    law.setTaskReference(w, wdot);
-    for (int r : pos_rows) rep.max_task_error = std::max(rep.max_task_error, std::abs(law.taskError()[r]));
-    law.velocity(u, qdot);
+    if (fc) {
+      // The controller's cycle from q: q̇ and the next q are its own.
+      patternReference(pattern, t, tasks, map, ref);
+      fc->step(ref, nullptr, dt);
+      qdot = fc->qdot();
+      const auto& d = fc->diagnostics();
+      if (d.pinv.damped) rep.ik_damped = true;
+      rep.max_task_error = std::max(rep.max_task_error, d.task_error_position);
+    } else {
+      WalkingPattern::taskReference(s, tasks, map, w, wdot);
+      const auto& info = law.update(q);
+      if (info.damped) rep.ik_damped = true;
+      law.setTaskReference(w, wdot);
+      for (int r : pos_rows) rep.max_task_error = std::max(rep.max_task_error, std::abs(law.taskError()[r]));
+      law.velocity(u, qdot);
+    }
     if (!qdot.allFinite()) {
       rep.message = "IK diverged at t = " + std::to_string(t);
       rep.feasible = false;
@@ -133,7 +150,8 @@ ZmpReport checkZmp(const WalkingPattern& pattern, const model::Model& model, con
     qdot_prev = qdot;
     q_prev = q;
     s_prev = s;
-    q += qdot * dt;
+    if (fc) q = fc->q();
+    else q += qdot * dt;
   }
   rep.rms_error = rep.samples > 0 ? std::sqrt(err_sum / rep.samples) : 0.0;
   rep.q_final = q;

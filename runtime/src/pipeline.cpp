@@ -324,7 +324,11 @@ planning::EvaluationVerdict WalkPipeline::evaluateSpan(const WalkingPattern& pat
 
 planning::ZmpFeedbackResult WalkPipeline::balance(const PatternRequest& request, const Eigen::VectorXd& q0,
                                                   const planning::ZmpFeedbackOptions& options) {
-  return planning::generateWithZmpFeedback(generator_, request, model_, tasks_, options, q0);
+  planning::ZmpFeedbackOptions o = options;
+  // The motion that will run (walking.yaml pattern.zmp_feedback_controller): the evaluation's
+  // controller, so that the predicted ZMP tells before executing what the executed one will be.
+  if (!o.check.controller && wcfg_.pattern.zmp_feedback_controller) o.check.controller = &evaluator_.controller();
+  return planning::generateWithZmpFeedback(generator_, request, model_, tasks_, o, q0);
 }
 
 LegPlan WalkPipeline::planLeg(const Stance& from, const FootstepGoal& goal, const Eigen::Vector3d& initial_com,

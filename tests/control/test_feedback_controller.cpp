@@ -204,6 +204,61 @@ TEST(FeedbackController, ReactiveCollisionAvoidanceSteersTheSwingFoot) {
   EXPECT_EQ(off_off.norm(), 0.0);
 }
 
+// The RCA velocity follows collision gradients that step (here: the sphere enters the foot's
+// activation distance): filtered (rca_velocity_time_constant), the applied velocity offset of the
+// swing foot changes by a bounded amount per cycle — its acceleration is bounded, the executed
+// multi-body ZMP does not spike — and the foot still clears the sphere.
+TEST(FeedbackController, TheRcaVelocityChangesSmoothly) {
+  const model::Model& m = lola();
+  const int sole = m.frameId("l_sole");
+  const Eigen::VectorXd q0 = m.qComfort();
+  model::Data d(m);
+  model::forwardKinematics(m, d, q0);
+  const Eigen::Vector3d c = model::framePose(m, d, sole).p + Eigen::Vector3d(0.10, 0.0, 0.0);
+  auto run = [&](double tau, double& min_d, double& max_jump) {
+    CostSet costs = basicCosts();
+    costs.add(std::make_unique<CollisionCost>(std::string(kObstacleCollisionCost),
+                                              std::make_unique<SphereDistance>(m, sole, 0.03, c, 0.02), 0.08, 1.0));
+    FeedbackConfig cfg;
+    cfg.rca_gain = 0.05;
+    cfg.rca_velocity_time_constant = tau;
+    FeedbackController fc(m, lolaTasks(), costs, cfg);
+    fc.reset(q0);
+    const model::TaskValue w0 = taskAt(fc, q0);
+    ControlReference ref = fc.makeReference();
+    Motion mo;
+    mo.com_amp = 0.0;
+    mo.foot_fwd = 0.2;
+    mo.freq = 1.0;
+    SphereDistance probe(m, sole, 0.03, c, 0.02);
+    Eigen::VectorXd dd(1);
+    Eigen::MatrixXd g(1, m.nq());
+    min_d = INFINITY;
+    max_jump = 0.0;
+    Eigen::Vector3d last = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 500; ++k) {
+      const double t = k * 1e-3;
+      reference(fc, w0, mo, t, ref);
+      ref.swing_task = lolaTasks().taskIndex("left_foot");
+      ref.swing_phase = t / 0.5;
+      EXPECT_TRUE(fc.step(ref, nullptr, 1e-3));
+      probe.evaluate(fc.q(), 1.0, dd, g);
+      min_d = std::min(min_d, dd[0]);
+      max_jump = std::max(max_jump, (fc.diagnostics().xdot_rca - last).norm());
+      last = fc.diagnostics().xdot_rca;
+    }
+  };
+  double d_raw, d_smooth, jump_raw, jump_smooth;
+  run(0.0, d_raw, jump_raw);
+  run(0.05, d_smooth, jump_smooth);
+  EXPECT_GT(d_raw, 0.0);
+  EXPECT_GT(d_smooth, 0.0);  // still clear of the sphere
+  EXPECT_GT(jump_raw, 0.0);
+  // The largest per-cycle change of the foot's velocity offset (m/s per ms): a fraction of the
+  // unfiltered one (first order over 50 ms: about dt / tau of each step of the command).
+  EXPECT_LT(jump_smooth, 0.25 * jump_raw) << jump_smooth << " vs " << jump_raw;
+}
+
 // A new collision world arrives (here: an obstacle sphere switched into the obstacle term, as a
 // perception snapshot at a step boundary does): the obstacle gradient enters the nullspace input
 // through a first-order filter, so the joint velocities do not step in one cycle (unfiltered they

@@ -189,3 +189,27 @@ TEST(Pipeline, PartialPlansAreHandedOnAndTheRestIsPlannedFromTheirEnd) {
   const Eigen::Vector2d mid = 0.5 * (at_stance.left.position + at_stance.right.position).head<2>();
   EXPECT_LT((mid - Eigen::Vector2d(5.0, 0.0)).norm(), p.walkingConfig().planner.goal_tolerance + 0.1);
 }
+
+// Steps down from platforms of several heights (issue 12): every step of the leg up and down
+// again, evaluated with the controller on the pattern, is feasible. After a step down the foot
+// left behind stands on the higher surface; with the CoM H_cog above the lower foothold its ankle
+// folded up to its dorsiflexion limit (a 12 cm platform: infeasible after every re-initialisation).
+TEST(Pipeline, StepDownsOfSeveralHeightsEvaluateFeasible) {
+  for (const double h : {0.06, 0.10, 0.14}) {
+    SCOPED_TRACE("platform " + std::to_string(h) + " m");
+    const std::string text = "name: platform\nfloor: {x: [-1.0, 5.0], y: [-2.0, 2.0]}\n"
+                             "start: {x: 0.0, y: 0.0, yaw: 0.0}\ngoal: {x: 3.3, y: 0.0, yaw: 0.0}\n"
+                             "objects:\n  - {type: platform, name: p, centre: [1.6, 0.0], size: [0.8, 1.2, " +
+                             std::to_string(h) + "]}\n";
+    const overstep::sim::Scene scene = overstep::sim::parseScene(text, "platform.yaml");
+    rt::WalkPipeline p(lolaOptions(), rt::sceneWorld(scene));
+    const pl::Stance start = p.standingAt(0.0, 0.0, 0.0, 0.0);
+    const rt::LegPlan leg =
+        p.planLeg(start, pl::FootstepGoal::pose(scene.goal.x, 0.0, 0.0), Eigen::Vector3d::Constant(NAN), {});
+    ASSERT_TRUE(leg.ok) << leg.message;
+    int downs = 0;
+    for (const auto& s : leg.request.steps) downs += s.kind == pl::StepKind::StepDown;
+    EXPECT_EQ(downs, 2);  // both feet step down from the platform
+    EXPECT_EQ(leg.infeasible_steps, 0) << leg.message;
+  }
+}

@@ -77,30 +77,11 @@ TEST(Walk, StraightFiveMetres) {
 TEST(Walk, StepSequence) { expectWalked(overstep::runtime::runWalk(options("step_sequence")), "step_sequence"); }
 
 TEST(Walk, Platform) {
-  // Open finding (issue 12): evaluated on the pattern that runs (with its multi-body ZMP feedback),
-  // the step down from the platform is judged infeasible (left ankle pitch limit and joint
-  // velocity; re-initialisation lengthens T_step until the ankle limit is hit), and so are the
-  // footholds replanned around it. The robot then stops safely in front of it and says why; it
-  // never runs that step. Until the step down is feasible, a safe stop is what is asserted.
-  const WalkReport r = overstep::runtime::runWalk(options("platform"));
-  if (r.ok) {
-    expectWalked(r, "platform");
-    return;
-  }
-  SCOPED_TRACE(r.message);
-  EXPECT_TRUE(r.stopped);
-  EXPECT_NE(r.stop_reason.find("infeasible"), std::string::npos);
-  EXPECT_GE(r.exclusions, 1);
-  EXPECT_FALSE(r.collision);
-  EXPECT_FALSE(r.limit_exceeded);
-  EXPECT_TRUE(r.zmp_inside);
-  EXPECT_LE(r.max_task_error, 1e-3);
-  EXPECT_LT(r.goal_error, 0.01);  // the feet stand where the last step run put them
-  for (const auto& s : r.planned_steps) {
-    if (s.executed) {
-      EXPECT_TRUE(s.feasible) << "step " << s.index;
-    }
-  }
+  // Up onto the 12 cm platform and down again. The step down left the rear foot on the platform
+  // with the CoM H_cog above the floor: its ankle folded to the dorsiflexion limit and every
+  // re-initialisation of the next step was infeasible (a safe stop). The CoM now stands halfway
+  // between the footholds after a step down (walking_pattern.cpp): the goal is reached.
+  expectWalked(overstep::runtime::runWalk(options("platform")), "platform");
 }
 
 TEST(Walk, ClutteredCourse) {
@@ -111,22 +92,12 @@ TEST(Walk, ClutteredCourse) {
 }
 
 TEST(Walk, ComplexObstacle) {
-  // Steps over the irregular obstacle (paper §5.1.2) without touching it. Open finding: the
-  // executed multi-body ZMP of the step over may leave the support polygon by a few centimetres
-  // (the pattern's IK-model ZMP stays inside); the verdict (and the exit code of `overstep walk`)
-  // then says so (issue 12 point 9).
+  // Steps over the irregular obstacle (paper §5.1.2) without touching it, the executed multi-body
+  // ZMP inside the support polygon. It left it by 2-4 cm in the step over while the reactive
+  // collision avoidance stepped the swing foot's velocity reference (an acceleration impulse);
+  // with the RCA velocity low-passed (control.yaml feedback.rca_velocity_time_constant) it stays in.
   const WalkReport r = overstep::runtime::runWalk(options("complex_obstacle"));
-  if (!r.zmp_inside) {
-    EXPECT_FALSE(r.ok);
-    EXPECT_NE(r.message.find("ZMP left the support polygon"), std::string::npos) << r.message;
-    WalkReport inside = r;
-    inside.ok = true;  // every other criterion
-    inside.zmp_inside = true;
-    inside.min_zmp_margin = 1.0;
-    expectWalked(inside, "complex_obstacle (but for the executed ZMP)", 1);
-  } else {
-    expectWalked(r, "complex_obstacle", 1);
-  }
+  expectWalked(r, "complex_obstacle", 1);
   EXPECT_GT(r.min_obstacle_distance, 0.02);
   bool stepped_over = false;
   for (const auto& s : r.steps) stepped_over = stepped_over || s.kind == "step_over";

@@ -21,6 +21,7 @@ feedback:
   rca_landing_decay: 40.0    # [1/s]
   rca_max_offset: 0.10       # [m]
   rca_max_speed: 1.0         # [m/s]
+  rca_velocity_time_constant: 0.05  # [s] first-order filter of ẋ_RCA: an unfiltered step of the swing foot's velocity spiked the executed ZMP by 0.3-0.4 m
   rca_fade_start: 0.8        # swing phase after which x_RCA fades out (0 at touch-down)
   rca_terms: [joint_limits, self_collision, obstacle_collision]
   # The obstacle cost changes at once where the collision world does (a new snapshot, an object

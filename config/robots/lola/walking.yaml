@@ -72,7 +72,7 @@ timing:
   final_settle: 1.0       # [s]
 pattern:
   control_rate: 1000.0    # [Hz]
-  com_height: 0.85        # [m] H_cog above the lower foothold (paper Table 3: 0.88 m on Lola; our URDF legs stretch at 0.4 m steps above 0.86 m)
+  com_height: 0.85        # [m] H_cog above the lower foothold (after a step down: halfway between the two) (paper Table 3: 0.88 m on Lola; our URDF legs stretch at 0.4 m steps above 0.86 m)
   gravity: 9.81
   model_dt: 0.005         # [s] preview-control step
   preview_steps: 3        # preview horizon in steps (paper: three)
@@ -90,6 +90,7 @@ pattern:
   zmp_feedback_iterations: 2  # multi-body ZMP feedback passes (IK + RNEA along the pattern, error fed back into the three-mass target)
   zmp_feedback_gain: 1.0
   zmp_feedback_dt: 0.005  # [s] IK step of the feedback passes (the final check runs at the control rate); 0: the control period
+  zmp_feedback_controller: false  # measure the controller's motion (nullspace, RCA, arms) instead of the bare IK: the predicted ZMP then tells the executed one (complex_obstacle, RCA unfiltered: IK +52 mm, controller +30/-10 mm (1/5 ms), executed -41 mm); off: 2-3x the feedback's time
 
 # Receding-horizon walking (runtime/step_runtime.hpp): while step k runs, the footsteps are
 # replanned from the committed steps on, the pattern of steps k+1 .. k+horizon is generated from

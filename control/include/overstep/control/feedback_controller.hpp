@@ -69,6 +69,12 @@ struct FeedbackConfig {
   double rca_landing_decay = 40.0; ///< [1/s] relaxation outside single support
   double rca_max_offset = 0.10;    ///< [m] bound of |x_RCA|
   double rca_max_speed = 1.0;      ///< [m/s] bound of |ẋ_RCA|
+  /// [s] time constant of a first-order filter on ẋ_RCA (0: unfiltered). The RCA velocity follows
+  /// the collision gradients, which change abruptly (a pair entering its activation distance, the
+  /// support contact switching at touch-down): unfiltered, the swing foot's velocity reference
+  /// steps within one cycle, its acceleration is an impulse and the executed multi-body ZMP spikes
+  /// by decimetres. Filtered, x_RCA is smooth to velocity level and the foot's acceleration bounded.
+  double rca_velocity_time_constant = 0.0;
   /// Swing phase after which the applied x_RCA fades out smoothly (to 0 at touch-down), so that
   /// the foot lands on its planned foothold and never slides on the ground.
   double rca_fade_start = 0.8;
@@ -126,6 +132,11 @@ struct ControlDiagnostics {
   Eigen::Vector3d xdot_rca = Eigen::Vector3d::Zero();  ///< RCA velocity
   double angular_momentum_norm = 0.0; ///< |h| kg m²/s at the commanded q̇
   model::PseudoinverseInfo pinv;
+  /// The reference's support contact this cycle, per foot ([kLeftFoot], [kRightFoot]): planned in
+  /// contact, and the height it stands on or lands on (ControlReference::contact, support_z), for
+  /// observers that judge the executed motion as the controller saw it (the truth judge).
+  std::array<bool, 2> contact{true, true};
+  std::array<double, 2> support_z{NAN, NAN};
   bool ok = true;                     ///< false: non-finite result (q_M left unchanged)
 };
 
@@ -201,6 +212,7 @@ class FeedbackController {
   Eigen::MatrixXd A6_, A_ang_;
   Eigen::Vector3d x_rca_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d x_rca_applied_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d xdot_rca_filtered_ = Eigen::Vector3d::Zero();  ///< ẋ_RCA after rca_velocity_time_constant
   /// Per task: 1 for the actuated joints that carry the task's frame (the swing leg), else 0.
   std::vector<Eigen::VectorXd> rca_masks_;
   int rca_task_ = -1;  ///< task the current RCA offset belongs to

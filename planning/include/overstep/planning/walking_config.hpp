@@ -126,6 +126,11 @@ struct PatternConfig {
   /// IK step of the feedback passes [s] (<= 0: the control period); the final check runs at the
   /// control period.
   double zmp_feedback_dt = 0.0;
+  /// The motion the ZMP feedback and its final check measure: false, the control law's inverse
+  /// kinematics alone; true, the kinematic evaluation's controller (the 1 kHz loop's own: nullspace
+  /// input, reactive collision avoidance, arm compensation), so that the predicted multi-body ZMP
+  /// is the executed motion's and its error is fed back (WalkPipeline::balance).
+  bool zmp_feedback_controller = false;
 };
 
 /// Receding-horizon walking (runtime/step_runtime.hpp): while step k runs, step k+1 is planned,

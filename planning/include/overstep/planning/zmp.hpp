@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "overstep/control/feedback_controller.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/planning/walking_pattern.hpp"
@@ -24,6 +25,12 @@ struct ZmpCheckOptions {
   int record_stride = 10;     ///< keep every n-th sample in the report (for plots); 0: none
   bool record_error = false;  ///< fill ZmpReport::error (every sample)
   PatternTaskNames task_names;
+  /// The motion whose ZMP is measured: null (default) the control law's inverse kinematics alone
+  /// (task tracking, no nullspace input); else this controller — the 1 kHz loop's own
+  /// (control::FeedbackController: its nullspace input, reactive collision avoidance and the arms'
+  /// angular-momentum compensation), reset to the start posture — so that the ZMP measured is the
+  /// one the executed motion will have. Not thread-safe: the caller's controller.
+  control::FeedbackController* controller = nullptr;
 };
 
 struct ZmpSample {
