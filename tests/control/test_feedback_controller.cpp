@@ -221,6 +221,7 @@ TEST(FeedbackController, TheRcaVelocityChangesSmoothly) {
                                               std::make_unique<SphereDistance>(m, sole, 0.03, c, 0.02), 0.08, 1.0));
     FeedbackConfig cfg;
     cfg.rca_gain = 0.05;
+    cfg.rca_max_offset = 1.0;  // never saturated: a saturating offset stops (and so steps) by itself
     cfg.rca_velocity_time_constant = tau;
     FeedbackController fc(m, lolaTasks(), costs, cfg);
     fc.reset(q0);

@@ -90,7 +90,7 @@ pattern:
   zmp_feedback_iterations: 2  # multi-body ZMP feedback passes (IK + RNEA along the pattern, error fed back into the three-mass target)
   zmp_feedback_gain: 1.0
   zmp_feedback_dt: 0.005  # [s] IK step of the feedback passes (the final check runs at the control rate); 0: the control period
-  zmp_feedback_controller: false  # measure the controller's motion (nullspace, RCA, arms) instead of the bare IK: the predicted ZMP then tells the executed one (complex_obstacle, RCA unfiltered: IK +52 mm, controller +30/-10 mm (1/5 ms), executed -41 mm); off: 2-3x the feedback's time
+  zmp_feedback_controller: false  # measure the controller's motion (nullspace, RCA, arms) instead of the bare IK: the predicted ZMP then tells the executed one (complex_obstacle, RCA unfiltered: IK +52 mm, controller +30/-10 mm (1/5 ms), executed -41 mm)
 
 # Receding-horizon walking (runtime/step_runtime.hpp): while step k runs, the footsteps are
 # replanned from the committed steps on, the pattern of steps k+1 .. k+horizon is generated from
