@@ -84,7 +84,7 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
 
   // The steps as handed over (on_step), in order; `executed` maps the loop's step counters to them.
   std::vector<std::size_t> executed;
-  std::uint64_t begun = 0, done = 0;
+  std::unique_ptr<WalkJudge> walk_judge;  // the judging as the walk runs (WalkJudge, also overstepd's)
 
   runtime::WalkHooks hooks;
   hooks.world = runtime::World{};  // the planner starts knowing nothing: the world is what the camera sees
@@ -96,6 +96,7 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
     camera = std::make_unique<sim::HeadCamera>(scene, p.model(), sim::PostureReader{}, copt);
     camera->open();
     judge = std::make_unique<TruthJudge>(p, scene);
+    walk_judge = std::make_unique<WalkJudge>(*judge);
     foot = &p.walkingConfig().foot;
     goal_tolerance = p.walkingConfig().planner.goal_tolerance;
     start_stance = start;
@@ -123,26 +124,15 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
   hooks.after_cycle = [&](const control::ControlStage& stage, const runtime::PatternHandover& h) {
     ++cycle;
     const Eigen::VectorXd& q = stage.controller().q();
-    const double t = now();
-    auto stepAt = [&](std::uint64_t k) -> PerceivedStep* {
-      return k < executed.size() ? &rep.steps[executed[k]] : nullptr;
-    };
-    for (; begun < h.stepsBegun(); ++begun)
-      if (PerceivedStep* s = stepAt(begun)) s->t_begin = t;
-    for (; done < h.stepsCompleted(); ++done)
-      if (PerceivedStep* s = stepAt(done)) {
-        s->t_end = t;  // touch-down: the foot must stand on a true surface
-        s->support_ok = judge->supported(q, s->target.foot, t, s->support_error);
-      }
-    PerceivedStep* current = begun > done ? stepAt(done) : nullptr;
-    const double dp = stage.diagnostics().min_obstacle_distance;
+    const control::ControlDiagnostics& d = stage.diagnostics();
+    // Every cycle for the touch-downs, every 10th for the true distance (about 100 Hz, as overstepd).
+    walk_judge->sample(q, now(), d.contact, d.support_z, h.stepsBegun(), h.stepsCompleted(), cycle % 10 == 0);
+    const double dp = d.min_obstacle_distance;
     rep.perceived_min_distance = std::min(rep.perceived_min_distance, dp);
-    if (current) current->perceived_min_distance = std::min(current->perceived_min_distance, dp);
-    if (cycle % 10 == 0) {
-      const double dt = judge->distance(q, t, stage.reference().support_z);
-      rep.truth_min_distance = std::min(rep.truth_min_distance, dt);
-      if (current) current->truth_min_distance = std::min(current->truth_min_distance, dt);
-    }
+    const int current = walk_judge->current();
+    if (current >= 0 && static_cast<std::size_t>(current) < executed.size())
+      rep.steps[executed[static_cast<std::size_t>(current)]].perceived_min_distance =
+          std::min(rep.steps[executed[static_cast<std::size_t>(current)]].perceived_min_distance, dp);
     shootIfDue(q);
   };
   hooks.cancel = [&] { return now() >= opt.max_time; };
@@ -159,6 +149,19 @@ PerceivedWalkReport runPerceivedWalk(const PerceivedWalkOptions& opt) {
   if (const auto s = channel.latest()) {
     rep.final_obstacles = s->obstacles.size();
     rep.final_surfaces = s->surfaces.size();
+  }
+  // The judge's steps, in the loop's order, onto the steps handed over.
+  if (walk_judge) {
+    rep.truth_min_distance = walk_judge->minDistance();
+    const auto& judged = walk_judge->steps();
+    for (std::size_t k = 0; k < judged.size() && k < executed.size(); ++k) {
+      PerceivedStep& s = rep.steps[executed[k]];
+      s.t_begin = std::isfinite(judged[k].t_begin) ? judged[k].t_begin : 0.0;
+      s.t_end = std::isfinite(judged[k].t_end) ? judged[k].t_end : 0.0;
+      s.support_ok = judged[k].landed && judged[k].support_ok;
+      s.support_error = judged[k].support_error;
+      s.truth_min_distance = judged[k].truth_min_distance;
+    }
   }
   rep.safety = w.safety;
   rep.max_task_error = w.max_task_error;

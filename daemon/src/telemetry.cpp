@@ -60,16 +60,26 @@ void PostureTap::onCycle(double t, bool has_reference, const control::ControlDia
   if (q_model.size() != s.q.size()) return;  // never resize on the control thread
   s.q = q_model;                              // same size: a copy, no allocation
   s.t = t;
+  s.contact = d.contact;
+  s.support_z = d.support_z;
   // Publish the back buffer; take the previous middle as the next back buffer.
   back_ = middle_.exchange(back_ | kFresh, std::memory_order_acq_rel) & ~kFresh;
 }
 
 bool PostureTap::read(Eigen::VectorXd& q, double& t) {
+  std::array<bool, 2> contact;
+  std::array<double, 2> support_z;
+  return read(q, t, contact, support_z);
+}
+
+bool PostureTap::read(Eigen::VectorXd& q, double& t, std::array<bool, 2>& contact, std::array<double, 2>& support_z) {
   if (!(middle_.load(std::memory_order_acquire) & kFresh)) return false;
   front_ = middle_.exchange(front_, std::memory_order_acq_rel) & ~kFresh;
   const Slot& s = slots_[static_cast<std::size_t>(front_)];
   q = s.q;
   t = s.t;
+  contact = s.contact;
+  support_z = s.support_z;
   return true;
 }
 

@@ -59,4 +59,44 @@ void TruthJudge::refresh(double t) {
   distances_.setWorld(world_.get());
 }
 
+JudgedStep& WalkJudge::step(std::uint64_t k) {
+  if (steps_.size() <= k) steps_.resize(k + 1);
+  return steps_[k];
+}
+
+void WalkJudge::sample(const Eigen::VectorXd& q, double t, const std::array<bool, 2>& contact,
+                       const std::array<double, 2>& support_z, std::uint64_t steps_begun,
+                       std::uint64_t steps_completed, bool with_distance) {
+  for (; begun_ < steps_begun; ++begun_) step(begun_).t_begin = t;
+  for (; completed_ < steps_completed; ++completed_) {
+    // Touch-down: the foot that swung must stand on a true surface (both, if no swing was seen).
+    JudgedStep& s = step(completed_);
+    s.t_end = t;
+    s.landed = true;
+    const int first = swinging_ >= 0 ? swinging_ : 0, last = swinging_ >= 0 ? swinging_ : 1;
+    s.support_ok = true;
+    s.support_error = 0.0;
+    for (int f = first; f <= last; ++f) {
+      double err = 0.0;
+      const planning::Foot foot = f == 0 ? planning::Foot::Left : planning::Foot::Right;
+      if (!judge_->supported(q, foot, t, err)) s.support_ok = false;
+      s.foot = foot;
+      s.support_error = std::max(s.support_error, err);
+    }
+    if (!s.support_ok) ++unsupported_;
+    swinging_ = -1;
+  }
+  if (!contact[0]) swinging_ = 0;
+  else if (!contact[1]) swinging_ = 1;
+  current_ = begun_ > completed_ ? static_cast<int>(completed_) : -1;
+  if (!with_distance) return;
+  last_distance_ = judge_->distance(q, t, support_z);
+  min_distance_ = std::min(min_distance_, last_distance_);
+  if (last_distance_ <= 0.0) ++collision_samples_;
+  if (current_ >= 0) {
+    JudgedStep& s = step(static_cast<std::uint64_t>(current_));
+    s.truth_min_distance = std::min(s.truth_min_distance, last_distance_);
+  }
+}
+
 }  // namespace overstep::daemon

@@ -307,7 +307,10 @@ class WalkingStage final : public Stage {
     pipeline_ = std::make_unique<runtime::WalkPipeline>(
         o, world_ == WalkWorld::Perception ? runtime::World{} : runtime::sceneWorld(scene));
     pipeline_->setPhysicsScene(&scene_);  // walking.hardware.backend mujoco simulates the scene
-    if (world_ == WalkWorld::Perception) judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
+    if (world_ == WalkWorld::Perception) {
+      judge_ = std::make_unique<TruthJudge>(*pipeline_, scene_);
+      walk_judge_ = std::make_unique<WalkJudge>(*judge_);
+    }
 
     // Course points.
     const auto& st = scene.start;
@@ -677,20 +680,18 @@ class WalkingStage final : public Stage {
                     leg_.load(), r.index, r.planning_time * 1e3, r.budget * 1e3, r.verdicts.size(), r.exclusions);
   }
 
-  // Planned on perception, judged on truth: the executed posture against the true scene.
+  // Planned on perception, judged on truth: the executed posture against the true scene, by the
+  // judge `overstep walk --perceive` uses (WalkJudge: per-foot support heights, the landed foot).
   void judge() {
-    if (!judge_ || !judge_tap_->read(judge_q_, judge_t_)) return;
-    const double d = judge_->distance(judge_q_, judge_t_);
+    if (!walk_judge_ || !judge_tap_->read(judge_q_, judge_t_, judge_contact_, judge_support_z_)) return;
+    const int unsupported = walk_judge_->unsupportedSteps();
+    walk_judge_->sample(judge_q_, judge_t_, judge_contact_, judge_support_z_, handover_->stepsBegun(),
+                        handover_->stepsCompleted());
+    const double d = walk_judge_->lastDistance();
     truth_min_->set(d);
     if (d <= 0.0) truth_collisions_->inc();
-    const std::uint64_t steps = handover_->stepsCompleted();
-    if (steps > judged_steps_) {
-      judged_steps_ = steps;
-      double err = 0.0;
-      const bool left = judge_->supported(judge_q_, planning::Foot::Left, judge_t_, err);
-      const bool right = judge_->supported(judge_q_, planning::Foot::Right, judge_t_, err);
-      if (!left && !right) unsupported_->inc();  // neither foot on a true surface after a touch-down
-    }
+    if (walk_judge_->unsupportedSteps() > unsupported)
+      unsupported_->inc(static_cast<std::uint64_t>(walk_judge_->unsupportedSteps() - unsupported));
   }
 
   void plannerLoop() {
@@ -889,7 +890,7 @@ class WalkingStage final : public Stage {
     truth_collisions_ = &m.counter("overstep_walk_truth_collisions_total",
                                    "Judge: posture samples (about 100 Hz) touching a true obstacle");
     unsupported_ = &m.counter("overstep_walk_truth_unsupported_steps_total",
-                              "Judge: touch-downs after which neither foot was on a true surface");
+                              "Judge: touch-downs after which the foot that landed was not on a true surface");
 
     cycles_ = &m.counter("overstep_control_cycles_total", "Control cycles run (1 kHz loop)");
     missed_ = &m.counter("overstep_control_missed_cycles_total", "Deadlines skipped because a cycle overran");
@@ -1044,10 +1045,12 @@ class WalkingStage final : public Stage {
   std::string standing_why_;                  ///< why the robot stands instead of walking (empty: it may walk)
   std::atomic<bool> blocked_{false};          ///< standing_why_ is not empty
   std::unique_ptr<TruthJudge> judge_;
+  std::unique_ptr<WalkJudge> walk_judge_;
   std::unique_ptr<PostureTap> judge_tap_;
   Eigen::VectorXd judge_q_;
   double judge_t_ = 0.0;
-  std::uint64_t judged_steps_ = 0;
+  std::array<bool, 2> judge_contact_{true, true};
+  std::array<double, 2> judge_support_z_{NAN, NAN};
   ObserverFanout observers_;
   std::unique_ptr<runtime::PatternHandover> handover_;
   std::unique_ptr<control::ControlStage> control_;

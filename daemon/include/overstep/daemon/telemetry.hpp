@@ -79,6 +79,8 @@ class PostureTap final : public control::CycleObserver {
                const control::JointState& measured, const control::JointCommand& sent) noexcept override;
   /// Copies the newest sample into q (resized once); false when nothing new since the last call.
   bool read(Eigen::VectorXd& q, double& t);
+  /// The same with the cycle's support contact (ControlDiagnostics::contact, support_z).
+  bool read(Eigen::VectorXd& q, double& t, std::array<bool, 2>& contact, std::array<double, 2>& support_z);
   /// Appends the steps finished since the last call (oldest first; at most the ring's size).
   void readSteps(std::vector<StepCostSample>& out);
 
@@ -86,6 +88,8 @@ class PostureTap final : public control::CycleObserver {
   struct Slot {
     Eigen::VectorXd q;
     double t = 0.0;
+    std::array<bool, 2> contact{true, true};
+    std::array<double, 2> support_z{NAN, NAN};
   };
   static constexpr int kFresh = 4;
   std::array<Slot, 3> slots_;

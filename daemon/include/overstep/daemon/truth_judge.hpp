@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -47,6 +48,54 @@ class TruthJudge {
   std::vector<char> exists_;
   Eigen::VectorXd d_;
   Eigen::MatrixXd g_;
+};
+
+/// One executed step as the judge saw it (index: the loop's step count, PatternHandover).
+struct JudgedStep {
+  double t_begin = NAN, t_end = NAN;          ///< walk time of its double support's start and its touch-down
+  bool landed = false;                        ///< its touch-down was judged
+  planning::Foot foot = planning::Foot::Left; ///< the foot that landed (the one the reference swung)
+  bool support_ok = false;                    ///< that foot on a true surface after the touch-down
+  double support_error = 0.0;                 ///< m, its largest height gap to the true surface
+  double truth_min_distance = INFINITY;       ///< executed motion vs the true obstacles, while it ran
+};
+
+/// The judging of a walk as it runs — one implementation for `overstep walk --perceive` and
+/// overstepd's walking stage. Fed samples of the executed motion: the posture, the walk time, the
+/// reference's support contact of that cycle (ControlDiagnostics::contact and support_z: a foot's
+/// contact with what lies at the height it stands or lands on is support, a true bar or edge under
+/// a swinging sole is a collision, as in the controller) and the loop's step counters
+/// (PatternHandover::stepsBegun, stepsCompleted). After each touch-down the foot that landed — the
+/// one the reference last planned out of contact — must stand on a true surface. Samples may be
+/// decimated (overstepd: about 100 Hz from a posture tap); a touch-down is judged at the first
+/// sample after it.
+class WalkJudge {
+ public:
+  explicit WalkJudge(TruthJudge& judge) : judge_(&judge) {}
+
+  /// One sample; `with_distance` false skips the (costly) true distance of this sample.
+  void sample(const Eigen::VectorXd& q, double t, const std::array<bool, 2>& contact,
+              const std::array<double, 2>& support_z, std::uint64_t steps_begun, std::uint64_t steps_completed,
+              bool with_distance = true);
+
+  const std::vector<JudgedStep>& steps() const noexcept { return steps_; }
+  /// Index of the step running at the last sample (begun, not yet landed); -1: none.
+  int current() const noexcept { return current_; }
+  double minDistance() const noexcept { return min_distance_; }
+  double lastDistance() const noexcept { return last_distance_; }
+  std::uint64_t collisionSamples() const noexcept { return collision_samples_; }
+  int unsupportedSteps() const noexcept { return unsupported_; }
+
+ private:
+  JudgedStep& step(std::uint64_t k);
+  TruthJudge* judge_;
+  std::vector<JudgedStep> steps_;
+  std::uint64_t begun_ = 0, completed_ = 0;
+  int swinging_ = -1;  ///< the foot the reference last planned out of contact (0 left, 1 right)
+  int current_ = -1;
+  double min_distance_ = INFINITY, last_distance_ = INFINITY;
+  std::uint64_t collision_samples_ = 0;
+  int unsupported_ = 0;
 };
 
 }  // namespace overstep::daemon
