@@ -167,6 +167,7 @@ CollisionCost::CollisionCost(std::string name, std::unique_ptr<DistanceSet> dist
                                 "': activation distance must be finite and > 0");
   }
   d_.resize(set_->capacity());
+  last_q_.setConstant(set_->nq(), std::numeric_limits<double>::quiet_NaN());  // never equal to a q
   // An odd leading dimension: with 256 rows (the obstacle capacity) every column would start 2 KiB
   // after the previous one and a gradient row would fall into two L1 sets (conflict misses).
   const int c = set_->capacity();
@@ -178,13 +179,28 @@ CollisionCost::CollisionCost(const CollisionCost& other)
       set_(other.set_->clone()),
       d_act_(other.d_act_),
       last_min_(other.last_min_),
+      last_q_(other.last_q_),
       d_(other.d_),
       grad_(other.grad_) {}
+
+void CollisionCost::remember(const CVecRef& q) noexcept {
+  if (last_q_.size() == q.size()) last_q_ = q;  // sized at the first call: no allocation after
+}
+
+void CollisionCost::hessianTimes(const CVecRef& q, const CVecRef& qdot, const CVecRef& v, VecRef out) {
+  constexpr double kInactiveMargin = 1e-3;  // [m]; the difference moves q by 1e-6 (normalised)
+  if (last_q_.size() == q.size() && last_min_ >= d_act_ + kInactiveMargin && last_q_ == q) {
+    out.setZero();
+    return;
+  }
+  CostTerm::hessianTimes(q, qdot, v, out);
+}
 
 double CollisionCost::value(const CVecRef& q, const CVecRef&) {
   const int n = set_->evaluate(q, d_act_, d_, grad_.topRows(set_->capacity()));
   double v = 0.0;
   last_min_ = std::numeric_limits<double>::infinity();
+  remember(q);
   for (int k = 0; k < n; ++k) {
     v += ActivationPenalty::value(d_(k), d_act_);
     last_min_ = std::min(last_min_, d_(k));
@@ -197,6 +213,7 @@ double CollisionCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, VecR
   double v = 0.0;
   dq.setZero();
   last_min_ = std::numeric_limits<double>::infinity();
+  remember(q);
   for (int k = 0; k < n; ++k) {
     last_min_ = std::min(last_min_, d_(k));
     if (d_(k) >= d_act_) continue;

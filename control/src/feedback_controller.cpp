@@ -34,6 +34,12 @@ void describe(model::Binder& b, FeedbackConfig& c) {
       .atLeast(0)
       .inUnit("1/s")
       .describe("Decay of the persistent angular-momentum input.");
+  b.number("angular_momentum_fade", c.angular_momentum_fade)
+      .atLeast(0)
+      .inUnit("s")
+      .describe("Under an optimised input (u_opt) the per-cycle compensation is off; the persistent\n"
+                "input left from local control fades out with this time constant (0: dropped at once,\n"
+                "which steps the arms' velocities).");
   b.strings("angular_momentum_joints", c.angular_momentum_joints)
       .describe("Joints that compensate angular momentum (paper §4.2.4: the arms); empty: every actuated joint.");
   b.number("rca_gain", c.rca_gain)
@@ -239,9 +245,10 @@ bool FeedbackController::step(const ControlReference& ref, const JointState* mea
   nullspaceInput(ref, measured);
   // An optimised input already minimised c_ang L_ang over the whole step (the predictive model's
   // cost set holds it): the per-cycle arm compensation would fight it, so it runs only without one.
-  // Its persistent input restarts from zero afterwards (as the evaluation predicts it: reset per
-  // step), never from a value left from before the optimised steps.
-  if (ref.has_u_opt) u_ang_.setZero();
+  // Its persistent input left from local control fades out (dropping it at once stepped the arms'
+  // velocities by up to 2.4 rad/s at a loc → u_opt boundary: the multi-body ZMP left the support
+  // polygon there), so after an optimised step it restarts from zero.
+  if (ref.has_u_opt) fadeAngularMomentumInput(dt);
   const bool have_qdot = ang_ && !ref.has_u_opt && compensateAngularMomentum(dt);
   if (ang_ && ref.has_u_opt) {
     // L_ang is still recorded under u_opt: its momentum matrix at q_M (compensation computes it
@@ -373,13 +380,21 @@ void FeedbackController::trackReference() noexcept {
   for (int r : joint_rows_) diag_.task_error_joint = std::max(diag_.task_error_joint, std::abs(e[r]));
 }
 
-// 5. Nullspace input: u_opt or the local control −∂L/∂q, plus the model/robot drift term of eq. 29.
+// 5. Nullspace input: the local control −∂L/∂q plus the optimised correction u_opt, plus the
+// model/robot drift term of eq. 29.
 void FeedbackController::nullspaceInput(const ControlReference& ref, const JointState* measured) noexcept {
   const int nq = model_->nq(), na = nq - model_->nBaseJoints();
-  if (ref.has_u_opt && ref.u_opt.size() == nq) u_ = ref.u_opt;
-  else u_ = -g_pos_;
+  u_ = -g_pos_;
+  if (ref.has_u_opt && ref.u_opt.size() == nq) u_ += ref.u_opt;
   if (measured != nullptr && cfg_.input_drift_gain > 0.0 && measured->q.size() == na && measured->q.allFinite())
     u_.tail(na).noalias() += cfg_.input_drift_gain * (measured->q - q_.tail(na));
+}
+
+// 5a. Under u_opt: the persistent angular-momentum input decays with angular_momentum_fade.
+void FeedbackController::fadeAngularMomentumInput(double dt) noexcept {
+  const double tau = cfg_.angular_momentum_fade;
+  u_ang_ *= tau > 0.0 ? std::exp(-dt / tau) : 0.0;
+  u_ += u_ang_;
 }
 
 // 5b. The arms' angular-momentum compensation along M·Nᵀ·∂L/∂q̇; sets qdot_ (returns true).

@@ -228,6 +228,11 @@ void describe(model::Binder& b, StepOptimizerConfig& c) {
       .inUnit("m")
       .describe("A candidate's predicted multi-body ZMP may leave the support polygon by at most this\n"
                 "much more than the evaluated step's (else the evaluated step runs).");
+  b.number("input_ramp", c.input_ramp)
+      .range(0, 1)
+      .inUnit("s")
+      .describe("The optimised input correction fades in after the step's begin and out before its end\n"
+                "over this time (0 at the first and last node: no velocity step at the boundaries).");
   b.integer("threads", c.threads)
       .range(1, 64)
       .describe("Workers of the optimiser's thread pool, the planner thread included (line-search\n"
@@ -327,6 +332,17 @@ using Clock = std::chrono::steady_clock;
 double secondsBetween(SteadyTime a, SteadyTime b) { return std::chrono::duration<double>(b - a).count(); }
 }  // namespace
 
+Eigen::VectorXd inputWindow(int nodes, double dt, double ramp) {
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(std::max(nodes, 0));
+  for (int j = 0; j < nodes; ++j) {
+    // Time from the nearer end node: the first and the last node (held to the step's end) get 0.
+    const double d = dt * static_cast<double>(std::min(j, nodes - 1 - j));
+    const double x = ramp > 0.0 ? std::clamp(d / ramp, 0.0, 1.0) : (d > 0.0 ? 1.0 : 0.0);
+    w[j] = x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
+  }
+  return w;
+}
+
 double predictedZmpMargin(const model::Model& model, const WalkingPattern& pattern, const Trajectory& tr, double t0,
                           double dt) {
   model::Data data(model);
@@ -371,7 +387,12 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   const bool do_u = method_ == Method::Nullspace || method_ == Method::Combined;
   const bool do_p = method_ == Method::Parameter || method_ == Method::Combined;
 
-  // The local-control rollout (Algorithm 1's q^0; par's model) and, for nul / com, its input as u_0.
+  // One model for every method: local control (Algorithm 1's q^0; par's model) plus, for nul /
+  // com, the optimised input as a correction on top of it, u = u_loc(q) + δu(t), from δu_0 = 0.
+  // Local control keeps acting on the state the robot really has, so the correction — faded in
+  // and out at the step's ends (input_ramp) — leaves the input, and q̇, continuous at both
+  // boundaries, whatever the step before or after runs and however far the executed start state
+  // lies from the predicted one.
   const auto tp = Clock::now();
   Problem fb = makeProblem(request, pattern, k, q0, costs, InputMode::LocalFeedback);
   // One pattern generation (of the 2·np the trajectory made): the candidate needs one more.
@@ -388,15 +409,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   Trajectory tr = sfb.makeTrajectory();
   sfb.rollout(U, p, tr);
   out.predicted_before = tr.J;
-  Problem ol;
   Shooting* sh = &sfb;
-  if (do_u) {
-    ol = makeProblem(request, pattern, k, q0, costs, InputMode::OpenLoop, fb.trajectory);
-    sh = ol.shooting.get();
-    U = tr.u_applied;  // N u_loc; the mask keeps its actuated part
-    const Eigen::VectorXd& mask = ol.model->inputMask();
-    for (int c = 0; c < N; ++c) U.col(c) = U.col(c).cwiseProduct(mask);
-  }
   // The pool's workers integrate on replicas of the same problem (own model workspace; the
   // trajectory's node table is shared read-only).
   const int workers = pool_ != nullptr ? std::min(pool_->size(), cfg_.threads) : 1;
@@ -407,8 +420,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
     parallel.pool = pool_;
     parallel.replicas.push_back(sh);
     for (int w = 1; w < workers; ++w) {
-      replicas.push_back(makeProblem(request, pattern, k, q0, costs, do_u ? InputMode::OpenLoop : InputMode::LocalFeedback,
-                                     fb.trajectory));
+      replicas.push_back(makeProblem(request, pattern, k, q0, costs, InputMode::LocalFeedback, fb.trajectory));
       parallel.replicas.push_back(replicas.back().shooting.get());
     }
   } else {
@@ -463,6 +475,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   o.fd_step = 1e-5;  // [m]: w(p) is the linearised pattern, smooth in p
   o.abort = abort;
   o.parallel = parallel.pool != nullptr ? &parallel : nullptr;
+  if (do_u) o.u_scale = inputWindow(N, sh->dt(), cfg_.input_ramp);
   Trajectory best = sh->makeTrajectory();
   out.attempted = true;
   const CgReport rep = conjugateGradient(*sh, U, p, o, best);
@@ -490,9 +503,9 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   const StepTiming& st = cand.timing()[static_cast<std::size_t>(k)];
   if (do_u) {
     control::InputTrajectory ff;
-    // The decision input on the actuated joints (the controller applies α N u_opt, as the model).
+    // The correction on the actuated joints (the controller applies α N (u_loc + u_opt), as the model).
     Eigen::MatrixXd nodes = best.u;
-    const Eigen::VectorXd& mask = ol.model->inputMask();
+    const Eigen::VectorXd& mask = fb.model->inputMask();
     for (int c = 0; c < N; ++c) nodes.col(c) = nodes.col(c).cwiseProduct(mask);
     out.max_input = nodes.cwiseAbs().maxCoeff();
     ff.setNodes(sh->time(0), sh->dt(), nodes);

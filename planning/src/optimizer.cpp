@@ -56,6 +56,10 @@ CgReport conjugateGradient(Shooting& sh, Eigen::MatrixXd& U, Eigen::VectorXd& p,
   if (opt.p_scale.size() != 0 && opt.p_scale.size() != np) {
     throw std::invalid_argument("conjugateGradient: p_scale must have np entries");
   }
+  if (opt.u_scale.size() != 0 && (opt.u_scale.size() != N || (opt.u_scale.array() < 0.0).any())) {
+    throw std::invalid_argument("conjugateGradient: u_scale must have N = " + std::to_string(N) +
+                                " non-negative entries");
+  }
   if (!(opt.backtrack > 0.0 && opt.backtrack < 1.0) || !(opt.initial_step > 0.0) ||
       !(opt.armijo > 0.0 && opt.armijo < 1.0) || opt.max_iterations < 0) {
     throw std::invalid_argument("conjugateGradient: invalid line-search options");
@@ -75,6 +79,8 @@ CgReport conjugateGradient(Shooting& sh, Eigen::MatrixXd& U, Eigen::VectorXd& p,
   const bool do_p = opt.optimise_p && np > 0;
   const ParameterBounds& bounds = sh.problem().bounds;
   const Eigen::VectorXd P = opt.p_scale.size() ? opt.p_scale : Eigen::VectorXd::Ones(np);
+  const Eigen::RowVectorXd Wu = opt.u_scale.size() ? Eigen::RowVectorXd(opt.u_scale.transpose())
+                                                   : Eigen::RowVectorXd::Ones(N);
 
   // ---- setup (allocates once) ----
   Trajectory cur = sh.makeTrajectory();
@@ -155,7 +161,7 @@ CgReport conjugateGradient(Shooting& sh, Eigen::MatrixXd& U, Eigen::VectorXd& p,
         }
       }
       // function-space norms: ∫ g_u·g_u dt with g_u = ∂H/∂u = (∂J/∂u_k)/dt
-      const double normU = do_u ? gU.squaredNorm() / dt : 0.0;
+      const double normU = do_u ? (gU.array().square().rowwise() * Wu.array()).sum() / dt : 0.0;
       const double normP = do_p ? gp.dot(P.cwiseProduct(gp)) : 0.0;
 
       rep.gradient_norm_history.push_back(normU + (do_p ? gp.squaredNorm() : 0.0));
@@ -166,6 +172,7 @@ CgReport conjugateGradient(Shooting& sh, Eigen::MatrixXd& U, Eigen::VectorXd& p,
         if (do_u) {
           const double beta = conjugate && normU_prev > 0.0 ? normU / normU_prev : 0.0;
           s = -gU / dt;
+          s.array().rowwise() *= Wu.array();
           if (beta != 0.0) s += beta * s_prev;
         }
         if (do_p) {

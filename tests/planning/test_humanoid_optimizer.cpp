@@ -212,7 +212,9 @@ namespace {
 void feedForwardVariant(bool rca, bool arms) {
   StepSetup s(rca, arms);
   const HumanoidStepOptimizer opt = s.optimizer("nul");
-  auto pb = opt.makeProblem(s.req, s.pat, 0, s.q0, s.costs, InputMode::OpenLoop);
+  // The optimised input is a correction of local control (u = u_loc(q) + u_opt): the model of nul /
+  // com is the local-feedback one with an input.
+  auto pb = opt.makeProblem(s.req, s.pat, 0, s.q0, s.costs, InputMode::LocalFeedback);
   Shooting& sh = *pb.shooting;
   const int N = sh.nodes(), nq = sh.nq();
   Eigen::MatrixXd U = Eigen::MatrixXd::Zero(nq, N);

@@ -175,12 +175,19 @@ class CollisionCost final : public CostTerm {
   DistanceSet& distances() noexcept { return *set_; }
   double value(const CVecRef& q, const CVecRef& qdot) override;
   double gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot) override;
+  /// The central difference of gradient(), except where the last value()/gradient() was at this
+  /// very q and every distance lay beyond the activation distance by a millimetre: there the
+  /// gradient is zero in a neighbourhood far wider than the difference's step, so H v = 0 exactly
+  /// (most nodes of a step: the predictive model's adjoint saves two distance evaluations there).
+  void hessianTimes(const CVecRef& q, const CVecRef& qdot, const CVecRef& v, VecRef out) override;
   std::unique_ptr<CostTerm> clone() const override;
 
  private:
+  void remember(const CVecRef& q) noexcept;
   std::unique_ptr<DistanceSet> set_;
   double d_act_;
   double last_min_;
+  Eigen::VectorXd last_q_;  ///< q of the last value()/gradient() (size 0: none yet)
   Eigen::VectorXd d_;
   Eigen::MatrixXd grad_;
 };

@@ -15,13 +15,18 @@
 //  5. Nullspace input, in ControlLaw's sign convention q̇ = J# ẇ_cmd + α N u (eq. 23 with
 //     u_paper = −u):
 //       u = −g_pos                                   (local control, eq. 26), or
-//       u = u_opt(t) + K_u (q_R − q_M)               (feed-forward + drift compensation, eq. 29;
+//       u = −g_pos + u_opt(t)                        (with the optimised step's input: the planner
+//                                                     optimises a correction of local control, so
+//                                                     u stays continuous where u_opt fades in/out)
+//     plus, in both, K_u (q_R − q_M)                 (drift compensation, eq. 29;
 //                                                     paper: u_paper = u_opt + K_u (q_M − q_R))
 //     plus the arms' angular-momentum input u_ang, a gradient flow kept from cycle to cycle:
 //     u_ang −= β (∂L_ang/∂q̇)ᵀ at q̇₀ = J# ẇ_cmd + α N (u + u_ang), β = c_ang capped by the exact
 //     line-search step along N ∂L_ang/∂q̇ (L_ang never increases within a cycle), u += u_ang —
 //     only under local control: an optimised u_opt already minimised c_ang L_ang over the step
-//     (planning/humanoid_optimizer.hpp), so with has_u_opt the arms follow u_opt alone.
+//     (planning/humanoid_optimizer.hpp), so with has_u_opt no compensation step is made and the
+//     persistent u_ang left from local control fades out (angular_momentum_fade) instead of
+//     vanishing in one cycle.
 //  6. q̇ = J# ẇ_cmd + α N u;  q_M ← q_M + q̇ dt (explicit Euler); targets q_d = q_M, q̇_d = q̇ of
 //     the actuated joints.
 // step() allocates nothing and never throws (tested); it reports per-term costs, distances,
@@ -62,6 +67,7 @@ struct FeedbackConfig {
   double angular_momentum = 0.0;   ///< c_ang (0: term off)
   std::vector<double> angular_momentum_axes{0.1, 0.1, 1.0};  ///< w_x, w_y, w_z of L_ang
   double angular_momentum_leak = 1.0;  ///< [1/s] decay of the persistent angular-momentum input
+  double angular_momentum_fade = 0.1;  ///< [s] its fade-out under an optimised input (u_opt)
   /// Joints that compensate angular momentum (paper §4.2.4: the arms). Empty: every actuated joint.
   std::vector<std::string> angular_momentum_joints;
   double rca_gain = 0.0;           ///< k_RCA [m²/s per unit gradient]; 0: RCA off
@@ -177,6 +183,7 @@ class FeedbackController {
   void trackReference() noexcept;
   void nullspaceInput(const ControlReference& ref, const JointState* measured) noexcept;
   bool compensateAngularMomentum(double dt) noexcept;
+  void fadeAngularMomentumInput(double dt) noexcept;
   void recordCosts() noexcept;
   void integrate(double dt) noexcept;
 

@@ -25,7 +25,12 @@
 // difference between the model's and the controller's motion over a step.
 //
 // Algorithm 1 per step: loc (nothing to optimise: the evaluated step), par (p with local control),
-// nul (u(t) from u_0 = local control), com (both). Time management (§4.3.3): the first rollout and
+// nul (the input u(t) = u_loc(q) + δu(t): local control plus an optimised correction δu from
+// δu_0 = 0), com (both). The correction fades in after the step's begin and out before its end
+// (StepOptimizerConfig::input_ramp, CgOptions::u_scale): at a step boundary the input is local
+// control on the state the robot has, so u and q̇ are continuous there whatever the step before
+// or after runs (an open-loop u_opt jumped at every boundary — measured, tests/runtime
+// test_step_optimizer.cpp). Time management (§4.3.3): the first rollout and
 // the first gradient are timed; the iteration count is estimated as the time left divided by one
 // gradient plus the line search's expected rollouts, and capped; the optimisation also stops at
 // the deadline (checked before every rollout). The optimised candidate (pattern regenerated at
@@ -130,6 +135,10 @@ struct StepOptimizerConfig {
   double rollouts_per_iteration = 4.0;    ///< expected line-search rollouts (time management)
   double min_improvement = 1e-3;          ///< relative: a candidate must lower the controller's cost by more
   double zmp_tolerance = 0.002;           ///< [m] predicted multi-body ZMP: how much further out than the evaluated step a candidate may go
+  /// [s] the optimised input correction fades in after the step's begin and out before its end over
+  /// this time (quintic ramp; 0 at the first and the last node), so the nullspace input — and q̇ —
+  /// is continuous at both boundaries whatever input the step before or after runs.
+  double input_ramp = 0.1;
   int threads = 1;                        ///< workers of the optimiser's thread pool, the planner thread included (1: sequential)
   std::string p_gradient = "adjoint";     ///< adjoint | numeric (central differences, 2·np rollouts over the pool)
 };
@@ -165,6 +174,11 @@ struct StepOptimization {
   /// dynamics at the nodes) of the evaluated step and of the candidate (INFINITY: not computed).
   double zmp_margin_evaluated = INFINITY, zmp_margin_candidate = INFINITY;
 };
+
+/// The per-node weights of the optimised input correction over a step of `nodes` nodes dt apart:
+/// a quintic ramp over `ramp` seconds from 0 at the first node and back to 0 at the last (the
+/// input held from there to the step's end), 1 in between (CgOptions::u_scale).
+Eigen::VectorXd inputWindow(int nodes, double dt, double ramp);
 
 /// Smallest margin of the multi-body ZMP in the pattern's support polygon along a model rollout
 /// `tr` on the nodes t0 + dt·k (q̈ by central differences of q̇; −inf where the ground wrench has

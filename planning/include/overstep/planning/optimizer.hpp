@@ -7,7 +7,8 @@
 //   g_u^i(t_k) = ∂H/∂u at node k = (∂J/∂u_k)/dt        (function-space gradient, eq. 16)
 //   g_p^i      = ∂J/∂p  (adjoint, forward sensitivity or finite differences)
 //   β^i = Σ_k dt |g_u^i|² / Σ_k dt |g_u^{i-1}|²,  γ^i = |g_p^i|² / |g_p^{i-1}|²
-//   s^i = −g_u^i + β^i s^{i-1},   c^i = −P g_p^i + γ^i c^{i-1}   (P: diagonal parameter scaling)
+//   s^i = −W g_u^i + β^i s^{i-1}, c^i = −P g_p^i + γ^i c^{i-1}   (P, W: diagonal scalings of p
+//   and of u per node; β then from the W-weighted norms Σ_k dt w_k |g_u^i(t_k)|²)
 //   (u, p)^{i+1} = (u^i + α^i s^i, Π(p^i + α^i c^i))            (Π: projection onto the bounds)
 // α^i from backtracking: the largest α = α_0 ρ^j with J(α) ≤ J^i + σ·δ(α), where δ(α) is the
 // first-order change along the projected path; α_0 is the previous accepted step, and when α_0
@@ -67,6 +68,10 @@ struct CgOptions {
   double backtrack = 0.5;              ///< ρ
   int max_backtracks = 40;
   Eigen::VectorXd p_scale;             ///< diagonal P (np); empty: identity
+  /// Diagonal scaling W of the input direction per node (N entries in [0, 1]; empty: identity):
+  /// s = −W g_u + β s_prev with β from the W-weighted norms, so a node with weight 0 keeps its
+  /// initial input and the change of u fades in and out with W (the humanoid's step window).
+  Eigen::VectorXd u_scale;
   ClockFn clock = &std::chrono::steady_clock::now;  ///< injectable for tests
   const std::atomic<bool>* abort = nullptr;  ///< set (by any thread) to stop at the next check
   const ParallelShooting* parallel = nullptr;  ///< null: sequential
