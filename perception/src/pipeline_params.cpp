@@ -116,7 +116,8 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
     s.boolean("keep_parts", p.tracking.keep_parts).describe("A track keeps its SSVs while they enclose the new points (steady volumes).");
     s.number("keep_volume_slack", p.tracking.keep_volume_slack).describe("And while they are at most this fraction larger than the new fit.");
-    s.boolean("keep_unseen_parts", p.tracking.keep_unseen_parts).describe("A track remembers the points it saw, and a surface its polygon's vertices, while a later frame's field of view does not hold them, and is refitted on them (an object the robot walks up to keeps its near edge).");
+    s.boolean("keep_unseen_parts", p.tracking.keep_unseen_parts).describe("An obstacle track remembers the points it saw while a later frame's field of view does not hold them and its detection reaches the image's edge; the remembered points get SSVs of their own next to the new fit's (an object the robot walks up to keeps its near edge).");
+    s.boolean("keep_unseen_surfaces", p.tracking.keep_unseen_surfaces).describe("A surface keeps its old polygon's vertices out of a later frame's field of view while its new polygon reaches the image's edge (a platform's near edge below the image stays).");
     s.integer("view_border", p.tracking.view_border).atLeast(0).describe("Grid cells; points this close to the image edge are out of view.");
     s.number("memory_cell", p.tracking.memory_cell).inUnit("m").describe("Remembered points are thinned to one per cube of this edge.");
     s.number("max_age_s", p.tracking.max_age_s).inUnit("s").describe("Unseen (out of view) before a track is forgotten.");

@@ -16,6 +16,14 @@ bool boxesOverlap(const Eigen::Vector3d& alo, const Eigen::Vector3d& ahi, const 
     if (alo[k] - grow > bhi[k] || blo[k] - grow > ahi[k]) return false;
   return true;
 }
+// Whether any of the points lies within `border` grid cells of the image's edge (or outside it):
+// what they are part of may continue out of the field of view.
+template <class Points>
+bool reachesBorder(const Points& pts, const OrganizedCloud& view, int border) {
+  for (const auto& x : pts)
+    if (!view.inView(x.template cast<float>(), border)) return true;
+  return false;
+}
 // Box a inside box b grown by `grow`.
 bool boxInside(const Eigen::Vector3d& alo, const Eigen::Vector3d& ahi, const Eigen::Vector3d& blo,
                const Eigen::Vector3d& bhi, double grow) {
@@ -163,21 +171,25 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
       merged.observed = &merged_points_;
     }
     // What the camera saw of this track before and that is out of its field of view now is still
-    // there: a partial view is no evidence that the rest is gone. Those remembered points join
-    // this frame's, and the detection is refitted on them all. (Occluded or out-of-range parts
-    // are not kept this way: there a wrong association would be remembered for good.)
+    // there: a partial view is no evidence that the rest is gone. Kept only while this frame's
+    // detection reaches the image's edge (the object runs on out of the view; one wholly in view
+    // is wholly seen, and remembered points out of view then belong to something else). The
+    // remembered points get a fit of their own, added to this frame's, so the memory changes
+    // neither the fit of what is in view (its frame, its splits) nor bridges it to what a wrong
+    // association remembered (refitted together, the memory grew the SSVs, 60445e7). (Occluded or out-of-range parts are not kept this way: there a wrong association would be
+    // remembered for good.)
     if (p_.keep_unseen_parts && view && refit && merged.observed) {
       unseen_.clear();
-      for (const auto& q : tr.memory)
-        if (!view->inView(q, p_.view_border)) unseen_.push_back(q);
+      if (reachesBorder(*merged.observed, *view, p_.view_border + 1))
+        for (const auto& q : tr.memory)
+          if (!view->inView(q, p_.view_border)) unseen_.push_back(q);
       remember(tr, *merged.observed, unseen_);
       if (!unseen_.empty()) {
         if (merged.observed != &merged_points_) merged_points_ = *merged.observed;
         merged_points_.insert(merged_points_.end(), unseen_.begin(), unseen_.end());
         merged.observed = &merged_points_;
         merged.points = merged_points_.size();
-        merged.parts.clear();
-        (*refit)(merged_points_, merged.support, merged.parts);
+        (*refit)(unseen_, merged.support, merged.parts);
       }
     }
     if (!keepParts(tr, merged)) {
@@ -281,7 +293,8 @@ void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t st
     // platform the robot walks up to leaves the image first): the hull of the new one and them.
     std::vector<Eigen::Vector2d> hull = r.polygon2d;
     const std::size_t fresh = hull.size();
-    if (p_.keep_unseen_parts && view && fresh >= 3)
+    // Only while the new polygon reaches the image's edge: a surface wholly in view is wholly seen.
+    if (p_.keep_unseen_surfaces && view && fresh >= 3 && reachesBorder(r.polygon, *view, p_.view_border + 1))
       for (const auto& q : t.surface.polygon)
         if (!view->inView(q.cast<float>(), p_.view_border)) hull.emplace_back(q.x(), q.y());
     t.surface.normal = r.normal;

@@ -96,10 +96,15 @@ void expectEdgeRefused(const WorldSnapshot& snap, double x_edge, const char* wha
   EXPECT_NEAR(before.foothold.position.z(), 0.0, 0.02) << what;
 }
 
-// The memory of what left the field of view is off by default (PipelineParams): these tests
-// switch it on.
-PipelineParams remembering() {
+// The memory of what left the field of view (off by default, BENCHMARKS.md): surfaces only, and
+// surfaces and obstacle tracks.
+PipelineParams rememberingSurfaces() {
   PipelineParams p;
+  p.tracking.keep_unseen_surfaces = true;
+  return p;
+}
+PipelineParams remembering() {
+  PipelineParams p = rememberingSurfaces();
   p.tracking.keep_unseen_parts = true;
   return p;
 }
@@ -122,6 +127,7 @@ TEST(PartialView, ALowPlatformLeavingTheImageKeepsItsFootprint) {
   // the standing soles, so it reached under the platform): this is the mechanism.
   PipelineParams forget;
   forget.tracking.keep_unseen_parts = false;
+  forget.tracking.keep_unseen_surfaces = false;
   forget.tracking.keep_parts = false;
   const WorldSnapshot lost = approach(rs, -0.2, 1.0, 16, forget);
   dump(lost);
@@ -137,6 +143,24 @@ TEST(PartialView, TheFirstTreadLeavingTheImageKeepsItsFootprint) {
   const WorldSnapshot snap = approach(rs, -0.2, 1.1, 16, remembering());
   dump(snap);
   expectEdgeRefused(snap, 1.5, "stairs");
+}
+
+TEST(PartialView, ALowBoardLeavingTheImageIsStillASurfaceAndAnObstacle) {
+  // step_sequence's first board: 3 cm, near edge at x = 0.8; the camera ends at x = 0.45, where
+  // the board's near 15 cm are below the image. Its top stays a step surface at its height, its
+  // cover an obstacle, so a floor foothold on its near edge is refused.
+  const RenderedScene rs(sceneYaml("  - {type: box, name: board, centre: [1.0, 0.0], size: [0.4, 0.8, 0.03]}\n"));
+  // Surfaces remembering what left the view: the top's near edge stays.
+  const WorldSnapshot snap = approach(rs, -0.4, 0.45, 16, rememberingSurfaces());
+  dump(snap);
+  EXPECT_LT(nearEdge(snap, 0.03), 0.83);
+  expectEdgeRefused(snap, 0.8, "board (surfaces)");
+  // With the obstacle tracks' memory as well, its cover keeps its near edge too.
+  const WorldSnapshot all = approach(rs, -0.4, 0.45, 16, remembering());
+  dump(all);
+  EXPECT_LT(nearEdge(all, 0.03), 0.83);
+  EXPECT_LT(nearObstacle(all), 0.82);
+  expectEdgeRefused(all, 0.8, "board");
 }
 
 TEST(PartialView, CloudSeesWhatIsInTheImageInRangeAndNotHiddenAndKnowsItsFieldOfView) {

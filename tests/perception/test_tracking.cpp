@@ -2,6 +2,11 @@
 
 #include "overstep/perception/tracking.hpp"
 
+#include <cstdio>
+#include <random>
+
+#include "overstep/perception/ssv_fit.hpp"
+
 namespace overstep::perception {
 namespace {
 
@@ -103,6 +108,105 @@ TEST(ObstacleTracker, APublishedTrackPartlyOutOfTheImageIsNotMissed) {
     }
     EXPECT_EQ(tr.tracks().size(), y > 1 ? 1u : 0u) << "y " << y;
   }
+}
+
+// A slab of points (x 2.9..3.1, y 1.0..2.6, z 0..0.3), uniformly random inside it.
+std::vector<Eigen::Vector3f> slabPoints() {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> ux(2.9f, 3.1f), uy(1.0f, 2.6f), uz(0.0f, 0.3f);
+  std::vector<Eigen::Vector3f> pts;
+  for (int k = 0; k < 3000; ++k) pts.emplace_back(ux(rng), uy(rng), uz(rng));
+  return pts;
+}
+
+Detection detectionOf(const std::vector<Eigen::Vector3f>& pts, SsvFitter& fitter) {
+  Detection d;
+  d.observed = &pts;
+  d.points = pts.size();
+  d.lo = Vector3d::Constant(1e9);
+  d.hi = Vector3d::Constant(-1e9);
+  Vector3d sum = Vector3d::Zero();
+  for (const auto& x : pts) {
+    d.lo = d.lo.cwiseMin(x.cast<double>());
+    d.hi = d.hi.cwiseMax(x.cast<double>());
+    sum += x.cast<double>();
+  }
+  d.centroid = sum / static_cast<double>(pts.size());
+  fitter.fit(pts, nullptr, d.parts);
+  return d;
+}
+
+// Volume of the union of the parts (what the planner sees; overlapping parts count once), on a
+// 1 cm grid over their bounding box.
+double volumeOf(const std::vector<model::Ssv>& parts) {
+  Vector3d lo = Vector3d::Constant(1e9), hi = -lo;
+  for (const auto& s : parts) {
+    Vector3d a, b;
+    model::aabb(s, a, b);
+    lo = lo.cwiseMin(a);
+    hi = hi.cwiseMax(b);
+  }
+  const double h = 0.01;
+  std::size_t in = 0;
+  for (double x = lo.x() + 0.5 * h; x < hi.x(); x += h)
+    for (double y = lo.y() + 0.5 * h; y < hi.y(); y += h)
+      for (double z = lo.z() + 0.5 * h; z < hi.z(); z += h)
+        if (enclosed(parts, Vector3d(x, y, z))) ++in;
+  return static_cast<double>(in) * h * h * h;
+}
+
+TEST(ObstacleTracker, WhatLeftTheViewKeepsSsvsOfItsOwnWhileTheObjectRunsOutOfTheImage) {
+  // Seen whole (the camera 1.8 m to the left), then from the origin, where the slab's far end
+  // (y > ~1.75) is out of the image and the detection ends at the image's edge: the remembered
+  // points out of view get SSVs of their own next to the new fit's, every point of the slab stays
+  // enclosed, and the space they cover is that of one fit of the whole slab. Then a detection wholly inside the image takes the track: it
+  // is wholly seen, the memory out of view is not its own and is dropped.
+  SsvFitter fitter;
+  const ObstacleTracker::Refit refit = [&](const std::vector<Eigen::Vector3f>& pts, std::int32_t,
+                                           std::vector<model::Ssv>& out) { fitter.fit(pts, nullptr, out); };
+  TrackingParams p;
+  p.keep_unseen_parts = true;
+  p.keep_parts = false;  // the fits themselves, not the kept SSVs of the first frames
+  ObstacleTracker tr(p);
+  const std::vector<Eigen::Vector3f> whole = slabPoints();
+  OrganizedCloud aside = view(6.0f);
+  aside.origin = Eigen::Vector3f(0.0f, 1.8f, 0.0f);
+  for (const auto& x : whole) ASSERT_TRUE(aside.inView(x, p.view_border + 1));
+  for (int f = 0; f < 4; ++f) {
+    std::vector<Detection> d = {detectionOf(whole, fitter)};
+    tr.update(d, f, &aside, {}, &refit);
+  }
+  std::vector<model::Ssv> one;
+  fitter.fit(whole, nullptr, one);
+  const OrganizedCloud here = view(6.0f);
+  std::vector<Eigen::Vector3f> part;
+  std::size_t out_of_view = 0;
+  for (const auto& x : whole) {
+    if (here.inView(x, 0)) part.push_back(x);
+    if (!here.inView(x, p.view_border)) ++out_of_view;
+  }
+  ASSERT_GT(out_of_view, whole.size() / 5);
+  ASSERT_LT(part.size(), whole.size());
+  {
+    std::vector<Detection> d = {detectionOf(part, fitter)};
+    tr.update(d, 4, &here, {}, &refit);
+  }
+  ASSERT_EQ(tr.tracks().size(), 1u);
+  const ObstacleTrack& t = tr.tracks().front();
+  for (const auto& x : whole) ASSERT_TRUE(enclosed(t.parts, x.cast<double>(), 1e-6)) << x.transpose();
+  EXPECT_LT(volumeOf(t.parts), 1.15 * volumeOf(one));
+  std::printf("slab: one fit %.4f m^3, partial view + remembered %.4f m^3 (%zu parts)\n", volumeOf(one),
+              volumeOf(t.parts), t.parts.size());
+
+  // A small thing wholly in the image (y 1.0..1.2) in the track's box: no memory out of view.
+  std::vector<Eigen::Vector3f> small;
+  for (const auto& x : whole)
+    if (x.y() < 1.2f) small.push_back(x);
+  for (const auto& x : small) ASSERT_TRUE(here.inView(x, p.view_border + 1));
+  std::vector<Detection> d = {detectionOf(small, fitter)};
+  tr.update(d, 5, &here, {}, &refit);
+  ASSERT_EQ(tr.tracks().size(), 1u);
+  EXPECT_FALSE(enclosed(tr.tracks().front().parts, Vector3d(3.0, 2.5, 0.15), 1e-6));
 }
 
 TEST(ObstacleTracker, TentativeNoiseDisappearsQuickly) {

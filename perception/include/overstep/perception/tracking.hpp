@@ -8,9 +8,10 @@
 // detection (a part grown where a point lies just outside) and are at most keep_volume_slack
 // larger than the new fit; a tighter new fit, or an object that moved or grew beyond that,
 // replaces them. What a track saw before and is now out of the field of view (an object the
-// robot walks up to leaves the image from its near edge) is remembered (its points, thinned) and
-// the track refitted on them with the new points. Surfaces likewise keep the old polygon's
-// vertices out of view.
+// robot walks up to leaves the image from its near edge) is remembered (its points, thinned)
+// while the new detection reaches the image's edge, and fitted on its own: those SSVs join the new
+// fit's. Surfaces likewise keep the old polygon's vertices out of view while the new polygon
+// reaches the edge.
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -42,12 +43,16 @@ struct TrackingParams {
   bool keep_parts = true;           ///< a track keeps its SSVs while they enclose the new points
   double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
   double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
-  /// A track remembers the points it saw (and a surface its polygon's vertices) while a later
-  /// frame's field of view does not hold them, and refits on them. Off by default: combined with
-  /// the walking runtime of 2026-12-22 it made camera-only walks worse (remembered points grow the
-  /// SSVs: box volume ratio 1.02 -> 1.76; the appearing-crate walk and the shipped complex
-  /// obstacle then fail), see BENCHMARKS.md, "perception on shipped and generated scenes".
+  /// An obstacle track remembers the points it saw while a later frame's field of view does not
+  /// hold them and its detection reaches the image's edge; the remembered points get SSVs of their
+  /// own next to the new fit's. Off by default: with it the camera-only complex_obstacle walk and
+  /// the appearing crate fail (BENCHMARKS.md, "perception on shipped and generated scenes").
   bool keep_unseen_parts = false;
+  /// A surface track keeps the old polygon's vertices out of this frame's field of view while the
+  /// new polygon reaches the image's edge (a platform's or tread's near edge below the image).
+  /// Off by default: with it the camera-only platform walk steps up onto the platform instead of
+  /// into it, but the appearing crate's walk stops infeasible (BENCHMARKS.md).
+  bool keep_unseen_surfaces = false;
   int view_border = 2;              ///< grid cells; points this close to the image edge are out of view
   double memory_cell = 0.02;        ///< m; remembered points are thinned to one per cube of this edge
 };
