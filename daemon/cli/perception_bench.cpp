@@ -38,6 +38,13 @@ struct KindAgg {
   std::vector<double> latency, ratio, spread, steps;
 };
 
+// The row of the per-kind table: the object kind, with lying cylinders (the generator's bars
+// across the lane, 2-5 cm thin: their SSV radius is mostly depth noise) apart from upright ones.
+std::string kindLabel(const sim::SceneObject& o) {
+  if (o.kind == ObjectKind::Cylinder && std::fabs(o.axis.z()) < 0.7) return "bar";
+  return sim::toString(o.kind);
+}
+
 // What the pipeline saw behind each new phantom of this frame (phantom_list[from..]).
 void explainPhantoms(const sim::Scene& scene, const Pipeline& pl, const RgbdFrame& f, const AccuracyReport& r,
                      std::size_t from) {
@@ -109,7 +116,7 @@ int runBench(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--frames", frames, "Frames per scene (0: every pose)")->capture_default_str()->type_name("N");
   app.add_option("--params", params_file, "Perception parameters file")->type_name("FILE");
-  app.add_flag("--per-scene", per_scene, "Also report each scene");
+  app.add_flag("--per-scene", per_scene, "Also report each scene, and each object in it (latency, before / after confirmation, volume)");
   bool explain = false;
   app.add_flag("--explain", explain,
                "For each phantom: the detection behind it (its support surface, heights of its points above\n"
@@ -169,7 +176,7 @@ int runBench(int argc, char** argv) {
     conf_sum += snap.confirmation_latency_sum_s;
     conf_max = std::max(conf_max, snap.confirmation_latency_max_s);
     const AccuracyReport& r = acc.report();
-    if (per_scene) std::printf("%s", r.summary(scene.name).c_str());
+    if (per_scene) std::printf("%s%s", r.summary(scene.name).c_str(), r.objectLines(scene.name).c_str());
     if (per_scene)
       for (const auto& ph : r.phantom_list)
         std::printf("  phantom: frame %d id %u at %.2f m, box [%.2f %.2f %.2f]..[%.2f %.2f %.2f]\n", ph.frame, ph.id,
@@ -178,12 +185,13 @@ int runBench(int argc, char** argv) {
     phantom_frames += r.phantom_frames;
     phantoms += r.phantoms;
     max_height_error = std::max(max_height_error, r.max_height_error);
-    for (const auto& o : r.objects) {
+    for (std::size_t oi = 0; oi < r.objects.size(); ++oi) {
+      const ObjectStats& o = r.objects[oi];
       pts_before += o.points_before;
       enc_before += o.enclosed_before;
       if (o.first_in_view_ns < 0) continue;
       ++in_view;
-      KindAgg& k = kinds[sim::toString(o.kind)];
+      KindAgg& k = kinds[kindLabel(scene.objects[oi])];
       ++k.objects;
       if (!o.confirmed()) { ++never; continue; }
       ++k.confirmed;

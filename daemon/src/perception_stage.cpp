@@ -9,10 +9,12 @@
 #include <spdlog/spdlog.h>
 
 #ifdef OVERSTEP_HAVE_PERCEPTION
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
 #include <thread>
+#include <vector>
 
 #include "overstep/daemon/telemetry.hpp"
 #include "overstep/model/data_path.hpp"
@@ -151,6 +153,11 @@ class PerceptionStage final : public Stage {
                              "Mean time from an obstacle's first detection to its publication");
     confirm_max_ = &m.gauge("overstep_perception_confirmation_latency_max_seconds",
                             "Longest time from an obstacle's first detection to its publication");
+    // Per obstacle, once when it is first published: capture time of its first detection to that
+    // of the frame that confirmed it (tracking.confirm_hits detections).
+    latency_ = &m.histogram("overstep_perception_confirmation_latency_seconds",
+                            "Per obstacle: time from its first detection to its publication (capture times)",
+                            web::exponentialBuckets(0.025, 1.5, 12));
     processing_ = &m.histogram("overstep_perception_frame_seconds",
                                "Pipeline time per frame (frame to world snapshot)",
                                web::exponentialBuckets(0.001, 1.6, 14));
@@ -246,6 +253,7 @@ class PerceptionStage final : public Stage {
         if (snap->confirmations)
           confirm_mean_->set(snap->confirmation_latency_sum_s / static_cast<double>(snap->confirmations));
         confirm_max_->set(snap->confirmation_latency_max_s);
+        observeNewlyPublished(*snap);
       }
       next += period_;
       const auto now = Clock::now();
@@ -256,6 +264,19 @@ class PerceptionStage final : public Stage {
                                                               std::chrono::milliseconds(20)));
       }
     }
+  }
+
+  // Each obstacle's latency, once: those of this snapshot not in the last one read (ids are never
+  // reused; a reader that skips snapshots still sees every obstacle that stayed published).
+  void observeNewlyPublished(const perception::WorldSnapshot& snap) {
+    next_ids_.clear();
+    for (const auto& info : snap.obstacle_info) {
+      next_ids_.push_back(info.id);
+      if (info.confirmed_ns <= 0 || std::binary_search(published_ids_.begin(), published_ids_.end(), info.id)) continue;
+      latency_->observe(1e-9 * static_cast<double>(info.confirmed_ns - info.first_seen_ns));
+    }
+    std::sort(next_ids_.begin(), next_ids_.end());
+    published_ids_.swap(next_ids_);
   }
 
   std::unique_ptr<sim::Scene> scene_;     // head camera: the world it renders
@@ -277,6 +298,8 @@ class PerceptionStage final : public Stage {
   web::Gauge *obstacles_ = nullptr, *surfaces_ = nullptr, *failed_g_ = nullptr;
   web::Gauge *confirmations_ = nullptr, *confirm_mean_ = nullptr, *confirm_max_ = nullptr;
   web::Histogram* processing_ = nullptr;
+  web::Histogram* latency_ = nullptr;
+  std::vector<std::uint32_t> published_ids_, next_ids_;  ///< sorted ids of the last snapshot read
 };
 
 }  // namespace

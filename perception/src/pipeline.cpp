@@ -63,6 +63,22 @@ void Pipeline::submitFusion(const RgbdFrame& f) {
   fusion_->submit(std::move(in));
 }
 
+void Pipeline::fitCluster(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion* support, double fx,
+                          std::vector<model::Ssv>& out) {
+  // The depth noise at the cluster's nearest range pads the radii (noise_sigmas); that at its mean
+  // range is how far its points may lie from a fitted sphere's or cylinder's surface.
+  double nearest = 1e300, mean = 0;
+  for (const auto& x : pts) {
+    const double r = static_cast<double>((x - cloud_.origin).norm());
+    nearest = std::min(nearest, r);
+    mean += r;
+  }
+  if (!pts.empty()) mean /= static_cast<double>(pts.size());
+  const double pad = pts.empty() ? 0.0 : p_.fit.noise_sigmas * p_.obstacles.noise.sigma(nearest, fx);
+  const double sigma = pts.empty() ? 0.0 : p_.obstacles.noise.sigma(mean, fx);
+  fitter_.fit(pts, support, out, pad, sigma);
+}
+
 FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
   const auto t0 = Clock::now();
   if (!f.has_pose) return FrameStatus::NoPose;
@@ -89,6 +105,7 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
   const auto t4 = Clock::now();
   detections_.resize(clusters_.size());
   if (det_points_.size() < clusters_.size()) det_points_.resize(clusters_.size());
+  if (det_footprint_.size() < clusters_.size()) det_footprint_.resize(clusters_.size());
   for (std::size_t k = 0; k < clusters_.size(); ++k) {
     const ObstacleCluster& cl = clusters_[k];
     std::vector<Eigen::Vector3f>& pts = det_points_[k];
@@ -100,12 +117,10 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
     d.points = pts.size();
     d.observed = &pts;
     const SurfaceRegion* sup = cl.support >= 0 ? &regions_[static_cast<std::size_t>(cl.support)] : nullptr;
-    double nearest = 1e300;  // range of the cluster's nearest point: its depth noise pads the radii
-    for (const auto& x : pts) nearest = std::min(nearest, static_cast<double>((x - cloud_.origin).norm()));
-    const double noise = pts.empty() ? 0.0
-                                     : p_.fit.noise_sigmas * p_.obstacles.noise.sigma(nearest, f.intrinsics.fx);
-    fitter_.fit(pts, sup, d.parts, noise);
+    fitCluster(pts, sup, f.intrinsics.fx, d.parts);
     repairs_ += fitter_.stats().grown;
+    fitter_.footprint(det_footprint_[k]);
+    d.footprint = &det_footprint_[k];
     d.lo = Eigen::Vector3d::Constant(1e300);
     d.hi = Eigen::Vector3d::Constant(-1e300);
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -125,10 +140,7 @@ FrameStatus Pipeline::process(const RgbdFrame& f, WorldSnapshot& out) {
                                            std::vector<model::Ssv>& parts) {
     const SurfaceRegion* sup = support >= 0 && static_cast<std::size_t>(support) < regions_.size()
                                    ? &regions_[static_cast<std::size_t>(support)] : nullptr;
-    double nearest = 1e300;
-    for (const auto& x : pts) nearest = std::min(nearest, static_cast<double>((x - cloud_.origin).norm()));
-    const double noise = pts.empty() ? 0.0 : p_.fit.noise_sigmas * p_.obstacles.noise.sigma(nearest, f.intrinsics.fx);
-    fitter_.fit(pts, sup, parts, noise);
+    fitCluster(pts, sup, f.intrinsics.fx, parts);
     repairs_ += fitter_.stats().grown;
   };
   obstacle_tracker_.update(detections_, f.stamp_ns, &cloud_, support_ids, &refit);

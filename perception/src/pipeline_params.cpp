@@ -38,9 +38,14 @@ void validate(const PipelineParams& p, const std::string& name, const YAML::Node
   chk(p.fit.margin >= 0, "fit.margin", "must be >= 0");
   chk(p.fit.noise_sigmas >= 0, "fit.noise_sigmas", "must be >= 0");
   chk(p.fit.rank_points >= 1, "fit.rank_points", "must be >= 1");
+  chk(p.fit.primitive_rms >= 0 && p.fit.primitive_rms_sigmas >= 0 && p.fit.primitive_rms_rel >= 0, "fit.primitive_rms",
+      "primitive_rms, primitive_rms_sigmas and primitive_rms_rel must be >= 0");
+  chk(p.fit.rod_elongation >= 1, "fit.rod_elongation", "must be >= 1");
   chk(p.fit.max_depth >= 0 && p.fit.max_depth <= 6, "fit.max_depth", "must be in 0..6");
   chk(p.tracking.confirm_hits >= 1, "tracking.confirm_hits", "must be >= 1");
   chk(p.tracking.keep_volume_slack >= 0, "tracking.keep_volume_slack", "must be >= 0");
+  chk(p.tracking.keep_shrink >= 0 && p.tracking.keep_shrink <= 1, "tracking.keep_shrink", "must be in 0..1");
+  chk(p.tracking.keep_margin >= 0, "tracking.keep_margin", "must be >= 0");
   chk(p.fusion.resolution > 0.005, "fusion.resolution", "must be > 0.005 m");
   chk(p.fusion.every_n_frames >= 1, "fusion.every_n_frames", "must be >= 1");
 }
@@ -106,6 +111,12 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.number("noise_sigmas", p.fit.noise_sigmas).describe("Radii grow by this × the depth noise σ at the cluster's nearest range.");
     s.integer("rank_points", p.fit.rank_points).describe("Points sampled to rank the candidate shapes (radii use all points).");
     s.integer("max_pca_points", p.fit.max_pca_points).describe("Points sampled for the axes (radii always use all points).");
+    s.boolean("fit_primitives", p.fit.fit_primitives).describe("Fit a sphere and cylinders to the points; one that fits competes with the decomposition.");
+    s.number("primitive_rms", p.fit.primitive_rms).inUnit("m").describe("A primitive fits when the points' rms distance to its surface is at most this ...");
+    s.number("primitive_rms_sigmas", p.fit.primitive_rms_sigmas).describe("... plus this × the depth noise σ at the cluster's mean range ...");
+    s.number("primitive_rms_rel", p.fit.primitive_rms_rel).describe("... plus this × its radius.");
+    s.number("primitive_reach", p.fit.primitive_reach).inUnit("m").describe("A fitted sphere or lying cylinder whose lowest point is this (+ 3σ) near its support stands on it (no footprint).");
+    s.number("rod_elongation", p.fit.rod_elongation).describe("A cylinder is also fitted along the principal axis when it is this many times the middle extent.");
   });
   b.section("tracking", "Tracking of obstacles and surfaces over frames.", [&](model::Binder& s) {
     s.number("gate", p.tracking.gate).inUnit("m").describe("Detection and track associate when their boxes grown by this overlap.");
@@ -116,6 +127,8 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
     s.boolean("keep_parts", p.tracking.keep_parts).describe("A track keeps its SSVs while they enclose the new points (steady volumes).");
     s.number("keep_volume_slack", p.tracking.keep_volume_slack).describe("And while they are at most this fraction larger than the new fit.");
+    s.number("keep_shrink", p.tracking.keep_shrink).describe("Kept SSVs follow the points: a part's radius grows to what its points need at once and moves this fraction of the way down when they need less (0: never shrink).");
+    s.number("keep_margin", p.tracking.keep_margin).inUnit("m").describe("Added to the radius a kept part's points need (as fit.margin).");
     s.boolean("keep_unseen_parts", p.tracking.keep_unseen_parts).describe("An obstacle track remembers the points it saw while a later frame's field of view does not hold them and its detection reaches the image's edge; the remembered points get SSVs of their own next to the new fit's (an object the robot walks up to keeps its near edge).");
     s.boolean("keep_unseen_surfaces", p.tracking.keep_unseen_surfaces).describe("A surface keeps its old polygon's vertices out of a later frame's field of view while its new polygon reaches the image's edge (a platform's near edge below the image stays).");
     s.integer("view_border", p.tracking.view_border).atLeast(0).describe("Grid cells; points this close to the image edge are out of view.");

@@ -3,8 +3,11 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <tuple>
 #include <unordered_set>
+#include <utility>
 
 namespace overstep::perception {
 
@@ -248,9 +251,137 @@ double boxVolumeIn(const std::vector<Vector3d>& pts, const Matrix3d& R) {
   const Vector3d e = (hi - lo).cwiseMax(Vector3d::Constant(0.005));
   return e.prod();
 }
+
+// ---- Curved primitives ---------------------------------------------------------------------------
+
+// Least-squares sphere through every step-th point of pts[0, n): the algebraic fit
+// |x|² = 2 c·x + k, on points centred on their mean (conditioning). False when degenerate.
+bool sphereLsq(const std::vector<Vector3d>& pts, std::size_t n, std::size_t step, Vector3d& c, double& r) {
+  Vector3d mean = Vector3d::Zero();
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; i += step, ++m) mean += pts[i];
+  if (m < 10) return false;
+  mean /= static_cast<double>(m);
+  Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d b = Eigen::Vector4d::Zero();
+  for (std::size_t i = 0; i < n; i += step) {
+    const Vector3d d = pts[i] - mean;
+    const Eigen::Vector4d row(2 * d.x(), 2 * d.y(), 2 * d.z(), 1.0);
+    A.noalias() += row * row.transpose();
+    b.noalias() += row * d.squaredNorm();
+  }
+  const Eigen::Vector4d s = A.ldlt().solve(b);
+  if (!s.allFinite()) return false;
+  const double r2 = s[3] + s.head<3>().squaredNorm();
+  if (!(r2 > 0)) return false;
+  c = mean + s.head<3>();
+  r = std::sqrt(r2);
+  return true;
+}
+
+// The same in the plane: |q|² = 2 c·q + k.
+bool circleLsq(const std::vector<Eigen::Vector2d>& q, Eigen::Vector2d& c, double& r) {
+  if (q.size() < 10) return false;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& x : q) mean += x;
+  mean /= static_cast<double>(q.size());
+  Matrix3d A = Matrix3d::Zero();
+  Vector3d b = Vector3d::Zero();
+  for (const auto& x : q) {
+    const Eigen::Vector2d d = x - mean;
+    const Vector3d row(2 * d.x(), 2 * d.y(), 1.0);
+    A.noalias() += row * row.transpose();
+    b.noalias() += row * d.squaredNorm();
+  }
+  const Vector3d s = A.ldlt().solve(b);
+  if (!s.allFinite()) return false;
+  const double r2 = s[2] + s.head<2>().squaredNorm();
+  if (!(r2 > 0)) return false;
+  c = mean + s.head<2>();
+  r = std::sqrt(r2);
+  return true;
+}
+
+// The least-volume capsule on the line through o along the unit vector a enclosing pts[0, n):
+// its segment spans the points' extent along a, each end shortened on its own (by 0..1 × their
+// largest distance from the line) where that saves volume (a squat cylinder: a shorter, fatter
+// capsule). The ends are ranked on the points binned along a (per bin the largest distance from
+// the line at the bin's outermost position: an upper bound); the chosen radius uses every point.
+struct AxisCapsule {
+  double s0 = 0, s1 = 0, radius = 0, volume = 1e300;
+};
+AxisCapsule capsuleOnAxis(const std::vector<Vector3d>& pts, std::size_t n, const Vector3d& o, const Vector3d& a,
+                          double margin) {
+  AxisCapsule best;
+  if (n == 0) return best;
+  double tlo = 1e300, thi = -1e300, rmax = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vector3d d = pts[i] - o;
+    const double t = d.dot(a);
+    tlo = std::min(tlo, t);
+    thi = std::max(thi, t);
+    rmax = std::max(rmax, (d - t * a).squaredNorm());
+  }
+  rmax = std::sqrt(rmax);
+  constexpr int kBins = 48;
+  std::array<double, kBins> brho, btlo, bthi;
+  brho.fill(-1.0);
+  btlo.fill(1e300);
+  bthi.fill(-1e300);
+  const double span = std::max(thi - tlo, 1e-9);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vector3d d = pts[i] - o;
+    const double t = d.dot(a);
+    const int k = std::clamp(static_cast<int>((t - tlo) / span * kBins), 0, kBins - 1);
+    brho[k] = std::max(brho[k], (d - t * a).norm());
+    btlo[k] = std::min(btlo[k], t);
+    bthi[k] = std::max(bthi[k], t);
+  }
+  constexpr double kShrink[] = {0.0, 0.25, 0.5, 0.75, 1.0};
+  for (double a0 : kShrink)
+    for (double a1 : kShrink) {
+      const double s0 = tlo + a0 * rmax, s1 = thi - a1 * rmax;
+      if (s1 - s0 < 1e-3) continue;
+      double r2 = 0;
+      for (int k = 0; k < kBins; ++k) {
+        if (brho[k] < 0) continue;
+        const double dt = std::max({0.0, s0 - btlo[k], bthi[k] - s1});
+        r2 = std::max(r2, brho[k] * brho[k] + dt * dt);
+      }
+      const double v = capsuleVol(s1 - s0, std::sqrt(r2) + margin);
+      if (v < best.volume) {
+        best.volume = v;
+        best.s0 = s0;
+        best.s1 = s1;
+      }
+    }
+  if (best.volume >= 1e300) return best;
+  double r2 = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vector3d d = pts[i] - o;
+    const double t = d.dot(a);
+    const double dt = t < best.s0 ? best.s0 - t : (t > best.s1 ? t - best.s1 : 0.0);
+    r2 = std::max(r2, (d - t * a).squaredNorm() + dt * dt);
+  }
+  best.radius = std::sqrt(r2) + margin;
+  best.volume = capsuleVol(best.s1 - best.s0, best.radius);
+  return best;
+}
+
+// Two unit vectors completing a to an orthonormal basis.
+void basisAround(const Vector3d& a, Vector3d& u, Vector3d& v) {
+  const Vector3d ref = std::fabs(a.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY();
+  u = (ref - ref.dot(a) * a).normalized();
+  v = a.cross(u);
+}
 }  // namespace
 
 SsvFitter::SsvFitter(SsvFitParams p) : p_(p) {}
+
+void SsvFitter::footprint(std::vector<Eigen::Vector3f>& out) const {
+  out.clear();
+  for (std::size_t i = stats_.points; i < work_.size(); ++i) out.push_back(work_[i].cast<float>());
+}
 
 double SsvFitter::fitRecursive(const std::vector<Vector3d>& pts, const Matrix3d& R, int depth, double margin,
                                std::vector<model::Ssv>& out) const {
@@ -292,8 +423,127 @@ double SsvFitter::fitRecursive(const std::vector<Vector3d>& pts, const Matrix3d&
   return f.volume;
 }
 
+const char* toString(FitShape s) {
+  switch (s) {
+    case FitShape::Parts: return "parts";
+    case FitShape::Sphere: return "sphere";
+    case FitShape::Cylinder: return "cylinder";
+  }
+  return "?";
+}
+
+bool SsvFitter::fitPrimitive(std::size_t n_obs, const SurfaceRegion* support, bool has_footprint, double margin,
+                             double sigma, model::Ssv& best, double& best_volume, FitShape& shape,
+                             bool& with_footprint) const {
+  const std::size_t n_all = work_.size();
+  const std::size_t step = std::max<std::size_t>(1, n_obs / static_cast<std::size_t>(std::max(1, p_.max_pca_points)));
+  const double reach = p_.primitive_reach + 3 * sigma;
+  auto tolerance = [&](double r) { return p_.primitive_rms + p_.primitive_rms_sigmas * sigma + p_.primitive_rms_rel * r; };
+  Vector3d lo = Vector3d::Constant(1e300), hi = Vector3d::Constant(-1e300);
+  for (std::size_t i = 0; i < n_obs; ++i) {
+    lo = lo.cwiseMin(work_[i]);
+    hi = hi.cwiseMax(work_[i]);
+  }
+  const double extent = (hi - lo).maxCoeff();
+  bool found = false;
+  best_volume = 1e300;
+  // A sphere: one point-swept sphere about the fitted centre.
+  {
+    Vector3d c;
+    double r = 0;
+    if (sphereLsq(work_, n_obs, step, c, r) && extent >= r) {
+      double e2 = 0;
+      std::size_t m = 0;
+      for (std::size_t i = 0; i < n_obs; i += step, ++m) {
+        const double e = (work_[i] - c).norm() - r;
+        e2 += e * e;
+      }
+      if (std::sqrt(e2 / static_cast<double>(m)) <= tolerance(r)) {
+        const bool stands = support && support->signedDistance(c) - r <= reach;
+        const std::size_t n = has_footprint && !stands ? n_all : n_obs;
+        double r2 = 0;
+        for (std::size_t i = 0; i < n; ++i) r2 = std::max(r2, (work_[i] - c).squaredNorm());
+        const double R = std::sqrt(r2) + margin;
+        if (sphereVol(R) < best_volume) {
+          best_volume = sphereVol(R);
+          best = model::Ssv::point(c, R);
+          shape = FitShape::Sphere;
+          with_footprint = n == n_all;
+          found = true;
+        }
+      }
+    }
+  }
+  // Cylinders: along the support normal (upright), and along the principal axis of a rod.
+  const Vector3d up = support ? Vector3d(support->normal) : Vector3d::UnitZ();
+  std::array<Vector3d, 2> axes{up, Vector3d::Zero()};
+  {
+    std::vector<Vector3d> sample;
+    for (std::size_t i = 0; i < n_obs; i += step) sample.push_back(work_[i]);
+    const Matrix3d Rp = principalFrame(sample, p_.max_pca_points);
+    Vector3d plo = Vector3d::Constant(1e300), phi = Vector3d::Constant(-1e300);
+    for (const auto& x : sample) {
+      const Vector3d q = Rp.transpose() * x;
+      plo = plo.cwiseMin(q);
+      phi = phi.cwiseMax(q);
+    }
+    const Vector3d e = phi - plo;
+    if (e[0] >= p_.rod_elongation * std::max(e[1], 1e-3) && std::fabs(Rp.col(0).dot(up)) < 0.95) axes[1] = Rp.col(0);
+  }
+  std::vector<Eigen::Vector2d> wall;
+  for (const Vector3d& a : axes) {
+    if (a.squaredNorm() < 0.5) continue;
+    const bool upright = std::fabs(a.dot(up)) >= 0.95;
+    Vector3d u, v;
+    basisAround(a, u, v);
+    double tlo = 1e300, thi = -1e300;
+    for (std::size_t i = 0; i < n_obs; ++i) {
+      tlo = std::min(tlo, work_[i].dot(a));
+      thi = std::max(thi, work_[i].dot(a));
+    }
+    // The side wall: the points away from the end caps (a cap's points fill the circle).
+    const double cap = 3 * sigma + 0.01;
+    wall.clear();
+    for (std::size_t i = 0; i < n_obs; i += step) {
+      const double t = work_[i].dot(a);
+      if (t > tlo + cap && t < thi - cap) wall.emplace_back(work_[i].dot(u), work_[i].dot(v));
+    }
+    Eigen::Vector2d c2;
+    double rc = 0;
+    if (wall.size() < 20 || !circleLsq(wall, c2, rc)) continue;
+    Eigen::Vector2d wlo = Eigen::Vector2d::Constant(1e300), whi = Eigen::Vector2d::Constant(-1e300);
+    double e2 = 0;
+    for (const auto& q : wall) {
+      wlo = wlo.cwiseMin(q);
+      whi = whi.cwiseMax(q);
+      const double e = (q - c2).norm() - rc;
+      e2 += e * e;
+    }
+    if ((whi - wlo).maxCoeff() < rc || std::sqrt(e2 / static_cast<double>(wall.size())) > tolerance(rc)) continue;
+    const Vector3d o = c2.x() * u + c2.y() * v;
+    // A lying cylinder that reaches its support is its own continuation below; an upright one's
+    // line runs down to the support and encloses the footprint with the rest.
+    bool stands = upright;
+    if (!upright && support) {
+      const double side = rc * std::sqrt(std::max(0.0, 1.0 - a.dot(up) * a.dot(up)));
+      const double low = std::min(support->signedDistance(o + tlo * a), support->signedDistance(o + thi * a)) - side;
+      stands = low <= reach;
+    }
+    const std::size_t n = has_footprint && (upright || !stands) ? n_all : n_obs;
+    const AxisCapsule capsule = capsuleOnAxis(work_, n, o, a, margin);
+    if (capsule.volume < best_volume) {
+      best_volume = capsule.volume;
+      best = model::Ssv::line(o + capsule.s0 * a, o + capsule.s1 * a, capsule.radius);
+      shape = FitShape::Cylinder;
+      with_footprint = n == n_all;
+      found = true;
+    }
+  }
+  return found;
+}
+
 void SsvFitter::fit(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion* support,
-                    std::vector<model::Ssv>& out, double noise_margin) {
+                    std::vector<model::Ssv>& out, double noise_margin, double noise_sigma) {
   stats_ = {};
   if (pts.empty()) return;
   work_.clear();
@@ -327,26 +577,48 @@ void SsvFitter::fit(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion
   local.reserve(work_.size());
   for (const auto& x : work_) local.push_back(R.transpose() * x);
   const std::size_t first = out.size();
-  stats_.volume = fitRecursive(local, R, 0, p_.margin + std::max(0.0, noise_margin), out);
+  const double margin = p_.margin + std::max(0.0, noise_margin);
+  fitRecursive(local, R, 0, margin, out);
   // Verification: every observed point inside the union; grow the nearest part if not. The part
   // that held the previous point is tried first (neighbouring points, the same part).
-  std::size_t last = first;
-  for (const auto& x : pts) {
-    const Vector3d xd = x.cast<double>();
-    if (skeletonDistance(out[last], xd) <= out[last].radius) continue;
-    double worst = 1e300;
-    std::size_t arg = first;
-    bool inside = false;
-    for (std::size_t k = first; k < out.size(); ++k) {
-      const double e = skeletonDistance(out[k], xd) - out[k].radius;
-      if (e <= 0) { inside = true; last = k; break; }
-      if (e < worst) { worst = e; arg = k; }
+  auto verify = [&] {
+    std::size_t grown = 0, last = first;
+    for (const auto& x : pts) {
+      const Vector3d xd = x.cast<double>();
+      if (skeletonDistance(out[last], xd) <= out[last].radius) continue;
+      double worst = 1e300;
+      std::size_t arg = first;
+      bool inside = false;
+      for (std::size_t k = first; k < out.size(); ++k) {
+        const double e = skeletonDistance(out[k], xd) - out[k].radius;
+        if (e <= 0) { inside = true; last = k; break; }
+        if (e < worst) { worst = e; arg = k; }
+      }
+      if (!inside) {
+        out[arg].radius += worst + 1e-6;
+        last = arg;
+        ++grown;
+      }
     }
-    if (!inside) {
-      out[arg].radius += worst + 1e-6;
-      last = arg;
-      ++stats_.grown;
-    }
+    double v = 0;
+    for (std::size_t k = first; k < out.size(); ++k) v += ssvVolume(out[k]);
+    return std::make_pair(grown, v);
+  };
+  std::tie(stats_.grown, stats_.volume) = verify();
+  // A fitted sphere or cylinder, when it fits and is smaller than the decomposition.
+  model::Ssv prim;
+  double prim_volume = 0;
+  FitShape shape = FitShape::Parts;
+  bool with_footprint = true;
+  if (p_.fit_primitives && pts.size() >= 30 &&
+      fitPrimitive(pts.size(), support, stats_.footprint > 0, margin, std::max(0.0, noise_sigma), prim, prim_volume, shape,
+                   with_footprint) &&
+      prim_volume < stats_.volume) {
+    out.resize(first);
+    out.push_back(prim);
+    stats_.shape = shape;
+    std::tie(stats_.grown, stats_.volume) = verify();
+    if (!with_footprint) work_.resize(pts.size());  // what it encloses: footprint() is empty
   }
 }
 

@@ -81,28 +81,66 @@ bool ObstacleTracker::keepParts(ObstacleTrack& tr, const Detection& d) {
   double v_new = 0, v_kept = 0;
   for (const auto& s : d.parts) v_new += ssvVolume(s);
   kept_ = tr.parts;
-  // Every new point inside the kept parts; one just outside grows its nearest part. The part that
-  // held the previous point is tried first (neighbouring points, the same part).
+  // Each point (observed, then the footprint) belongs to the kept part it lies deepest in, or
+  // least outside of; a part needs the largest skeleton distance of its points. The part that
+  // held the previous point is tried first (neighbouring points, the same part): a point inside
+  // it by more than the radii's jitter stays with it.
+  needed_.assign(kept_.size(), -1.0);
+  dist_.resize(kept_.size());
   std::size_t last = 0;
-  for (const auto& xf : *d.observed) {
+  auto assign = [&](const Eigen::Vector3f& xf) {
     const Eigen::Vector3d x = xf.cast<double>();
-    if (skeletonDistance(kept_[last], x) <= kept_[last].radius) continue;
-    double worst = 1e300;
+    const double dl = skeletonDistance(kept_[last], x);
+    if (dl <= 0.5 * kept_[last].radius) {
+      needed_[last] = std::max(needed_[last], dl);
+      return;
+    }
+    double best = 1e300, best_d = 0;
     std::size_t arg = 0;
-    bool inside = false;
     for (std::size_t k = 0; k < kept_.size(); ++k) {
-      const double e = skeletonDistance(kept_[k], x) - kept_[k].radius;
-      if (e <= 0) {
-        inside = true;
-        last = k;
-        break;
+      const double dk = k == last ? dl : skeletonDistance(kept_[k], x);
+      dist_[k] = dk;
+      if (dk - kept_[k].radius < best) {
+        best = dk - kept_[k].radius;
+        best_d = dk;
+        arg = k;
       }
-      if (e < worst) { worst = e; arg = k; }
     }
-    if (!inside) {
-      kept_[arg].radius += worst + 1e-6;
-      last = arg;
+    if (best > 0) {
+      // Outside every kept part (noise at a silhouette, a grazing face): the part whose volume
+      // grows least to hold it, not the nearest (a thin slab grown by centimetres doubles).
+      double least = 1e300;
+      for (std::size_t k = 0; k < kept_.size(); ++k) {
+        const double now = std::max(kept_[k].radius, needed_[k]);
+        if (dist_[k] <= now) {
+          least = 0;
+          arg = k;
+          best_d = dist_[k];
+          break;
+        }
+        model::Ssv grown = kept_[k];
+        grown.radius = dist_[k];
+        model::Ssv base = kept_[k];
+        base.radius = now;
+        const double dv = ssvVolume(grown) - ssvVolume(base);
+        if (dv < least) {
+          least = dv;
+          arg = k;
+          best_d = dist_[k];
+        }
+      }
     }
+    needed_[arg] = std::max(needed_[arg], best_d);
+    last = arg;
+  };
+  for (const auto& x : *d.observed) assign(x);
+  if (d.footprint)
+    for (const auto& x : *d.footprint) assign(x);
+  for (std::size_t k = 0; k < kept_.size(); ++k) {
+    if (needed_[k] < 0) continue;  // no point near it now (out of view, occluded): as it was
+    const double need = needed_[k] + p_.keep_margin;
+    double& r = kept_[k].radius;
+    r = need >= r ? need : r - std::clamp(p_.keep_shrink, 0.0, 1.0) * (r - need);
   }
   for (const auto& s : kept_) v_kept += ssvVolume(s);
   if (v_kept > (1.0 + p_.keep_volume_slack) * v_new) return false;
@@ -155,6 +193,7 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
     Detection merged = dets[ds.front()];
     if (ds.size() > 1) {
       merged_points_.clear();
+      merged_footprint_.clear();
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
       std::size_t n = 0;
       for (std::size_t d : ds) {
@@ -165,7 +204,9 @@ void ObstacleTracker::update(std::vector<Detection>& dets, std::int64_t stamp, c
         sum += x.centroid * static_cast<double>(std::max<std::size_t>(1, x.points));
         n += std::max<std::size_t>(1, x.points);
         if (x.observed) merged_points_.insert(merged_points_.end(), x.observed->begin(), x.observed->end());
+        if (x.footprint) merged_footprint_.insert(merged_footprint_.end(), x.footprint->begin(), x.footprint->end());
       }
+      merged.footprint = &merged_footprint_;
       merged.centroid = sum / static_cast<double>(n);
       merged.points = merged_points_.size();
       merged.observed = &merged_points_;

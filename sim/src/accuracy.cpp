@@ -124,6 +124,36 @@ std::string AccuracyReport::summary(const std::string& label) const {
   return os.str();
 }
 
+std::string AccuracyReport::objectLines(const std::string& label) const {
+  std::ostringstream os;
+  char buf[512];
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  for (const auto& o : objects) {
+    if (o.first_in_view_ns < 0) continue;
+    if (!o.confirmed()) {
+      std::snprintf(buf, sizeof buf, "%s: %-12s %-9s never published (%llu points in view, %llu enclosed)\n", label.c_str(),
+                    o.name.c_str(), toString(o.kind), static_cast<unsigned long long>(o.points_before),
+                    static_cast<unsigned long long>(o.enclosed_before));
+      os << buf;
+      continue;
+    }
+    std::snprintf(buf, sizeof buf,
+                  "%s: %-12s %-9s latency %4.0f ms | after: detected %d/%d, enclosed %.2f %% of %llu | before: "
+                  "enclosed %llu of %llu | volume x%.2f, spread %.0f %%, step median %.1f %%\n",
+                  label.c_str(), o.name.c_str(), toString(o.kind), 1e3 * o.latencyS(), o.detected_after,
+                  o.required_after, o.points_after ? 100.0 * static_cast<double>(o.enclosed_after) / static_cast<double>(o.points_after) : 100.0,
+                  static_cast<unsigned long long>(o.points_after), static_cast<unsigned long long>(o.enclosed_before),
+                  static_cast<unsigned long long>(o.points_before), median(o.volume_ratios), 100 * o.volumeSpread(),
+                  100 * median(o.volume_steps));
+    os << buf;
+  }
+  return os.str();
+}
+
 AccuracyEvaluator::AccuracyEvaluator(const Scene& scene, AccuracyParams p)
     : scene_(scene), p_(p), truth_(scene.objectTruth()), true_surfaces_(scene.stepSurfaces()) {
   for (std::size_t i = 0; i < scene.objects.size(); ++i) {

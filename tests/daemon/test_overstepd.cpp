@@ -422,7 +422,9 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   const auto end = t::SteadyClock::now() + 20s;
   do {
     m = t::parseExposition(t::get(port, "/metrics").body);
-    if (m.value("overstep_perception_snapshots_total") >= 1 && m.value("overstep_perception_confirmations") >= 1) break;
+    if (m.value("overstep_perception_snapshots_total") >= 1 && m.value("overstep_perception_confirmations") >= 1 &&
+        m.value("overstep_perception_confirmation_latency_seconds_count") >= 1)
+      break;
     std::this_thread::sleep_for(20ms);
   } while (t::SteadyClock::now() < end);
   ASSERT_TRUE(m.errors.empty()) << m.errors.front();
@@ -435,6 +437,14 @@ TEST(Overstepd, PerceptionStageReplaysTheBundledRecording) {
   // only the recording's own span bounds it.
   EXPECT_GT(m.value("overstep_perception_confirmation_latency_max_seconds"), 0.0);
   EXPECT_LT(m.value("overstep_perception_confirmation_latency_max_seconds"), recordingSpanSeconds(rec));
+  // And per obstacle, once when it is published: a histogram of the same latencies (an obstacle
+  // confirmed and removed between two snapshots the stage read is not in it).
+  const double published = m.value("overstep_perception_confirmation_latency_seconds_count");
+  EXPECT_GE(published, 1);
+  EXPECT_LE(published, m.value("overstep_perception_confirmations"));
+  EXPECT_GT(m.value("overstep_perception_confirmation_latency_seconds_sum"), 0.0);
+  EXPECT_LE(m.value("overstep_perception_confirmation_latency_seconds_sum"),
+            published * m.value("overstep_perception_confirmation_latency_max_seconds") + 1e-9);
   EXPECT_GE(m.value("overstep_perception_frames_total"), 1);
   EXPECT_GE(m.value("overstep_perception_frame_seconds_count"), 1);
   // The stage stops between frames: a frame in flight finishes first (seconds under the

@@ -166,6 +166,14 @@ TEST(Confirmation, SnapshotCarriesFirstSeenAndLatencyAndReportSplitsBeforeAfter)
   EXPECT_LT(r.enclosureRate(), r.enclosureAfterConfirmation());
   EXPECT_GT(o.latencyS(), 0.0);
   EXPECT_EQ(r.latencies().size(), 1u);
+  // Per object, in the report (`overstep perception-bench --per-scene`): its latency and its
+  // figures after confirmation.
+  const std::string lines = r.objectLines("platform");
+  char latency[64];
+  std::snprintf(latency, sizeof latency, "latency %4.0f ms", 1e3 * o.latencyS());
+  EXPECT_NE(lines.find(o.name), std::string::npos) << lines;
+  EXPECT_NE(lines.find(latency), std::string::npos) << lines;
+  EXPECT_NE(lines.find("after: detected"), std::string::npos) << lines;
 }
 
 }  // namespace

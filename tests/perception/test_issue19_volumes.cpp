@@ -82,11 +82,15 @@ TEST(SteadyVolumes, AStaticBoxKeepsItsSsvsUnderNoise) {
   EXPECT_EQ(kept.outside, 0u);
 }
 
-TEST(TightVolumes, BoxAndCylinderWithinTwiceTheirTrueVolume) {
-  // True volumes from the scene (an independent measure: the object's own geometry).
+TEST(TightVolumes, BoxCylinderAndSphereWithinTwiceTheirTrueVolume) {
+  // True volumes from the scene (an independent measure: the object's own geometry). The sphere
+  // is fitted as such (one point-swept sphere on the fitted centre). Not here: a squat drum
+  // (radius 0.2, length 0.3) comes out at 2.24 — a capsule's round ends on a flat top.
   const char* objects[] = {
       "  - {type: box, name: o, centre: [1.6, 0.0], size: [0.3, 0.4, 0.25], yaw: 0.3}\n",
       "  - {type: cylinder, name: o, centre: [1.6, 0.0], radius: 0.12, length: 0.4}\n",
+      "  - {type: sphere, name: o, centre: [1.6, 0.0], radius: 0.15}\n",
+      "  - {type: sphere, name: o, centre: [2.2, -0.3], radius: 0.09}\n",
   };
   for (const char* o : objects) {
     const RenderedScene rs(sceneYaml(o));
@@ -99,6 +103,32 @@ TEST(TightVolumes, BoxAndCylinderWithinTwiceTheirTrueVolume) {
     EXPECT_GE(ratio, 0.5) << o;  // the seen part of it, at least
     EXPECT_EQ(run.outside, 0u) << o;
   }
+}
+
+TEST(TightVolumes, ALyingBarIsOneCapsuleOnItsAxisNotWidenedByItsFootprint) {
+  // A 3 cm bar across the lane (the generator's bars): the projection of its top onto the floor
+  // would widen a capsule on its axis by sqrt(2); the fitted cylinder reaches the floor and is
+  // its own continuation below.
+  const RenderedScene rs(sceneYaml("  - {type: cylinder, name: bar, centre: [1.5, 0.0], axis: [0, 1, 0], radius: 0.03, length: 1.0}\n"));
+  const double truth = rs.scene.objectTruth().at(0).volume;
+  const StaticRun fitted = staticCamera(rs, syncParams(), 4);
+  PipelineParams generic = syncParams();
+  generic.fit.fit_primitives = false;
+  const StaticRun parts = staticCamera(rs, generic, 4);
+  ASSERT_FALSE(fitted.volumes.empty());
+  ASSERT_FALSE(parts.volumes.empty());
+  ASSERT_EQ(fitted.last.obstacles.size(), 1u);
+  ASSERT_EQ(fitted.last.obstacles[0].parts.size(), 1u);
+  EXPECT_EQ(fitted.last.obstacles[0].parts[0].type, model::SsvType::Line);
+  std::printf("bar: SSV/true volume %.2f fitted as a cylinder, %.2f as parts\n", fitted.volumes.back() / truth,
+              parts.volumes.back() / truth);
+  EXPECT_LT(fitted.volumes.back(), 0.8 * parts.volumes.back());
+  // Depth noise (σ ≈ 5 mm at 1.9 m) is most of a 3 cm bar's enclosing radius.
+  EXPECT_LE(fitted.volumes.back() / truth, 3.0);
+  EXPECT_EQ(fitted.outside, 0u);
+  // Its top: what a swinging foot must clear.
+  const model::Ssv& s = fitted.last.obstacles[0].parts[0];
+  EXPECT_LT(std::max(s.p[0].z(), s.p[1].z()) + s.radius, 0.06 + 0.025);
 }
 
 planning::FootstepPlanner lolaPlanner() {

@@ -130,6 +130,127 @@ TEST(SsvFit, StandingObstacleExtendsDownToItsSupport) {
     for (double y : {-0.1, 0.0, 0.1}) EXPECT_TRUE(enclosed(parts, Vector3d(x, y, 0.0))) << x << " " << y;
 }
 
+// What a camera above and in front sees of a shape: surface points facing it (normal towards the
+// camera), with depth noise along the ray.
+template <class Surface>
+std::vector<Vector3f> seenFrom(const Vector3d& cam, int n, double sigma, std::mt19937_64& rng, Surface surface) {
+  std::normal_distribution<double> g(0, 1);
+  std::vector<Vector3f> pts;
+  for (int i = 0; i < 40 * n && static_cast<int>(pts.size()) < n; ++i) {
+    Vector3d x, normal;
+    surface(x, normal);
+    const Vector3d ray = (x - cam).normalized();
+    if (ray.dot(normal) > -0.05) continue;  // facing away or grazing
+    pts.push_back((x + sigma * g(rng) * ray).cast<float>());
+  }
+  return pts;
+}
+
+TEST(SsvFit, ABallSeenFromOneSideIsOneSphereOfItsFittedRadius) {
+  // A 15 cm ball on the floor 2 m ahead, seen from 1.25 m above: the visible cap and its
+  // projection onto the floor. The fitted sphere is its own continuation below (no footprint
+  // cone around it): one point-swept sphere close to the true one, every point inside.
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> g(0, 1);
+  const double r = 0.15;
+  const Vector3d c(2.0, 0.1, r), cam(0, 0, 1.25);
+  const auto pts = seenFrom(cam, 3000, 0.004, rng, [&](Vector3d& x, Vector3d& n) {
+    n = Vector3d(g(rng), g(rng), g(rng)).normalized();
+    x = c + r * n;
+  });
+  SurfaceRegion floor;  // z = 0
+  SsvFitter fit;
+  std::vector<model::Ssv> parts;
+  fit.fit(pts, &floor, parts, 0.0, 0.004);
+  EXPECT_GT(fit.stats().footprint, 0u);
+  ASSERT_EQ(parts.size(), 1u);
+  EXPECT_EQ(fit.stats().shape, FitShape::Sphere);
+  EXPECT_EQ(parts[0].type, model::SsvType::Point);
+  EXPECT_LT((parts[0].p[0] - c).norm(), 0.01);
+  const double ratio = totalVolume(parts) / (4.0 / 3.0 * M_PI * r * r * r);
+  EXPECT_LT(ratio, 1.5);
+  for (const auto& x : pts) ASSERT_TRUE(enclosed(parts, x.cast<double>()));
+  // Without the fit of primitives the footprint makes it a larger sphere (or parts).
+  SsvFitParams none;
+  none.fit_primitives = false;
+  SsvFitter generic(none);
+  std::vector<model::Ssv> gp;
+  generic.fit(pts, &floor, gp, 0.0, 0.004);
+  EXPECT_GT(totalVolume(gp), 1.3 * totalVolume(parts));
+}
+
+TEST(SsvFit, UprightAndLyingCylindersAreCapsulesOnTheirFittedAxes) {
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0, 1);
+  const Vector3d cam(0, 0, 1.25);
+  SurfaceRegion floor;  // z = 0
+  struct Case {
+    Vector3d centre, axis;
+    double radius, length;
+  };
+  // An upright drum (squat: the capsule's ends are shortened) and a bar lying across the view.
+  const Case cases[] = {{Vector3d(2.0, -0.3, 0.15), Vector3d::UnitZ(), 0.18, 0.30},
+                        {Vector3d(1.6, 0.0, 0.03), Vector3d::UnitY(), 0.03, 1.0}};
+  for (const Case& k : cases) {
+    Vector3d e1, e2;
+    e1 = k.axis.unitOrthogonal();
+    e2 = k.axis.cross(e1);
+    const auto pts = seenFrom(cam, 4000, 0.002, rng, [&](Vector3d& x, Vector3d& n) {
+      const double t = (u(rng) - 0.5) * k.length, a = 2 * M_PI * u(rng);
+      // Side wall, or (a fifth of the samples) an end cap.
+      if (u(rng) < 0.2) {
+        const double s = k.radius * std::sqrt(u(rng));
+        const double end = u(rng) < 0.5 ? -0.5 : 0.5;
+        n = end * 2 * k.axis;
+        x = k.centre + end * k.length * k.axis + s * (std::cos(a) * e1 + std::sin(a) * e2);
+      } else {
+        n = std::cos(a) * e1 + std::sin(a) * e2;
+        x = k.centre + t * k.axis + k.radius * n;
+      }
+    });
+    SsvFitter fit;
+    std::vector<model::Ssv> parts;
+    fit.fit(pts, &floor, parts, 0.0, 0.002);
+    ASSERT_EQ(parts.size(), 1u) << k.radius;
+    EXPECT_EQ(fit.stats().shape, FitShape::Cylinder) << k.radius;
+    EXPECT_EQ(parts[0].type, model::SsvType::Line);
+    // On the true axis.
+    for (int e = 0; e < 2; ++e) {
+      const Vector3d d = parts[0].p[static_cast<std::size_t>(e)] - k.centre;
+      EXPECT_LT((d - d.dot(k.axis) * k.axis).norm(), 0.02) << k.radius;
+    }
+    const double ratio = totalVolume(parts) / (M_PI * k.radius * k.radius * k.length);
+    EXPECT_LT(ratio, 2.0) << k.radius;
+    for (const auto& x : pts) ASSERT_TRUE(enclosed(parts, x.cast<double>()));
+  }
+}
+
+TEST(SsvFit, ABoxIsNotTakenForASphereOrACylinder) {
+  std::mt19937_64 rng(10);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.rotate(Eigen::AngleAxisd(0.5, Vector3d::UnitZ()));
+  T.translation() = Vector3d(2, 0, 0.15);
+  const auto all = boxSurface(T, Vector3d(0.3, 0.3, 0.3), 6000, rng);
+  std::vector<Vector3f> pts;  // the faces the camera sees
+  const Vector3d cam(0, 0, 1.25);
+  for (const auto& x : all) {
+    const Vector3d l = T.inverse() * x.cast<double>(), c = T.inverse() * cam;
+    bool facing = false;
+    for (int k = 0; k < 3; ++k)
+      if (std::fabs(std::fabs(l[k]) - 0.15) < 1e-5 && l[k] * c[k] > 0 && std::fabs(c[k]) > 0.15) facing = true;
+    if (facing) pts.push_back(x);
+  }
+  ASSERT_GT(pts.size(), 1000u);
+  SurfaceRegion floor;
+  SsvFitter fit;
+  std::vector<model::Ssv> parts;
+  fit.fit(pts, &floor, parts, 0.0, 0.004);
+  EXPECT_EQ(fit.stats().shape, FitShape::Parts);
+  for (const auto& x : pts) ASSERT_TRUE(enclosed(parts, x.cast<double>()));
+  // Its hidden foot is still enclosed: the footprint extends it down to the floor.
+  EXPECT_TRUE(enclosed(parts, T * Vector3d(0, 0, -0.15)));
+}
+
 TEST(SsvFit, VolumeFormulasAndSkeletonDistanceAgreeWithModel) {
   EXPECT_NEAR(ssvVolume(model::Ssv::point(Vector3d::Zero(), 1.0)), 4.0 / 3.0 * M_PI, 1e-12);
   EXPECT_NEAR(ssvVolume(model::Ssv::line(Vector3d::Zero(), Vector3d(2, 0, 0), 1.0)), 2 * M_PI + 4.0 / 3.0 * M_PI, 1e-12);

@@ -1,5 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "overstep/perception/ssv_fit.hpp"
 #include "overstep/perception/tracking.hpp"
 
 #include <cstdio>
@@ -36,6 +42,68 @@ OrganizedCloud view(float z) {
   c.points.assign(c.depth.size(), Eigen::Vector3f::Zero());
   c.normals.assign(c.depth.size(), Eigen::Vector3f::Zero());
   return c;
+}
+
+// A static ball seen with depth noise for 40 frames: each frame's points lie 0.2 m ± noise from
+// its centre, and the frame's fit is the sphere that just encloses them. The kept sphere encloses
+// every frame's points and follows the radius they need; it does not climb to the maximum over
+// all frames (which grows with the number of frames seen and ratchets the volume until a new fit
+// is 10 % tighter and replaces it).
+std::vector<double> keptRadii(double shrink, double& max_need, std::uint32_t& refits) {
+  TrackingParams p;
+  p.keep_shrink = shrink;
+  ObstacleTracker tr(p);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  const Vector3d c(2, 0, 0.3);
+  std::vector<double> radii;
+  max_need = 0;
+  for (int f = 0; f < 40; ++f) {
+    std::vector<Eigen::Vector3f> pts;
+    double need = 0;
+    for (int i = 0; i < 400; ++i) {
+      const Vector3d x = c + (0.2 + 0.004 * g(rng)) * Vector3d(g(rng), g(rng), g(rng)).normalized();
+      need = std::max(need, (x - c).norm());
+      pts.push_back(x.cast<float>());
+    }
+    max_need = std::max(max_need, need);
+    Detection d = det(c, 0.2);
+    d.parts = {model::Ssv::point(c, need + p.keep_margin)};
+    d.observed = &pts;
+    d.points = pts.size();
+    std::vector<Detection> v{d};
+    tr.update(v, f * 33'333'333LL, nullptr, {});
+    EXPECT_EQ(tr.tracks().size(), 1u);
+    for (const auto& x : pts) EXPECT_TRUE(enclosed(tr.tracks()[0].parts, x.cast<double>())) << "frame " << f;
+    radii.push_back(tr.tracks()[0].parts.at(0).radius);
+    refits = tr.tracks()[0].refits;
+  }
+  return radii;
+}
+
+double volumeSpread(const std::vector<double>& radii) {
+  const auto [lo, hi] = std::minmax_element(radii.begin() + 2, radii.end());  // from confirmation on
+  return std::pow(*hi / *lo, 3) - 1;
+}
+
+TEST(ObstacleTracker, KeptPartsFollowThePointsInsteadOfRatchetingUp) {
+  double max_need = 0;
+  std::uint32_t refits = 0;
+  const std::vector<double> follow = keptRadii(0.5, max_need, refits);
+  const double top = max_need + TrackingParams{}.keep_margin;
+  int below = 0;
+  for (double r : follow) below += r < top - 1e-4 ? 1 : 0;
+  EXPECT_GT(below, 20);  // most frames below the all-time maximum
+  EXPECT_EQ(refits, 0u);  // kept from the first frame on
+  // Never shrinking, the radius climbs with the running maximum until a new fit is 10 % tighter
+  // and replaces it: a saw-tooth.
+  std::uint32_t ratchet_refits = 0;
+  const std::vector<double> ratchet = keptRadii(0.0, max_need, ratchet_refits);
+  EXPECT_GE(ratchet_refits, 1u);
+  std::printf("static ball: volume spread %.1f %% following the points, %.1f %% ratcheting\n", 100 * volumeSpread(follow),
+              100 * volumeSpread(ratchet));
+  EXPECT_LT(volumeSpread(follow), 0.10);
+  EXPECT_LT(volumeSpread(follow), volumeSpread(ratchet));
 }
 
 TEST(ObstacleTracker, StableIdsConfirmationAndOrderIndependence) {

@@ -87,6 +87,9 @@ class Pipeline {
 
  private:
   void submitFusion(const RgbdFrame& f);
+  /// The fitter on one cluster's points, with the depth noise at its range.
+  void fitCluster(const std::vector<Eigen::Vector3f>& pts, const SurfaceRegion* support, double fx,
+                  std::vector<model::Ssv>& out);
   PipelineParams p_;
   DepthProjector projector_;
   NormalEstimator normals_;
@@ -102,7 +105,7 @@ class Pipeline {
   std::vector<std::int32_t> surface_labels_, obstacle_labels_;
   std::vector<ObstacleCluster> clusters_;
   std::vector<Detection> detections_;
-  std::vector<std::vector<Eigen::Vector3f>> det_points_;
+  std::vector<std::vector<Eigen::Vector3f>> det_points_, det_footprint_;
   std::uint64_t version_ = 0, frames_ = 0, repairs_ = 0;
 };
 

@@ -5,13 +5,15 @@
 // all of its box in the field of view) and did not see them, or when the OctoMap reports their
 // space free. Surfaces associate by plane and polygon overlap.
 // Steady volumes: a track keeps its SSVs while they still enclose every point of the new
-// detection (a part grown where a point lies just outside) and are at most keep_volume_slack
-// larger than the new fit; a tighter new fit, or an object that moved or grew beyond that,
-// replaces them. What a track saw before and is now out of the field of view (an object the
-// robot walks up to leaves the image from its near edge) is remembered (its points, thinned)
-// while the new detection reaches the image's edge, and fitted on its own: those SSVs join the new
-// fit's. Surfaces likewise keep the old polygon's vertices out of view while the new polygon
-// reaches the edge.
+// detection and are at most keep_volume_slack larger than the new fit; a tighter new fit, or an
+// object that moved or grew beyond that, replaces them. Kept SSVs follow the new points: each
+// part's radius is what the points nearest to it need (those of the fit's footprint too), at
+// once when that is more, and part of the way down when it is less (keep_shrink), so neither
+// noise nor its maximum over many frames ratchets the volume. What a track saw before and is
+// now out of the field of view (an object the robot walks up to leaves the image from its near
+// edge) is remembered (its points, thinned) while the new detection reaches the image's edge,
+// and fitted on its own: those SSVs join the new fit's. Surfaces likewise keep the old polygon's
+// vertices out of view while the new polygon reaches the edge.
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -42,6 +44,11 @@ struct TrackingParams {
   int surface_confirm_hits = 2;     ///< detections before a surface is published
   bool keep_parts = true;           ///< a track keeps its SSVs while they enclose the new points
   double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
+  /// Kept SSVs follow the points: each part's radius becomes what its nearest points (observed and
+  /// footprint) need plus keep_margin at once when that is more, and moves this fraction of the
+  /// way down when it is less (noise makes the needed radius jitter; 0: never shrink)
+  double keep_shrink = 0.5;
+  double keep_margin = 0.002;       ///< m; as fit.margin
   double surface_max_age_s = 30.0;  ///< s unseen before a surface is forgotten
   /// An obstacle track remembers the points it saw while a later frame's field of view does not
   /// hold them and its detection reaches the image's edge; the remembered points get SSVs of their
@@ -65,6 +72,8 @@ struct Detection {
   std::int32_t support = -1;          ///< index of the supporting SurfaceRegion in this frame
   std::size_t points = 0;             ///< observed (full-resolution) points
   const std::vector<Eigen::Vector3f>* observed = nullptr;  ///< those points (may be null: no keeping)
+  /// The support points its fit added below it (the footprint; may be null): kept SSVs enclose them too.
+  const std::vector<Eigen::Vector3f>* footprint = nullptr;
   std::uint32_t track_id = 0;         ///< filled by the tracker
 };
 
@@ -121,7 +130,8 @@ class ObstacleTracker {
   /// The track's memory: `observed` and `unseen`, thinned.
   void remember(ObstacleTrack& t, const std::vector<Eigen::Vector3f>& observed, const std::vector<Eigen::Vector3f>& unseen);
   std::vector<model::Ssv> kept_;
-  std::vector<Eigen::Vector3f> merged_points_, unseen_;
+  std::vector<double> needed_, dist_;  ///< per kept part: the radius its points need (-1: none); a point's distance
+  std::vector<Eigen::Vector3f> merged_points_, merged_footprint_, unseen_;
   std::unordered_set<std::int64_t> memory_cells_;
   TrackingParams p_;
   std::vector<ObstacleTrack> tracks_;

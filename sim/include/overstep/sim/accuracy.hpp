@@ -106,6 +106,10 @@ struct AccuracyReport {
   double idStability() const { return id_pairs ? static_cast<double>(id_kept) / id_pairs : 1.0; }
   double volumeRatio(const std::string& kind) const;
   std::string summary(const std::string& label) const;
+  /// One line per object that came into view: its latency from first view to publication (or
+  /// never published), detection and enclosure after confirmation, points enclosed before it,
+  /// and its SSV/true volume (median) with its spread and median frame-to-frame step.
+  std::string objectLines(const std::string& label) const;
 };
 
 class AccuracyEvaluator {
