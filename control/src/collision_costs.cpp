@@ -51,6 +51,7 @@ ObstacleDistances::ObstacleDistances(const model::Model& model, const model::Col
 }
 
 int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRef grad) {
+  nearest_ = Nearest{};
   if (!world_) return 0;
   const model::Data& kin = kinematicsAt(*model_, shared_, data_, q);
   model::updateCollisionGeometry(*cmodel_, *model_, kin, cdata_);
@@ -77,6 +78,7 @@ int ObstacleDistances::evaluate(const CVecRef& q, double cutoff, VecRef d, MatRe
         continue;
     }
     d(kept) = hit.distance.distance;
+    if (d(kept) < nearest_.distance) nearest_ = {cmodel_->part(hit.part).link, hit.obstacle_id, d(kept)};
     if (d(kept) < cutoff) model::worldDistanceGradient(*cmodel_, *model_, kin, hit, grad.row(kept));
     ++kept;
   }

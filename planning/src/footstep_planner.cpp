@@ -404,7 +404,10 @@ FootholdCheck FootstepPlanner::checkFoothold(Foot foot, double x, double y, doub
       return r;
     }
   }
-  // Foot volume against the obstacles (those carrying the supporting surface excluded).
+  // Foot volume against the obstacles (those carrying the supporting surface excluded), up to the
+  // distance the clearance cost looks at (the verdict needs only the collision margin).
+  const double reach = config_.planner.clearance_cost > 0.0 ? std::max(fh.collision_margin, config_.planner.clearance_distance)
+                                                            : fh.collision_margin;
   const double c = std::cos(yaw), s = std::sin(yaw);
   const Vec3 t(x, y, best_z + fh.collision_lift);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -412,10 +415,10 @@ FootholdCheck FootstepPlanner::checkFoothold(Foot foot, double x, double y, doub
   T.translation() = t;
   for (const auto& fs : foot_ssvs_) {
     const model::Ssv w = model::transformed(T, fs);
-    std::size_t nh = world_.partsNear(w, fh.collision_margin, std::span<model::WorldHit>(hits_));
+    std::size_t nh = world_.partsNear(w, reach, std::span<model::WorldHit>(hits_));
     if (nh > hits_.size()) {
       hits_.resize(nh);
-      nh = world_.partsNear(w, fh.collision_margin, std::span<model::WorldHit>(hits_));
+      nh = world_.partsNear(w, reach, std::span<model::WorldHit>(hits_));
     }
     for (std::size_t i = 0; i < nh && i < hits_.size(); ++i) {
       const auto& h = hits_[i];
@@ -465,7 +468,8 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
   // (the foot translates and turns between them), grown by the corridor margin. What lies behind
   // the lifting heel or beside the corridor is not in the way, however its cover's bounding box
   // lies; an obstacle's interval along the step is that of its part inside.
-  std::vector<Vec2> hull = solePolygon(config_.foot, from);
+  const std::vector<Vec2> lifting = solePolygon(config_.foot, from);
+  std::vector<Vec2> hull = lifting;
   for (const Vec2& v : solePolygon(config_.foot, to)) hull.push_back(v);
   hull = model::convexHull2D(std::move(hull));
   Vec2 lo = hull.front(), hi = hull.front();
@@ -493,7 +497,27 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
     refs_.resize(nr);
     nr = world_.queryAabb(qlo, qhi, std::span<model::WorldPartRef>(refs_));
   }
-  std::vector<Vec3> part, tmp3;
+  std::vector<Vec3> part, tmp3, probe;
+  // The margin a thing gets in the corridor (radius r: an SSV's; its skeleton or polygon `pts`): the
+  // corridor margin, or — within that margin of the lifting sole, which stands there — the
+  // clearance it has to that sole, less 2 mm. So what lies just behind or beside the sole the foot
+  // lifts away from is not in the way, and what the sweep comes nearer to than the foot stands now
+  // still is (a foot that landed near a cover, or next to one a later world grew, can step away
+  // from it; before, every swing of that foot was refused and the plan dead-ended).
+  const double m = fh.swing_corridor_margin;
+  auto marginFor = [&](const std::vector<Vec3>& pts, double r) {
+    probe = pts;
+    if (!clipToGrownPolygon(probe, lifting, m + r, tmp3)) return m;
+    probe = pts;
+    if (clipToGrownPolygon(probe, lifting, 0.0, tmp3)) return 0.0;  // over the sole itself
+    double g_lo = 0.0, g_hi = m + r;  // the skeleton's (mitred) distance to the sole lies in between
+    for (int it = 0; it < 10; ++it) {
+      const double g = 0.5 * (g_lo + g_hi);
+      probe = pts;
+      (clipToGrownPolygon(probe, lifting, g, tmp3) ? g_hi : g_lo) = g;
+    }
+    return std::clamp(g_lo - r - 0.002, 0.0, m);
+  };
   for (std::size_t i = 0; i < nr && i < refs_.size(); ++i) {
     const auto& ref = refs_[i];
     if (!supportOf(ref.obstacle_id).empty()) continue;  // judged by its surfaces below
@@ -501,7 +525,9 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
     // the corridor lies within the radius of it.
     const model::Ssv& ssv = *ref.ssv;
     part.assign(ssv.p.begin(), ssv.p.begin() + ssv.pointCount());
-    if (!clipToGrownPolygon(part, hull, fh.swing_corridor_margin + ssv.radius, tmp3)) continue;
+    if (!clipToGrownPolygon(part, hull, m + ssv.radius, tmp3)) continue;
+    part.assign(ssv.p.begin(), ssv.p.begin() + ssv.pointCount());
+    if (!clipToGrownPolygon(part, hull, marginFor(part, ssv.radius) + ssv.radius, tmp3)) continue;
     double al = kInf, ah = -kInf, zt = -kInf;
     for (const Vec3& v : part) {
       const double a = (v.head<2>() - o).dot(u);
@@ -518,7 +544,8 @@ SwingCheck FootstepPlanner::checkSwing(const Foothold& from, const Foothold& to)
     if (surfaces_[s].id == from.surface_id || surfaces_[s].id == to.surface_id) continue;
     part.clear();
     for (const Vec2& v : si.poly) part.emplace_back(v.x(), v.y(), 0.0);
-    if (!clipToGrownPolygon(part, hull, fh.swing_corridor_margin, tmp3) || part.size() < 3) continue;
+    const double grow = marginFor(part, 0.0);
+    if (!clipToGrownPolygon(part, hull, grow, tmp3) || part.size() < 3) continue;
     double al = kInf, ah = -kInf, zt = -kInf, area2 = 0.0;
     for (std::size_t k = 0; k < part.size(); ++k) {
       const Vec3& v = part[k];
@@ -665,7 +692,16 @@ class FootstepSearch {
     if (nearGoal(start_.left, 0.02, 0.02) && nearGoal(start_.right, 0.02, 0.02))
       return finish(PlanStatus::Success, "already at the goal");
     prepareLattice();
+    // The scheduled foot first; a corrective first step of the other one only where that finds no
+    // plan (a repeated step reverses the CoM's way: it is the exception), or where it is asked for.
+    using First = FootstepRequest::FirstStep;
+    repeat_root_ = req_.first_step == First::Other;
     search();
+    if (req_.first_step == First::Either && pc_.repeat_step_cost >= 0.0 && best_steps_.empty() && exhausted_all_) {
+      repeat_root_ = true;
+      exhausted_all_ = false;
+      search();
+    }
     return result();
   }
 
@@ -677,6 +713,7 @@ class FootstepSearch {
     int parent = -1;
     SwingCheck swing_check;  ///< of the step that led here
     int depth = 0;
+    bool repeat = false;     ///< the second root: the foot that has just landed steps first
   };
   struct OpenEntry {
     double f;
@@ -932,7 +969,11 @@ class FootstepSearch {
     return 128.0 + (d - covered) / max_fwd_;
   }
 
-  double stepCost(const Foothold& stance, const Foothold& target, const SwingCheck& sw) const {
+  /// The cost of a step: its constant cost, length, turn, height change, sideways and backward
+  /// parts, a step over, and the landing foothold's nearness to an obstacle (`clearance`: the
+  /// FootholdCheck's; a plan hugging the collision margin dead-ends when a later world grows a
+  /// cover by a few centimetres).
+  double stepCost(const Foothold& stance, const Foothold& target, const SwingCheck& sw, double clearance) const {
     const auto& cfg = P_.config_;
     const Vec2 rel = rot(-stance.yaw, target.position.head<2>() - stance.position.head<2>());
     const double lat = side(target.foot) * rel.y();
@@ -942,7 +983,15 @@ class FootstepSearch {
     c += pc_.lateral_cost * std::abs(lat - cfg.limits.nominal_width);
     if (rel.x() < 0.0) c += pc_.backward_cost * -rel.x();
     if (sw.step_over) c += pc_.step_over_cost + pc_.height_cost * (sw.dz_step - cfg.foothold.swing_clearance);
+    c += clearanceCost(clearance);
     return c;
+  }
+  double clearanceCost(double clearance) const {
+    const double m = P_.config_.foothold.collision_margin;
+    const double span = pc_.clearance_distance - m;
+    if (pc_.clearance_cost <= 0.0 || span <= 0.0 || !(clearance < pc_.clearance_distance)) return 0.0;
+    const double s = std::clamp((clearance - m) / span, 0.0, 1.0);
+    return pc_.clearance_cost * (1.0 - s) * (1.0 - s);
   }
 
   // The lattice is anchored at each start foot, so straight walking keeps the exact stance width.
@@ -967,19 +1016,29 @@ class FootstepSearch {
   std::vector<StepParameters> buildSteps(int node, const Foothold* closing_from_stance, const Foothold* closing_target,
                                          const SwingCheck* closing_swing) const {
     std::vector<int> chain;
-    for (int i = node; i > 0; i = nodes_[static_cast<std::size_t>(i)].parent) chain.push_back(i);
+    for (int i = node; nodes_[static_cast<std::size_t>(i)].parent >= 0; i = nodes_[static_cast<std::size_t>(i)].parent)
+      chain.push_back(i);
     std::reverse(chain.begin(), chain.end());
     std::vector<StepParameters> steps;
+    // A first step of the foot that has just landed starts flat (no toe rotation before lift-off)
+    // and takes the longest step time: the CoM, on its way to that foot, turns back to the other.
+    const double t_slow = P_.config_.timing.t_step_max;
+    auto repeated = [t_slow](StepParameters& st) {
+      if (st.kind != StepKind::StepOver) st.toe_angle = 0.0;
+      st.t_step = std::max(st.t_step, t_slow);
+    };
     for (int i : chain) {
       const Node& n = nodes_[static_cast<std::size_t>(i)];
       const Node& p = nodes_[static_cast<std::size_t>(n.parent)];
       // p.stance stands, p.swing moves to n.stance.
       steps.push_back(P_.makeStep(p.stance, p.swing, n.stance, n.swing_check));
+      if (p.repeat) repeated(steps.back());
     }
     if (closing_target) {
       const Node& n = nodes_[static_cast<std::size_t>(node)];
       StepParameters s = P_.makeStep(*closing_from_stance, n.swing, *closing_target, *closing_swing);
       if (s.kind == StepKind::Normal) s.kind = StepKind::Closing;
+      if (n.repeat) repeated(s);
       steps.push_back(std::move(s));
     }
     return steps;
@@ -1002,7 +1061,7 @@ class FootstepSearch {
       if (!fc.valid() || excluded(fc.foothold) || !P_.withinReach(cur.stance, fc.foothold)) continue;
       const SwingCheck sw = P_.checkSwing(cur.swing, fc.foothold);
       if (!sw.feasible) continue;
-      const double total = cur.g + stepCost(cur.stance, fc.foothold, sw);
+      const double total = cur.g + stepCost(cur.stance, fc.foothold, sw, fc.clearance);
       if (total < best_cost_) {
         best_cost_ = total;
         best_steps_ = buildSteps(node, &cur.stance, &fc.foothold, &sw);
@@ -1017,9 +1076,10 @@ class FootstepSearch {
     return false;
   }
 
-  /// Counts a refused successor (over the search, and from the start in the first pass).
-  void refuse(bool root, int StepRefusals::*reason, const FootholdCheck* fc = nullptr, const SwingCheck* sw = nullptr) {
-    for (StepRefusals* r : {&out_.stats.refused, root ? &out_.stats.root_refused : nullptr}) {
+  /// Counts a refused successor (over the search, and from a start node in the first pass: `root`).
+  void refuse(StepRefusals* root, int StepRefusals::*reason, const FootholdCheck* fc = nullptr,
+              const SwingCheck* sw = nullptr) {
+    for (StepRefusals* r : {&out_.stats.refused, root}) {
       if (!r) continue;
       ++(r->*reason);
       if (fc && fc->verdict == FootholdVerdict::Collision && fc->clearance < r->collision_clearance) {
@@ -1029,7 +1089,7 @@ class FootstepSearch {
       if (sw) r->swing_obstacle = sw->obstacle_id;
     }
   }
-  void refuseFoothold(bool root, const FootholdCheck& fc) {
+  void refuseFoothold(StepRefusals* root, const FootholdCheck& fc) {
     switch (fc.verdict) {
       case FootholdVerdict::Unsupported: refuse(root, &StepRefusals::unsupported); break;
       case FootholdVerdict::TooTilted: refuse(root, &StepRefusals::too_tilted); break;
@@ -1038,7 +1098,7 @@ class FootstepSearch {
       case FootholdVerdict::Valid: break;
     }
   }
-  void refuseSwing(bool root, const SwingCheck& sw) {
+  void refuseSwing(StepRefusals* root, const SwingCheck& sw) {
     switch (sw.block) {
       case SwingCheck::Block::TooHigh: refuse(root, &StepRefusals::swing_too_high, nullptr, &sw); break;
       case SwingCheck::Block::TooDeep: refuse(root, &StepRefusals::swing_too_deep, nullptr, &sw); break;
@@ -1052,7 +1112,13 @@ class FootstepSearch {
     const auto& l = P_.config_.limits;
     const Foot sf = cur.swing.foot;
     const double sd = side(sf);
-    const bool root = node == 0 && out_.stats.passes == 1;
+    StepRefusals* root = nullptr;
+    int* root_count = nullptr;
+    if (cur.parent < 0 && !root_counted_[cur.repeat ? 1 : 0]) {  // each start's first expansion
+      root_counted_[cur.repeat ? 1 : 0] = true;
+      root = cur.repeat ? &out_.stats.repeat_root_refused : &out_.stats.root_refused;
+      root_count = cur.repeat ? &out_.stats.repeat_root_successors : &out_.stats.root_successors;
+    }
     for (double fwd : pc_.forward) {
       for (double lat : pc_.lateral) {
         const double ly = sd * (l.nominal_width + lat);
@@ -1076,7 +1142,7 @@ class FootstepSearch {
               continue;
           }
           ++out_.stats.generated;
-          if (root) ++out_.stats.root_successors;
+          if (root_count) ++*root_count;
           const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
           if (!fc.valid()) {
             refuseFoothold(root, fc);
@@ -1098,7 +1164,7 @@ class FootstepSearch {
             refuseSwing(root, sw);
             continue;
           }
-          const double g = cur.g + stepCost(cur.stance, tgt, sw);
+          const double g = cur.g + stepCost(cur.stance, tgt, sw, fc.clearance);
           auto it = best_g_.find(k);
           if (it != best_g_.end() && it->second <= g) continue;
           best_g_[k] = g;
@@ -1125,12 +1191,25 @@ class FootstepSearch {
     closed_.clear();
     best_g_.reserve(8192);
     closed_.reserve(8192);
+    using First = FootstepRequest::FirstStep;
     Node root;
     root.stance = start_.of(other(start_.next_swing));
     root.swing = start_.of(start_.next_swing);
     nodes_.push_back(root);
     root_h_ = heuristic(root.stance);
-    open_.push({w_ * root_h_, 0.0, 0});
+    if (req_.first_step != First::Other) open_.push({w_ * root_h_, 0.0, 0});
+    if (repeat_root_) {
+      // The other start: the foot that has just landed steps first (the scheduled one stands once
+      // more), at the repeat cost — a corrective step where every swing of the scheduled foot is
+      // refused (it stands next to a cover, or its steps lead nowhere); asked for, at no cost.
+      Node again;
+      again.stance = root.swing;
+      again.swing = root.stance;
+      again.g = req_.first_step == First::Other ? 0.0 : pc_.repeat_step_cost;
+      again.repeat = true;
+      nodes_.push_back(again);
+      open_.push({again.g + w_ * heuristic(again.stance), again.g, 1});
+    }
     while (!open_.empty()) {
       if (out_.stats.expansions >= max_exp_ || elapsed() > budget_) {
         out_of_budget_ = true;
@@ -1140,14 +1219,14 @@ class FootstepSearch {
       open_.pop();
       const Node cur = nodes_[static_cast<std::size_t>(e.node)];
       const std::uint64_t ck = keyOf(cur.stance);
-      if (e.node != 0) {
+      if (cur.parent >= 0) {
         if (closed_.count(ck)) continue;
         closed_[ck] = true;
       }
       if (cur.g + heuristic(cur.stance) >= best_cost_) continue;  // cannot improve
       ++out_.stats.expansions;
       const double h = heuristic(cur.stance);
-      if (h < best_partial_h_ && e.node != 0) {
+      if (h < best_partial_h_ && cur.parent >= 0) {
         best_partial_h_ = h;
         // Remember the partial plan only while no solution exists.
         if (best_steps_.empty()) out_.steps = buildSteps(e.node, nullptr, nullptr, nullptr);
@@ -1190,22 +1269,34 @@ class FootstepSearch {
                                                "): partial plan to the stance nearest to it");
       out_.steps.clear();
       return finish(PlanStatus::Unreachable, "no step brings the robot nearer to the goal (" + refused + searched +
-                                                 "; the " + std::to_string(out_.stats.root_successors) + " steps of the " +
-                                                 toString(start_.next_swing) + " foot from the start: " +
-                                                 out_.stats.root_refused.str() + ")");
+                                                 "; " + rootRefusals() + ")");
     }
     if (exhausted_all_) {
       out_.steps.clear();
       // The planner's own diagnostics: why the steps from the start (and all others) were refused.
       const auto& st = out_.stats;
       std::string why = "no step sequence reaches the goal (search space exhausted after " +
-                        std::to_string(st.expansions) + " expansions; the " + std::to_string(st.root_successors) +
-                        " steps of the " + toString(start_.next_swing) + " foot from the start: " + st.root_refused.str();
+                        std::to_string(st.expansions) + " expansions; " + rootRefusals();
       if (st.expansions > 1) why += "; all refused steps: " + st.refused.str();
       return finish(PlanStatus::Unreachable, why + ")");
     }
     return finish(PlanStatus::Partial, "budget exhausted before the goal: partial plan towards it" +
                                            (goal_refused_.empty() ? std::string() : " (" + goal_refused_ + ")"));
+  }
+
+  /// "the 69 steps of the left foot from the start: ...; the 70 steps of the right foot first: ...".
+  std::string rootRefusals() const {
+    const auto& st = out_.stats;
+    using First = FootstepRequest::FirstStep;
+    std::string s;
+    if (req_.first_step != First::Other)
+      s = "the " + std::to_string(st.root_successors) + " steps of the " + toString(start_.next_swing) +
+          " foot from the start: " + st.root_refused.str();
+    if (repeat_root_)
+      s += std::string(s.empty() ? "" : "; ") +
+           "the " + std::to_string(st.repeat_root_successors) + " steps of the " + toString(other(start_.next_swing)) +
+           " foot first: " + st.repeat_root_refused.str();
+    return s;
   }
 
   FootstepPlanner& P_;
@@ -1230,6 +1321,8 @@ class FootstepSearch {
   double root_h_ = kInf;      ///< cost-to-go estimate of the start
   std::string goal_refused_;  ///< best_effort: why the goal footholds were refused ("" when valid)
   bool exhausted_all_ = false, out_of_budget_ = false;
+  bool repeat_root_ = false;             ///< the search also starts from the other foot
+  bool root_counted_[2] = {false, false};  ///< the refusals from each start were counted
   double w_ = 1.5;
 };
 

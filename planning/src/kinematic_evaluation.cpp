@@ -1,5 +1,6 @@
 #include "overstep/planning/kinematic_evaluation.hpp"
 
+#include "overstep/control/collision_costs.hpp"
 #include "overstep/model/binder.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -141,7 +142,8 @@ KinematicEvaluator::KinematicEvaluator(const model::Model& model, const model::T
       cfg_(config),
       fc_(model, tasks, costs, feedback),
       map_(PatternTaskMap::resolve(tasks)),
-      ref_(fc_.makeReference()) {
+      ref_(fc_.makeReference()),
+      obstacles_(control::obstacleDistances(fc_.costs())) {
   if (cfg_.integration_multiple < 1 || !(cfg_.control_dt > 0.0) || cfg_.max_attempts < 1)
     throw std::invalid_argument("kinematic evaluation: integration_multiple >= 1, control_dt > 0, max_attempts >= 1");
 }
@@ -162,7 +164,14 @@ StepMetrics KinematicEvaluator::integrate(const WalkingPattern& pattern, double 
     const bool ok = fc_.step(ref_, nullptr, dt);
     if (!ok) m.controller_ok = false;
     const double err_before = m.max_task_error;
+    const double nearest_before = m.min_obstacle_distance;
     m.add(fc_.diagnostics(), dt);
+    if (obstacles_ && m.min_obstacle_distance < nearest_before) {
+      // The distances of the cycle's diagnostics are those of the obstacle term's last evaluation.
+      const control::ObstacleDistances::Nearest& n = obstacles_->lastNearest();
+      m.min_obstacle_link = n.link;
+      m.min_obstacle_id = n.link >= 0 ? static_cast<std::int64_t>(n.obstacle_id) : -1;
+    }
     if (t < settle) m.max_task_error = err_before;  // transient at the step's start
     t += dt;
   }

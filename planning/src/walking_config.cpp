@@ -54,6 +54,9 @@ void describe(model::Binder& b, WalkingConfig& c) {
     s.number("step_over_cost", c.planner.step_over_cost).atLeast(0.0).describe("Extra cost of stepping over an obstacle.");
     s.number("backward_cost", c.planner.backward_cost).atLeast(0.0).describe("Extra cost per metre of backward step.");
     s.number("lateral_cost", c.planner.lateral_cost).atLeast(0.0).describe("Extra cost per metre of deviation from nominal width.");
+    s.number("clearance_cost", c.planner.clearance_cost).atLeast(0.0).describe("Cost of a foothold at the collision margin of an obstacle, falling quadratically to 0 at clearance_distance (keeps plans off the covers).");
+    s.number("clearance_distance", c.planner.clearance_distance).range(0.0, 1.0).inUnit("m").describe("Footholds at least this far from every obstacle pay no clearance cost.");
+    s.number("repeat_step_cost", c.planner.repeat_step_cost).range(-1.0, 100.0).describe("Extra cost of a first step with the foot that has just landed (a corrective step, searched for only where the scheduled foot finds no plan); < 0: never.");
     s.number("time_budget", c.planner.time_budget).range(1e-4, 600.0).inUnit("s").describe("Wall-clock budget of one plan.");
     s.integer("max_expansions", c.planner.max_expansions).range(1, 100000000).describe("Expansion cap of one plan.");
     s.number("goal_tolerance", c.planner.goal_tolerance).range(0.0, 5.0).inUnit("m").describe("Position tolerance of the last stance foot.");

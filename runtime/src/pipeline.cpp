@@ -273,15 +273,41 @@ planning::FootstepGoal WalkPipeline::goalWithinWorld(const Stance& from, const F
 
 FootstepPlan WalkPipeline::planFootsteps(const Stance& from, const FootstepGoal& goal, double time_budget,
                                          const std::vector<planning::ExcludedRegion>& excluded, bool start_in_contact,
-                                         bool best_effort) {
+                                         bool best_effort, planning::FootstepRequest::FirstStep first_step) {
   planning::FootstepRequest req;
   req.start_in_contact = start_in_contact;
   req.best_effort = best_effort;
+  req.first_step = first_step;
   req.start = from;
   req.goal = goal;
   req.time_budget = time_budget;
   req.excluded = excluded;
   return planner_.plan(req);
+}
+
+std::optional<planning::Foot> WalkPipeline::legOf(int link) const {
+  if (link < 0 || link >= model_.nlinks()) return std::nullopt;
+  const planning::PatternTaskMap map = planning::PatternTaskMap::resolve(tasks_);
+  auto above = [&](int task) {  // is `link` the sole's link or one of its ancestors?
+    const int frame = tasks_.frameOf(task);
+    if (frame < 0) return false;
+    for (int a = model_.frame(frame).link; a >= 0; a = model_.parent(a))
+      if (a == link) return true;
+    return false;
+  };
+  const bool left = above(map.left_foot), right = above(map.right_foot);
+  // A link below a sole's link (a toe) is that foot's too.
+  if (!left && !right) {
+    for (planning::Foot f : {planning::Foot::Left, planning::Foot::Right}) {
+      const int frame = tasks_.frameOf(f == planning::Foot::Left ? map.left_foot : map.right_foot);
+      if (frame < 0) continue;
+      for (int a = link; a >= 0; a = model_.parent(a))
+        if (a == model_.frame(frame).link) return f;
+    }
+    return std::nullopt;
+  }
+  if (left == right) return std::nullopt;
+  return left ? planning::Foot::Left : planning::Foot::Right;
 }
 
 bool WalkPipeline::stepsValid(const Stance& from, const std::vector<StepParameters>& steps,

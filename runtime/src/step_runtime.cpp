@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -25,6 +26,19 @@ std::string ms(double s) {
   std::ostringstream o;
   o.precision(1);
   o << std::fixed << s * 1e3 << " ms";
+  return o.str();
+}
+
+/// ": l_shank against obstacle 12 at -0.004 m" for a verdict with an obstacle collision whose
+/// nearest pair the evaluation named, "" otherwise.
+std::string collisionOf(const WalkPipeline& p, const planning::EvaluationVerdict& v) {
+  const planning::StepMetrics& m = v.metrics;
+  if (!(v.reasons & planning::kObstacleCollision) || m.min_obstacle_link < 0 || m.min_obstacle_link >= p.model().nlinks())
+    return "";
+  std::ostringstream o;
+  o.precision(3);
+  o << std::fixed << ": " << p.model().linkName(m.min_obstacle_link) << " against obstacle " << m.min_obstacle_id << " at "
+    << m.min_obstacle_distance << " m";
   return o.str();
 }
 
@@ -161,6 +175,12 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     std::vector<StepParameters> steps;
     std::size_t horizon = 0;
     int exclusions_here = 0;
+    // Which foot the replanned first step moves: after the stance leg collided in the evaluation,
+    // the colliding leg (its foot has just landed) steps first, once per step.
+    using FirstStep = planning::FootstepRequest::FirstStep;
+    FirstStep first_step = FirstStep::Either;
+    bool corrected = false;
+    planning::ExcludedRegion corrected_region;  // excluded if the corrective step cannot be planned
     bool goal_reached = false;
     bool plan_complete = false;
     bool goal_moved = false;  // planned towards a stand-in for a goal not yet perceived
@@ -187,7 +207,14 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
           // stands): a cover reaching over a stance foot is planned away from, not refused.
           const double budget = first ? first_budget : replan_budget;
           const bool contact = !first || opt_.goal_within_world;
-          FootstepPlan plan = p_->planFootsteps(stance, target, budget, excluded, contact);
+          FootstepPlan plan = p_->planFootsteps(stance, target, budget, excluded, contact, false, first_step);
+          if (first_step != FirstStep::Either && !plan.ok() && !(plan.status == planning::PlanStatus::Partial && !plan.steps.empty())) {
+            // No corrective step of that leg: plan around the infeasible foothold instead.
+            first_step = FirstStep::Either;
+            excluded.push_back(corrected_region);
+            ++R.exclusions;
+            plan = p_->planFootsteps(stance, target, budget, excluded, contact);
+          }
           bool goal_refused = false;  // no stand-in and the planner refuses the goal's footholds
           if (opt_.goal_within_world && !moved &&
               (plan.status == planning::PlanStatus::GoalUnsupported || plan.status == planning::PlanStatus::GoalInCollision)) {
@@ -195,7 +222,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
             // well enough yet and walk towards it, short of it.
             const planning::FootstepGoal nearer = p_->goalWithinWorld(stance, goal, &moved, true);
             goal_moved = moved;
-            if (moved) plan = p_->planFootsteps(stance, nearer, budget, excluded, contact);
+            if (moved) plan = p_->planFootsteps(stance, nearer, budget, excluded, contact, false, first_step);
             else goal_refused = true;
           }
           if (opt_.goal_within_world && !plan.ok() && !(plan.status == planning::PlanStatus::Partial && !plan.steps.empty())) {
@@ -203,7 +230,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
             // seen (a stand-in in clutter, a goal behind the robot, a goal foothold refused): walk
             // as near to the goal as the perceived world allows — around the clutter, or turning
             // round to look — and plan again from there.
-            FootstepPlan nearest = p_->planFootsteps(stance, goal, budget, excluded, contact, true);
+            FootstepPlan nearest = p_->planFootsteps(stance, goal, budget, excluded, contact, true, first_step);
             if (nearest.ok() || (nearest.status == planning::PlanStatus::Partial && !nearest.steps.empty())) {
               moved = !nearest.ok();
               goal_moved = moved;
@@ -330,21 +357,34 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         if (ev.feasible) break;
         // Infeasible after the last re-initialisation: never run it. Plan around its foothold.
         ++R.infeasible_steps;
+        const planning::EvaluationVerdict last = ev.verdicts.empty() ? planning::EvaluationVerdict() : ev.verdicts.back();
+        const std::string collision = collisionOf(*p_, last);
         if (exclusions_here >= rc.max_exclusions) {
-          const auto& v = ev.verdicts.empty() ? planning::EvaluationVerdict() : ev.verdicts.back();
           cause = StepRunResult::Stop::Infeasible;
-          failure = "step " + std::to_string(k) + " infeasible (" + planning::reasonsToString(v.reasons) +
+          failure = "step " + std::to_string(k) + " infeasible (" + planning::reasonsToString(last.reasons) + collision +
                     ") after re-initialisation and " + std::to_string(exclusions_here) +
-                    " replan(s) around excluded footholds";
+                    " replan(s) around excluded footholds" + (corrected ? " (one a corrective step of the stance leg)" : "");
           break;
         }
         planning::ExcludedRegion r;
         r.foot = rec.planned.target.foot;
         r.centre = rec.planned.target.position.head<2>();
         r.radius = rc.exclusion_radius;
-        excluded.push_back(r);
+        // The stance leg collided: another foothold of the swing foot does not move it. The leg
+        // that collided steps first instead (its foot has just landed: a corrective step), once;
+        // only when it cannot, the foothold is excluded.
+        const std::optional<planning::Foot> leg =
+            (last.reasons & planning::kObstacleCollision) ? p_->legOf(last.metrics.min_obstacle_link) : std::nullopt;
+        if (!corrected && leg && *leg != rec.planned.target.foot) {
+          corrected = true;
+          first_step = *leg == stance.next_swing ? FirstStep::Scheduled : FirstStep::Other;
+          corrected_region = r;
+        } else {
+          first_step = FirstStep::Either;
+          excluded.push_back(r);
+          ++R.exclusions;
+        }
         ++exclusions_here;
-        ++R.exclusions;
         remainder.clear();  // it led to the infeasible step
         rec.kept_plan = false;
       }

@@ -443,6 +443,162 @@ TEST(Footstep, UnreachableSaysWhyTheStepsFromTheStartWereRefused) {
   EXPECT_NE(p.message.find("obstacle 4"), std::string::npos) << p.message;
 }
 
+namespace {
+/// A vertical wall along x at y (both faces within `half` of it), from x0 to x1, 0.6 m high: two
+/// vertical triangles swept by `half`, so its distance to a foot beside it is the lateral one.
+model::Obstacle wallAlongX(std::uint32_t id, double x0, double x1, double y, double half) {
+  model::Obstacle o;
+  o.id = id;
+  const Eigen::Vector3d a(x0, y, 0.0), b(x1, y, 0.0), c(x1, y, 0.6), d(x0, y, 0.6);
+  o.parts = {model::Ssv::triangle(a, b, c, half), model::Ssv::triangle(a, c, d, half)};
+  return o;
+}
+/// The same across y at x, from y0 to y1.
+model::Obstacle wallAlongY(std::uint32_t id, double x, double y0, double y1, double half) {
+  model::Obstacle o;
+  o.id = id;
+  const Eigen::Vector3d a(x, y0, 0.0), b(x, y1, 0.0), c(x, y1, 0.6), d(x, y0, 0.6);
+  o.parts = {model::Ssv::triangle(a, b, c, half), model::Ssv::triangle(a, c, d, half)};
+  return o;
+}
+/// The lowest clearance (FootholdCheck::clearance) of a plan's footholds.
+double minClearance(const FootstepPlanner& planner, const FootstepPlan& p) {
+  double m = std::numeric_limits<double>::infinity();
+  for (const auto& s : p.steps) {
+    const Foothold& t = s.target;
+    m = std::min(m, planner.checkFoothold(t.foot, t.position.x(), t.position.y(), t.yaw, t.position.z()).clearance);
+  }
+  return m;
+}
+}  // namespace
+
+// Plans keep their footholds off the covers (issue 12 point 9: a plan hugging the collision margin
+// dead-ends when the next world grows a cover by a few cm, or the robot stands within the margin and
+// every swing is refused). A wall beside the straight path, 3 cm from the left sole: without the
+// clearance cost the plan walks along it at 3 cm; with it, the footholds move away.
+TEST(Footstep, TheClearanceCostKeepsFootholdsOffTheCovers) {
+  const double edge = 0.09 + 0.5 * lolaConfig().foot.width;  // the left sole's outer edge when standing
+  const std::vector<model::StepSurface> floor = {rectSurface(1, -1, 4, -1.5, 1.5, 0)};
+  const std::vector<model::Obstacle> wall = {wallAlongX(3, 0.9, 2.2, edge + 0.03 + 0.005, 0.005)};
+  FootstepRequest req;
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(2.8, 0.0, 0.0);
+  req.time_budget = 600.0;
+
+  WalkingConfig hug = lolaConfig();
+  hug.planner.clearance_cost = 0.0;
+  FootstepPlanner hugging(hug);  // the sole box: its distance to the wall is the sole's
+  hugging.setWorld(floor, wall);
+  const auto before = hugging.plan(req);
+  ASSERT_TRUE(before.ok()) << before.message;
+  FootstepPlanner planner(lolaConfig());  // measures clearances up to clearance_distance
+  planner.setWorld(floor, wall);
+  EXPECT_LT(minClearance(planner, before), 0.04);
+
+  ASSERT_GT(lolaConfig().planner.clearance_cost, 0.0);
+  const auto after = planner.plan(req);
+  ASSERT_TRUE(after.ok()) << after.message;
+  expectValidPlan(planner, after);
+  EXPECT_GT(minClearance(planner, after), 0.06);
+  // The price is a few centimetres of detour, not a different route.
+  EXPECT_LT(after.steps.size(), before.steps.size() + 3);
+}
+
+// A thing within the corridor margin of the lifting sole (which stands there) gets the clearance it
+// has to that sole as its margin: a wall 1 cm behind the left heel (a cover a later world grew, the
+// foot standing within the margin) no longer blocks every swing of that foot — every corridor used
+// to hold it, and the plan ended with "search space exhausted after 1 expansions". The same wall
+// 1 cm before the toe still blocks a step forward, which sweeps into it.
+TEST(Footstep, AFootLiftsAwayFromWhatLiesBehindIt) {
+  FootstepPlanner planner(lolaConfig());  // the sole box: the wall's distance is the sole's
+  const Stance st = standingStance(lolaConfig(), 0, 0, 0);
+  const double heel = -lolaConfig().foot.heel_length, toe = lolaConfig().foot.toe_length;
+  const double half = 0.005;
+  planner.setWorld({rectSurface(1, -1, 3, -1, 1, 0)}, {wallAlongY(4, heel - 0.01 - half, 0.0, 0.3, half)});
+  Foothold ahead = st.left;
+  ahead.position.x() = 0.35;
+  const SwingCheck away = planner.checkSwing(st.left, ahead);
+  EXPECT_TRUE(away.feasible) << "block " << static_cast<int>(away.block) << " obstacle " << away.obstacle_id;
+  EXPECT_FALSE(away.step_over);
+  FootstepRequest req;
+  req.start = st;
+  req.start_in_contact = true;
+  req.goal = FootstepGoal::pose(2.0, 0.0, 0.0);
+  const auto p = planner.plan(req);
+  ASSERT_TRUE(p.ok()) << p.message;
+  expectValidPlan(planner, p);
+  // In front of the toe it is in the way of a step forward (too high to step over).
+  planner.setWorld({rectSurface(1, -1, 3, -1, 1, 0)}, {wallAlongY(4, toe + 0.01 + half, 0.0, 0.3, half)});
+  const SwingCheck into = planner.checkSwing(st.left, ahead);
+  EXPECT_FALSE(into.feasible);
+  EXPECT_EQ(into.block, SwingCheck::Block::TooHigh);
+}
+
+// When the scheduled foot finds no plan, the foot that has just landed steps first (a corrective
+// step, at planner.repeat_step_cost, flat and slow). The left foot is scheduled; the right one stands
+// 0.35 m behind it, so each left step must land within reach of the right foot: on its own spot or
+// behind, where a wall stands 1 cm behind its heel (in collision, or beyond it), or just ahead,
+// over the edge of a gap. Alone, the left foot cannot move ("search space exhausted after 1 expansions");
+// the right foot steps ahead first and the left one then steps over the gap.
+TEST(Footstep, TheOtherFootStepsFirstWhenTheScheduledOneCannot) {
+  Stance st = standingStance(lolaConfig(), 0, 0, 0);
+  st.right.position.x() = -0.35;
+  st.next_swing = Foot::Left;
+  const double heel = -lolaConfig().foot.heel_length, toe = lolaConfig().foot.toe_length;
+  const std::vector<model::StepSurface> floor = {
+      rectSurface(1, -1.0, toe + 0.005, 0.0, 0.4, 0),  // the left lane up to the left toe ...
+      rectSurface(2, 0.5, 3.0, 0.0, 0.4, 0),           // ... a gap, then on
+      rectSurface(3, -1.0, 3.0, -0.4, 0.0, 0)};        // the right lane
+  const double half = 0.005;
+  const std::vector<model::Obstacle> box = {wallAlongY(5, heel - 0.01 - half, 0.03, 0.4, half)};
+  FootstepRequest req;
+  req.start = st;
+  req.start_in_contact = true;
+  req.goal = FootstepGoal::pose(2.0, 0.0, 0.0);
+  req.time_budget = 600.0;
+
+  WalkingConfig alternate = lolaConfig();
+  alternate.planner.repeat_step_cost = -1.0;
+  FootstepPlanner strict(alternate);  // the sole box: the wall's distance is the sole's
+  strict.setWorld(floor, box);
+  const auto stuck = strict.plan(req);
+  ASSERT_EQ(stuck.status, PlanStatus::Unreachable) << stuck.message;
+  EXPECT_EQ(stuck.stats.expansions, 1) << stuck.message;
+
+  ASSERT_GE(lolaConfig().planner.repeat_step_cost, 0.0);
+  FootstepPlanner planner(lolaConfig());
+  planner.setWorld(floor, box);
+  const auto p = planner.plan(req);
+  ASSERT_TRUE(p.ok()) << p.message;
+  ASSERT_GE(p.steps.size(), 2u);
+  EXPECT_EQ(p.steps[0].target.foot, Foot::Right);
+  EXPECT_DOUBLE_EQ(p.steps[0].toe_angle, 0.0);  // it has just landed: no heel lift
+  EXPECT_DOUBLE_EQ(p.steps[0].t_step, lolaConfig().timing.t_step_max);  // the CoM turns back
+  EXPECT_EQ(p.steps[1].target.foot, Foot::Left);
+  EXPECT_GT(p.steps[1].target.position.x(), 0.5 - heel - 1e-9);  // over the gap
+  expectValidPlan(planner, p);
+  // Where neither foot can step, the diagnostics name both.
+  planner.setWorld({rectSurface(1, -1.0, toe + 0.005, -0.4, 0.4, 0)}, {wallAlongY(5, heel - 0.01 - half, -0.4, 0.4, half)});
+  req.start = standingStance(lolaConfig(), 0, 0, 0);
+  req.goal = FootstepGoal::pose(-0.5, 0.0, 0.0);  // behind the wall
+  const auto none = planner.plan(req);
+  ASSERT_EQ(none.status, PlanStatus::Unreachable) << none.message;
+  EXPECT_NE(none.message.find("steps of the right foot first"), std::string::npos) << none.message;
+  // Asked for (the stance leg collided in the evaluation: that leg steps), the first step moves
+  // the other foot also where the scheduled one could go; asked for the scheduled one, never.
+  planner.setWorld({rectSurface(1, -1, 4, -1.5, 1.5, 0)}, {});
+  req.goal = FootstepGoal::pose(2.0, 0.0, 0.0);
+  req.first_step = FootstepRequest::FirstStep::Other;
+  const auto other_first = planner.plan(req);
+  ASSERT_TRUE(other_first.ok()) << other_first.message;
+  EXPECT_EQ(other_first.steps.front().target.foot, Foot::Right);
+  expectValidPlan(planner, other_first);
+  req.first_step = FootstepRequest::FirstStep::Scheduled;
+  const auto scheduled = planner.plan(req);
+  ASSERT_TRUE(scheduled.ok()) << scheduled.message;
+  EXPECT_EQ(scheduled.steps.front().target.foot, Foot::Left);
+}
+
 // A perceived low platform (6.5 cm, issue 12): its cover split into two tracks, each under half of
 // the top, and the top's polygon reaching 6 cm past the cover (vertices kept out of view). A foot on
 // the top rests on the platform: its cover carries the top, it is no obstacle to that foot (it

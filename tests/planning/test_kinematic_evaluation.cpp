@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
+
 #include "overstep/control/robot_costs.hpp"
 #include "overstep/model/collision_model.hpp"
 #include "overstep/model/collision_world.hpp"
@@ -112,6 +114,12 @@ TEST(KinematicEvaluation, InfeasibleStepIsCaughtAndRepaired) {
   EXPECT_FALSE(first.feasible);
   EXPECT_TRUE(first.reasons & (kObstacleCollision | kRcaActivity)) << reasonsToString(first.reasons);
   EXPECT_NE(first.reinit.find("dz_step"), std::string::npos) << first.reinit;
+  // The evaluation names the nearest pair: a link of the swinging right leg, and the ball.
+  ASSERT_TRUE(std::isfinite(first.metrics.min_obstacle_distance));
+  ASSERT_GE(first.metrics.min_obstacle_link, 0);
+  EXPECT_EQ(lola().m.linkName(first.metrics.min_obstacle_link).rfind("r_", 0), 0u)
+      << lola().m.linkName(first.metrics.min_obstacle_link);
+  EXPECT_EQ(first.metrics.min_obstacle_id, 7);
   std::string trace;
   for (const auto& v : e1.verdicts)
     trace += "attempt " + std::to_string(v.attempt) + " dz " + std::to_string(v.params.dz_step) + ": " +

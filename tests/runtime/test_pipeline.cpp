@@ -119,6 +119,28 @@ TEST(Pipeline, FootIsTheRobotsOwnCollisionModel) {
   EXPECT_EQ(box.size(), pl::defaultFootSsvs(wc.foot).size());
 }
 
+// Which leg a link belongs to (receding-horizon walking moves the leg whose link collided in the
+// evaluation): the links above exactly one sole and those below it; the pelvis, the torso and the
+// arms are no leg's.
+TEST(Pipeline, TheLegOfALink) {
+  rt::WalkPipeline p(lolaOptions(), emptyFloor());
+  const model::Model& m = p.model();
+  for (const char* name : {"l_hip_yaw_link", "l_thigh", "l_shank", "l_foot", "l_toe_link"}) {
+    ASSERT_GE(m.findLink(name), 0) << name;
+    EXPECT_EQ(p.legOf(m.findLink(name)), pl::Foot::Left) << name;
+  }
+  for (const char* name : {"r_thigh", "r_shank", "r_foot", "r_toe_link"}) {
+    ASSERT_GE(m.findLink(name), 0) << name;
+    EXPECT_EQ(p.legOf(m.findLink(name)), pl::Foot::Right) << name;
+  }
+  for (const char* name : {"pelvis", "torso", "l_forearm", "head"}) {
+    ASSERT_GE(m.findLink(name), 0) << name;
+    EXPECT_FALSE(p.legOf(m.findLink(name)).has_value()) << name;
+  }
+  EXPECT_FALSE(p.legOf(-1).has_value());
+  EXPECT_FALSE(p.legOf(m.nlinks()).has_value());
+}
+
 // The world is an input: the same pipeline code plans around a wall it is given, and the
 // observer sees the plan, every evaluated step and the leg.
 TEST(Pipeline, PlansInTheWorldItIsGivenAndReportsEveryStage) {

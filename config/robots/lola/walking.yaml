@@ -50,6 +50,9 @@ planner:
   step_over_cost: 0.2
   backward_cost: 0.3
   lateral_cost: 0.5
+  clearance_cost: 0.30    # a foothold at the collision margin of an obstacle costs one step more (falls to 0 at clearance_distance)
+  clearance_distance: 0.10  # [m]
+  repeat_step_cost: 0.60  # a first step with the foot that has just landed (corrective step, only where the scheduled foot finds no plan); < 0: never
   time_budget: 0.05       # [s] per plan
   max_expansions: 200000
   goal_tolerance: 0.12    # [m]

@@ -4,6 +4,8 @@
 // of a CollisionWorld. Each owns its kinematics and collision workspace (one per thread), so the
 // distances can be evaluated at any q (also at the shifted q of a Hessian difference) without
 // disturbing the caller's kinematics.
+#include <cmath>
+#include <cstdint>
 #include <memory>
 
 #include "overstep/control/costs.hpp"
@@ -70,12 +72,22 @@ class ObstacleDistances final : public DistanceSet {
   std::unique_ptr<DistanceSet> clone() const override;
   void shareKinematics(const model::Data* kinematics) noexcept override { shared_ = kinematics; }
   const model::CollisionData& collisionData() const noexcept { return cdata_; }
+  /// The nearest pair the last evaluate() reported (support contacts left out): which robot link
+  /// and which obstacle (link -1 when none was reported). The kinematic evaluation names the
+  /// collision with it.
+  struct Nearest {
+    int link = -1;
+    std::uint32_t obstacle_id = 0;
+    double distance = INFINITY;
+  };
+  const Nearest& lastNearest() const noexcept { return nearest_; }
 
  private:
   const model::Model* model_;
   const model::CollisionModel* cmodel_;
   const model::CollisionWorld* world_;
   int capacity_;
+  Nearest nearest_;
   std::vector<char> support_part_;  ///< per robot part: 0 none, 1 left foot, 2 right foot, 3 a foot
   double support_z_[2] = {NAN, NAN};
   double support_tolerance_ = 0.02;

@@ -7,7 +7,10 @@
 //
 // A foothold is valid when the sole polygon lies on one step surface (min. area fraction, the
 // surface near horizontal, no higher surface cutting into the foot), the foot's SSVs clear every
-// obstacle, and the step respects the leg's reach. A step whose swing corridor crosses an
+// obstacle, and the step respects the leg's reach. A step's cost adds a clearance cost for a
+// foothold near an obstacle (plans keep off the covers). The search starts from the scheduled
+// swing foot; where that finds no plan, also from the other one at planner.repeat_step_cost (a
+// corrective step of the foot that has just landed). A step whose swing corridor crosses an
 // obstacle is allowed when the obstacle is low and short enough to be stepped over; dz_step then
 // comes from the obstacle height plus a margin, and p_SF keeps the foot high above it.
 //
@@ -94,6 +97,12 @@ struct FootstepRequest {
   /// nearest to it (lowest cost-to-go estimate, nearer than the start) is returned as Partial —
   /// walk it, look, plan again. Unreachable only when no step brings the robot nearer.
   bool best_effort = false;
+  /// Which foot the plan's first step moves: either (the scheduled swing foot start.next_swing;
+  /// where that finds no plan, also the other one at planner.repeat_step_cost), only the scheduled
+  /// one, or only the other one
+  /// (a corrective step of the foot that has just landed, e.g. its leg collided in the step
+  /// evaluated before; then at no extra cost).
+  enum class FirstStep : std::uint8_t { Either, Scheduled, Other } first_step = FirstStep::Either;
 };
 
 /// Why the search refused successor steps (the planner's own diagnostics of an unreachable goal):
@@ -131,6 +140,10 @@ struct PlannerStats {
   double cost = 0.0;          ///< cost of the returned plan
   int root_successors = 0;    ///< lattice steps generated from the start (first pass)
   StepRefusals root_refused;  ///< why those were refused (first pass)
+  /// The same from the other start (the foot that has just landed steps first; searched only
+  /// where the scheduled foot finds no plan, or when asked for).
+  int repeat_root_successors = 0;
+  StepRefusals repeat_root_refused;
   StepRefusals refused;       ///< over the whole search
 };
 
@@ -152,7 +165,9 @@ struct FootholdCheck {
   FootholdVerdict verdict = FootholdVerdict::Unsupported;
   Foothold foothold;              ///< snapped (height, normal, surface id)
   double support_fraction = 0.0;  ///< of the best surface
-  double clearance = 0.0;         ///< min distance of the foot volume to obstacles (inf if none)
+  /// min distance of the foot volume to obstacles, looked at up to the collision margin or, with a
+  /// clearance cost, up to planner.clearance_distance (inf: none that near)
+  double clearance = 0.0;
   std::int64_t obstacle_id = -1;  ///< closest obstacle, -1 when none
   double height_sigma = 0.0;      ///< the supporting surface's height uncertainty [m] (perceived surfaces)
   bool valid() const { return verdict == FootholdVerdict::Valid; }
@@ -218,8 +233,10 @@ class FootstepPlanner {
   /// reachable from `reference_z` (within the step-up / step-down limits).
   FootholdCheck checkFoothold(Foot foot, double x, double y, double yaw, double reference_z) const;
   /// The swing corridor from `from` to `to` (same foot): the area the sole sweeps (the convex hull
-  /// of both soles) grown by foothold.swing_corridor_margin; the obstacles' parts and the higher
-  /// surfaces inside it, their interval along the step and their top decide the step over.
+  /// of both soles) grown by foothold.swing_corridor_margin — for a thing within that margin of the
+  /// lifting sole, by the clearance it has to that sole (less 2 mm): what lies just behind or beside
+  /// the sole it lifts away from is not in the way; the obstacles' parts and the higher surfaces
+  /// inside it, their interval along the step and their top decide the step over.
   SwingCheck checkSwing(const Foothold& from, const Foothold& to) const;
   /// Step-reach test of a swing-foot target relative to the stance foot.
   bool withinReach(const Foothold& stance, const Foothold& target) const;

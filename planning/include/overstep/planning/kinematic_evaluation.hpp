@@ -26,6 +26,9 @@
 namespace YAML {
 class Node;
 }
+namespace overstep::control {
+class ObstacleDistances;
+}
 namespace overstep::model {
 class Binder;
 }
@@ -110,6 +113,11 @@ struct StepMetrics {
   double max_velocity_ratio = 0.0;
   double min_self_distance = INFINITY;
   double min_obstacle_distance = INFINITY;
+  /// Where min_obstacle_distance was measured (the kinematic evaluation): the robot link (model
+  /// link index, -1 unknown) and the obstacle (world id, -1 unknown). An infeasible step's
+  /// collision names them, and receding-horizon walking decides from the link which leg to move.
+  int min_obstacle_link = -1;
+  std::int64_t min_obstacle_id = -1;
   double max_task_error = 0.0;        ///< m
   double max_rca_offset = 0.0;        ///< m
   Eigen::Vector3d rca_at_max = Eigen::Vector3d::Zero();  ///< x_RCA when |x_RCA| peaked
@@ -184,6 +192,7 @@ class KinematicEvaluator {
   control::FeedbackController fc_;
   PatternTaskMap map_;
   control::ControlReference ref_;
+  const control::ObstacleDistances* obstacles_ = nullptr;  ///< the controller's (names the nearest pair)
 };
 
 }  // namespace overstep::planning

@@ -74,6 +74,15 @@ struct PlannerConfig {
   double step_over_cost = 0.2;    ///< extra cost of stepping over an obstacle
   double backward_cost = 0.3;     ///< extra cost per metre of backward step
   double lateral_cost = 0.5;      ///< extra cost per metre of deviation from nominal width
+  /// Cost of a foothold near an obstacle: clearance_cost · (1 − s)², s = (clearance − collision
+  /// margin) / (clearance_distance − collision margin) clamped to [0, 1]. A plan that keeps its
+  /// footholds off the covers does not dead-end when a later world grows a cover by a few cm.
+  double clearance_cost = 0.30;
+  double clearance_distance = 0.10;  ///< [m] footholds at least this far from every obstacle pay nothing
+  /// Extra cost of a first step with the foot that has just landed (the other foot stays the
+  /// stance foot once more): a corrective step, searched for only where the scheduled foot finds
+  /// no plan. < 0: never.
+  double repeat_step_cost = 0.60;
   double time_budget = 0.05;      ///< wall-clock budget of one plan [s]
   int max_expansions = 200000;    ///< expansion cap of one plan
   double goal_tolerance = 0.12;   ///< position tolerance of the last stance foot [m]

@@ -18,6 +18,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -181,10 +182,16 @@ class WalkPipeline {
   /// Footsteps from `from` to `goal` (budget <= 0: options' planner_time_budget or walking.yaml's).
   /// `start_in_contact`: the feet stand at `from` (FootstepRequest::start_in_contact);
   /// `best_effort`: as near to the goal as the world allows (FootstepRequest::best_effort).
+  /// `first_step`: which foot the first step moves (FootstepRequest::first_step).
   planning::FootstepPlan planFootsteps(const planning::Stance& from, const planning::FootstepGoal& goal,
                                        double time_budget = 0.0,
                                        const std::vector<planning::ExcludedRegion>& excluded = {},
-                                       bool start_in_contact = false, bool best_effort = false);
+                                       bool start_in_contact = false, bool best_effort = false,
+                                       planning::FootstepRequest::FirstStep first_step =
+                                           planning::FootstepRequest::FirstStep::Either);
+  /// The leg a robot link belongs to (the links above exactly one sole: thigh, shank, foot, toe),
+  /// or none (pelvis, torso, arms, head; -1).
+  std::optional<planning::Foot> legOf(int link) const;
   /// Whether `steps` from `from` are still a valid plan in the current world: every foothold on a
   /// step surface at its height and clear of obstacles, within reach, its swing corridor passable
   /// (as the footstep planner judges them), none in an excluded region. Receding-horizon walking
