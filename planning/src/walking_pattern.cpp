@@ -294,20 +294,12 @@ void WalkingPatternGenerator::buildSwingSplines(WalkingPattern& P) {
 Vec3 WalkingPatternGenerator::buildVerticalCom(WalkingPattern& P, const PatternRequest& req) const {
   const auto& pc = config_.pattern;
   const auto& tc = config_.timing;
-  // The height H_cog is measured from, for a stance whose last step landed with `landed`: the lower
-  // foothold (the leg on the lower surface must reach it), raised by half the height difference
-  // when the foot left behind stands higher (a step down). That rear leg carries the body on the
-  // higher surface until its heel lifts and it swings: with the CoM H_cog above the lower foothold
-  // it would fold up to its ankle's dorsiflexion limit (a 12 cm step down: the rear ankle within
-  // 0.01 rad of it), while the front leg, which only has to reach the lower surface at touch-down,
-  // has room to spare. Half the difference shares the drop between the two legs. A step up keeps
-  // the lower foothold: there the folded leg is the front one, above which the body travels.
-  auto comBase = [](const Stance& s, Foot landed) {
-    const double z_land = s.of(landed).position.z(), z_rear = s.of(other(landed)).position.z();
-    return std::min(z_land, z_rear) + 0.5 * std::max(0.0, z_rear - z_land);
-  };
+  // CoM height above the lower foothold: stepping down, the leg on the lower surface must reach.
+  // (Tried: raising it by half the drop after a step down, so that the rear leg left on the higher
+  // surface does not fold its ankle to the dorsiflexion limit — the platform walk then reaches its
+  // goal, but the step sequence's pattern ZMP left its polygon by 27 mm: not kept, issue 12.)
+  auto comBase = [](const Stance& s, Foot) { return std::min(s.left.position.z(), s.right.position.z()); };
   const double h0 = P.steps_.empty() ? pc.com_height : P.steps_.front().h_cog;
-  // Standing, the foot that moves first is the one left behind.
   const double z_nominal0 = comBase(P.start_, other(P.start_.next_swing)) + h0;
   Vec3 c0;
   if (req.initial_com.allFinite()) {

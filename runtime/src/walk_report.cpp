@@ -133,12 +133,14 @@ WalkReport WalkRecorder::notExecuted(const LegPlan& leg) const {
   return rep;
 }
 
-// Multi-body ZMP of the executed model motion (RNEA on q, q̇, q̈ by central differences), per segment.
+// Multi-body ZMP of the executed model motion (RNEA on q, q̇, q̈ by central differences), per segment,
+// at every control cycle: a velocity step of one cycle is an acceleration impulse whose ZMP
+// excursion lasts two samples, so a sparser judge would catch or miss it by its phase.
 void WalkRecorder::executedZmp(const WalkingPattern& pattern, std::vector<double>& margin) const {
   const model::Model& m = *model_;
   model::Data data(m);
   margin.assign(metrics_.size(), INFINITY);
-  for (Eigen::Index i = 1; i + 1 < n_; i += 5) {
+  for (Eigen::Index i = 1; i + 1 < n_; ++i) {
     const double t = times_[static_cast<std::size_t>(i)];
     // (the samples' own times: after an overrun's catch-up a step may be longer than 1 ms)
     const double span = times_[static_cast<std::size_t>(i + 1)] - times_[static_cast<std::size_t>(i - 1)];

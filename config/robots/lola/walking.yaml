@@ -75,7 +75,7 @@ timing:
   final_settle: 1.0       # [s]
 pattern:
   control_rate: 1000.0    # [Hz]
-  com_height: 0.85        # [m] H_cog above the lower foothold (after a step down: halfway between the two) (paper Table 3: 0.88 m on Lola; our URDF legs stretch at 0.4 m steps above 0.86 m)
+  com_height: 0.85        # [m] H_cog above the lower foothold (paper Table 3: 0.88 m on Lola; our URDF legs stretch at 0.4 m steps above 0.86 m)
   gravity: 9.81
   model_dt: 0.005         # [s] preview-control step
   preview_steps: 3        # preview horizon in steps (paper: three)
