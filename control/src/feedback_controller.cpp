@@ -95,6 +95,14 @@ std::vector<JointSpec> actuatedJointSpecs(const model::Model& model, double defa
 }
 
 namespace {
+
+// One step of a first-order low-pass with time constant tau > 0 (exact for an input held over dt):
+// the filters of the obstacle gradient and of the RCA velocity. Allocation-free for fixed-size and
+// preallocated vectors.
+template <class V, class U>
+void lowPassStep(V& state, const U& input, double dt, double tau) noexcept {
+  state += (1.0 - std::exp(-dt / tau)) * (input - state);
+}
 ControlLawOptions lawOptions(const FeedbackConfig& c) {
   ControlLawOptions o;
   o.alpha = c.alpha;
@@ -303,7 +311,7 @@ void FeedbackController::filterObstacleGradient(double dt) noexcept {
     g_obs_filtered_ = g_obs_;
     g_obs_fresh_ = false;
   } else {
-    g_obs_filtered_ += (1.0 - std::exp(-dt / cfg_.obstacle_gradient_time_constant)) * (g_obs_ - g_obs_filtered_);
+    lowPassStep(g_obs_filtered_, g_obs_, dt, cfg_.obstacle_gradient_time_constant);
   }
   g_pos_ += g_obs_filtered_ - g_obs_;
 }
@@ -356,7 +364,7 @@ void FeedbackController::reactiveCollisionAvoidance(const ControlReference& ref,
     xdot_rca_filtered_.setZero();  // (outside single support the applied offset is 0 anyway)
   } else if (cfg_.rca_velocity_time_constant > 0.0) {
     // Smooth to velocity level: the collision gradients step, the foot's acceleration must not.
-    xdot_rca_filtered_ += (1.0 - std::exp(-dt / cfg_.rca_velocity_time_constant)) * (xdot - xdot_rca_filtered_);
+    lowPassStep(xdot_rca_filtered_, xdot, dt, cfg_.rca_velocity_time_constant);
     xdot = xdot_rca_filtered_;
   }
   const double decay = swinging ? cfg_.rca_decay : cfg_.rca_landing_decay;
