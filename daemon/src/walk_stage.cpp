@@ -663,6 +663,7 @@ class WalkingStage final : public Stage {
       if (r.optimization.improved) opt_improved_->inc();
       opt_iterations_->observe(static_cast<double>(r.optimization.iterations));
       opt_iterations_g_->set(static_cast<double>(r.optimization.iterations));
+      opt_estimated_g_->set(static_cast<double>(r.optimization.estimated_iterations));
       opt_cost_before_->set(r.optimization.cost_evaluated);
       opt_cost_after_->set(r.optimization.cost_executed);
       opt_seconds_g_->set(r.optimization.seconds);
@@ -670,6 +671,8 @@ class WalkingStage final : public Stage {
       if (r.optimization.budget > 0.0 && std::isfinite(r.optimization.budget))
         opt_budget_use_->observe(r.optimization.seconds / r.optimization.budget);
     }
+    // Stopped by its abort flag (the step's time was up on the loop's clock, or a stop request).
+    if (r.optimization.stop.find("aborted") != std::string::npos) opt_aborted_->inc();
     if (r.verdicts.size() > 1) reinit_->inc();
     if (r.exclusions > 0) exclusions_->inc(static_cast<std::uint64_t>(r.exclusions));
     if (r.plan_status == "partial") partial_plans_->inc();
@@ -866,6 +869,10 @@ class WalkingStage final : public Stage {
     opt_iterations_ = &m.histogram("overstep_walk_optimization_iterations", "Accepted iterations of Algorithm 1 per step",
                                    {0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20});
     opt_iterations_g_ = &m.gauge("overstep_walk_optimization_last_iterations", "Accepted iterations of the last optimised step");
+    opt_estimated_g_ = &m.gauge("overstep_walk_optimization_last_estimated_iterations",
+                                "Iterations the last optimised step's time allowed (measured rollout and gradient, time left)");
+    opt_aborted_ = &m.counter("overstep_walk_optimization_aborted_total",
+                              "Step optimisations stopped by their abort flag (the step's time up on the loop's clock)");
     opt_cost_before_ = &m.gauge("overstep_walk_optimization_last_cost_before",
                                 "Controller-integrated cost of the last optimised step as evaluated (loc)");
     opt_cost_after_ = &m.gauge("overstep_walk_optimization_last_cost_after",
@@ -1085,10 +1092,10 @@ class WalkingStage final : public Stage {
                  *step_budget_use_ = nullptr;
   web::Counter *steps_planned_ = nullptr, *overruns_step_ = nullptr, *stop_steps_ = nullptr, *exclusions_ = nullptr;
   web::Gauge *step_budget_g_ = nullptr, *step_planning_g_ = nullptr;
-  web::Counter *opt_steps_ = nullptr, *opt_improved_ = nullptr;
+  web::Counter *opt_steps_ = nullptr, *opt_improved_ = nullptr, *opt_aborted_ = nullptr;
   web::Histogram *opt_iterations_ = nullptr, *opt_budget_use_ = nullptr;
   web::Gauge *opt_iterations_g_ = nullptr, *opt_cost_before_ = nullptr, *opt_cost_after_ = nullptr,
-             *opt_seconds_g_ = nullptr, *opt_budget_g_ = nullptr;
+             *opt_seconds_g_ = nullptr, *opt_budget_g_ = nullptr, *opt_estimated_g_ = nullptr;
   web::Gauge *walking_g_ = nullptr, *leg_gauge_ = nullptr, *planned_steps_ = nullptr, *truth_min_ = nullptr;
   web::Gauge* perception_blocked_ = nullptr;
   web::Counter* perception_stops_ = nullptr;

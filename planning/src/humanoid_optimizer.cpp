@@ -343,6 +343,17 @@ Eigen::VectorXd inputWindow(int nodes, double dt, double ramp) {
   return w;
 }
 
+int estimateIterations(double left, double gradient_seconds, double batch_seconds, double rollouts_per_iteration,
+                       int workers, int cap) {
+  cap = std::max(cap, 0);
+  if (!(left < INFINITY)) return cap;
+  const double per_iteration =
+      gradient_seconds + std::ceil(rollouts_per_iteration / std::max(workers, 1)) * batch_seconds;
+  if (!(per_iteration > 0.0)) return cap;
+  if (!(left > 0.0)) return 0;
+  return static_cast<int>(std::min<double>(cap, std::floor(left / per_iteration)));
+}
+
 double predictedZmpMargin(const model::Model& model, const WalkingPattern& pattern, const Trajectory& tr, double t0,
                           double dt) {
   model::Data data(model);
@@ -449,17 +460,14 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
     out.gradient_seconds = columns * out.batch_seconds;
   }
   out.gradient_seconds += secondsBetween(g0, Clock::now());
-  // The line search's expected rollouts run `workers` at a time.
-  const double per_iteration =
-      out.gradient_seconds + std::ceil(cfg_.rollouts_per_iteration / workers) * out.batch_seconds;
   // Reserve for the candidate: a pattern generation (p_opt) and the controller's integration of
   // the step (≈ a rollout), with a factor for the load.
   const double reserve = 1.5 * (generation_seconds + 2.0 * out.rollout_seconds);
-  const double left = secondsBetween(Clock::now(), deadline) - reserve;
-  out.estimated_iterations =
-      per_iteration > 0.0 ? std::clamp(static_cast<int>(left / per_iteration), 0, cfg_.max_iterations) : cfg_.max_iterations;
-  if (deadline == SteadyTime::max()) out.estimated_iterations = cfg_.max_iterations;
+  const double left = deadline == SteadyTime::max() ? INFINITY : secondsBetween(Clock::now(), deadline) - reserve;
+  out.estimated_iterations = estimateIterations(left, out.gradient_seconds, out.batch_seconds,
+                                                cfg_.rollouts_per_iteration, workers, cfg_.max_iterations);
   if (out.estimated_iterations == 0) return finish("no time for one iteration");
+  if (abort != nullptr && abort->load()) return finish("aborted");
 
   CgOptions o;
   o.optimise_u = do_u;
@@ -474,6 +482,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   o.p_gradient = p_gradient_;
   o.fd_step = 1e-5;  // [m]: w(p) is the linearised pattern, smooth in p
   o.abort = abort;
+  o.on_iteration = on_iteration_;
   o.parallel = parallel.pool != nullptr ? &parallel : nullptr;
   if (do_u) o.u_scale = inputWindow(N, sh->dt(), cfg_.input_ramp);
   Trajectory best = sh->makeTrajectory();

@@ -286,6 +286,7 @@ CgReport conjugateGradient(Shooting& sh, Eigen::MatrixXd& U, Eigen::VectorXd& p,
       normU_prev = normU;
       normP_prev = normP;
       have_prev = true;
+      if (opt.on_iteration) opt.on_iteration(rep.iterations, J);
       if (std::abs(J - Jprev) <= opt.tol * std::abs(Jprev)) {
         rep.reason = StopReason::Converged;
         break;

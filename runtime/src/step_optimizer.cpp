@@ -20,7 +20,8 @@ planning::ThreadPool* plannerPool(int workers) {
 
 planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternRequest& request,
                                         planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
-                                        planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline) {
+                                        planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline,
+                                        const std::atomic<bool>* abort) {
   planning::StepOptimization out;
   out.method = p.options().optimization.method;
   if (!ev.feasible || ev.verdicts.empty()) {
@@ -33,7 +34,7 @@ planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternReques
     opt.setThreadPool(plannerPool(p.options().optimization.threads));
     const planning::StepVerifier verify = [&p](const planning::WalkingPattern& pat, double t0, double t1,
                                                Eigen::VectorXd& q) { return p.evaluateSpan(pat, t0, t1, q); };
-    out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline);
+    out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline, abort);
   } catch (const std::exception& e) {
     out.stop = std::string("optimisation failed: ") + e.what();
   }

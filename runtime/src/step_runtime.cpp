@@ -8,6 +8,7 @@
 #include <exception>
 #include <optional>
 #include <sstream>
+#include <stop_token>
 #include <thread>
 
 namespace overstep::runtime {
@@ -41,6 +42,25 @@ std::string collisionOf(const WalkPipeline& p, const planning::EvaluationVerdict
     << m.min_obstacle_distance << " m";
   return o.str();
 }
+
+/// Raises `flag` once `time_up()` holds, polled every millisecond on a thread of its own until
+/// destroyed (time_up reads only atomics of the loop).
+class TimeUpWatch {
+ public:
+  TimeUpWatch(std::atomic<bool>& flag, std::function<bool()> time_up)
+      : thread_([&flag, f = std::move(time_up)](const std::stop_token& st) {
+          while (!st.stop_requested()) {
+            if (f()) {
+              flag.store(true, std::memory_order_relaxed);
+              return;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          }
+        }) {}
+
+ private:
+  std::jthread thread_;
+};
 
 /// The CoM of a pattern at its end.
 Eigen::Vector3d finalCom(const WalkingPattern& p) {
@@ -351,8 +371,22 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
         rec.evaluation_time += since(te);
         if (ev.feasible && opt_.optimize) {
           // 4b. Predictive optimisation (Algorithm 1) in what the budget leaves after the safe stop.
-          rec.optimization = optimiseStep(*p_, request, pattern, qe, ev,
-                                          optimisationDeadline(t0, rec.budget, rec.generation_time + ev.wall_time));
+          //     Its deadline is the wall-clock budget; with the loop on its own thread the runtime
+          //     also aborts it when the step's time is up on the loop's clock.
+          const double reserve = rec.generation_time + ev.wall_time;
+          std::optional<TimeUpWatch> watch;
+          if (!first && !advance) {
+            const double time_up_at = boundary - rc.margin - reserve;
+            const std::uint64_t stops = h_->stopsTaken();
+            const PatternHandover* h = h_;
+            watch.emplace(abort_, [h, time_up_at, stops] {
+              return h->patternTime() >= time_up_at || h->stopsTaken() != stops;
+            });
+          }
+          rec.optimization =
+              optimiseStep(*p_, request, pattern, qe, ev, optimisationDeadline(t0, rec.budget, reserve), &abort_);
+          watch.reset();
+          abort_.store(false, std::memory_order_relaxed);
         }
         if (ev.feasible) break;
         // Infeasible after the last re-initialisation: never run it. Plan around its foothold.

@@ -89,6 +89,16 @@ TEST(Overstepd, WalkingStageWalksTheCourseWithLiveMetrics) {
   EXPECT_EQ(m.type.at("overstep_walk_step_budget_use_ratio"), "histogram");
   EXPECT_EQ(m.type.at("overstep_walk_step_budget_overruns_total"), "counter");
   EXPECT_EQ(m.type.at("overstep_walk_stop_steps_total"), "counter");
+  // Per optimised step (walking.method par / nul / com; loc here: the families are there, empty):
+  // iterations done and estimated, cost before and after, time used against the budget.
+  EXPECT_EQ(m.type.at("overstep_walk_optimization_iterations"), "histogram");
+  EXPECT_EQ(m.type.at("overstep_walk_optimization_budget_use_ratio"), "histogram");
+  for (const char* g : {"overstep_walk_optimization_last_iterations", "overstep_walk_optimization_last_estimated_iterations",
+                        "overstep_walk_optimization_last_cost_before", "overstep_walk_optimization_last_cost_after",
+                        "overstep_walk_optimization_last_seconds", "overstep_walk_optimization_last_budget_seconds"})
+    EXPECT_EQ(m.type.at(g), "gauge") << g;
+  EXPECT_EQ(m.type.at("overstep_walk_optimization_aborted_total"), "counter");
+  EXPECT_EQ(m.value("overstep_walk_optimized_steps_total"), 0);  // loc
   EXPECT_GE(m.value("overstep_walk_steps_planned_total"), m.value("overstep_walk_steps_completed_total"));
   EXPECT_NEAR(m.value("overstep_walk_step_planning_seconds_count"), m.value("overstep_walk_steps_planned_total"), 1.0);
   EXPECT_LE(m.value("overstep_walk_step_budget_overruns_total"), m.value("overstep_walk_steps_planned_total"));

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -331,6 +332,63 @@ TEST(HumanoidStepOptimizer, AbortedAtAnyTimeKeepsTheEvaluatedStep) {
     EXPECT_EQ(req.steps[0].dz_step, s.req.steps[0].dz_step) << variant;
     EXPECT_TRUE(pat.feedForward().empty()) << variant;
   }
+}
+
+TEST(HumanoidStepOptimizer, AnAbortMidRunReturnsTheBestAcceptedIterate) {
+  // The flag is raised from the iteration observer right after the first accepted iterate (a
+  // known moment: deterministic); the optimiser stops at its next check and hands over that
+  // iterate's verified candidate — exactly what a run capped at one iteration hands over.
+  StepSetup s(false, false);
+  const StepTiming st = s.pat.timing()[0];
+  StepOptimization r[2];
+  WalkingPattern handed[2];
+  for (int run = 0; run < 2; ++run) {
+    const bool aborted = run == 1;
+    StepOptimizerConfig c;
+    c.method = "com";
+    c.max_iterations = aborted ? 5 : 1;
+    c.tol = 1e-12;  // no convergence stop before the abort's check
+    HumanoidStepOptimizer opt(lola().m, lola().tasks, lola().fb, lola().ecfg, s.gen, c);
+    std::atomic<bool> abort{false};
+    int seen = 0;
+    if (aborted) {
+      opt.setIterationObserver([&](int iteration, double) {
+        seen = iteration;
+        if (iteration == 1) abort.store(true);
+      });
+    }
+    PatternRequest req = s.req;
+    WalkingPattern pat = s.pat;
+    Eigen::VectorXd q = s.q0;
+    EvaluationVerdict v = s.verifier()(pat, st.t_begin, st.t_end, q);
+    r[run] = opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q, SteadyTime::max(), &abort);
+    handed[run] = pat;
+    if (aborted) {
+      EXPECT_EQ(seen, 1);
+    }
+  }
+  std::printf("aborted after iterate 1: %s, controller %.5g -> %.5g%s; capped at 1: %s\n", r[1].stop.c_str(),
+              r[1].cost_evaluated, r[1].cost_candidate, r[1].improved ? " (handed over)" : "", r[0].stop.c_str());
+  EXPECT_EQ(r[1].stop.rfind("aborted", 0), 0u) << r[1].stop;
+  EXPECT_EQ(r[1].iterations, 1);
+  EXPECT_EQ(r[0].iterations, 1);
+  EXPECT_EQ(r[1].cost_history, r[0].cost_history);
+  EXPECT_EQ(r[1].cost_candidate, r[0].cost_candidate);
+  EXPECT_GT(r[1].cost_candidate, 0.0);  // the iterate was verified by the controller
+  EXPECT_EQ(r[1].improved, r[0].improved);
+  EXPECT_EQ(r[1].max_input, r[0].max_input);
+  EXPECT_EQ(handed[1].feedForward().empty(), handed[0].feedForward().empty());
+}
+
+TEST(HumanoidStepOptimizer, IterationsAreEstimatedFromTheMeasuredCostsAndTheTimeLeft) {
+  // One iteration = a gradient + the expected line-search rollouts, `workers` at a time.
+  EXPECT_EQ(estimateIterations(1.0, 0.05, 0.01, 4.0, 1, 10), 10);                 // 1 / 0.09 = 11: the cap
+  EXPECT_EQ(estimateIterations(0.5, 0.05, 0.01, 4.0, 1, 10), 5);                  // 0.5 / 0.09
+  EXPECT_EQ(estimateIterations(0.5, 0.05, 0.01, 4.0, 2, 10), 7);                  // 0.5 / 0.07
+  EXPECT_EQ(estimateIterations(0.05, 0.05, 0.01, 4.0, 1, 10), 0);                 // less than one
+  EXPECT_EQ(estimateIterations(-1.0, 0.05, 0.01, 4.0, 1, 10), 0);                 // past the deadline
+  EXPECT_EQ(estimateIterations(INFINITY, 0.05, 0.01, 4.0, 1, 10), 10);            // no deadline: the cap
+  EXPECT_EQ(estimateIterations(0.5, 0.05, 0.01, 4.0, 1, 0), 0);
 }
 
 TEST(HumanoidStepOptimizer, RejectsUnknownMethodsAndParameters) {

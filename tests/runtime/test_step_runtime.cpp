@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -352,6 +353,41 @@ TEST(StepRuntime, InjectedPlanningDelayStopsAfterTheStepBefore) {
   EXPECT_EQ(h.stepsCompleted(), 3u);
   EXPECT_TRUE(h.idle());
   EXPECT_EQ(sim.stage->stats().controller_failures, 0u);
+}
+
+// The step runtime's abort reaches the optimisation of the step being planned (issue 13 point 3):
+// raised before steps 0, 2, 3, … are planned (StepRuntime::abortOptimisation, callable from any
+// thread; here from the planner thread's before_replan hook, so the moment is known), their
+// optimisation stops at its first check and the evaluated step runs; step 1's is not aborted (the
+// flag is cleared after each optimisation) and runs Algorithm 1. The walk reaches its goal.
+TEST(StepRuntime, AnAbortedOptimisationHandsOverTheEvaluatedStepAndTheNextStepOptimisesAgain) {
+  rt::WalkOptions o = options("flat_floor");
+  o.method = "com";
+  const overstep::sim::Scene scene = overstep::sim::loadScene(o.scene);
+  rt::WalkPipeline p(o, rt::sceneWorld(scene));
+  SimulatedRuntime s(p);
+  int planned = 0;
+  s.runtime.before_replan = [&](rt::WalkPipeline&, const pl::Stance&) {
+    if (planned++ != 1) s.runtime.abortOptimisation();
+  };
+  const pl::Stance start = p.standingAt(scene.start.x, scene.start.y, scene.start.yaw, 0.0);
+  const rt::StepRunResult res =
+      s.runtime.walk(start, pl::FootstepGoal::pose(1.0, 0.0, 0.0), Eigen::Vector3d::Constant(NAN), {});
+  ASSERT_TRUE(res.reached()) << res.message;
+  ASSERT_GE(res.records.size(), 3u);
+  for (const rt::StepRecord& r : res.records) {
+    const auto& opt = r.optimization;
+    std::printf("step %d: %s, %d iteration(s), %s\n", r.index, opt.method.c_str(), opt.iterations, opt.stop.c_str());
+    if (r.index == 1) {
+      EXPECT_TRUE(opt.attempted) << opt.stop;
+      EXPECT_GT(opt.iterations, 0) << opt.stop;
+    } else {
+      EXPECT_EQ(opt.stop, "aborted") << r.index;
+      EXPECT_FALSE(opt.improved) << r.index;
+      EXPECT_EQ(opt.iterations, 0) << r.index;
+      EXPECT_EQ(opt.cost_executed, opt.cost_evaluated) << r.index;
+    }
+  }
 }
 
 // A goal the footstep planner refuses (off the floor) gives no step: nothing is handed over, the

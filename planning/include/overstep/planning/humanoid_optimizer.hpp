@@ -31,9 +31,12 @@
 // control on the state the robot has, so u and q̇ are continuous there whatever the step before
 // or after runs (an open-loop u_opt jumped at every boundary — measured, tests/runtime
 // test_step_optimizer.cpp). Time management (§4.3.3): the first rollout and
-// the first gradient are timed; the iteration count is estimated as the time left divided by one
-// gradient plus the line search's expected rollouts, and capped; the optimisation also stops at
-// the deadline (checked before every rollout). The optimised candidate (pattern regenerated at
+// the first gradient are timed (with this step's obstacles, on this machine's load); the iteration
+// count is estimated as the time left divided by one gradient plus the line search's expected
+// rollouts, and capped (estimateIterations); the optimisation also stops at the deadline and when
+// its abort flag is raised — by any thread, at any moment: the step runtime raises it when the
+// step's time is up — checked before every iteration and rollout batch, and returns the best
+// accepted iterate. The optimised candidate (pattern regenerated at
 // p_opt, u_opt attached as the pattern's feed-forward) is then integrated by the controller itself
 // (`verify`, the kinematic evaluation): it replaces the evaluated step only when it is feasible and
 // the controller's integrated cost is lower. Otherwise — or when the deadline leaves no time — the
@@ -180,6 +183,14 @@ struct StepOptimization {
 /// input held from there to the step's end), 1 in between (CgOptions::u_scale).
 Eigen::VectorXd inputWindow(int nodes, double dt, double ramp);
 
+/// Time management (§4.3.3: "based on T_step,k−1 a maximal number of iterations can be
+/// estimated"): the iterations of Algorithm 1 that fit into `left` seconds when one iteration is a
+/// gradient (`gradient_seconds`, measured on this step with its obstacles) and the line search's
+/// expected `rollouts_per_iteration` trial rollouts, run `workers` at a time (`batch_seconds` a
+/// batch, measured); between 0 and `cap`. `left` = inf (no deadline) gives the cap.
+int estimateIterations(double left, double gradient_seconds, double batch_seconds, double rollouts_per_iteration,
+                       int workers, int cap);
+
 /// Smallest margin of the multi-body ZMP in the pattern's support polygon along a model rollout
 /// `tr` on the nodes t0 + dt·k (q̈ by central differences of q̇; −inf where the ground wrench has
 /// no ZMP). Allocates (planning time, once per candidate).
@@ -201,9 +212,11 @@ class HumanoidStepOptimizer {
   /// with the cost set `costs` (the controller's, referencing the current world) until `deadline`.
   /// On improvement request, pattern (regenerated at p_opt, u_opt attached), verdict and q_end are
   /// replaced; otherwise left as they are.
-  /// `abort` (optional): set by any thread, the optimisation stops at its next check (before
-  /// every rollout batch and gradient) and the evaluated step or the best accepted iterate's
-  /// verified candidate is kept as at a deadline.
+  /// `abort` (optional): set by any thread at any moment (the step runtime: its step's time is up,
+  /// or it was told to stop), the optimisation stops at its next check (before every iteration
+  /// and every rollout batch of the line search) and returns the best accepted iterate — verified
+  /// by the controller (one integration of the step, the time the deadline reserved) and handed
+  /// over only when feasible and cheaper —, else the evaluated step as it is.
   StepOptimization optimise(PatternRequest& request, WalkingPattern& pattern, int k, const Eigen::VectorXd& q0,
                             const control::CostSet& costs, const StepVerifier& verify, EvaluationVerdict& verdict,
                             Eigen::VectorXd& q_end, SteadyTime deadline,
@@ -211,6 +224,8 @@ class HumanoidStepOptimizer {
   /// The pool the line search and numeric p-gradients run on (null or size 1: sequential). Not
   /// owned; one optimise() at a time may use it.
   void setThreadPool(ThreadPool* pool) noexcept { pool_ = pool; }
+  /// Called on the optimising thread after each accepted iterate of Algorithm 1 (CgOptions::on_iteration).
+  void setIterationObserver(std::function<void(int iteration, double J)> f) { on_iteration_ = std::move(f); }
   ThreadPool* threadPool() const noexcept { return pool_; }
 
   const StepOptimizerConfig& config() const noexcept { return cfg_; }
@@ -243,6 +258,7 @@ class HumanoidStepOptimizer {
   std::vector<StepParam> walk_params_, over_params_;
   ParamGradient p_gradient_ = ParamGradient::Adjoint;
   ThreadPool* pool_ = nullptr;
+  std::function<void(int, double)> on_iteration_;
 };
 
 }  // namespace overstep::planning

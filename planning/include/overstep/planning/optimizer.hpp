@@ -32,6 +32,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -74,6 +75,9 @@ struct CgOptions {
   Eigen::VectorXd u_scale;
   ClockFn clock = &std::chrono::steady_clock::now;  ///< injectable for tests
   const std::atomic<bool>* abort = nullptr;  ///< set (by any thread) to stop at the next check
+  /// Called on the optimiser's thread after each accepted iterate (its number from 1 and its J),
+  /// before the next check (progress reports; a test raises `abort` from it to stop at a known iterate).
+  std::function<void(int iteration, double J)> on_iteration;
   const ParallelShooting* parallel = nullptr;  ///< null: sequential
 };
 

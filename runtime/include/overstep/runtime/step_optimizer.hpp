@@ -5,6 +5,7 @@
 // budget (planning/humanoid_optimizer.hpp). The optimised step replaces the evaluated one only
 // when the controller (the kinematic evaluation) finds it feasible and cheaper; otherwise the
 // evaluated step is handed over unchanged.
+#include <atomic>
 #include <chrono>
 
 #include "overstep/planning/humanoid_optimizer.hpp"
@@ -13,11 +14,14 @@
 namespace overstep::runtime {
 
 /// Optimises step 0 of `request` / `pattern` (evaluated: `ev`, from q0) on `pipeline`'s robot,
-/// world and configuration until `deadline`. On improvement request, pattern, ev.verdicts.back()
-/// and ev.q_end are replaced. Never throws for optimisation failures (the result says why).
+/// world and configuration until `deadline`, or until `abort` is raised (any thread; the best
+/// accepted iterate is then verified and handed over when better). On improvement request,
+/// pattern, ev.verdicts.back() and ev.q_end are replaced. Never throws for optimisation failures
+/// (the result says why).
 planning::StepOptimization optimiseStep(WalkPipeline& pipeline, planning::PatternRequest& request,
                                         planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
-                                        planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline);
+                                        planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline,
+                                        const std::atomic<bool>* abort = nullptr);
 
 /// The optimisation's deadline for a step planned from `start` with `budget` seconds (inf: none,
 /// the iteration cap bounds it): the budget minus `reserve` (the safe stop still to be generated

@@ -32,6 +32,7 @@
 // while the planner works, and a step is late when its planning took longer than its budget).
 #include <Eigen/Core>
 
+#include <atomic>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -152,6 +153,15 @@ class StepRuntime {
 
   const StepRuntimeOptions& options() const noexcept { return opt_; }
 
+  /// Any thread, at any moment: the optimisation of the step being planned (or of the next one to
+  /// be optimised, when none runs) stops at its next check and hands over its best accepted
+  /// iterate, verified by the controller, or else the evaluated step (HumanoidStepOptimizer::
+  /// optimise's `abort`). The runtime raises it itself when the step's time is up on the loop's
+  /// clock (the loop on its own thread: the running step's boundary less receding.margin and the
+  /// time the safe stop still needs) or the loop took a safe stop meanwhile; the optimiser's own
+  /// deadline is the wall-clock budget.
+  void abortOptimisation() noexcept { abort_.store(true, std::memory_order_relaxed); }
+
  private:
   bool cancelled(const std::function<bool()>& cancel) const { return cancel && cancel(); }
   /// Waits until the loop runs the last publication (true), or took its stop / dropped it (false).
@@ -162,6 +172,7 @@ class StepRuntime {
   WalkPipeline* p_;
   PatternHandover* h_;
   StepRuntimeOptions opt_;
+  std::atomic<bool> abort_{false};  ///< abortOptimisation(); cleared after each optimisation
 };
 
 }  // namespace overstep::runtime
