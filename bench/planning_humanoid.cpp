@@ -1,9 +1,13 @@
 // Predictive optimisation of one lola step (issue 13 point 6, next to the paper's Table 2): the
 // predictive model (control law at 6 ms, lola's control.yaml costs with L_ang) over one 0.8 s step
 // — its integration without gradient, with the discrete adjoint (∂J/∂u at every node and ∂J/∂p),
-// with the numeric p-gradient (2·np more integrations) — and Algorithm 1 (com) with the
-// controller's verification, capped at 3 iterations, sequential and over a pool of 2 workers; the
-// angular-momentum cost's ∂L/∂q analytic against the central differences it replaced.
+// with the numeric p-gradient (2·np more integrations) — in both input modes: the local-feedback
+// model the walk optimises on (u = u_loc(q) + u_opt, Arg 1: the position costs' gradient at every
+// node, and in the adjoint their Hessian products) and the open-loop model (Arg 0: u alone) —
+// and Algorithm 1 (com) with the controller's verification, capped at 3 iterations, sequential
+// and over a pool of 2 workers; the angular-momentum cost's ∂L/∂q analytic against the central
+// differences it replaced. Arg 1 of the obstacle variants: a box beside the swing foot's path
+// (its collision pairs active in part of the step), as in a cluttered walk.
 #include <benchmark/benchmark.h>
 #include <yaml-cpp/yaml.h>
 
@@ -33,6 +37,17 @@ struct Fix {
   WalkingPattern pat;
   std::unique_ptr<KinematicEvaluator> ev;
   Eigen::VectorXd q0;
+  /// A ball (r 0.06 m) 0.16 m to the left of the left foot's path at mid-step (the left foot
+  /// swings first): within the foot's activation distance for part of the step.
+  void addObstacle() {
+    if (obstacle_added) return;
+    obstacle_added = true;
+    model::Obstacle o;
+    o.id = 1;
+    o.parts.push_back(model::Ssv::point(Eigen::Vector3d(0.175, req.start.left.position.y() + 0.16, 0.06), 0.06));
+    world.setObstacle(o);
+  }
+  bool obstacle_added = false;
   Fix() {
     const std::string file = m.robotDirectory() + "/control.yaml";
     const YAML::Node n = YAML::LoadFile(file);
@@ -74,19 +89,28 @@ Fix& fix() {
 }
 }  // namespace
 
+InputMode modeOf(const benchmark::State& state) {
+  return state.range(0) != 0 ? InputMode::LocalFeedback : InputMode::OpenLoop;
+}
+const char* modeName(const benchmark::State& state) {
+  return state.range(0) != 0 ? "local feedback (the walk's)" : "open loop";
+}
+
 static void BM_HumanoidStep_Integration(benchmark::State& state) {
   Fix& f = fix();
-  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::OpenLoop);
+  if (state.range(1) != 0) f.addObstacle();
+  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, modeOf(state));
   Trajectory tr = pb.shooting->makeTrajectory();
   const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(pb.shooting->nu(), pb.shooting->nodes());
   for (auto _ : state) benchmark::DoNotOptimize(pb.shooting->rollout(U, pb.trajectory->p0(), tr));
   state.counters["nodes"] = pb.shooting->nodes();
+  state.SetLabel(modeName(state));
 }
-BENCHMARK(BM_HumanoidStep_Integration)->Unit(benchmark::kMillisecond);
 
 static void BM_HumanoidStep_IntegrationAndAdjoint(benchmark::State& state) {
   Fix& f = fix();
-  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, InputMode::OpenLoop);
+  if (state.range(1) != 0) f.addObstacle();
+  auto pb = f.optimizer().makeProblem(f.req, f.pat, 0, f.q0, *f.costs, modeOf(state));
   Trajectory tr = pb.shooting->makeTrajectory();
   const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(pb.shooting->nu(), pb.shooting->nodes());
   Eigen::MatrixXd gU;
@@ -96,8 +120,11 @@ static void BM_HumanoidStep_IntegrationAndAdjoint(benchmark::State& state) {
     pb.shooting->adjointGradient(tr, &gU, &gp);
     benchmark::DoNotOptimize(gp.data());
   }
+  state.SetLabel(modeName(state));
 }
-BENCHMARK(BM_HumanoidStep_IntegrationAndAdjoint)->Unit(benchmark::kMillisecond);
+// The obstacle variants come last: the box stays in the fixture's world once added.
+BENCHMARK(BM_HumanoidStep_Integration)->Args({0, 0})->Args({1, 0})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HumanoidStep_IntegrationAndAdjoint)->Args({0, 0})->Args({1, 0})->Unit(benchmark::kMillisecond);
 
 static void BM_HumanoidStep_NumericParameterGradient(benchmark::State& state) {
   Fix& f = fix();
@@ -209,5 +236,13 @@ static void BM_HumanoidStep_CombinedOptimisation3(benchmark::State& state) {
   state.counters["cost_ratio"] = r.cost_evaluated > 0 ? r.cost_executed / r.cost_evaluated : 1.0;
 }
 BENCHMARK(BM_HumanoidStep_CombinedOptimisation3)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// With the box beside the swing foot (registered last: the fixture's world keeps it).
+BENCHMARK(BM_HumanoidStep_Integration)->Name("BM_HumanoidStep_IntegrationObstacle")->Args({1, 1})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HumanoidStep_IntegrationAndAdjoint)
+    ->Name("BM_HumanoidStep_IntegrationAndAdjointObstacle")
+    ->Args({1, 1})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HumanoidStep_CombinedOptimisation3)->Name("BM_HumanoidStep_CombinedOptimisation3Obstacle")->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();
