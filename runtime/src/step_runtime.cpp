@@ -115,6 +115,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
   if (wc.pattern.zmp_feedback_dt > 0.0) zo.check.dt = wc.pattern.zmp_feedback_dt;  // the final check too
   zo.check.record_stride = 0;
 
+  abort_.store(false, std::memory_order_relaxed);  // an abort raised for an earlier walk is not this one's
   StepRunResult R;
   R.start = from;
   R.final_stance = from;
