@@ -200,6 +200,10 @@ FeedbackController::FeedbackController(const model::Model& model, const model::T
   lo_ = model.qLower();
   hi_ = model.qUpper();
   vmax_ = model.vMax();
+  jl_zone_.setZero(nq);
+  if (joint_limit_term_ >= 0)
+    if (const auto* jl = dynamic_cast<const JointLimitCost*>(&costs_.term(joint_limit_term_)); jl && jl->margins().size() == nq)
+      jl_zone_ = jl->margins();
 }
 
 ControlReference FeedbackController::makeReference() const {
@@ -439,13 +443,19 @@ bool FeedbackController::compensateAngularMomentum(double dt) noexcept {
   // with respect to z is M Nᵀ ∂L/∂q̇, so −that is a descent direction for any selection M.
   law_.nullspace(gang_, nd_);  // Nᵀ ∂L/∂q̇ (N is symmetric), without forming N
   gang_ = nd_.cwiseProduct(ang_mask_);
-  // Never let the momentum compensation push a joint further into its joint-limit zone: drop
-  // those components of the descent direction (−gang) and of the persistent input.
+  // Never let the momentum compensation push a joint further into its joint-limit zone: the
+  // components of the descent direction (−gang) and of the persistent input that do are scaled
+  // by the share of the zone still free — 1 where the joint enters it, 0 at the limit. (Dropped
+  // at the zone's edge, they switched off in one cycle: a shoulder roll entering its zone stepped
+  // its q̇ by 0.3 rad/s mid-step, and the executed multi-body ZMP followed the impulse.)
   if (joint_limit_term_ >= 0) {
     for (int j = 0; j < nq; ++j) {
-      if (g_jl_[j] * gang_[j] < 0.0) gang_[j] = 0.0;
-      // (decayed quickly but continuously: zeroing it would step the arm velocities)
-      if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * dt);
+      if (g_jl_[j] == 0.0) continue;
+      const double a = jl_zone_[j];
+      const double free = a > 0.0 ? std::clamp((g_jl_[j] < 0.0 ? q_[j] - lo_[j] : hi_[j] - q_[j]) / a, 0.0, 1.0) : 0.0;
+      if (g_jl_[j] * gang_[j] < 0.0) gang_[j] *= free;
+      // (decayed quickly but continuously, faster the deeper the joint is in its zone)
+      if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * (1.0 - free) * dt);
     }
   }
   // Effect on q̇ of the direction d = −gang: α N d.

@@ -78,6 +78,9 @@ const char* const kDescription =
 
 double finiteOr(double v, double alt) { return std::isfinite(v) ? v : alt; }
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+std::string jointName(const WalkReport& r, int j) {
+  return j >= 0 && j < static_cast<int>(r.joint_names.size()) ? r.joint_names[static_cast<std::size_t>(j)] : "-";
+}
 
 nlohmann::json toJson(const WalkReport& r) {
   using nlohmann::json;
@@ -101,10 +104,7 @@ nlohmann::json toJson(const WalkReport& r) {
       verdicts.push_back({{"attempt", v.attempt},
                           {"reasons", overstep::planning::reasonsToString(v.reasons)},
                           {"min_joint_margin", num(v.metrics.min_joint_margin)},
-                          {"min_margin_joint", v.metrics.min_margin_joint >= 0 &&
-                                                       v.metrics.min_margin_joint < static_cast<int>(r.joint_names.size())
-                                                   ? r.joint_names[static_cast<std::size_t>(v.metrics.min_margin_joint)]
-                                                   : std::string("-")},
+                          {"min_margin_joint", jointName(r, v.metrics.min_margin_joint)},
                           {"max_velocity_ratio", v.metrics.max_velocity_ratio},
                           {"max_task_error", v.metrics.max_task_error},
                           {"reinit", v.reinit}});
@@ -153,6 +153,9 @@ nlohmann::json toJson(const WalkReport& r) {
                   {"max_task_error", r.max_task_error},
                   {"min_zmp_margin", num(r.min_zmp_margin)},
                   {"zmp_inside", r.zmp_inside},
+                  {"max_velocity_step", r.max_velocity_step},
+                  {"velocity_step_joint", jointName(r, r.velocity_step_joint)},
+                  {"velocity_step_t", num(r.velocity_step_t)},
                   {"goal_error", num(r.goal_error)},
                   {"collision", r.collision},
                   {"limit_exceeded", r.limit_exceeded},
@@ -209,6 +212,8 @@ nlohmann::json toJson(const WalkReport& r) {
     js["max_task_error"] = s.exec.max_task_error;
     js["max_rca_offset"] = s.exec.max_rca_offset;
     js["min_zmp_margin"] = num(s.min_zmp_margin);
+    js["max_velocity_step"] = s.max_velocity_step;
+    js["velocity_step_joint"] = jointName(r, s.velocity_step_joint);
     js["max_joint_tracking_error"] = s.max_joint_tracking_error;
     js["planning_time_s"] = s.planning_time;
     js["budget_s"] = num(s.budget);
@@ -597,7 +602,8 @@ int runWalkCmd(int argc, char** argv) {
   std::printf("%5s %-6s %-13s %8s %8s %6s %6s %9s", "step", "foot", "kind", "plan[ms]", "bdgt[ms]", "dz0", "dz",
               "int L_y");
   for (const auto& n : r.term_names) std::printf(" %12.12s", n.c_str());
-  std::printf(" %8s %8s %8s %-15s %6s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "joint", "v/vmax", "task[mm]", "zmp[m]", "rca[m]");
+  std::printf(" %8s %8s %8s %-15s %6s %8s %8s %8s %8s  verdicts\n", "self[m]", "obs[m]", "jmarg", "joint", "v/vmax",
+              "task[mm]", "zmp[m]", "rca[m]", "dqd[r/s]");
   // (the joint with the smallest margin is printed after jmarg)
   for (const auto& s : r.steps) {
     const bool is_step = s.index >= 0 && s.kind != "settle";
@@ -605,11 +611,10 @@ int runWalkCmd(int argc, char** argv) {
                 is_step ? s.planning_time * 1e3 : 0.0, is_step && std::isfinite(s.budget) ? s.budget * 1e3 : 0.0,
                 s.initial.dz_step, s.final_params.dz_step, s.exec.integrated_L);
     for (Eigen::Index i = 0; i < s.exec.integrated_terms.size(); ++i) std::printf(" %12.5f", s.exec.integrated_terms[i]);
-    const int mj = s.exec.min_margin_joint;
-    const std::string jn = mj >= 0 && mj < static_cast<int>(r.joint_names.size()) ? r.joint_names[static_cast<std::size_t>(mj)] : "-";
-    std::printf(" %8.4f %8.4f %8.4f %-15s %6.3f %8.4f %8.4f %8.4f ", finiteOr(s.exec.min_self_distance, INFINITY),
+    const std::string jn = jointName(r, s.exec.min_margin_joint);
+    std::printf(" %8.4f %8.4f %8.4f %-15s %6.3f %8.4f %8.4f %8.4f %8.3f ", finiteOr(s.exec.min_self_distance, INFINITY),
                 finiteOr(s.exec.min_obstacle_distance, INFINITY), s.exec.min_joint_margin, jn.c_str(), s.exec.max_velocity_ratio,
-                s.exec.max_task_error * 1e3, s.min_zmp_margin, s.exec.max_rca_offset);
+                s.exec.max_task_error * 1e3, s.min_zmp_margin, s.exec.max_rca_offset, s.max_velocity_step);
     for (const auto& v : s.verdicts)
       std::printf(" [%d:%s%s%s]", v.attempt, overstep::planning::reasonsToString(v.reasons).c_str(),
                   v.reinit.empty() ? "" : " -> ", v.reinit.c_str());
@@ -652,10 +657,12 @@ int runWalkCmd(int argc, char** argv) {
   std::printf("executed cost: int L_y over the walk %.4f (method %s)\n", executed_total,
               opt.method.empty() ? "of the control file" : opt.method.c_str());
   std::printf("summary: %s | min self %.4f m, min obstacle %.4f m, min joint margin %.4f rad, max v/vmax %.3f, "
-              "max task error %.3f mm, min ZMP margin %.4f m, feet off plan %.4f m, re-initialised %d, infeasible %d, "
-              "safety clamps %llu/%llu, missed cycles %llu\n",
+              "max task error %.3f mm, min ZMP margin %.4f m, max one-cycle q̇ step %.3f rad/s (%s, t %.3f s), feet off "
+              "plan %.4f m, re-initialised %d, infeasible %d, safety clamps %llu/%llu, missed cycles %llu\n",
               r.message.c_str(), r.min_self_distance, r.min_obstacle_distance, r.min_joint_margin, r.max_velocity_ratio,
-              r.max_task_error * 1e3, r.min_zmp_margin, r.goal_error, r.reinitialised_steps, r.infeasible_steps,
+              r.max_task_error * 1e3, r.min_zmp_margin, r.max_velocity_step, jointName(r, r.velocity_step_joint).c_str(),
+              std::isfinite(r.velocity_step_t) ? r.velocity_step_t : 0.0, r.goal_error, r.reinitialised_steps,
+              r.infeasible_steps,
               static_cast<unsigned long long>(r.safety.position_clamps),
               static_cast<unsigned long long>(r.safety.velocity_clamps), static_cast<unsigned long long>(r.missed_cycles));
   try {

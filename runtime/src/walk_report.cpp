@@ -158,6 +158,26 @@ void WalkRecorder::executedZmp(const WalkingPattern& pattern, std::vector<double
   }
 }
 
+// The largest one-cycle velocity step of an actuated joint, per segment: the change of q̇ from one
+// cycle to the next beyond the change of the cycle before, |q̇ᵢ − 2q̇ᵢ₋₁ + q̇ᵢ₋₂|. A smooth motion,
+// however fast it accelerates, changes its q̇ by about as much in consecutive cycles (a heel lift's
+// toe joint: 0.14 rad/s per cycle, 0.01 rad/s more or less from one cycle to the next); a term that
+// switches on or off in one cycle steps it once — an acceleration impulse the multi-body ZMP
+// follows. (After an overrun's catch-up a "cycle" spans the deadlines it skipped.)
+void WalkRecorder::velocitySteps(std::vector<VelocityStep>& steps) const {
+  const int nb = model_->nBaseJoints(), na = model_->nq() - nb;
+  steps.assign(metrics_.size(), {});
+  for (Eigen::Index i = 2; i < n_; ++i) {
+    const double t = times_[static_cast<std::size_t>(i)];
+    Eigen::Index j = 0;
+    const double d =
+        (V_.col(i).tail(na) - 2.0 * V_.col(i - 1).tail(na) + V_.col(i - 2).tail(na)).cwiseAbs().maxCoeff(&j);
+    std::size_t seg = 0;
+    while (seg < bounds_.size() && t >= bounds_[seg]) ++seg;
+    if (seg < steps.size() && d > steps[seg].size) steps[seg] = {d, t, static_cast<int>(j) + nb};
+  }
+}
+
 void WalkRecorder::postures(double interval, std::vector<double>& t, std::vector<Eigen::VectorXd>& q) const {
   if (interval <= 0.0) return;
   for (Eigen::Index i = 0, next = 0; i < n_; ++i) {
@@ -191,12 +211,15 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
   if (handover_ != nullptr) bounds_ = segmentBounds(pattern);
   std::vector<double> zmp_margin;
   executedZmp(pattern, zmp_margin);
+  std::vector<VelocityStep> velocity_steps;
+  velocitySteps(velocity_steps);
 
   // Per-segment reports.
   const auto& tm = pattern.timing();
   const auto& steps = leg.request.steps;
   const std::size_t segments = std::min(metrics_.size(), tm.size() + 2);
   zmp_margin.resize(std::max(zmp_margin.size(), segments), INFINITY);
+  velocity_steps.resize(std::max(velocity_steps.size(), segments));
   for (std::size_t seg = 0; seg < segments; ++seg) {
     WalkStepReport r;
     if (seg == 0) {
@@ -220,6 +243,14 @@ WalkReport WalkRecorder::finish(const LegPlan& leg, const control::ControlStage&
     }
     r.exec = metrics_[seg];
     r.min_zmp_margin = zmp_margin[seg];
+    r.max_velocity_step = velocity_steps[seg].size;
+    r.velocity_step_joint = velocity_steps[seg].joint;
+    r.velocity_step_t = velocity_steps[seg].t;
+    if (r.max_velocity_step > rep.max_velocity_step) {
+      rep.max_velocity_step = r.max_velocity_step;
+      rep.velocity_step_joint = r.velocity_step_joint;
+      rep.velocity_step_t = r.velocity_step_t;
+    }
     r.max_joint_tracking_error = tracking_[seg];
     rep.min_self_distance = std::min(rep.min_self_distance, r.exec.min_self_distance);
     rep.min_obstacle_distance = std::min(rep.min_obstacle_distance, r.exec.min_obstacle_distance);

@@ -128,6 +128,26 @@ TEST(Walk, ComplexObstacle) {
 
 TEST(Walk, Stairs) { expectWalked(overstep::runtime::runWalk(options("stairs")), "stairs"); }
 
+TEST(Walk, LocalControlMakesNoOneCycleVelocityStep) {
+  // The largest one-cycle velocity step of the executed motion, |q̇ᵢ − 2q̇ᵢ₋₁ + q̇ᵢ₋₂| at every 1 kHz
+  // cycle (the executed multi-body ZMP follows the acceleration). It was 0.31 rad/s mid-step on
+  // l_shoulder_roll: the arms' angular-momentum compensation dropped the component of its descent
+  // direction that pushed the shoulder into its joint-limit zone in the cycle it entered the zone
+  // (at 2.45 rad/s). Measured after the fix: 0.13 rad/s, all of it the joint-limit penalty's own
+  // curvature switching on at the zone's edge (q̈ −5 → −190 rad/s²: the penalty is C¹, not C²).
+  // The heel lift's toe joint accelerates fast (0.14 rad/s more every cycle) but smoothly: that
+  // is not a step.
+  WalkOptions o = options("flat_floor");
+  o.has_goal = true;
+  o.goal_x = 2.0;
+  const WalkReport r = overstep::runtime::runWalk(o);
+  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_GE(r.velocity_step_joint, 0);
+  EXPECT_LT(r.max_velocity_step, 0.2)
+      << r.joint_names[static_cast<std::size_t>(r.velocity_step_joint)] << " at t = " << r.velocity_step_t << " s";
+  for (const auto& s : r.steps) EXPECT_LT(s.max_velocity_step, 0.2) << "step " << s.index;
+}
+
 TEST(Walk, ArmsCompensateAngularMomentum) {
   // Same walk with the compensation on (control.yaml) and with its gain 0 but the term still
   // measured (c_ang tiny): the arms lower the integrated angular-momentum cost.

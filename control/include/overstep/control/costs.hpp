@@ -97,6 +97,8 @@ class JointLimitCost final : public CostTerm {
   JointLimitCost(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, double activation,
                  double weight);
   bool analyticHessian() const noexcept override { return true; }
+  /// a_j: the width of each joint's zone at both limits (activation · range).
+  const Eigen::VectorXd& margins() const noexcept { return margin_; }
   double value(const CVecRef& q, const CVecRef& qdot) override;
   double gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot) override;
   void hessianTimes(const CVecRef& q, const CVecRef& qdot, const CVecRef& v, VecRef out) override;

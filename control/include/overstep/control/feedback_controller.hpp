@@ -225,6 +225,7 @@ class FeedbackController {
   int rca_task_ = -1;  ///< task the current RCA offset belongs to
   ControlDiagnostics diag_;
   Eigen::VectorXd lo_, hi_, vmax_;
+  Eigen::VectorXd jl_zone_;  ///< width of each joint's limit zone (the joint-limit term's a_j; 0: none)
 };
 
 }  // namespace overstep::control

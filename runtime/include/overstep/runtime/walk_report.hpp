@@ -35,6 +35,12 @@ struct WalkStepReport {
   bool evaluation_feasible = true;
   planning::StepMetrics exec;                  ///< the executed motion (1 kHz)
   double min_zmp_margin = INFINITY;  ///< [m] multi-body ZMP inside the support polygon
+  /// [rad/s] largest one-cycle velocity step of an actuated joint, |q̇ᵢ − 2q̇ᵢ₋₁ + q̇ᵢ₋₂| (the change
+  /// of q̇ beyond the cycle before's: an acceleration impulse, which the executed multi-body ZMP
+  /// follows; a smooth acceleration is not one), its joint and time
+  double max_velocity_step = 0.0;
+  int velocity_step_joint = -1;
+  double velocity_step_t = NAN;
   double max_joint_tracking_error = 0.0;  ///< [rad] |q_measured - q_d| of the sim servo
   // Receding horizon (steps only): planning this step while the one before ran.
   double planning_time = 0.0;        ///< [s] wall clock
@@ -57,6 +63,9 @@ struct WalkReport {
   // overall
   double min_self_distance = INFINITY, min_obstacle_distance = INFINITY, min_joint_margin = INFINITY;
   double max_velocity_ratio = 0.0, max_task_error = 0.0, min_zmp_margin = INFINITY;
+  double max_velocity_step = 0.0;    ///< [rad/s] the steps' largest one-cycle q̇ change (WalkStepReport)
+  int velocity_step_joint = -1;      ///< its joint (index into joint_names)
+  double velocity_step_t = NAN;      ///< [s] its time
   double goal_error = INFINITY;      ///< [m] final feet vs the planned final footholds
   bool collision = false, limit_exceeded = false, tracking_ok = false;
   int reinitialised_steps = 0, infeasible_steps = 0;
@@ -123,7 +132,12 @@ class WalkRecorder final : public PipelineObserver, public control::CycleObserve
  private:
   WalkReport base(const LegPlan& leg) const;
   void allocate(double duration, std::size_t segments, int terms);
+  struct VelocityStep {
+    double size = 0.0, t = NAN;
+    int joint = -1;
+  };
   void executedZmp(const planning::WalkingPattern& pattern, std::vector<double>& margin) const;
+  void velocitySteps(std::vector<VelocityStep>& steps) const;
 
   const model::Model* model_;
   double interval_, settle_;
