@@ -80,6 +80,11 @@ void describe(model::Binder& b, EvaluationConfig& c) {
       .inUnit("m")
       .describe("Re-initialisation after limit or tracking problems: lower the CoM.");
   b.number("h_cog_min", c.h_cog_min).range(0.3, 1.5).inUnit("m").describe("Lowest CoM height.");
+  b.number("h_cog_max", c.h_cog_max)
+      .range(0.3, 1.5)
+      .inUnit("m")
+      .describe("Highest CoM height: re-initialisation raises the CoM instead of lowering it when the joint\n"
+                "at its limit folds further with a lower CoM (a stance leg left on a higher surface).");
   b.number("t_step_increment", c.t_step_increment)
       .range(0, 2)
       .inUnit("s")
@@ -165,7 +170,9 @@ StepMetrics KinematicEvaluator::integrate(const WalkingPattern& pattern, double 
     if (!ok) m.controller_ok = false;
     const double err_before = m.max_task_error;
     const double nearest_before = m.min_obstacle_distance;
+    const double margin_before = m.min_joint_margin;
     m.add(fc_.diagnostics(), dt);
+    if (m.min_joint_margin < margin_before && m.min_margin_joint >= 0) m.margin_com_rate = marginComRate(m.min_margin_joint);
     if (obstacles_ && m.min_obstacle_distance < nearest_before) {
       // The distances of the cycle's diagnostics are those of the obstacle term's last evaluation.
       const control::ObstacleDistances::Nearest& n = obstacles_->lastNearest();
@@ -178,6 +185,21 @@ StepMetrics KinematicEvaluator::integrate(const WalkingPattern& pattern, double 
   q = fc_.q();
   m.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
   return m;
+}
+
+double KinematicEvaluator::marginComRate(int j) {
+  if (map_.com < 0 || j < 0 || j >= model_->nq()) return 0.0;
+  const auto& axes = tasks_->axes(map_.com);
+  int row = -1;
+  for (std::size_t i = 0; i < axes.size(); ++i)
+    if (axes[i] == 2) row = tasks_->range(map_.com).start + static_cast<int>(i);
+  if (row < 0) return 0.0;
+  // The joint's velocity per unit CoM-height velocity with every other task held (J_w#'s column;
+  // update() ran at this cycle's start), towards its nearer limit's margin.
+  const double dq = fc_.law().Jpinv()(j, row);
+  const Eigen::VectorXd& q = fc_.q();
+  const bool near_lower = q[j] - model_->qLower()[j] < model_->qUpper()[j] - q[j];
+  return near_lower ? dq : -dq;
 }
 
 Eigen::VectorXd KinematicEvaluator::initialPosture(const WalkingPattern& pattern, double t,
@@ -211,6 +233,17 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
   if (dir.norm() < 1e-6) dir = Eigen::Vector2d(std::cos(p.target.yaw), std::sin(p.target.yaw));
   dir.normalize();
   const Eigen::Vector2d outward = side(p.target.foot) * Eigen::Vector2d(-dir.y(), dir.x());
+  // A joint at its limit that a higher CoM moves away from it (a stance leg folded on a higher
+  // surface: its ankle at the dorsiflexion limit) needs the CoM raised: a lower CoM folds it
+  // further, and a slower step does not unfold it (the velocities it reaches come from the fold).
+  const bool raise = (reasons & kJointLimit) && m.margin_com_rate > 0.0;
+  if (raise && !(reasons & (kObstacleCollision | kSelfCollision | kRcaActivity)) &&
+      p.h_cog + cfg_.h_cog_decrement <= cfg_.h_cog_max + 1e-9) {
+    const double old = p.h_cog;
+    p.h_cog += cfg_.h_cog_decrement;
+    os << "h_cog " << old << " -> " << p.h_cog << " (" << reasonsToString(reasons) << ": the limiting joint unfolds upwards)";
+    return os.str();
+  }
   if ((reasons & kVelocityLimit) && !(reasons & (kObstacleCollision | kSelfCollision | kRcaActivity)) &&
       p.t_step + 1e-9 < cfg_.t_step_max) {
     // Too fast and nothing in the way: a slower step (a lower CoM would not reduce the speed).
@@ -246,7 +279,7 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
     os << "foothold moved " << s * cfg_.foothold_shift << " m along the step (x_RCA sagittal)";
     return os.str();
   }
-  if ((reasons & (kJointLimit | kTaskError)) && p.h_cog - cfg_.h_cog_decrement >= cfg_.h_cog_min - 1e-9) {
+  if (!raise && (reasons & (kJointLimit | kTaskError)) && p.h_cog - cfg_.h_cog_decrement >= cfg_.h_cog_min - 1e-9) {
     // Out of reach (a stretched knee, a limit): a lower CoM gives the legs room.
     const double old = p.h_cog;
     p.h_cog -= cfg_.h_cog_decrement;
@@ -260,6 +293,32 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
     return os.str();
   }
   return "";
+}
+
+// After a step down the stance foot is left on the higher surface, and its leg carries the body
+// on through the next double support until that foot lifts off: how far it folds there depends on
+// this step's CoM height (the next step starts from it), so its joint margins are judged with this
+// step (the stance ankle of a 12 cm step down reached its dorsiflexion limit in the next step's
+// double support, where no parameter of that step could help any more).
+void KinematicEvaluator::lookAhead(const PatternRequest& request, const WalkingPattern& pattern, int k,
+                                   const Eigen::VectorXd& q_end, StepMetrics& m) {
+  const auto& timing = pattern.timing();
+  if (k + 1 >= static_cast<int>(timing.size()) || k + 1 >= static_cast<int>(request.steps.size())) return;
+  const StepParameters& step = request.steps[static_cast<std::size_t>(k)];
+  const Foot stance = other(step.target.foot);
+  Foothold held = request.start.of(stance);
+  for (int j = 0; j < k; ++j)
+    if (request.steps[static_cast<std::size_t>(j)].target.foot == stance) held = request.steps[static_cast<std::size_t>(j)].target;
+  if (held.position.z() - step.target.position.z() <= gen_->config().foothold.height_tolerance) return;
+  const StepTiming& next = timing[static_cast<std::size_t>(k + 1)];
+  if (request.steps[static_cast<std::size_t>(k + 1)].target.foot != stance) return;  // (the stance foot steps next)
+  Eigen::VectorXd q = q_end;
+  const StepMetrics after = integrate(pattern, next.t_begin, next.t_liftoff, q);
+  if (after.min_joint_margin < m.min_joint_margin) {
+    m.min_joint_margin = after.min_joint_margin;
+    m.min_margin_joint = after.min_margin_joint;
+    m.margin_com_rate = after.margin_com_rate;
+  }
 }
 
 void shiftLaterSteps(PatternRequest& request, std::size_t k, const Eigen::Vector2d& d) {
@@ -288,6 +347,7 @@ StepEvaluation KinematicEvaluator::evaluateStep(PatternRequest& request, Walking
     v.attempt = attempt;
     v.params = request.steps[static_cast<std::size_t>(k)];
     v.metrics = integrate(pattern, st.t_begin, st.t_end, q);
+    lookAhead(request, pattern, k, q, v.metrics);
     v.reasons = judge(v.metrics);
     v.feasible = v.reasons == 0;
     if (v.feasible) {

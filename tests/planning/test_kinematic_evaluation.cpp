@@ -164,6 +164,37 @@ TEST(KinematicEvaluation, ReinitialisationFollowsTheRcaDirection) {
   EXPECT_EQ(ev.reinitialise(e, from, kControllerFailure, m), "");
 }
 
+TEST(KinematicEvaluation, AJointThatAHigherCoMUnfoldsRaisesIt) {
+  // The limiting joint's response to the CoM height (StepMetrics::margin_com_rate, its column of
+  // J_w#) chooses the direction: a stance ankle folded at its limit on a higher surface needs the
+  // CoM raised — before a slower step, which does not unfold it — and a stretched knee lowered.
+  EvalSetup s;
+  KinematicEvaluator ev(lola().m, lola().tasks, s.costs, s.fb, s.gen, s.ecfg);
+  Foothold from;
+  from.foot = Foot::Left;
+  from.position = Eigen::Vector3d(0, 0.09, 0);
+  StepParameters p;
+  p.target = from;
+  p.target.position.x() = 0.3;
+  StepMetrics m;
+  m.reset(1);
+  m.margin_com_rate = 1.6;  // rad/m: the margin grows with a higher CoM
+  StepParameters a = p;
+  EXPECT_NE(ev.reinitialise(a, from, kJointLimit | kVelocityLimit, m).find("h_cog"), std::string::npos);
+  EXPECT_NEAR(a.h_cog, p.h_cog + s.ecfg.h_cog_decrement, 1e-12);
+  EXPECT_EQ(a.t_step, p.t_step);
+  StepParameters top = p;
+  top.h_cog = s.ecfg.h_cog_max;  // no room upwards: the slower step
+  EXPECT_NE(ev.reinitialise(top, from, kJointLimit | kVelocityLimit, m).find("t_step"), std::string::npos);
+  m.margin_com_rate = -1.6;  // a lower CoM gives it room
+  StepParameters b = p;
+  EXPECT_NE(ev.reinitialise(b, from, kJointLimit, m).find("h_cog"), std::string::npos);
+  EXPECT_NEAR(b.h_cog, p.h_cog - s.ecfg.h_cog_decrement, 1e-12);
+  StepParameters c = p;
+  EXPECT_NE(ev.reinitialise(c, from, kJointLimit | kVelocityLimit, m).find("t_step"), std::string::npos);
+  EXPECT_EQ(c.h_cog, p.h_cog);
+}
+
 TEST(KinematicEvaluation, ConfigParsing) {
   const EvaluationConfig c = parseEvaluationConfig(YAML::Load("{integration_multiple: 4, dz_increment: 0.05}"), "e.yaml");
   EXPECT_EQ(c.integration_multiple, 4);

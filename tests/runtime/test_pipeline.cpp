@@ -215,10 +215,12 @@ TEST(Pipeline, PartialPlansAreHandedOnAndTheRestIsPlannedFromTheirEnd) {
 // Steps down from platforms of several heights (issue 12): every step of the leg up and down
 // again, evaluated with the controller on the pattern, is feasible. After a step down the foot
 // left behind stands on the higher surface; with the CoM H_cog above the lower foothold its ankle
-// folded up to its dorsiflexion limit (a 12 cm platform: infeasible after every re-initialisation).
-// Disabled (issue 12): needs the CoM after a step down raised by half the drop (tried this
-// session and reverted: it moved the step sequence's pattern ZMP 27 mm out of its polygon), and on
-// the merged code it failed even with it.
+// folds up to its dorsiflexion limit in the next step's double support. The step down's
+// evaluation judges that leg until it lifts off, and a joint that a higher CoM unfolds raises
+// H_cog (kinematic_evaluation.cpp). Disabled (issue 12): 6 and 10 cm pass (on main too), 14 cm
+// still ends with 1 infeasible step. (A fixed raise by half the drop fixed the 12 cm platform walk
+// but made the step sequence's longer step down from its 10 cm box infeasible: the landing leg's
+// reach.)
 TEST(Pipeline, DISABLED_StepDownsOfSeveralHeightsEvaluateFeasible) {
   for (const double h : {0.06, 0.10, 0.14}) {
     SCOPED_TRACE("platform " + std::to_string(h) + " m");

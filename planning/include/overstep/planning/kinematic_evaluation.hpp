@@ -79,7 +79,9 @@ struct EvaluationConfig {
   double shorten_factor = 0.8;        ///< (kept for configs; footholds are not shortened: it would
                                       ///< break the following steps of the plan)
   double h_cog_decrement = 0.02;      ///< [m] re-init after limit/tracking problems: lower CoM
+                                      ///< (or raise it, when the limiting joint folds further lower)
   double h_cog_min = 0.80;            ///< [m]
+  double h_cog_max = 0.95;            ///< [m] highest CoM height a re-initialisation may raise to
   double t_step_increment = 0.1;      ///< [s] re-init after velocity problems
   double t_step_max = 1.2;            ///< [s]
 };
@@ -110,6 +112,11 @@ struct StepMetrics {
   int samples = 0;
   double min_joint_margin = INFINITY;
   int min_margin_joint = -1;          ///< model joint index
+  /// How that joint's margin changes with the CoM height at the cycle of the smallest margin
+  /// [rad/m] (∂q_j/∂z_CoM of the task's pseudoinverse, signed towards the margin): > 0 when a
+  /// higher CoM moves the joint away from its limit (a stance leg folded on a higher surface), < 0
+  /// when a lower one does (a stretched knee). 0: not measured.
+  double margin_com_rate = 0.0;
   double max_velocity_ratio = 0.0;
   double min_self_distance = INFINITY;
   double min_obstacle_distance = INFINITY;
@@ -185,6 +192,12 @@ class KinematicEvaluator {
   control::FeedbackController& controller() noexcept { return fc_; }
 
  private:
+  /// StepMetrics::margin_com_rate of joint j at the controller's current state.
+  double marginComRate(int j);
+  /// A step down's stance leg through the next double support: its joint margins join m.
+  void lookAhead(const PatternRequest& request, const WalkingPattern& pattern, int k, const Eigen::VectorXd& q_end,
+                 StepMetrics& m);
+
   const model::Model* model_;
   const model::TaskSpace* tasks_;
   const WalkingPatternGenerator* gen_;
