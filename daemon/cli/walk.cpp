@@ -372,20 +372,21 @@ void writePhysicsTrace(std::FILE* f, const WalkReport& r, const std::string& rob
   std::fprintf(f, "t,base_x,base_y,base_z,inclination,base_roll,base_pitch,l_x,l_y,l_z,l_yaw,l_roll,l_pitch,l_bottom,"
                   "r_x,r_y,r_z,r_yaw,r_roll,r_pitch,r_bottom,l_force,l_toe_force,r_force,r_toe_force,cop_x,cop_y,"
                   "sensor_cop_x,sensor_cop_y,l_cop_x,l_cop_y,r_cop_x,r_cop_y,other_force,track_err,worst_joint,saturated,"
+                  "contacts,constraints,solver_iterations,"
                   "plan_base_x,plan_base_y,plan_base_z,plan_base_roll,plan_base_pitch,plan_l_x,plan_l_y,plan_l_z,"
                   "plan_l_roll,plan_l_pitch,plan_r_x,plan_r_y,plan_r_z,plan_r_roll,plan_r_pitch\n");
   std::size_t j = 0;
   for (const auto& s : r.physics_samples) {
     std::fprintf(f,
                  "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,"
-                 "%.5f,%.1f,%.1f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.1f,%.5f,%d,%d",
+                 "%.5f,%.1f,%.1f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.1f,%.5f,%d,%d,%d,%d,%d",
                  s.t, s.base.x(), s.base.y(), s.base.z(), s.inclination, s.base_rp.x(), s.base_rp.y(), s.sole[0].x(),
                  s.sole[0].y(), s.sole[0].z(), s.sole_yaw[0], s.sole_rp[0].x(), s.sole_rp[0].y(), s.sole_bottom[0],
                  s.sole[1].x(), s.sole[1].y(), s.sole[1].z(), s.sole_yaw[1], s.sole_rp[1].x(), s.sole_rp[1].y(),
                  s.sole_bottom[1], s.normal_force[0], s.toe_force[0], s.normal_force[1], s.toe_force[1], s.cop.x(),
                  s.cop.y(), s.sensor_total_cop.x(), s.sensor_total_cop.y(), s.sensor_cop[0].x(), s.sensor_cop[0].y(),
                  s.sensor_cop[1].x(), s.sensor_cop[1].y(), s.other_contact_force, s.max_tracking_error,
-                 s.worst_joint, s.saturated);
+                 s.worst_joint, s.saturated, s.contacts, s.constraints, s.solver_iterations);
     // The model posture nearest in time (reference time and physics time both start at the first cycle).
     while (j + 1 < r.posture_t.size() && std::abs(r.posture_t[j + 1] - s.t) <= std::abs(r.posture_t[j] - s.t)) ++j;
     if (j < r.posture_q.size() && sole[0] >= 0 && sole[1] >= 0) {

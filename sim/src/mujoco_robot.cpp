@@ -49,8 +49,12 @@ int requireFrame(const model::Model& m, const std::string& name, const char* key
 }
 
 /// Geoms of one link from its collision parts (see the header: spheres, capsules, one box for the
-/// triangles).
-void linkGeoms(const model::CollisionModel& cm, int link, std::ostream& x) {
+/// triangles). The box stops at the axis of a revolute child joint that lies inside it, on the side of
+/// the child's parts: a sole box reaching past the toe joint would put its front edge ahead of and
+/// below the axis, so that edge digs into the floor when the heel lifts, the toe never carries the
+/// load in toe-off and the foot rocks on a sharp edge instead of rolling on the toe.
+void linkGeoms(const model::Model& m, const model::CollisionModel& cm, int link, const std::vector<int>& children,
+               std::ostream& x) {
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
   bool have_box = false;
   for (int i : cm.partsOfLink(link)) {
@@ -76,9 +80,29 @@ void linkGeoms(const model::CollisionModel& cm, int link, std::ostream& x) {
         break;
     }
   }
-  if (have_box)
-    x << "<geom name=\"box" << link << "\" type=\"box\" size=\"" << v3((hi - lo) / 2) << "\" pos=\"" << v3((hi + lo) / 2)
-      << "\"/>\n";
+  if (!have_box) return;
+  for (int c : children) {
+    const int j = model::Model::jointOfLink(c);
+    if (m.jointType(j) != model::JointType::Revolute || cm.partsOfLink(c).empty()) continue;
+    const model::Transform& T = m.jointPlacement(j);
+    const Vec3 a = (T.R * m.jointAxis(j)).normalized();
+    if (((T.p - lo).array() <= 0.0).any() || ((hi - T.p).array() <= 0.0).any()) continue;  // axis outside the box
+    Vec3 centre = Vec3::Zero();
+    int n = 0;
+    for (int i : cm.partsOfLink(c)) {
+      const model::Ssv& s = cm.part(i).local;
+      for (int k = 0; k < s.pointCount(); ++k, ++n) centre += T.R * s.p[static_cast<std::size_t>(k)] + T.p;
+    }
+    Vec3 d = centre / std::max(n, 1) - T.p;
+    d -= a * a.dot(d);
+    int k = 0;
+    d.cwiseAbs().maxCoeff(&k);
+    if (std::abs(d[k]) < 1e-6) continue;
+    if (d[k] > 0) hi[k] = T.p[k];
+    else lo[k] = T.p[k];
+  }
+  x << "<geom name=\"box" << link << "\" type=\"box\" size=\"" << v3((hi - lo) / 2) << "\" pos=\"" << v3((hi + lo) / 2)
+    << "\"/>\n";
 }
 
 void inertial(const model::Inertia& in, double scale, const Vec3& com_offset, std::ostream& x) {
@@ -117,7 +141,7 @@ struct XmlBuilder {
       x << "/>\n";
     }
     inertial(m.inertia(l), p.mass_scale, l == com_link ? p.com_offset : Vec3::Zero(), x);
-    linkGeoms(cm, l, x);
+    linkGeoms(m, cm, l, children[static_cast<std::size_t>(l)], x);
     for (int s = 0; s < 2; ++s) {
       if (ft[s] == l) x << "<site name=\"ft" << s << "\"/>\n";
       const model::Frame& f = m.frame(sole_frame[s]);
@@ -431,6 +455,7 @@ void MujocoRobot::step() noexcept {
   for (const TimedGeom& g : timed_)
     m_->geom_conaffinity[g.geom] = (t_ >= g.from && t_ < g.to) ? 1 : 0;
   mj_step(m_, d_);
+  cycle_iterations_ = std::max(cycle_iterations_, d_->solver_iter);
   t_ += h;
   ++steps_;
 }
@@ -468,6 +493,8 @@ void MujocoRobot::sense(control::JointState& out) const noexcept {
 }
 
 void MujocoRobot::record() noexcept {
+  const int iterations = cycle_iterations_;
+  cycle_iterations_ = 0;
   if (samples_.size() >= samples_.capacity()) {
     ++dropped_;
     return;
@@ -551,6 +578,9 @@ void MujocoRobot::record() noexcept {
   }
   s.cop = fz_sum > 1e-6 ? Eigen::Vector2d(cop_sum / fz_sum) : Eigen::Vector2d(s.base.head<2>());
   s.sensor_total_cop = sensor_fz > 1e-6 ? Eigen::Vector2d(sensor_sum / sensor_fz) : s.cop;
+  s.contacts = d_->ncon;
+  s.constraints = d_->nefc;
+  s.solver_iterations = iterations;
   samples_.push_back(s);
 }
 

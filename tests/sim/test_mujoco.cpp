@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include <mujoco/mujoco.h>
+
 #include "../support/alloc_counter.hpp"
 #include "overstep/control/control_stage.hpp"
 #include "overstep/control/robot_costs.hpp"
@@ -181,6 +183,39 @@ objects:
   // Sole footprint from the foot's collision geoms: lola's 0.26 m sole incl. the toe.
   EXPECT_NEAR(r.soleMax().x() - r.soleMin().x(), 0.26, 0.02);
   EXPECT_NEAR(r.totalMass(), lola().totalMass(), 0.01);
+}
+
+// The sole box of each foot ends at the toe joint's axis (the toe capsule carries the front of the
+// sole). Grown from the triangle SSVs it reached 1 cm past the axis and 1.5 cm below it, so in
+// toe-off that front edge dug into the floor as the heel rose: the toe carried nothing and the
+// rear foot bounced on the edge (the contact force fell to 0 every 6-9 ms, BENCHMARKS.md).
+TEST(Mujoco, TheSoleBoxEndsAtTheToeJointAndRisesWhenTheHeelLifts) {
+  auto r = standing();
+  const mjModel* m = r->mjModel();
+  for (const char* side : {"l", "r"}) {
+    const std::string foot = std::string(side) + "_foot", toe = std::string(side) + "_toe";
+    const int body = mj_name2id(m, mjOBJ_BODY, foot.c_str());
+    const int joint = mj_name2id(m, mjOBJ_JOINT, toe.c_str());
+    ASSERT_GE(body, 0);
+    ASSERT_GE(joint, 0);
+    const om::Transform& T = lola().jointPlacement(lola().findJoint(toe));  // the axis in the foot frame
+    int boxes = 0;
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_bodyid[g] != body || m->geom_type[g] != mjGEOM_BOX) continue;
+      ++boxes;
+      const double front = m->geom_pos[3 * g] + m->geom_size[3 * g];
+      const double bottom = m->geom_pos[3 * g + 2] - m->geom_size[3 * g + 2];
+      EXPECT_NEAR(front, T.p.x(), 1e-9) << foot;
+      // The box's front-bottom edge relative to the axis, rotated as the heel lifts (the foot
+      // pitches toe-down about the toe axis): it must rise, never dig into the floor.
+      const om::Vec3 edge(front - T.p.x(), 0.0, bottom - T.p.z());
+      for (double pitch : {0.05, 0.2, 0.4}) {
+        const om::Vec3 e = Eigen::AngleAxisd(pitch, om::Vec3::UnitY()) * edge;
+        EXPECT_GE(e.z(), edge.z() - 1e-12) << foot << " pitch " << pitch;
+      }
+    }
+    EXPECT_EQ(boxes, 1) << foot;
+  }
 }
 
 // The stabiliser closed through physics. The floor under the right foot lies 1 cm lower than the

@@ -9,7 +9,9 @@
 //    `armature` and viscous `damping` (integrated implicitly by MuJoCo's Euler integrator);
 //  * its collision model (collision.yaml): point SSVs become spheres, line SSVs capsules, and the
 //    triangle SSVs of one link one box, the bounding box of those triangles grown by their
-//    radius (lola's soles, torso plate: the triangles span rectangles, so the box is exact);
+//    radius (lola's soles, torso plate: the triangles span rectangles, so the box is exact),
+//    cut at the axis of a revolute child joint inside it (the sole box ends at the toe joint, so
+//    the toe carries the load in toe-off instead of the sole's front edge);
 //  * the scene: the floor as a plane at its height (unbounded), boxes/platforms as boxes,
 //    stairs as one box per step, spheres, cylinders, meshes as their convex hull. Objects with a
 //    time window collide only inside it (their contact affinity is switched at run time).
@@ -110,6 +112,10 @@ struct PhysicsSample {
   double max_tracking_error = 0.0;              ///< rad, max |q_d − q| over the actuated joints
   int worst_joint = -1;                         ///< hardware joint index of that error
   int saturated = 0;                            ///< joints whose servo torque is at its effort limit
+  // Cost of the physics (the cycle's physics steps): contacts, constraint rows, solver iterations.
+  int contacts = 0;                             ///< contacts after the last step
+  int constraints = 0;                          ///< constraint rows (efc) after the last step
+  int solver_iterations = 0;                    ///< most main-solver iterations of one step of the cycle
 };
 
 class MujocoRobot final : public control::HardwareComponent {
@@ -178,6 +184,7 @@ class MujocoRobot final : public control::HardwareComponent {
   double t_ = 0.0;
   Eigen::Vector3d push_force_ = Eigen::Vector3d::Zero();
   double push_from_ = 0.0, push_until_ = -1.0;
+  int cycle_iterations_ = 0;  ///< most solver iterations of one step since the last record()
   bool have_targets_ = false;
 };
 
