@@ -182,6 +182,7 @@ nlohmann::json toJson(const WalkReport& r) {
                     {"recontacts", v.recontacts},
                     {"max_force_ratio", v.max_force_ratio},
                     {"min_cop_margin", num(v.min_cop_margin)},
+                    {"min_solver_cop_margin", num(v.min_solver_cop_margin)},
                     {"cop_outside_samples", v.cop_outside},
                     {"cop_error_median", num(v.cop_error_median)}};
   }
@@ -372,21 +373,22 @@ void writePhysicsTrace(std::FILE* f, const WalkReport& r, const std::string& rob
   std::fprintf(f, "t,base_x,base_y,base_z,inclination,base_roll,base_pitch,l_x,l_y,l_z,l_yaw,l_roll,l_pitch,l_bottom,"
                   "r_x,r_y,r_z,r_yaw,r_roll,r_pitch,r_bottom,l_force,l_toe_force,r_force,r_toe_force,cop_x,cop_y,"
                   "sensor_cop_x,sensor_cop_y,l_cop_x,l_cop_y,r_cop_x,r_cop_y,other_force,track_err,worst_joint,saturated,"
-                  "contacts,constraints,solver_iterations,"
+                  "contacts,constraints,solver_iterations,l_sensor_force,r_sensor_force,"
                   "plan_base_x,plan_base_y,plan_base_z,plan_base_roll,plan_base_pitch,plan_l_x,plan_l_y,plan_l_z,"
                   "plan_l_roll,plan_l_pitch,plan_r_x,plan_r_y,plan_r_z,plan_r_roll,plan_r_pitch\n");
   std::size_t j = 0;
   for (const auto& s : r.physics_samples) {
     std::fprintf(f,
                  "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.5f,%.5f,"
-                 "%.5f,%.1f,%.1f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.1f,%.5f,%d,%d,%d,%d,%d",
+                 "%.5f,%.1f,%.1f,%.1f,%.1f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.1f,%.5f,%d,%d,%d,%d,%d,%.1f,%.1f",
                  s.t, s.base.x(), s.base.y(), s.base.z(), s.inclination, s.base_rp.x(), s.base_rp.y(), s.sole[0].x(),
                  s.sole[0].y(), s.sole[0].z(), s.sole_yaw[0], s.sole_rp[0].x(), s.sole_rp[0].y(), s.sole_bottom[0],
                  s.sole[1].x(), s.sole[1].y(), s.sole[1].z(), s.sole_yaw[1], s.sole_rp[1].x(), s.sole_rp[1].y(),
                  s.sole_bottom[1], s.normal_force[0], s.toe_force[0], s.normal_force[1], s.toe_force[1], s.cop.x(),
                  s.cop.y(), s.sensor_total_cop.x(), s.sensor_total_cop.y(), s.sensor_cop[0].x(), s.sensor_cop[0].y(),
                  s.sensor_cop[1].x(), s.sensor_cop[1].y(), s.other_contact_force, s.max_tracking_error,
-                 s.worst_joint, s.saturated, s.contacts, s.constraints, s.solver_iterations);
+                 s.worst_joint, s.saturated, s.contacts, s.constraints, s.solver_iterations, s.sensor_force[0],
+                 s.sensor_force[1]);
     // The model posture nearest in time (reference time and physics time both start at the first cycle).
     while (j + 1 < r.posture_t.size() && std::abs(r.posture_t[j + 1] - s.t) <= std::abs(r.posture_t[j] - s.t)) ++j;
     if (j < r.posture_q.size() && sole[0] >= 0 && sole[1] >= 0) {
@@ -475,6 +477,15 @@ int runWalkCmd(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--physics-damping", opt.physics.damping, "--physics: joint servo damping kd [N m s/rad]")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--physics-integral-time", opt.physics.integral_time,
+                 "--physics: integral time T_i of the joint servos' integral action [s] (0: PD servos)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--physics-contact-debounce", opt.physics_limits.contact_debounce,
+                 "--physics judge: a foot's F/T contact is lost only after its force stayed below the\n"
+                 "lower threshold this long [s] (0: every crossing of the hysteresis counts)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--physics-mass-scale", opt.physics.mass_scale,
@@ -619,11 +630,12 @@ int runWalkCmd(int argc, char** argv) {
   if (r.physics) {
     const auto& v = r.physics_verdict;
     std::printf("physics%s: %s | %.2f s simulated, base >= %.3f m above the lower sole, inclination <= %.3f rad, "
-                "slip %.1f mm, landing %.1f mm off (%d touch-downs, %d re-contacts), CoP margin %.1f mm (%d samples outside), peak "
+                "slip %.1f mm, landing %.1f mm off (%d touch-downs, %d re-contacts), CoP margin %.1f mm (%d samples outside; contact solver's %.1f mm), peak "
                 "foot force %.2f x weight\n",
                 r.stabilized ? " (stabilised)" : "", v.message.c_str(), v.duration, v.min_base_height, v.max_inclination,
                 v.max_slip * 1e3, std::isfinite(v.max_landing_error) ? v.max_landing_error * 1e3 : 0.0, v.touchdowns, v.recontacts,
-                std::isfinite(v.min_cop_margin) ? v.min_cop_margin * 1e3 : 0.0, v.cop_outside, v.max_force_ratio);
+                std::isfinite(v.min_cop_margin) ? v.min_cop_margin * 1e3 : 0.0, v.cop_outside,
+                std::isfinite(v.min_solver_cop_margin) ? v.min_solver_cop_margin * 1e3 : 0.0, v.max_force_ratio);
   }
   if (!physics_trace.empty()) {
     std::FILE* f = std::fopen(physics_trace.c_str(), "w");

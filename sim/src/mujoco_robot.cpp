@@ -225,6 +225,8 @@ void validate(const MujocoParams& p) {
   nonneg(p.damping, "damping");
   nonneg(p.armature, "armature");
   nonneg(p.motor_time_constant, "motor_time_constant");
+  nonneg(p.integral_time, "integral_time");
+  nonneg(p.integral_limit, "integral_limit");
   positive(p.friction, "friction");
   positive(p.solref[0], "solref[0] (time constant)");
   positive(p.solref[1], "solref[1] (damping ratio)");
@@ -317,6 +319,14 @@ MujocoRobot::MujocoRobot(const model::Model& model, const model::CollisionModel&
       tau_max_[i] = model.effortMax()[mj];
     q_d_[i] = q0[mj];
   }
+  // Integral action: ∫e bounded so that kp/T_i ∫e stays within the integral torque's bound.
+  integral_.setZero(n);
+  integral_max_.setZero(n);
+  if (params_.integral_time > 0.0)
+    for (int i = 0; i < n; ++i) {
+      const double cap = params_.integral_limit * (std::isfinite(tau_max_[i]) ? tau_max_[i] : kp_[i] * 0.01);
+      integral_max_[i] = cap * params_.integral_time / kp_[i];
+    }
   // Root pose of q0 from the model's forward kinematics.
   model::Data data(model);
   model::forwardKinematics(model, data, q0);
@@ -341,6 +351,10 @@ MujocoRobot::MujocoRobot(const model::Model& model, const model::CollisionModel&
                             mj_name2id(m_, mjOBJ_BODY, params_.right_foot.c_str())};
   const int toe_body[2] = {params_.left_toe.empty() ? -2 : mj_name2id(m_, mjOBJ_BODY, params_.left_toe.c_str()),
                            params_.right_toe.empty() ? -2 : mj_name2id(m_, mjOBJ_BODY, params_.right_toe.c_str())};
+  for (int f = 0; f < 2; ++f) {
+    foot_body_[static_cast<std::size_t>(f)] = foot_body[f];
+    toe_body_[static_cast<std::size_t>(f)] = toe_body[f] >= 0 ? toe_body[f] : -1;
+  }
   geom_foot_.assign(static_cast<std::size_t>(m_->ngeom), -2);
   geom_toe_.assign(static_cast<std::size_t>(m_->ngeom), 0);
   for (int g = 0; g < m_->ngeom; ++g) {
@@ -423,6 +437,7 @@ void MujocoRobot::reset() noexcept {
   d_->qpos[6] = root_quat0_.z();
   for (int i = 0; i < numJoints(); ++i) d_->qpos[qpos_adr_[static_cast<std::size_t>(i)]] = q_d_[i];
   tau_.setZero();
+  integral_.setZero();
   t_ = 0.0;
   mj_forward(m_, d_);
 }
@@ -441,7 +456,15 @@ void MujocoRobot::step() noexcept {
     const double v = d_->qvel[da];
     // The motor's torque is the whole PD law, limited as a whole: its damping is part of what
     // the motor delivers, not a passive brake beyond its effort limit.
-    double cmd = kp_[i] * (q_d_[i] - d_->qpos[qa]) + kd_[i] * (qd_d_[i] - v);
+    const double e = q_d_[i] - d_->qpos[qa];
+    double cmd = kp_[i] * e + kd_[i] * (qd_d_[i] - v);
+    if (params_.integral_time > 0.0) {
+      const double ki = kp_[i] / params_.integral_time;
+      const double with = cmd + ki * integral_[i];
+      // Anti-windup: the integral advances only while the servo is not saturated.
+      if (std::abs(with) < tau_max_[i]) integral_[i] = std::clamp(integral_[i] + e * h, -integral_max_[i], integral_max_[i]);
+      cmd += ki * integral_[i];
+    }
     cmd = std::clamp(cmd, -tau_max_[i], tau_max_[i]);
     tau_[i] += (cmd - tau_[i]) * lag;
     // The joint's damping −kd q̇ is integrated implicitly by MuJoCo (stable for light links at any
@@ -543,14 +566,36 @@ void MujocoRobot::record() noexcept {
     s.sole[fi] = Vec3(d_->site_xpos[3 * ss], d_->site_xpos[3 * ss + 1], d_->site_xpos[3 * ss + 2]);
     s.sole_yaw[fi] = std::atan2(Rs(1, 0), Rs(0, 0));
     s.sole_rp[fi] = rollPitch(Rs);
-    // CoP of this foot from its F/T sensor (sensor frame = foot link frame at the ankle; the sole
-    // lies ft_height below it): p_x = (−τ_y − d f_x) / f_z, p_y = (τ_x − d f_y) / f_z.
+    // The contact wrench the sensor implies (a robot's model-based compensation of what lies below
+    // its ankle sensor, exact here): the sensor reads the force and moment on the leg, C + Σ m g −
+    // Σ m a and the like for the foot and toe bodies, so C = F + Σ m (a − g) and, about the sensor
+    // point p, M = τ + Σ [(c − p) × m (a − g) + I α] (the gyroscopic ω × I ω is neglected).
+    // Without it a swing foot's inertia reads up to ±60 N, and the CoP of a foot whose sensor
+    // force is small (touch-down, toe-off) is far off.
     const int fa = force_adr_[fi], ta = torque_adr_[fi], fs = ft_site_[fi];
-    const Vec3 F = -Vec3(d_->sensordata[fa], d_->sensordata[fa + 1], d_->sensordata[fa + 2]);
-    const Vec3 T = -Vec3(d_->sensordata[ta], d_->sensordata[ta + 1], d_->sensordata[ta + 2]);
-    const double dz = ft_height_[fi];
     const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Rf(d_->site_xmat + 9 * fs);
     const Vec3 pf(d_->site_xpos[3 * fs], d_->site_xpos[3 * fs + 1], d_->site_xpos[3 * fs + 2]);
+    Vec3 Cw = Rf * -Vec3(d_->sensordata[fa], d_->sensordata[fa + 1], d_->sensordata[fa + 2]);
+    Vec3 Mw = Rf * -Vec3(d_->sensordata[ta], d_->sensordata[ta + 1], d_->sensordata[ta + 2]);
+    for (int b : {foot_body_[fi], toe_body_[fi]}) {
+      if (b < 0) continue;
+      mjtNum acc[6];
+      // At the body's CoM, world axes, (rot, lin); MuJoCo's accelerations include −g (an
+      // accelerometer's reading: +g at rest), so lin is a − g.
+      mj_objectAcceleration(m_, d_, mjOBJ_BODY, b, acc, 0);
+      const Vec3 Fb = m_->body_mass[b] * Vec3(acc[3], acc[4], acc[5]);
+      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Ri(d_->ximat + 9 * b);
+      const Vec3 I(m_->body_inertia[3 * b], m_->body_inertia[3 * b + 1], m_->body_inertia[3 * b + 2]);
+      const Vec3 alpha(acc[0], acc[1], acc[2]);
+      const Vec3 c(d_->xipos[3 * b], d_->xipos[3 * b + 1], d_->xipos[3 * b + 2]);
+      Cw += Fb;
+      Mw += (c - pf).cross(Fb) + Ri * I.cwiseProduct(Ri.transpose() * alpha);
+    }
+    s.sensor_force[fi] = Cw.z();
+    // CoP of this foot (sensor frame = foot link frame at the ankle; the sole lies ft_height below
+    // it): p_x = (−τ_y − d f_x) / f_z, p_y = (τ_x − d f_y) / f_z.
+    const Vec3 F = Rf.transpose() * Cw, T = Rf.transpose() * Mw;
+    const double dz = ft_height_[fi];
     if (F.z() > 1.0) {
       const Vec3 local((-T.y() - dz * F.x()) / F.z(), (T.x() - dz * F.y()) / F.z(), -dz);
       s.sensor_cop[fi] = (pf + Rf * local).head<2>();

@@ -42,21 +42,37 @@ std::unique_ptr<control::HardwareComponent> makeHardware(const control::Hardware
 
 PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& lim,
                             const std::vector<PlannedFoothold>& footholds) {
+  return judgePhysics(robot.samples(), robot.totalMass(), robot.soleMin(), robot.soleMax(), lim, footholds);
+}
+
+PhysicsVerdict judgePhysics(const std::vector<PhysicsSample>& S, double total_mass, const Eigen::Vector2d& sole_min,
+                            const Eigen::Vector2d& sole_max, const PhysicsLimits& lim,
+                            const std::vector<PlannedFoothold>& footholds) {
   PhysicsVerdict v;
-  const auto& S = robot.samples();
-  const double weight = robot.totalMass() * 9.81;
-  const double load = lim.load_fraction * weight;
+  const double weight = total_mass * 9.81;
+  const double on = lim.load_fraction * weight, off = 0.5 * on;
   if (S.empty()) {
     v.message = "no physics samples";
     return v;
   }
   v.max_landing_error = footholds.empty() ? NAN : 0.0;
-  std::array<bool, 2> loaded{S.front().normal_force[0] > load, S.front().normal_force[1] > load};
+  // The F/T contact state (see PhysicsLimits): `contact` is lost once the force has stayed below the
+  // lower threshold since `pending`.
+  std::array<bool, 2> contact{S.front().sensor_force[0] > on, S.front().sensor_force[1] > on};
+  std::array<double, 2> pending{NAN, NAN};
   std::array<Eigen::Vector2d, 2> anchor{S.front().sole[0].head<2>(), S.front().sole[1].head<2>()};
   std::array<double, 2> anchor_yaw{S.front().sole_yaw[0], S.front().sole_yaw[1]};
   std::vector<double> cop_err;
   cop_err.reserve(S.size());
-  std::vector<model::Vec2> pts;
+  std::vector<model::Vec2> pts, solver_pts;
+  // The footprint of foot i (yaw only: a loaded sole lies flat).
+  auto footprint = [&](const PhysicsSample& s, std::size_t i, std::vector<model::Vec2>& out) {
+    const Eigen::Rotation2Dd R(s.sole_yaw[i]);
+    const Eigen::Vector2d& lo = sole_min;
+    const Eigen::Vector2d& hi = sole_max;
+    for (const Eigen::Vector2d& c : {lo, Eigen::Vector2d(hi.x(), lo.y()), hi, Eigen::Vector2d(lo.x(), hi.y())})
+      out.push_back(s.sole[i].head<2>() + R * c);
+  };
   for (const PhysicsSample& s : S) {
     v.duration = s.t;
     const double h = s.base.z() - std::min(s.sole[0].z(), s.sole[1].z());
@@ -69,45 +85,60 @@ PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& lim,
       break;
     }
     pts.clear();
+    solver_pts.clear();
+    double fz = 0.0;
+    Eigen::Vector2d cop_sum = Eigen::Vector2d::Zero();
     for (int f = 0; f < 2; ++f) {
       const std::size_t i = static_cast<std::size_t>(f);
       v.max_force_ratio = std::max(v.max_force_ratio, s.normal_force[i] / weight);
-      // Hysteresis: loaded above load_fraction of the weight, unloaded below half of it.
-      const bool now = loaded[i] ? s.normal_force[i] > 0.5 * load : s.normal_force[i] > load;
-      if (now && !loaded[i]) {
-        if ((s.sole[i].head<2>() - anchor[i]).norm() < lim.new_foothold_distance &&
-            std::abs(std::remainder(s.sole_yaw[i] - anchor_yaw[i], 2 * M_PI)) < lim.new_foothold_yaw) {
-          // Loaded again where it stood (a bounce, or a heel put down again): the same foothold,
-          // whose slip is still measured from where it was first loaded.
-          ++v.recontacts;
-        } else {  // touch-down on a new foothold
-          anchor[i] = s.sole[i].head<2>();
-          anchor_yaw[i] = s.sole_yaw[i];
-          ++v.touchdowns;
-          if (!footholds.empty()) {
-            double best = INFINITY;
-            for (const PlannedFoothold& p : footholds)
-              if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
-            if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
+      const double F = s.sensor_force[i];
+      const bool crossed = contact[i] ? F < off : F > on;
+      if (!crossed) pending[i] = NAN;
+      else if (std::isnan(pending[i])) pending[i] = s.t;
+      // A touch-down counts at once; a lift-off once it has lasted contact_debounce.
+      if (crossed && (!contact[i] || s.t - pending[i] >= lim.contact_debounce - 1e-9)) {
+        contact[i] = !contact[i];
+        pending[i] = NAN;
+        if (contact[i]) {
+          if ((s.sole[i].head<2>() - anchor[i]).norm() < lim.new_foothold_distance &&
+              std::abs(std::remainder(s.sole_yaw[i] - anchor_yaw[i], 2 * M_PI)) < lim.new_foothold_yaw) {
+            // In contact again where it stood (a bounce, or a heel put down again): the same
+            // foothold, whose slip is still measured from where it was first loaded.
+            ++v.recontacts;
+          } else {  // touch-down on a new foothold
+            anchor[i] = s.sole[i].head<2>();
+            anchor_yaw[i] = s.sole_yaw[i];
+            ++v.touchdowns;
+            if (!footholds.empty()) {
+              double best = INFINITY;
+              for (const PlannedFoothold& p : footholds)
+                if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
+              if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
+            }
           }
         }
       }
-      loaded[i] = now;
-      if (now) {
+      if (s.normal_force[i] > off) footprint(s, i, solver_pts);  // the contact solver's own support
+      if (contact[i]) {
         v.max_slip = std::max(v.max_slip, (s.sole[i].head<2>() - anchor[i]).norm());
-        // The sole's footprint at its pose (yaw only: a loaded sole lies flat).
-        const Eigen::Rotation2Dd R(s.sole_yaw[i]);
-        const Eigen::Vector2d lo = robot.soleMin(), hi = robot.soleMax();
-        for (const Eigen::Vector2d& c : {lo, Eigen::Vector2d(hi.x(), lo.y()), hi, Eigen::Vector2d(lo.x(), hi.y())})
-          pts.push_back(s.sole[i].head<2>() + R * c);
+        footprint(s, i, pts);
+        // The measured CoP of the feet in contact (a foot's sensor CoP weighted by its force).
+        if (F > 0.0) {
+          fz += F;
+          cop_sum += F * s.sensor_cop[i];
+        }
       }
     }
-    if (pts.size() >= 4) {
-      const double m = model::polygonMargin(model::convexHull2D(pts), s.sensor_total_cop);
+    if (pts.size() >= 4 && fz > 0.0) {
+      const std::vector<model::Vec2> hull = model::convexHull2D(pts);
+      const Eigen::Vector2d cop = cop_sum / fz;
+      const double m = model::polygonMargin(hull, cop);
       v.min_cop_margin = std::min(v.min_cop_margin, m);
       if (m < -lim.cop_tolerance) ++v.cop_outside;
-      cop_err.push_back((s.sensor_total_cop - s.cop).norm());
+      cop_err.push_back((cop - s.cop).norm());
     }
+    if (solver_pts.size() >= 4)
+      v.min_solver_cop_margin = std::min(v.min_solver_cop_margin, model::polygonMargin(model::convexHull2D(solver_pts), s.cop));
   }
   if (!cop_err.empty()) {
     std::nth_element(cop_err.begin(), cop_err.begin() + static_cast<std::ptrdiff_t>(cop_err.size() / 2), cop_err.end());

@@ -21,9 +21,10 @@
 //
 // Joint servos (one per actuated joint), evaluated at every physics step from the latched
 // targets q_d, q̇_d of the last write():
-//   τ_cmd = clamp(kp (q_d − q) + kd (q̇_d − q̇), ±τ_max)
-// a PD position controller with velocity feed-forward whose whole torque — damping included — is
-// limited to the URDF effort τ_max where one is given. (The damping is integrated implicitly as the
+//   τ_cmd = clamp(kp (q_d − q) + kd (q̇_d − q̇) + τ_i, ±τ_max),  τ_i = clamp(kp/T_i ∫(q_d − q) dt, ±τ_i,max)
+// a PD position controller with velocity feed-forward (and, with `integral_time` T_i > 0,
+// integral action: the integral is not advanced while the servo saturates) whose whole torque —
+// damping included — is limited to the URDF effort τ_max where one is given. (The damping is integrated implicitly as the
 // joint's own −kd q̇, and the motor's command is applied as τ_cmd + kd q̇: the same torque, stable
 // on light links at any kd. Clamping only kp e + kd q̇_d while the −kd q̇ brake stayed unlimited
 // braked every joint faster than τ_max / kd — the swing leg, the toe-off, the arms — and made the
@@ -66,6 +67,16 @@ struct MujocoParams {
   double damping = 150.0;          ///< kd, N m s/rad
   double armature = 0.05;          ///< kg m², reflected rotor inertia of each joint
   double motor_time_constant = 0.0;  ///< s, first-order torque lag (0: none)
+  /// s, integral time T_i of the servo's integral action (ki = kp / T_i; 0: a PD servo). Lola's
+  /// cascaded joint loops hold < 2 mrad under load (paper §4.1); a PD servo sags by τ_load / kp
+  /// (4–7 mrad on the stance leg: the swing foot landed 150 ms early). With 0.05 s the median
+  /// tracking error of the flat walk is 1.0 mrad (3.8 without) and the first step lands on time,
+  /// but the robot standing in double support still turns at 0.07 rad/s after 2 s (closed-chain
+  /// integrators, not analysed), so the default stays a PD servo (BENCHMARKS.md).
+  double integral_time = 0.0;
+  /// Bound of the integral torque, as a fraction of the joint's effort limit (joints without one:
+  /// of kp × 0.01 rad); the integral stops while the servo saturates (anti-windup).
+  double integral_limit = 0.5;
   bool effort_limits = true;       ///< clamp |τ| to the URDF effort limit where one is given
   double friction = 0.9;           ///< sliding friction coefficient of every contact
   std::array<double, 2> solref{0.004, 1.0};  ///< contact time constant [s], damping ratio
@@ -101,6 +112,10 @@ struct PhysicsSample {
   std::array<double, 2> sole_yaw{0.0, 0.0};
   std::array<double, 2> normal_force{0.0, 0.0};  ///< N, contact normal force on each foot (sole + toe)
   std::array<Eigen::Vector2d, 2> sensor_cop{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};  ///< from the F/T sensors
+  /// N, each foot's vertical contact force as the robot estimates it from its ankle F/T sensor: the
+  /// sensor's force (world z) plus the weight and inertia of the foot and toe below it, m (g + a_z)
+  /// (a robot computes a from its kinematics; a swing foot's inertia alone reads up to ±60 N).
+  std::array<double, 2> sensor_force{0.0, 0.0};
   Eigen::Vector2d cop = Eigen::Vector2d::Zero();         ///< total CoP from the contact forces
   Eigen::Vector2d sensor_total_cop = Eigen::Vector2d::Zero();  ///< total CoP from the F/T sensors
   double other_contact_force = 0.0;      ///< N, on robot geoms other than the feet (a fall)
@@ -164,10 +179,12 @@ class MujocoRobot final : public control::HardwareComponent {
   Eigen::VectorXd q0_full_;
   std::vector<int> qpos_adr_, dof_adr_;       ///< per actuated joint
   Eigen::VectorXd kp_, kd_, tau_max_, tau_, q_d_, qd_d_;
+  Eigen::VectorXd integral_, integral_max_;  ///< ∫(q_d − q) dt per joint [rad s]; its bound
   Eigen::Vector3d root_pos0_ = Eigen::Vector3d::Zero();
   Eigen::Quaterniond root_quat0_ = Eigen::Quaterniond::Identity();
   int root_body_ = -1, imu_site_ = -1;
   std::array<int, 2> ft_site_{-1, -1}, sole_site_{-1, -1};
+  std::array<int, 2> foot_body_{-1, -1}, toe_body_{-1, -1};  ///< MuJoCo bodies below each F/T sensor (toe: -1 without)
   std::array<int, 2> force_adr_{-1, -1}, torque_adr_{-1, -1};
   int quat_adr_ = -1, gyro_adr_ = -1, acc_adr_ = -1;
   std::vector<int> geom_foot_;                ///< per MuJoCo geom: 0 left foot, 1 right foot, -1 other robot geom, -2 world

@@ -45,7 +45,14 @@ struct PhysicsLimits {
   double max_landing_error = 0.05;  ///< m: touch-down this far from the planned foothold
   double max_force_ratio = 3.0;     ///< peak normal force of one foot / body weight
   double cop_tolerance = 0.01;      ///< m: the measured CoP may lie this far outside the support polygon
-  double load_fraction = 0.1;       ///< of body weight: a foot carrying more is loaded (unloaded below half of it)
+  /// The contact state of each foot, as a robot estimates it from its ankle F/T sensor: a Schmitt
+  /// trigger on the sensor's normal force — in contact as soon as it exceeds load_fraction of the
+  /// body weight (a touch-down is unambiguous), out of contact once it has stayed below half of
+  /// that for contact_debounce (a shorter drop is contact chatter, e.g. 1 ms losses in double
+  /// support, not a lift-off). Support polygon, measured CoP, touch-downs, slip and landing all use
+  /// this one state.
+  double load_fraction = 0.1;       ///< of body weight
+  double contact_debounce = 0.005;  ///< s
   /// m: a foot loaded again farther than this from where it was last loaded has touched down on a
   /// new foothold; nearer (and turned less than new_foothold_yaw), it is a re-contact of the same foothold (a bounce), not a step.
   double new_foothold_distance = 0.05;
@@ -72,12 +79,20 @@ struct PhysicsVerdict {
   int recontacts = 0;                ///< a foot unloaded and loaded again on the same foothold (bounces)
   double max_force_ratio = 0.0;
   double min_cop_margin = INFINITY;  ///< measured (F/T) total CoP inside the support polygon [m]
+  /// The contact solver's CoP inside the polygon of the feet it loads (more than half the contact
+  /// threshold) [m]: the physical truth beside the measurement (diagnosis, not judged).
+  double min_solver_cop_margin = INFINITY;
   int cop_outside = 0;               ///< samples beyond cop_tolerance
   double cop_error_median = NAN;     ///< m, |measured CoP − contact-solver CoP| (sensor check)
 };
 
 /// Judges the samples `robot` recorded. Samples after a fall are not judged further.
 PhysicsVerdict judgePhysics(const MujocoRobot& robot, const PhysicsLimits& limits = {},
+                            const std::vector<PlannedFoothold>& footholds = {});
+/// The same on recorded samples of a robot of `total_mass` whose sole footprint spans
+/// [sole_min, sole_max] in the sole frame.
+PhysicsVerdict judgePhysics(const std::vector<PhysicsSample>& samples, double total_mass, const Eigen::Vector2d& sole_min,
+                            const Eigen::Vector2d& sole_max, const PhysicsLimits& limits = {},
                             const std::vector<PlannedFoothold>& footholds = {});
 
 }  // namespace overstep::sim
