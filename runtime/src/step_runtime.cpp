@@ -73,12 +73,18 @@ Eigen::Vector3d finalCom(const WalkingPattern& p) {
 StepRuntime::StepRuntime(WalkPipeline& pipeline, PatternHandover& handover, StepRuntimeOptions options)
     : p_(&pipeline), h_(&handover), opt_(options) {}
 
+bool StepRuntime::isHalted() {
+  if (!halted_ && halted && halted()) halted_ = true;
+  return halted_;
+}
+
 bool StepRuntime::waitRunningLast(const std::function<bool()>& cancel, bool& was_cancelled) {
   was_cancelled = false;
   // Simulated time: the loop runs when told to; at most the running pattern's length in cycles.
   for (long i = 0;; ++i) {
     if (h_->runningLast()) return true;
     if (h_->stoppedLast() || h_->droppedLast()) return false;
+    if (isHalted()) return false;
     if (advance) {
       if (i > 10'000'000) return false;  // (a pattern never lasts hours)
       advance();
@@ -94,6 +100,7 @@ bool StepRuntime::waitRunningLast(const std::function<bool()>& cancel, bool& was
 
 bool StepRuntime::waitIdle(const std::function<bool()>& cancel) {
   for (long i = 0; !h_->idle(); ++i) {
+    if (isHalted()) return false;
     if (advance) {
       if (i > 10'000'000) return false;
       advance();
@@ -165,11 +172,19 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     return standAfterStop(StepRunResult::End::Stopped, "step " + std::to_string(k) + " " + last.message, true);
   };
 
+  // The loop halted (its e-stop latched): what was handed over is not run any further.
+  auto haltedStop = [&] {
+    R.stop = StepRunResult::Stop::Halted;
+    return standAfterStop(StepRunResult::End::Stopped, "the control loop halted (e-stop latched)", false);
+  };
+
+  halted_ = false;
   for (int k = 0;; ++k) {
     const bool first = k == 0;
     if (!first) {
       bool was_cancelled = false;
       if (!waitRunningLast(cancel, was_cancelled)) {
+        if (halted_) return haltedStop();
         if (was_cancelled) return standAfterStop(StepRunResult::End::Cancelled, "cancelled", false);
         return dropLast(k - 1);  // the splice came after the boundary: the loop took the stop
       }
@@ -538,7 +553,7 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
     }
     if (last_step) {
       bool was_cancelled = false;
-      if (!waitRunningLast(cancel, was_cancelled) && !was_cancelled) return dropLast(k);
+      if (!waitRunningLast(cancel, was_cancelled) && !was_cancelled) return halted_ ? haltedStop() : dropLast(k);
       if (!was_cancelled && on_running) on_running(running, k);
       if (was_cancelled) return standAfterStop(StepRunResult::End::Cancelled, "cancelled", false);
       return standAfterStop(StepRunResult::End::GoalReached, "goal reached", false);

@@ -321,6 +321,9 @@ WalkReport runWalk(const WalkOptions& options, const WalkHooks& hooks) {
       throw std::runtime_error(std::string("walk: ") + stage->hardware().backendName() +
                                " hardware: activation failed: " + stage->hardware().lastError());
   };
+  // A latched e-stop freezes the loop's reference clock (a fallen robot on the physics backend: a
+  // joint beyond its range): the walk ends there instead of waiting for the next boundary.
+  runtime.halted = [&] { return stage && stage->safety().estopLatched(); };
   if (realtime) {
     runtime.start_loop = [&] {
       if (stage->activate(nullptr, true) != control::HardwareStatus::Ok)
@@ -393,9 +396,11 @@ WalkReport runWalk(const WalkOptions& options, const WalkHooks& hooks) {
     }
     if (const control::ControlStageStats st = stage->stats(); st.estop_latched) {
       rep.ok = false;
-      rep.message = st.robot_estop    ? "e-stop: the robot reported its e-stop"
-                    : st.state_estops ? "e-stop: the robot's state stream stopped (state watchdog)"
-                                      : "e-stop latched";
+      const std::string why = st.robot_estop    ? "e-stop: the robot reported its e-stop"
+                              : st.state_estops ? "e-stop: the robot's state stream stopped (state watchdog)"
+                                                : "e-stop latched";
+      // The physics verdict says why (a fall) where there is one.
+      rep.message = rep.physics && !rep.physics_verdict.ok ? rep.message + " (" + why + ")" : why;
     }
   }
   rep.planning_time = res.planning_time;

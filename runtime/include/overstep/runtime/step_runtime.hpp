@@ -100,6 +100,7 @@ struct StepRunResult {
     Infeasible,  ///< a step still infeasible after re-initialisation and the foothold exclusions
     Late,        ///< a step not ready within its budget or handed over after its boundary: the safe stop ran
     Failed,      ///< an exception while planning, generating or evaluating
+    Halted,      ///< the loop stopped running the patterns (its e-stop latched): `StepRuntime::halted`
   };
   Stop stop = Stop::None;
   planning::FootstepPlan first_plan;     ///< the plan made while standing
@@ -129,6 +130,11 @@ class StepRuntime {
   std::function<void(WalkPipeline&, const planning::Stance&)> before_replan;
   /// Set: the loop is driven from this thread in simulated time (one control cycle per call).
   std::function<void()> advance;
+  /// Polled while the runtime waits for the loop (after each `advance` in simulated time): true
+  /// when the loop runs no pattern any further — its e-stop latched, so its reference clock stands
+  /// still (e.g. a fallen robot's joint left its range). The walk then ends Stopped (Stop::Halted)
+  /// instead of waiting for a boundary the frozen clock never reaches.
+  std::function<bool()> halted;
   /// Called before the first pattern is handed over, with it and the model state at its start
   /// (runWalk creates its control stage there); then start_loop right after the hand-over.
   std::function<void(const std::shared_ptr<const planning::WalkingPattern>&, const Eigen::VectorXd&)> prepare_loop;
@@ -168,6 +174,8 @@ class StepRuntime {
   bool waitRunningLast(const std::function<bool()>& cancel, bool& was_cancelled);
   /// Waits until the loop holds the end of what it runs.
   bool waitIdle(const std::function<bool()>& cancel);
+  bool isHalted();
+  bool halted_ = false;  ///< `halted` said so during this walk
 
   WalkPipeline* p_;
   PatternHandover* h_;
