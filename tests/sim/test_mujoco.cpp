@@ -347,3 +347,31 @@ TEST(Mujoco, AServoFollowsAFastTargetWithinItsEffortLimit) {
   EXPECT_NEAR(st.qd[arm], speed, 0.1);
   EXPECT_EQ(r->samples().back().saturated, 0);
 }
+
+// Integral action (MujocoParams::integral_time): a PD servo holding the standing robot sags by
+// τ_load / kp; with the integral the tracking error under the same load vanishes. A negative
+// integral time is a clear error.
+TEST(Mujoco, IntegralActionRemovesTheServosSagUnderLoad) {
+  auto hold_error = [](double integral_time) {
+    os::MujocoParams p;
+    p.integral_time = integral_time;
+    auto r = standing(p);
+    EXPECT_EQ(r->configure(), oc::HardwareStatus::Ok);
+    EXPECT_EQ(r->activate(), oc::HardwareStatus::Ok);
+    oc::JointState st;
+    st.resize(r->numJoints());
+    hold(*r, 1500, st);
+    return r->samples().back().max_tracking_error;
+  };
+  const double pd = hold_error(0.0), pid = hold_error(0.05);
+  EXPECT_GT(pd, 5e-4);  // rad: the loaded joints sag
+  EXPECT_LT(pid, 0.2 * pd) << "PD " << pd << " rad, PID " << pid << " rad";
+  os::MujocoParams bad;
+  bad.integral_time = -0.1;
+  try {
+    standing(bad);
+    ADD_FAILURE() << "a negative integral time was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("integral_time must be >= 0"), std::string::npos) << e.what();
+  }
+}
