@@ -82,6 +82,10 @@ add_subdirectory(config)
 # Install rules (relocatable) and the Debian package.
 include(OverstepInstall)
 include(OverstepPackage)
+# The checkout's and the build tree's paths for tests, benchmarks and fuzz targets: one object.
+if(OVERSTEP_BUILD_TESTS OR OVERSTEP_BUILD_BENCH OR OVERSTEP_BUILD_FUZZ)
+  include(OverstepBuildPaths)
+endif()
 if(OVERSTEP_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()

@@ -8,8 +8,9 @@ foreach(mod IN ITEMS model sim perception control planning web daemon)
     foreach(src IN LISTS _srcs)
       get_filename_component(name ${src} NAME_WE)
       add_executable(bench_${name} ${src})
-      target_link_libraries(bench_${name} PRIVATE overstep_${mod} ${_bench_links_${mod}} benchmark::benchmark)
-      target_compile_definitions(bench_${name} PRIVATE OVERSTEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+      # overstep_build_paths: the checkout's path (support/build_paths.hpp), in one object.
+      target_link_libraries(bench_${name} PRIVATE overstep_${mod} ${_bench_links_${mod}} overstep_build_paths
+                            benchmark::benchmark)
       overstep_warnings(bench_${name})
     endforeach()
   endif()

@@ -36,6 +36,7 @@
 #include "overstep/perception/surfaces.hpp"
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace {
 using namespace overstep;

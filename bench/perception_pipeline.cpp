@@ -17,6 +17,7 @@
 #include "overstep/sim/accuracy.hpp"
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace {
 using namespace overstep;

@@ -11,6 +11,7 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;

@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "overstep/planning/minimal_scenario.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep::planning;
 

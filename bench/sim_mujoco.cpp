@@ -10,6 +10,7 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/sim/mujoco_robot.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace {
 

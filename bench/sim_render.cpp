@@ -6,6 +6,7 @@
 
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace {
 const overstep::sim::Scene& course() {

@@ -24,8 +24,8 @@ overstep_fuzzer(fuzz_tum_index
   LIBS Eigen3::Eigen)
 
 # Scene files (YAML) and the OBJ meshes they reference: the sim module's own parser.
-overstep_fuzzer(fuzz_scene SOURCES fuzz_scene.cpp LIBS overstep_sim)
-target_compile_definitions(fuzz_scene PRIVATE OVERSTEP_SCENES_DIR="${PROJECT_SOURCE_DIR}/config/scenes")
+# (The shipped scenes' directory comes from overstep_build_paths: no path in a compile definition.)
+overstep_fuzzer(fuzz_scene SOURCES fuzz_scene.cpp LIBS overstep_sim overstep_build_paths)
 
 # OBJ meshes on their own.
 overstep_fuzzer(fuzz_obj SOURCES fuzz_obj.cpp LIBS overstep_sim)
@@ -40,8 +40,7 @@ overstep_fuzzer(fuzz_http SOURCES fuzz_http.cpp LIBS overstep_web)
 # service's overstepd.yaml, through the real loaders. These link the module libraries, which the
 # fuzz tree builds instrumented (see OVERSTEP_BUILD_FUZZ in the top-level CMakeLists.txt).
 if(TARGET overstep_runtime)
-  overstep_fuzzer(fuzz_robot_files SOURCES fuzz_robot_files.cpp LIBS overstep_runtime)
-  target_compile_definitions(fuzz_robot_files PRIVATE OVERSTEP_FUZZ_ROBOT="${PROJECT_SOURCE_DIR}/config/robots/lola")
+  overstep_fuzzer(fuzz_robot_files SOURCES fuzz_robot_files.cpp LIBS overstep_runtime overstep_build_paths)
 endif()
 if(TARGET overstep_daemon)
   overstep_fuzzer(fuzz_service_config SOURCES fuzz_service_config.cpp LIBS overstep_daemon)

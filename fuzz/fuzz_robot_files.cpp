@@ -1,7 +1,7 @@
 // libFuzzer target: the files that describe a robot — <robot>.urdf, robot.yaml, collision.yaml,
 // walking.yaml and control.yaml — through the loaders the programs use (model::loadRobot,
 // model::CollisionModel::load, planning::loadWalkingConfig, runtime::loadControlFile). The first
-// byte of an input picks the file it replaces in a copy of a shipped robot (OVERSTEP_FUZZ_ROBOT);
+// byte of an input picks the file it replaces in a copy of the shipped robot lola;
 // the rest is that file's text. Every input either loads or raises std::exception
 // (std::runtime_error with the file and key for the project's own readers); a crash, leak, hang or
 // any other exception is a finding.
@@ -19,6 +19,7 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/planning/walking_config.hpp"
 #include "overstep/runtime/walk_options.hpp"
+#include "support/build_paths.hpp"
 
 namespace fs = std::filesystem;
 
@@ -29,7 +30,7 @@ struct RobotCopy {
   fs::path dir;
   std::string urdf;  // the URDF's file name in dir
   RobotCopy() {
-    const fs::path src = OVERSTEP_FUZZ_ROBOT;
+    const fs::path src = fs::path(OVERSTEP_SOURCE_DIR) / "config/robots/lola";
     std::string tmpl = (fs::temp_directory_path() / "overstep-fuzz-robot-XXXXXX").string();
     if (!mkdtemp(tmpl.data())) std::abort();
     dir = tmpl;

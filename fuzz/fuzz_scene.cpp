@@ -3,14 +3,17 @@
 #include <cstdint>
 #include <cstdlib>
 #include <stdexcept>
+#include <string>
 #include <string_view>
 
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  static const std::string scenes = std::string(OVERSTEP_SOURCE_DIR) + "/config/scenes";  // meshes are found here
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   try {
-    overstep::sim::Scene s = overstep::sim::parseScene(text, "fuzz.yaml", OVERSTEP_SCENES_DIR);
+    overstep::sim::Scene s = overstep::sim::parseScene(text, "fuzz.yaml", scenes);
     auto mesh = s.triangleMesh();
     for (const auto& t : mesh.triangles)
       for (auto i : t)

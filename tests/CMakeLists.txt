@@ -9,13 +9,14 @@ foreach(mod IN LISTS OVERSTEP_ALL_MODULES)
     if(_srcs)
       add_executable(test_${mod} ${_srcs} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp
                      ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter_test.cpp)
-      target_link_libraries(test_${mod} PRIVATE overstep_${mod} GTest::gtest GTest::gtest_main GTest::gmock)
+      target_link_libraries(test_${mod} PRIVATE overstep_${mod} overstep_build_paths GTest::gtest GTest::gtest_main
+                            GTest::gmock)
       foreach(extra IN LISTS OVERSTEP_TEST_LINKS_${mod})
         target_link_libraries(test_${mod} PRIVATE overstep_${extra})
       endforeach()
       target_include_directories(test_${mod} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-      target_compile_definitions(test_${mod} PRIVATE
-        OVERSTEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" OVERSTEP_BINARY_DIR="${PROJECT_BINARY_DIR}")
+      # No absolute path as a compile definition here: the paths are in overstep_build_paths
+      # (cmake/OverstepBuildPaths.cmake), so a fresh clone reuses the cached test objects.
       overstep_warnings(test_${mod})
       gtest_discover_tests(test_${mod} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${mod}
                            TEST_PREFIX "${mod}.")
@@ -27,10 +28,10 @@ endforeach()
 # with fault injection), run as a child process by the control and runtime tests.
 add_executable(overstep_udp_peer ${CMAKE_CURRENT_SOURCE_DIR}/support/udp_peer.cpp)
 overstep_warnings(overstep_udp_peer)
+target_compile_definitions(overstep_build_paths PRIVATE OVERSTEP_UDP_PEER_PATH="$<TARGET_FILE:overstep_udp_peer>")
 foreach(t IN ITEMS test_control test_runtime test_daemon)
   if(TARGET ${t})
     add_dependencies(${t} overstep_udp_peer)
-    target_compile_definitions(${t} PRIVATE OVERSTEP_UDP_PEER="$<TARGET_FILE:overstep_udp_peer>")
   endif()
 endforeach()
 

@@ -20,6 +20,7 @@
 #include <string>
 #include <thread>
 #include <vector>
+#include "support/build_paths.hpp"
 
 extern char** environ;
 

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "daemon_process.hpp"
+#include "support/build_paths.hpp"
 
 namespace t = overstep::testing;
 

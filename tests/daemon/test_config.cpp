@@ -10,6 +10,7 @@
 #include "overstep/daemon/daemon_schema.hpp"
 #include "overstep/daemon/schema.hpp"
 #include "overstep/web/http_server.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep::daemon;
 namespace fs = std::filesystem;

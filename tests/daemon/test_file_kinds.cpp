@@ -7,6 +7,7 @@
 
 #include "overstep/daemon/file_kinds.hpp"
 #include "overstep/model/schema.hpp"
+#include "support/build_paths.hpp"
 
 namespace od = overstep::daemon;
 namespace fs = std::filesystem;

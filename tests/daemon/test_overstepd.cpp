@@ -7,6 +7,7 @@
 
 #include "daemon/daemon_process.hpp"
 #include "web/test_http.hpp"
+#include "support/build_paths.hpp"
 
 namespace t = overstep::testing;
 using namespace std::chrono_literals;

@@ -16,6 +16,7 @@
 
 #include "overstep/daemon/perceived_walk.hpp"
 #include "overstep/runtime/walk_options.hpp"
+#include "support/build_paths.hpp"
 
 namespace d = overstep::daemon;
 namespace rt = overstep::runtime;

@@ -18,6 +18,7 @@
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/build_paths.hpp"
 
 namespace d = overstep::daemon;
 namespace tj = overstep::daemon::telemetry;

@@ -15,6 +15,7 @@
 #include "overstep/model/world_snapshot.hpp"
 #include "support/wait.hpp"
 #include "web/test_http.hpp"
+#include "support/build_paths.hpp"
 
 namespace t = overstep::testing;
 namespace d = overstep::daemon;

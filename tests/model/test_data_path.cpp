@@ -9,6 +9,7 @@
 #include <string>
 
 #include "overstep/model/data_path.hpp"
+#include "support/build_paths.hpp"
 
 namespace fs = std::filesystem;
 namespace om = overstep::model;

@@ -12,6 +12,7 @@
 #include "overstep/sim/accuracy.hpp"
 #include "overstep/sim/render.hpp"
 #include "percep_fixture.hpp"
+#include "support/build_paths.hpp"
 
 namespace overstep::perception {
 namespace {

@@ -11,6 +11,7 @@
 #include "overstep/planning/footstep_planner.hpp"
 #include "overstep/planning/walking_config.hpp"
 #include "percep_fixture.hpp"
+#include "support/build_paths.hpp"
 
 namespace overstep::perception {
 namespace {

@@ -12,6 +12,7 @@
 #include "overstep/planning/walking_pattern.hpp"
 #include "overstep/planning/zmp.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace gait_test {
 

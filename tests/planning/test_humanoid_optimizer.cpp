@@ -17,6 +17,7 @@
 #include "overstep/planning/footstep_planner.hpp"
 #include "gait_fixture.hpp"
 #include "overstep/planning/humanoid_optimizer.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;

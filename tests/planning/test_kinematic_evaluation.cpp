@@ -13,6 +13,7 @@
 #include "gait_fixture.hpp"
 #include "overstep/planning/kinematic_evaluation.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;

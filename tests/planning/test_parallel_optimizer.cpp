@@ -12,6 +12,7 @@
 #include "overstep/planning/minimal_scenario.hpp"
 #include "overstep/planning/thread_pool.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/build_paths.hpp"
 
 using namespace overstep;
 using namespace overstep::planning;

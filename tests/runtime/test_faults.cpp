@@ -16,6 +16,7 @@
 #include "overstep/planning/kinematic_evaluation.hpp"
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace pl = overstep::planning;
 namespace rt = overstep::runtime;

@@ -11,6 +11,7 @@
 #include "overstep/runtime/pattern_handover.hpp"
 #include "overstep/runtime/pipeline.hpp"
 #include "support/wait.hpp"
+#include "support/build_paths.hpp"
 
 namespace rt = overstep::runtime;
 namespace pl = overstep::planning;

@@ -13,6 +13,7 @@
 #include "overstep/model/robot.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/runtime/pipeline.hpp"
+#include "support/build_paths.hpp"
 
 namespace rt = overstep::runtime;
 namespace pl = overstep::planning;

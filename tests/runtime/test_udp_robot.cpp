@@ -18,6 +18,7 @@
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
 #include "support/wait.hpp"
+#include "support/build_paths.hpp"
 
 namespace rt = overstep::runtime;
 namespace ctl = overstep::control;

@@ -17,6 +17,7 @@
 #include "overstep/runtime/pipeline.hpp"
 #include "overstep/sim/scene.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/build_paths.hpp"
 
 namespace rt = overstep::runtime;
 namespace pl = overstep::planning;

@@ -8,6 +8,7 @@
 
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
+#include "support/build_paths.hpp"
 
 namespace om = overstep::model;
 namespace os = overstep::sim;
