@@ -45,7 +45,9 @@ endif()
 # perception/
 if("perception" IN_LIST _mods)
   overstep_find_cmake(PCL libpcl-dev 1.12 COMPONENTS common features filters segmentation search kdtree sample_consensus)
-  overstep_find_cmake(OpenCV libopencv-dev COMPONENTS core imgcodecs imgproc)
+  # The recordings' PNG images (perception/png.hpp): libpng, not OpenCV's imgcodecs, which on
+  # Debian loads GDAL and ~120 more shared libraries into every program that links perception.
+  overstep_find_cmake(PNG libpng-dev)
   overstep_find_cmake(octomap liboctomap-dev)
   pkg_check_modules(OPENNI2 QUIET IMPORTED_TARGET libopenni2)
   if(OPENNI2_FOUND)

@@ -9,9 +9,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -192,24 +189,25 @@ SourceStatus TumSource::next(RgbdFrame& frame) {
       skip(SkipReason::MissingFile, where + ": file not found");
       continue;
     }
-    cv::Mat d = cv::imread(depth_path.string(), cv::IMREAD_UNCHANGED);
-    if (d.empty()) {
-      skip(SkipReason::CorruptImage, where + ": not a decodable image");
+    PngImage& d = depth_image_;
+    std::string why;
+    if (!readPng(depth_path, d, &why)) {
+      skip(SkipReason::CorruptImage, where + ": not a decodable image (" + why + ")");
       continue;
     }
-    if (d.type() != CV_16UC1) {
-      skip(SkipReason::WrongFormat, where + ": depth must be 16-bit single-channel, got " +
-                                        std::to_string(8 * d.elemSize1()) + "-bit with " + std::to_string(d.channels()) + " channel(s)");
+    if (d.bit_depth != 16 || d.channels != 1) {
+      skip(SkipReason::WrongFormat, where + ": depth must be 16-bit single-channel, got " + std::to_string(d.bit_depth) +
+                                        "-bit with " + std::to_string(d.channels) + " channel(s)");
       continue;
     }
-    if (d.cols != intrinsics_.width || d.rows != intrinsics_.height) {
-      skip(SkipReason::SizeMismatch, where + ": " + std::to_string(d.cols) + "x" + std::to_string(d.rows) + ", expected " +
+    if (d.width != intrinsics_.width || d.height != intrinsics_.height) {
+      skip(SkipReason::SizeMismatch, where + ": " + std::to_string(d.width) + "x" + std::to_string(d.height) + ", expected " +
                                          std::to_string(intrinsics_.width) + "x" + std::to_string(intrinsics_.height));
       continue;
     }
     // Colour: nearest in time within tolerance.
     bool rgb_ok = false;
-    cv::Mat rgb;
+    PngImage& c = rgb_image_;
     if (options_.load_rgb && !rgb_.empty()) {
       auto it = std::lower_bound(rgb_.begin(), rgb_.end(), e.stamp, [](const TumIndexEntry& a, double x) { return a.stamp < x; });
       const TumIndexEntry* best = nullptr;
@@ -222,23 +220,20 @@ SourceStatus TumSource::next(RgbdFrame& frame) {
           skip(SkipReason::MissingFile, rwhere + ": file not found");
           continue;
         }
-        cv::Mat c = cv::imread(rgb_path.string(), cv::IMREAD_UNCHANGED);
-        if (c.empty()) {
-          skip(SkipReason::CorruptImage, rwhere + ": not a decodable image");
+        if (!readPng(rgb_path, c, &why)) {
+          skip(SkipReason::CorruptImage, rwhere + ": not a decodable image (" + why + ")");
           continue;
         }
-        if (c.depth() != CV_8U || (c.channels() != 1 && c.channels() != 3 && c.channels() != 4)) {
-          skip(SkipReason::WrongFormat, rwhere + ": colour must be 8-bit gray/RGB/RGBA, got " + std::to_string(8 * c.elemSize1()) +
-                                            "-bit with " + std::to_string(c.channels()) + " channel(s)");
+        if (c.bit_depth != 8) {
+          skip(SkipReason::WrongFormat, rwhere + ": colour must be 8-bit gray/RGB/RGBA, got " + std::to_string(c.bit_depth) +
+                                            "-bit with " + std::to_string(c.channels) + " channel(s)");
           continue;
         }
-        if (c.cols != d.cols || c.rows != d.rows) {
-          skip(SkipReason::SizeMismatch, rwhere + ": colour " + std::to_string(c.cols) + "x" + std::to_string(c.rows) +
-                                             " differs from depth " + std::to_string(d.cols) + "x" + std::to_string(d.rows));
+        if (c.width != d.width || c.height != d.height) {
+          skip(SkipReason::SizeMismatch, rwhere + ": colour " + std::to_string(c.width) + "x" + std::to_string(c.height) +
+                                             " differs from depth " + std::to_string(d.width) + "x" + std::to_string(d.height));
           continue;
         }
-        const int code = c.channels() == 1 ? cv::COLOR_GRAY2RGB : c.channels() == 3 ? cv::COLOR_BGR2RGB : cv::COLOR_BGRA2RGB;
-        cv::cvtColor(c, rgb, code);
         rgb_ok = true;
       }
     }
@@ -246,15 +241,15 @@ SourceStatus TumSource::next(RgbdFrame& frame) {
     frame.stamp_ns = toNs(e.stamp);
     frame.sequence = sequence_++;
     frame.intrinsics = intrinsics_;
-    const std::size_t n = static_cast<std::size_t>(d.cols) * static_cast<std::size_t>(d.rows);
-    frame.depth.resize(n);
-    for (int v = 0; v < d.rows; ++v)
-      std::copy(d.ptr<std::uint16_t>(v), d.ptr<std::uint16_t>(v) + d.cols, frame.depth.data() + static_cast<std::size_t>(v) * d.cols);
+    const std::size_t n = static_cast<std::size_t>(d.width) * static_cast<std::size_t>(d.height);
+    frame.depth.assign(d.data16.begin(), d.data16.end());
     if (rgb_ok) {
+      // Gray (+ alpha), RGB or RGBA samples to RGB.
       frame.rgb.resize(n * 3);
-      for (int v = 0; v < rgb.rows; ++v)
-        std::copy(rgb.ptr<std::uint8_t>(v), rgb.ptr<std::uint8_t>(v) + 3 * rgb.cols,
-                  frame.rgb.data() + static_cast<std::size_t>(v) * 3 * rgb.cols);
+      const std::size_t ch = static_cast<std::size_t>(c.channels);
+      const bool gray = ch < 3;
+      for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t k = 0; k < 3; ++k) frame.rgb[3 * i + k] = c.data8[ch * i + (gray ? 0 : k)];
     } else {
       frame.rgb.clear();
       if (options_.load_rgb) ++stats_.missing_rgb;
@@ -324,16 +319,13 @@ void TumWriter::write(const RgbdFrame& f) {
   char ts[64];
   std::snprintf(ts, sizeof ts, "%.6f", static_cast<double>(f.stamp_ns) * 1e-9);
   const std::string dname = std::string("depth/") + ts + ".png";
-  cv::Mat d(h, w, CV_16UC1, const_cast<std::uint16_t*>(f.depth.data()));
-  if (!cv::imwrite((impl_->dir / dname).string(), d)) throw std::runtime_error("cannot write " + dname);
+  writePng(impl_->dir / dname, w, h, 1, 16, f.depth.data());
   impl_->depth << ts << ' ' << dname << '\n';
   if (!f.rgb.empty()) {
     if (f.rgb.size() != static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 3)
       throw std::runtime_error("TumWriter: rgb size does not match intrinsics");
     const std::string rname = std::string("rgb/") + ts + ".png";
-    cv::Mat c(h, w, CV_8UC3, const_cast<std::uint8_t*>(f.rgb.data())), bgr;
-    cv::cvtColor(c, bgr, cv::COLOR_RGB2BGR);
-    if (!cv::imwrite((impl_->dir / rname).string(), bgr)) throw std::runtime_error("cannot write " + rname);
+    writePng(impl_->dir / rname, w, h, 3, 8, f.rgb.data());
     impl_->rgb << ts << ' ' << rname << '\n';
   }
   if (f.has_pose) {

@@ -7,9 +7,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <opencv2/imgcodecs.hpp>
 
 #include "overstep/perception/openni2.hpp"
+#include "overstep/perception/png.hpp"
 #include "overstep/perception/source.hpp"
 #include "overstep/sim/accuracy.hpp"
 #include "overstep/perception/tum.hpp"
@@ -108,10 +108,12 @@ TEST(BadInput, EveryBrokenFrameIsSkippedWithItsReasonAndTheStreamContinues) {
   // 5: 16-bit 3-channel depth; 6: wrong size; 7: corrupt colour PNG; 8: NaN pose.
   truncateFile(r.dir / r.depth_files[1], 0.4);
   writeText(r.dir / r.depth_files[2], "this is not a PNG file at all");
-  cv::imwrite((r.dir / r.depth_files[3]).string(), cv::Mat(120, 160, CV_8UC1, cv::Scalar(100)));
+  const std::vector<std::uint8_t> gray8(160 * 120, 100);
+  const std::vector<std::uint16_t> rgb16(160 * 120 * 3, 1000), small16(80 * 60, 5000);
+  op::writePng(r.dir / r.depth_files[3], 160, 120, 1, 8, gray8.data());
   fs::remove(r.dir / r.depth_files[4]);
-  cv::imwrite((r.dir / r.depth_files[5]).string(), cv::Mat(120, 160, CV_16UC3, cv::Scalar(1000, 1000, 1000)));
-  cv::imwrite((r.dir / r.depth_files[6]).string(), cv::Mat(60, 80, CV_16UC1, cv::Scalar(5000)));
+  op::writePng(r.dir / r.depth_files[5], 160, 120, 3, 16, rgb16.data());
+  op::writePng(r.dir / r.depth_files[6], 80, 60, 1, 16, small16.data());
   truncateFile(r.dir / r.rgb_files[7], 0.3);
   {
     // Replace frame 8's ground-truth line with NaNs.

@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <unistd.h>
+#include <zlib.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "overstep/perception/png.hpp"
 #include "overstep/perception/tum.hpp"
 #include "overstep/sim/render.hpp"
 #include "overstep/sim/scene.hpp"
@@ -79,6 +81,81 @@ TEST(TumTrajectory, SlerpBetweenSamples) {
   EXPECT_NEAR(T.translation().x(), 1.0, 1e-12);
   const Eigen::AngleAxisd aa(T.rotation());
   EXPECT_NEAR(aa.angle(), 3.14159265358979323846 / 4, 1e-9);
+}
+
+// The recordings' PNG images: 16-bit depth (the full range, byte order included) and 8-bit
+// colour come back sample for sample; what is not a whole PNG is refused with a reason; what
+// cannot be written is an error naming the file.
+TEST(Png, RoundTripOfDepthAndColourAndClearErrors) {
+  const fs::path dir = tempDir("png");
+  const int w = 7, h = 5;  // odd sizes: no row padding hides an off-by-one
+  std::vector<std::uint16_t> depth(w * h);
+  std::vector<std::uint8_t> rgb(w * h * 3);
+  for (std::size_t i = 0; i < depth.size(); ++i) depth[i] = static_cast<std::uint16_t>(i * 1543u + 258u);  // 0x0102, ...
+  for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<std::uint8_t>(i * 37u);
+  depth.back() = 65535;
+  op::writePng(dir / "d.png", w, h, 1, 16, depth.data());
+  op::writePng(dir / "c.png", w, h, 3, 8, rgb.data());
+  op::PngImage d, c;
+  std::string why;
+  ASSERT_TRUE(op::readPng(dir / "d.png", d, &why)) << why;
+  EXPECT_EQ(d.width, w);
+  EXPECT_EQ(d.height, h);
+  EXPECT_EQ(d.channels, 1);
+  EXPECT_EQ(d.bit_depth, 16);
+  EXPECT_EQ(d.data16, depth);
+  EXPECT_TRUE(d.data8.empty());
+  {  // PNG (and so TUM) stores 16-bit samples big-endian: a 1x1 image of 0x0102 holds, after the
+     // row's filter byte (any filter leaves the first pixel of the first row as it is), 01 02.
+    const std::uint16_t one = 0x0102;
+    op::writePng(dir / "one.png", 1, 1, 1, 16, &one);
+    std::ifstream in(dir / "one.png", std::ios::binary);
+    const std::string bytes(std::istreambuf_iterator<char>(in), {});
+    const std::size_t at = bytes.find("IDAT");
+    ASSERT_NE(at, std::string::npos);
+    const auto* len = reinterpret_cast<const unsigned char*>(bytes.data() + at - 4);
+    const uLong n = (uLong{len[0]} << 24) | (uLong{len[1]} << 16) | (uLong{len[2]} << 8) | uLong{len[3]};
+    unsigned char raw[8];
+    uLongf raw_size = sizeof raw;
+    ASSERT_EQ(uncompress(raw, &raw_size, reinterpret_cast<const Bytef*>(bytes.data() + at + 4), n), Z_OK);
+    ASSERT_EQ(raw_size, 3u);
+    EXPECT_EQ(raw[1], 0x01);
+    EXPECT_EQ(raw[2], 0x02);
+  }
+  ASSERT_TRUE(op::readPng(dir / "c.png", c, &why)) << why;
+  EXPECT_EQ(c.channels, 3);
+  EXPECT_EQ(c.bit_depth, 8);
+  EXPECT_EQ(c.data8, rgb);
+  // Truncated, not a PNG, missing: refused with the reason, the image left empty.
+  fs::copy_file(dir / "d.png", dir / "t.png");
+  fs::resize_file(dir / "t.png", fs::file_size(dir / "t.png") / 2);
+  op::PngImage t;
+  EXPECT_FALSE(op::readPng(dir / "t.png", t, &why));
+  EXPECT_FALSE(why.empty());
+  EXPECT_EQ(t.width, 0);
+  std::ofstream(dir / "x.png") << "this is not a PNG file at all";
+  EXPECT_FALSE(op::readPng(dir / "x.png", t, &why));
+  EXPECT_EQ(why, "not a PNG file");
+  EXPECT_FALSE(op::readPng(dir / "missing.png", t, &why));
+  EXPECT_EQ(why, "cannot open");
+  // Bad arguments and an unwritable place name the file.
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([&] { op::writePng(dir / "b.png", w, h, 5, 8, rgb.data()); }).find("b.png: 5 channels"),
+            std::string::npos);
+  EXPECT_NE(message([&] { op::writePng(dir / "b.png", w, h, 1, 12, depth.data()); }).find("b.png"), std::string::npos);
+  EXPECT_NE(message([&] { op::writePng(dir / "b.png", 0, h, 1, 16, depth.data()); }).find("b.png: image size 0x5"),
+            std::string::npos);
+  EXPECT_NE(message([&] { op::writePng(dir / "no" / "such" / "dir.png", w, h, 1, 16, depth.data()); })
+                .find("dir.png: cannot write"),
+            std::string::npos);
+  fs::remove_all(dir);
 }
 
 TEST(Tum, WriteReadRoundTripPreservesFramesAndPoses) {

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "overstep/perception/source.hpp"
+#include "overstep/perception/png.hpp"
 
 namespace overstep::perception {
 
@@ -116,6 +117,7 @@ class TumSource final : public FrameSource {
   std::string intrinsics_origin_;
   std::vector<std::string> warnings_;
   std::uint64_t pose_gap_skips_ = 0;
+  PngImage depth_image_, rgb_image_;  ///< decoded images, reused from frame to frame
 };
 
 /// Writes a TUM-layout recording. Timestamps are written with microsecond precision.
