@@ -1128,28 +1128,37 @@ class FootstepSearch {
       root = cur.repeat ? &out_.stats.repeat_root_refused : &out_.stats.root_refused;
       root_count = cur.repeat ? &out_.stats.repeat_root_successors : &out_.stats.root_successors;
     }
+    // What depends only on the stance foot or only on the yaw primitive, once per expansion (the
+    // same numbers as computed per successor: rot() of the stance yaw, the snapped yaws).
+    const Vec2 sp = cur.stance.position.head<2>();
+    const double c = std::cos(cur.stance.yaw), s = std::sin(cur.stance.yaw);
+    const double ci = std::cos(-cur.stance.yaw), si = std::sin(-cur.stance.yaw);
+    yaws_.clear();
+    for (double dyaw : pc_.yaw) {
+      const double yaw = wrapAngle(yaw0_ + std::round(wrapAngle(cur.stance.yaw + dyaw - yaw0_) / ybin_) * ybin_);
+      const double oyaw = sd * wrapAngle(yaw - cur.stance.yaw);
+      yaws_.push_back({yaw, oyaw > l.max_yaw_out + 1e-9 || oyaw < -l.max_yaw_in - 1e-9});
+    }
     for (double fwd : pc_.forward) {
       for (double lat : pc_.lateral) {
         const double ly = sd * (l.nominal_width + lat);
-        const Vec2 p = cur.stance.position.head<2>() + rot(cur.stance.yaw, {fwd, ly});
+        const Vec2 p = sp + Vec2(c * fwd - s * ly, s * fwd + c * ly);
         // Snap onto the lattice.
         const double x = ox(sf) + std::round((p.x() - ox(sf)) / res_) * res_;
         const double y = oy(sf) + std::round((p.y() - oy(sf)) / res_) * res_;
-        for (double dyaw : pc_.yaw) {
-          const double yaw = wrapAngle(yaw0_ + std::round(wrapAngle(cur.stance.yaw + dyaw - yaw0_) / ybin_) * ybin_);
+        // Cheap reach test in the plane first.
+        const Vec2 d(x - sp.x(), y - sp.y());
+        const Vec2 rel(ci * d.x() - si * d.y(), si * d.x() + ci * d.y());
+        const double lw = sd * rel.y();
+        if (rel.x() > l.max_forward + 1e-9 || rel.x() < -l.max_backward - 1e-9 || lw < l.min_width - 1e-9 ||
+            lw > l.max_width + 1e-9)
+          continue;
+        for (const auto& [yaw, yaw_out_of_reach] : yaws_) {
+          if (yaw_out_of_reach) continue;
           Foothold t;
           t.foot = sf;
           t.position = Vec3(x, y, cur.stance.position.z());
           t.yaw = yaw;
-          // Cheap reach test in the plane first.
-          {
-            const Vec2 rel = rot(-cur.stance.yaw, t.position.head<2>() - cur.stance.position.head<2>());
-            const double lw = sd * rel.y();
-            const double oyaw = sd * wrapAngle(yaw - cur.stance.yaw);
-            if (rel.x() > l.max_forward + 1e-9 || rel.x() < -l.max_backward - 1e-9 || lw < l.min_width - 1e-9 ||
-                lw > l.max_width + 1e-9 || oyaw > l.max_yaw_out + 1e-9 || oyaw < -l.max_yaw_in - 1e-9)
-              continue;
-          }
           ++out_.stats.generated;
           if (root_count) ++*root_count;
           const FootholdCheck& fc = cachedFoothold(sf, x, y, yaw, cur.stance.position.z());
@@ -1166,17 +1175,22 @@ class FootstepSearch {
             refuse(root, &StepRefusals::reach);
             continue;
           }
+          // One look-up: closed, and the best cost so far (a cell enters the map when reached).
           const std::uint64_t k = keyOf(tgt);
-          if (closed_.count(k)) continue;
+          const auto it = states_.find(k);
+          if (it != states_.end() && it->second.closed) continue;
           const SwingCheck sw = P_.checkSwing(cur.swing, tgt);
           if (!sw.feasible) {
             refuseSwing(root, sw);
             continue;
           }
           const double g = cur.g + stepCost(cur.stance, tgt, sw, fc.clearance);
-          auto it = best_g_.find(k);
-          if (it != best_g_.end() && it->second <= g) continue;
-          best_g_[k] = g;
+          if (it == states_.end()) {
+            states_.emplace(k, NodeState{g, false});
+          } else {
+            if (it->second.g <= g) continue;
+            it->second.g = g;
+          }
           Node n;
           n.stance = tgt;
           n.swing = cur.stance;
@@ -1196,10 +1210,8 @@ class FootstepSearch {
     ++out_.stats.passes;
     nodes_.clear();
     open_ = {};
-    best_g_.clear();
-    closed_.clear();
-    best_g_.reserve(8192);
-    closed_.reserve(8192);
+    states_.clear();
+    states_.reserve(16384);
     using First = FootstepRequest::FirstStep;
     Node root;
     root.stance = start_.of(other(start_.next_swing));
@@ -1227,14 +1239,14 @@ class FootstepSearch {
       const OpenEntry e = open_.top();
       open_.pop();
       const Node cur = nodes_[static_cast<std::size_t>(e.node)];
-      const std::uint64_t ck = keyOf(cur.stance);
       if (cur.parent >= 0) {
-        if (closed_.count(ck)) continue;
-        closed_[ck] = true;
+        NodeState& state = states_[keyOf(cur.stance)];
+        if (state.closed) continue;
+        state.closed = true;
       }
-      if (cur.g + heuristic(cur.stance) >= best_cost_) continue;  // cannot improve
-      ++out_.stats.expansions;
       const double h = heuristic(cur.stance);
+      if (cur.g + h >= best_cost_) continue;  // cannot improve
+      ++out_.stats.expansions;
       if (h < best_partial_h_ && cur.parent >= 0) {
         best_partial_h_ = h;
         // Remember the partial plan only while no solution exists.
@@ -1322,8 +1334,16 @@ class FootstepSearch {
   // Search state.
   std::vector<Node> nodes_;
   std::priority_queue<OpenEntry> open_;
-  std::unordered_map<std::uint64_t, double> best_g_;
-  std::unordered_map<std::uint64_t, bool> closed_;
+  struct NodeState {
+    double g = kInf;      ///< the cheapest cost of reaching it so far
+    bool closed = false;  ///< expanded
+  };
+  std::unordered_map<std::uint64_t, NodeState> states_;  ///< per lattice cell (keyOf)
+  struct YawPrimitive {
+    double yaw;           ///< the snapped yaw of the landing foot
+    bool out_of_reach;    ///< turned beyond max_yaw_out / max_yaw_in from the stance foot
+  };
+  std::vector<YawPrimitive> yaws_;  ///< of the node being expanded
   std::vector<StepParameters> best_steps_;
   double best_cost_ = kInf;
   double best_partial_h_ = kInf;
