@@ -118,10 +118,6 @@ int runBench(int argc, char** argv) {
   app.add_option("--params", params_file, "Perception parameters file")->type_name("FILE");
   app.add_flag("--per-scene", per_scene, "Also report each scene, and each object in it (latency, before / after confirmation, volume)");
   bool explain = false;
-  bool static_camera = false;
-  app.add_flag("--static", static_camera,
-               "The camera stands at its path's first pose for --frames frames at 30 Hz (noise only): the\n"
-               "spread is then a static obstacle's frame-to-frame volume spread");
   app.add_flag("--explain", explain,
                "For each phantom: the detection behind it (its support surface, heights of its points above\n"
                "the support and the true floor, their range, the cut height there) and this frame's surfaces");
@@ -159,11 +155,7 @@ int runBench(int argc, char** argv) {
   for (const auto& scene : scenes) {
     SceneRenderer renderer(scene);
     const CameraTrajectory path = trajectoryFromPath(scene.camera, scene.floor.z);
-    CameraTrajectory traj = frames ? resampleTrajectory(path, frames) : path;
-    if (static_camera && !path.empty()) {
-      traj.assign(std::max<std::size_t>(1, frames), path.front());
-      for (std::size_t i = 0; i < traj.size(); ++i) traj[i].stamp = path.front().stamp + static_cast<double>(i) / 30.0;
-    }
+    const CameraTrajectory traj = frames ? resampleTrajectory(path, frames) : path;
     Pipeline pl(params);
     AccuracyEvaluator acc(scene);
     WorldSnapshot snap;
@@ -213,8 +205,7 @@ int runBench(int argc, char** argv) {
       k.steps.insert(k.steps.end(), o.volume_steps.begin(), o.volume_steps.end());
     }
   }
-  std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene%s\n", scenes.size(), total_frames, frames,
-              static_camera ? ", static camera at each path's first pose (spread: a static obstacle's)" : "");
+  std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene\n", scenes.size(), total_frames, frames);
   std::printf("phantoms: %d obstacle-frames, %d frames with a phantom = %.1f per 100 frames\n", phantoms,
               phantom_frames, total_frames ? 100.0 * phantom_frames / total_frames : 0.0);
   std::printf("tracker: %llu obstacles confirmed, first detection -> published: mean %.0f ms, max %.0f ms\n",

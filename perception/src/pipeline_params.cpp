@@ -127,7 +127,6 @@ void describe(model::Binder& b, PipelineParams& p) {
     s.integer("tentative_max_misses", p.tracking.tentative_max_misses).describe("Same, for tracks not yet confirmed.");
     s.boolean("keep_parts", p.tracking.keep_parts).describe("A track keeps its SSVs while they enclose the new points (steady volumes).");
     s.number("keep_volume_slack", p.tracking.keep_volume_slack).describe("And while they are at most this fraction larger than the new fit.");
-    s.integer("keep_replace_frames", p.tracking.keep_replace_frames).atLeast(0).describe("A new fit more than keep_volume_slack tighter than kept SSVs that still hold the points replaces them only after it has stayed that much tighter, its radii following the points as the kept ones do, on this many further frames (0: at once; one frame's fit is tight for that frame's noise).");
     s.number("keep_shrink", p.tracking.keep_shrink).describe("Kept SSVs follow the points: a part's radius grows to what its points need at once and moves this fraction of the way down when they need less (0: never shrink).");
     s.number("keep_margin", p.tracking.keep_margin).inUnit("m").describe("Added to the radius a kept part's points need (as fit.margin).");
     s.boolean("keep_unseen_parts", p.tracking.keep_unseen_parts).describe("An obstacle track remembers the points it saw while a later frame's field of view does not hold them and its detection reaches the image's edge; the remembered points get SSVs of their own next to the new fit's (an object the robot walks up to keeps its near edge).");

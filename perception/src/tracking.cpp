@@ -76,47 +76,51 @@ void ObstacleTracker::confirm(ObstacleTrack& t, std::int64_t stamp) {
   confirmation_.latency_last_s = lat;
 }
 
-double ObstacleTracker::follow(std::vector<model::Ssv>& parts, const Detection& d) {
-  // Each point (observed, then the footprint) belongs to the part it lies deepest in, or least
-  // outside of; a part needs the largest skeleton distance of its points. The part that held the
-  // previous point is tried first (neighbouring points, the same part): a point inside it by more
-  // than the radii's jitter stays with it.
-  needed_.assign(parts.size(), -1.0);
-  dist_.resize(parts.size());
+bool ObstacleTracker::keepParts(ObstacleTrack& tr, const Detection& d) {
+  if (!p_.keep_parts || tr.parts.empty() || !d.observed || d.observed->empty()) return false;
+  double v_new = 0, v_kept = 0;
+  for (const auto& s : d.parts) v_new += ssvVolume(s);
+  kept_ = tr.parts;
+  // Each point (observed, then the footprint) belongs to the kept part it lies deepest in, or
+  // least outside of; a part needs the largest skeleton distance of its points. The part that
+  // held the previous point is tried first (neighbouring points, the same part): a point inside
+  // it by more than the radii's jitter stays with it.
+  needed_.assign(kept_.size(), -1.0);
+  dist_.resize(kept_.size());
   std::size_t last = 0;
   auto assign = [&](const Eigen::Vector3f& xf) {
     const Eigen::Vector3d x = xf.cast<double>();
-    const double dl = skeletonDistance(parts[last], x);
-    if (dl <= 0.5 * parts[last].radius) {
+    const double dl = skeletonDistance(kept_[last], x);
+    if (dl <= 0.5 * kept_[last].radius) {
       needed_[last] = std::max(needed_[last], dl);
       return;
     }
     double best = 1e300, best_d = 0;
     std::size_t arg = 0;
-    for (std::size_t k = 0; k < parts.size(); ++k) {
-      const double dk = k == last ? dl : skeletonDistance(parts[k], x);
+    for (std::size_t k = 0; k < kept_.size(); ++k) {
+      const double dk = k == last ? dl : skeletonDistance(kept_[k], x);
       dist_[k] = dk;
-      if (dk - parts[k].radius < best) {
-        best = dk - parts[k].radius;
+      if (dk - kept_[k].radius < best) {
+        best = dk - kept_[k].radius;
         best_d = dk;
         arg = k;
       }
     }
     if (best > 0) {
-      // Outside every part (noise at a silhouette, a grazing face): the part whose volume grows
-      // least to hold it, not the nearest (a thin slab grown by centimetres doubles).
+      // Outside every kept part (noise at a silhouette, a grazing face): the part whose volume
+      // grows least to hold it, not the nearest (a thin slab grown by centimetres doubles).
       double least = 1e300;
-      for (std::size_t k = 0; k < parts.size(); ++k) {
-        const double now = std::max(parts[k].radius, needed_[k]);
+      for (std::size_t k = 0; k < kept_.size(); ++k) {
+        const double now = std::max(kept_[k].radius, needed_[k]);
         if (dist_[k] <= now) {
           least = 0;
           arg = k;
           best_d = dist_[k];
           break;
         }
-        model::Ssv grown = parts[k];
+        model::Ssv grown = kept_[k];
         grown.radius = dist_[k];
-        model::Ssv base = parts[k];
+        model::Ssv base = kept_[k];
         base.radius = now;
         const double dv = ssvVolume(grown) - ssvVolume(base);
         if (dv < least) {
@@ -132,59 +136,14 @@ double ObstacleTracker::follow(std::vector<model::Ssv>& parts, const Detection& 
   for (const auto& x : *d.observed) assign(x);
   if (d.footprint)
     for (const auto& x : *d.footprint) assign(x);
-  double v = 0;
-  for (std::size_t k = 0; k < parts.size(); ++k) {
-    if (needed_[k] >= 0) {  // else no point near it now (out of view, occluded): as it was
-      const double need = needed_[k] + p_.keep_margin;
-      double& r = parts[k].radius;
-      r = need >= r ? need : r - std::clamp(p_.keep_shrink, 0.0, 1.0) * (r - need);
-    }
-    v += ssvVolume(parts[k]);
+  for (std::size_t k = 0; k < kept_.size(); ++k) {
+    if (needed_[k] < 0) continue;  // no point near it now (out of view, occluded): as it was
+    const double need = needed_[k] + p_.keep_margin;
+    double& r = kept_[k].radius;
+    r = need >= r ? need : r - std::clamp(p_.keep_shrink, 0.0, 1.0) * (r - need);
   }
-  return v;
-}
-
-bool ObstacleTracker::keepParts(ObstacleTrack& tr, const Detection& d) {
-  if (!p_.keep_parts || tr.parts.empty() || !d.observed || d.observed->empty()) {
-    tr.challenger.clear();
-    return false;
-  }
-  double v_new = 0, v_before = 0;
-  for (const auto& s : d.parts) v_new += ssvVolume(s);
-  for (const auto& s : tr.parts) v_before += ssvVolume(s);
-  kept_ = tr.parts;
-  const double v_kept = follow(kept_, d);
-  const double slack = 1.0 + p_.keep_volume_slack;
-  // The kept SSVs had to grow beyond the slack to hold the points, and the new fit is tighter:
-  // the object moved, grew or shows more of itself. The new fit replaces them at once.
-  if (v_kept > slack * v_before && v_kept > slack * v_new) {
-    tr.challenger.clear();
-    return false;
-  }
-  // The kept SSVs still hold the points. A tighter fit of an earlier frame (the challenger) has
-  // followed this frame's points too: it replaces them once it has stayed tighter on
-  // keep_replace_frames frames after its own. One frame's fit is tight for that frame's noise
-  // (a decomposition that hugs where the silhouette's points happened to land); one that is
-  // tight for the next frames' noise too is tighter for the object.
-  if (!tr.challenger.empty()) {
-    const double v_ch = follow(tr.challenger, d);
-    if (slack * v_ch < v_kept) {
-      if (++tr.challenger_wins >= p_.keep_replace_frames) {
-        tr.parts.swap(tr.challenger);
-        tr.challenger.clear();
-        ++tr.refits;
-        return true;
-      }
-      tr.parts.swap(kept_);
-      return true;
-    }
-    tr.challenger.clear();
-  }
-  if (v_kept > slack * v_new) {
-    if (p_.keep_replace_frames <= 0) return false;
-    tr.challenger = d.parts;
-    tr.challenger_wins = 0;
-  }
+  for (const auto& s : kept_) v_kept += ssvVolume(s);
+  if (v_kept > (1.0 + p_.keep_volume_slack) * v_new) return false;
   tr.parts.swap(kept_);
   return true;
 }

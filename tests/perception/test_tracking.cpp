@@ -49,10 +49,9 @@ OrganizedCloud view(float z) {
 // every frame's points and follows the radius they need; it does not climb to the maximum over
 // all frames (which grows with the number of frames seen and ratchets the volume until a new fit
 // is 10 % tighter and replaces it).
-std::vector<double> keptRadii(double shrink, double& max_need, std::uint32_t& refits, int replace_frames = 1) {
+std::vector<double> keptRadii(double shrink, double& max_need, std::uint32_t& refits) {
   TrackingParams p;
   p.keep_shrink = shrink;
-  p.keep_replace_frames = replace_frames;
   ObstacleTracker tr(p);
   std::mt19937_64 rng(11);
   std::normal_distribution<double> g(0, 1);
@@ -96,96 +95,15 @@ TEST(ObstacleTracker, KeptPartsFollowThePointsInsteadOfRatchetingUp) {
   for (double r : follow) below += r < top - 1e-4 ? 1 : 0;
   EXPECT_GT(below, 20);  // most frames below the all-time maximum
   EXPECT_EQ(refits, 0u);  // kept from the first frame on
-  // Never shrinking, and replaced by the first new fit 10 % tighter (keep_replace_frames 0), the
-  // radius climbs with the running maximum until a new fit replaces it: a saw-tooth.
+  // Never shrinking, the radius climbs with the running maximum until a new fit is 10 % tighter
+  // and replaces it: a saw-tooth.
   std::uint32_t ratchet_refits = 0;
-  const std::vector<double> ratchet = keptRadii(0.0, max_need, ratchet_refits, 0);
+  const std::vector<double> ratchet = keptRadii(0.0, max_need, ratchet_refits);
   EXPECT_GE(ratchet_refits, 1u);
   std::printf("static ball: volume spread %.1f %% following the points, %.1f %% ratcheting\n", 100 * volumeSpread(follow),
               100 * volumeSpread(ratchet));
   EXPECT_LT(volumeSpread(follow), 0.10);
   EXPECT_LT(volumeSpread(follow), volumeSpread(ratchet));
-}
-
-// A static ball whose points reach 0.2 m from its centre in every frame but one in four, where
-// the noise happened to keep them within 0.18 m: that frame's fit (a sphere of 0.18 m) is more
-// than the 10 % slack tighter than the kept sphere. Replaced at once (keep_replace_frames 0), the
-// published volume drops by a quarter and climbs back the next frame; as a challenger it follows
-// the next frame's points, is no tighter there and is dropped, so the kept sphere stays.
-std::vector<double> luckyFrames(int replace_frames, std::uint32_t& refits) {
-  TrackingParams p;
-  p.keep_replace_frames = replace_frames;
-  ObstacleTracker tr(p);
-  const Vector3d c(2, 0, 0.3);
-  std::vector<double> volumes;
-  for (int f = 0; f < 16; ++f) {
-    const double reach = f % 4 == 3 ? 0.18 : 0.2;
-    std::vector<Eigen::Vector3f> pts;
-    for (int i = 0; i < 200; ++i) {
-      const double a = 0.7 * i, b = 0.3 * i;  // spread over the sphere
-      const Vector3d dir(std::cos(a) * std::cos(b), std::sin(a) * std::cos(b), std::sin(b));
-      pts.push_back((c + (i == 0 ? reach : reach - 0.01) * dir).cast<float>());
-    }
-    Detection d = det(c, 0.2);
-    d.parts = {model::Ssv::point(c, reach + p.keep_margin)};
-    d.observed = &pts;
-    d.points = pts.size();
-    std::vector<Detection> v{d};
-    tr.update(v, f * 33'333'333LL, nullptr, {});
-    EXPECT_EQ(tr.tracks().size(), 1u);
-    for (const auto& x : pts) EXPECT_TRUE(enclosed(tr.tracks()[0].parts, x.cast<double>())) << "frame " << f;
-    double vol = 0;
-    for (const auto& s : tr.tracks()[0].parts) vol += ssvVolume(s);
-    volumes.push_back(vol);
-    refits = tr.tracks()[0].refits;
-  }
-  return volumes;
-}
-
-double spreadOf(std::vector<double> v) {
-  v.erase(v.begin(), v.begin() + 2);  // from confirmation on
-  std::sort(v.begin(), v.end());
-  return (v.back() - v.front()) / v[v.size() / 2];
-}
-
-TEST(ObstacleTracker, OneFramesLuckyFitDoesNotReplaceTheKeptSsvs) {
-  std::uint32_t at_once_refits = 0, challenged_refits = 0;
-  const std::vector<double> at_once = luckyFrames(0, at_once_refits);
-  const std::vector<double> challenged = luckyFrames(1, challenged_refits);
-  std::printf("static ball, a lucky frame in four: volume spread %.1f %% replaced at once, %.1f %% challenged\n",
-              100 * spreadOf(at_once), 100 * spreadOf(challenged));
-  EXPECT_GE(at_once_refits, 3u);
-  EXPECT_EQ(challenged_refits, 0u);
-  EXPECT_GT(spreadOf(at_once), 0.2);
-  EXPECT_LT(spreadOf(challenged), 0.6 * spreadOf(at_once));  // what is left: the kept radius coming half-way down (keep_shrink)
-}
-
-// A bar first fitted as one loose sphere, then as the capsule it is: the capsule, tighter on its
-// own frame and on the next one, replaces the kept sphere after one frame of challenge.
-TEST(ObstacleTracker, AFitTighterOnTheNextFrameTooReplacesTheKeptSsvs) {
-  ObstacleTracker tr{TrackingParams{}};
-  const Vector3d a(2, -0.5, 0.3), b(2, 0.5, 0.3), c = 0.5 * (a + b);
-  std::vector<Eigen::Vector3f> pts;
-  for (int i = 0; i <= 100; ++i) {
-    const Vector3d on = a + (b - a) * (i / 100.0);
-    pts.push_back((on + Vector3d(0, 0, i % 2 ? 0.04 : -0.04)).cast<float>());
-  }
-  const model::Ssv sphere = model::Ssv::point(c, 0.52), capsule = model::Ssv::line(a, b, 0.045);
-  std::vector<model::Ssv> published;
-  for (int f = 0; f < 4; ++f) {
-    Detection d = det(c, 0.5);
-    d.parts = {f == 0 ? sphere : capsule};
-    d.observed = &pts;
-    d.points = pts.size();
-    std::vector<Detection> v{d};
-    tr.update(v, f * 33'333'333LL, nullptr, {});
-    ASSERT_EQ(tr.tracks().size(), 1u);
-    published.push_back(tr.tracks()[0].parts.at(0));
-  }
-  EXPECT_EQ(published[1].type, model::SsvType::Point);  // the capsule challenges
-  EXPECT_EQ(published[2].type, model::SsvType::Line);   // and, tighter again, replaces the sphere
-  EXPECT_EQ(published[3].type, model::SsvType::Line);
-  EXPECT_EQ(tr.tracks()[0].refits, 1u);
 }
 
 TEST(ObstacleTracker, StableIdsConfirmationAndOrderIndependence) {

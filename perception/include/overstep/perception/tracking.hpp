@@ -5,11 +5,8 @@
 // all of its box in the field of view) and did not see them, or when the OctoMap reports their
 // space free. Surfaces associate by plane and polygon overlap.
 // Steady volumes: a track keeps its SSVs while they still enclose every point of the new
-// detection. A new fit more than keep_volume_slack tighter replaces them at once when they had to
-// grow beyond that slack to hold the points (the object moved or grew); otherwise it is a
-// challenger that follows the next frames' points as the kept SSVs do and replaces them once it
-// has stayed that much tighter on keep_replace_frames frames (one frame's fit is tight for that
-// frame's noise). Kept SSVs follow the new points: each
+// detection and are at most keep_volume_slack larger than the new fit; a tighter new fit, or an
+// object that moved or grew beyond that, replaces them. Kept SSVs follow the new points: each
 // part's radius is what the points nearest to it need (those of the fit's footprint too), at
 // once when that is more, and part of the way down when it is less (keep_shrink), so neither
 // noise nor its maximum over many frames ratchets the volume. What a track saw before and is
@@ -47,10 +44,6 @@ struct TrackingParams {
   int surface_confirm_hits = 2;     ///< detections before a surface is published
   bool keep_parts = true;           ///< a track keeps its SSVs while they enclose the new points
   double keep_volume_slack = 0.10;  ///< and are at most this fraction larger than the new fit
-  /// A new fit more than keep_volume_slack tighter than kept SSVs that still hold the points
-  /// replaces them only after it has stayed that much tighter, its radii following the points as
-  /// the kept ones do, on this many further frames (0: at once)
-  int keep_replace_frames = 1;
   /// Kept SSVs follow the points: each part's radius becomes what its nearest points (observed and
   /// footprint) need plus keep_margin at once when that is more, and moves this fraction of the
   /// way down when it is less (noise makes the needed radius jitter; 0: never shrink)
@@ -98,10 +91,6 @@ struct ObstacleTrack {
   std::int64_t confirmed_ns = 0;      ///< stamp of the frame that confirmed it (0 = not yet)
   std::int32_t support_surface = -1;  ///< stable id of the supporting surface
   std::uint32_t refits = 0;           ///< associations whose new fit replaced the kept SSVs
-  /// A tighter fit of an earlier frame that replaces the kept SSVs once it has stayed tighter
-  /// (following the points) on keep_replace_frames frames; empty: none
-  std::vector<model::Ssv> challenger;
-  int challenger_wins = 0;
   std::vector<Eigen::Vector3f> memory;  ///< points seen (thinned): this frame's and those not seen since
 };
 
@@ -138,8 +127,6 @@ class ObstacleTracker {
   bool lookedAt(const ObstacleTrack& t, const OrganizedCloud& view) const;
   void confirm(ObstacleTrack& t, std::int64_t stamp);
   bool keepParts(ObstacleTrack& t, const Detection& d);
-  /// The radii of `parts` follow the detection's points (keep_shrink); returns their volume.
-  double follow(std::vector<model::Ssv>& parts, const Detection& d);
   /// The track's memory: `observed` and `unseen`, thinned.
   void remember(ObstacleTrack& t, const std::vector<Eigen::Vector3f>& observed, const std::vector<Eigen::Vector3f>& unseen);
   std::vector<model::Ssv> kept_;
