@@ -34,24 +34,39 @@ if ! systemd-analyze verify --man=no "$vdir/overstepd.service" >"$log" 2>&1; the
 fi
 rm -rf "$vdir"
 
-# overstepd on the installed configuration (only the port moved to a free one).
-port=""
-for p in $(shuf -i 20000-60000 -n 50); do
-  if ! (exec 3<>"/dev/tcp/127.0.0.1/$p") 2>/dev/null; then port=$p; break; fi
-done
-[ -n "$port" ] || fail "no free port"
-sed -i "s/^  port: 8080/  port: $port/" "$conf"
-grep -q "^  port: $port" "$conf" || fail "could not set the port"
-"$bin/overstepd" --config "$conf" >"$log" 2>&1 &
-pid=$!
-url=http://127.0.0.1:$port
+# overstepd on the installed configuration (only the port moved to a free one). A port is taken
+# below the kernel's ephemeral range (where the other tests' client sockets get theirs); another
+# test may still bind it between our check and overstepd's listen, so a start that fails with
+# "address already in use" is retried on another port.
+low=$(awk '{print $1}' /proc/sys/net/ipv4/ip_local_port_range 2>/dev/null || echo 32768)
+[ "$low" -gt 10100 ] || low=32768
+cp "$conf" "$conf.orig"
 ready=""
-for _ in $(seq 1 900); do
-  kill -0 "$pid" 2>/dev/null || fail "overstepd exited"
-  if ready=$(curl -fsS --max-time 2 "$url/readyz" 2>/dev/null); then break; fi
-  ready=""
-  sleep 0.1
+for attempt in 1 2 3 4 5; do
+  port=""
+  for p in $(shuf -i 10000-$((low - 1)) -n 50); do
+    if ! (exec 3<>"/dev/tcp/127.0.0.1/$p") 2>/dev/null; then port=$p; break; fi
+  done
+  [ -n "$port" ] || fail "no free port"
+  sed "s/^  port: 8080/  port: $port/" "$conf.orig" >"$conf"
+  grep -q "^  port: $port" "$conf" || fail "could not set the port"
+  "$bin/overstepd" --config "$conf" >"$log" 2>&1 &
+  pid=$!
+  url=http://127.0.0.1:$port
+  for _ in $(seq 1 900); do
+    if ! kill -0 "$pid" 2>/dev/null; then
+      wait "$pid" 2>/dev/null || true
+      pid=""
+      grep -q "address already in use" "$log" && continue 2  # raced for the port: another one
+      fail "overstepd exited"
+    fi
+    if ready=$(curl -fsS --max-time 2 "$url/readyz" 2>/dev/null); then break 2; fi
+    ready=""
+    sleep 0.1
+  done
+  break
 done
+[ -n "$pid" ] || fail "overstepd exited: no free port in 5 attempts"
 [ -n "$ready" ] || fail "/readyz never 200: $(curl -sS --max-time 2 "$url/readyz" || true)"
 steps=0
 for _ in $(seq 1 1200); do
