@@ -11,6 +11,7 @@
 #include <cmath>
 #include <mutex>
 #include <regex>
+#include <sstream>
 #include <thread>
 
 #include "daemon/daemon_process.hpp"
@@ -70,6 +71,17 @@ class Watch final : public ctl::CycleObserver {
   std::atomic<double> max_task_error{0.0};
   Eigen::VectorXd first_q, first_measured;
 };
+
+/// The stage's state and recovery counters, for a failure message.
+std::string describe(const ctl::ControlStageStats& s) {
+  std::ostringstream o;
+  o << "reference_time " << s.reference_time << " estop_latched " << s.estop_latched << " robot_estop "
+    << s.robot_estop << " state_hold " << s.state_hold << " state_holds " << s.state_holds << " state_estops "
+    << s.state_estops << " robot_estops " << s.robot_estops << " approaches " << s.approaches << " approaching "
+    << s.approaching << " state_age " << s.state_age << " missed_cycles " << s.missed_cycles << " stall_pauses "
+    << s.stall_pauses << " watchdog_trips " << s.watchdog_trips;
+  return o.str();
+}
 
 struct Robot {
   overstep::sim::Scene scene = overstep::sim::loadScene(udpWalk().scene);
@@ -223,7 +235,8 @@ TEST(UdpRobot, StateLossHoldsThenLatchesTheEStopAndRecovers) {
       },
       20s));
   r.peer->signal(SIGHUP);
-  ASSERT_TRUE(waitUntil([&] { return run.stage->stats().reference_time > t_stop + 0.2; }, 30s));
+  ASSERT_TRUE(waitUntil([&] { return run.stage->stats().reference_time > t_stop + 0.2; }, 30s))
+      << describe(run.stage->stats()) << "\n" << r.peerOut();
   st = run.stage->stats();
   EXPECT_FALSE(st.estop_latched);
   EXPECT_EQ(st.approaches, 2u);  // start-up, and back to where it stopped
