@@ -118,6 +118,10 @@ int runBench(int argc, char** argv) {
   app.add_option("--params", params_file, "Perception parameters file")->type_name("FILE");
   app.add_flag("--per-scene", per_scene, "Also report each scene, and each object in it (latency, before / after confirmation, volume)");
   bool explain = false;
+  bool static_camera = false;
+  app.add_flag("--static", static_camera,
+               "The camera stands at its path's first pose for --frames frames at 30 Hz (noise only): the\n"
+               "spread is then a static obstacle's frame-to-frame volume spread");
   app.add_flag("--explain", explain,
                "For each phantom: the detection behind it (its support surface, heights of its points above\n"
                "the support and the true floor, their range, the cut height there) and this frame's surfaces");
@@ -152,10 +156,15 @@ int runBench(int argc, char** argv) {
   double conf_sum = 0, conf_max = 0;
   double fit_ms = 0, total_ms = 0;
   int timed = 0;
+  std::size_t detections = 0, max_detections = 0;
   for (const auto& scene : scenes) {
     SceneRenderer renderer(scene);
     const CameraTrajectory path = trajectoryFromPath(scene.camera, scene.floor.z);
-    const CameraTrajectory traj = frames ? resampleTrajectory(path, frames) : path;
+    CameraTrajectory traj = frames ? resampleTrajectory(path, frames) : path;
+    if (static_camera && !path.empty()) {
+      traj.assign(std::max<std::size_t>(1, frames), path.front());
+      for (std::size_t i = 0; i < traj.size(); ++i) traj[i].stamp = path.front().stamp + static_cast<double>(i) / 30.0;
+    }
     Pipeline pl(params);
     AccuracyEvaluator acc(scene);
     WorldSnapshot snap;
@@ -168,6 +177,8 @@ int runBench(int argc, char** argv) {
       fit_ms += snap.timing.fit;
       total_ms += snap.timing.total;
       ++timed;
+      detections += pl.detections().size();
+      max_detections = std::max(max_detections, pl.detections().size());
       const std::size_t listed = acc.report().phantom_list.size();
       acc.addFrame(f, snap.obstacles, snap.surfaces);
       if (explain) explainPhantoms(scene, pl, f, acc.report(), listed);
@@ -205,14 +216,17 @@ int runBench(int argc, char** argv) {
       k.steps.insert(k.steps.end(), o.volume_steps.begin(), o.volume_steps.end());
     }
   }
-  std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene\n", scenes.size(), total_frames, frames);
+  std::printf("perception-bench: %zu scenes, %d frames, %llu frames per scene%s\n", scenes.size(), total_frames, frames,
+              static_camera ? ", static camera at each path's first pose (spread: a static obstacle's)" : "");
   std::printf("phantoms: %d obstacle-frames, %d frames with a phantom = %.1f per 100 frames\n", phantoms,
               phantom_frames, total_frames ? 100.0 * phantom_frames / total_frames : 0.0);
   std::printf("tracker: %llu obstacles confirmed, first detection -> published: mean %.0f ms, max %.0f ms\n",
               static_cast<unsigned long long>(conf_n), conf_n ? 1e3 * conf_sum / static_cast<double>(conf_n) : 0.0,
               1e3 * conf_max);
-  std::printf("pipeline (wall, loaded machine): mean %.1f ms per frame, of which SSV fit %.1f ms\n",
-              timed ? total_ms / timed : 0.0, timed ? fit_ms / timed : 0.0);
+  std::printf("pipeline (wall, loaded machine): mean %.1f ms per frame, of which SSV fit %.1f ms; obstacle clusters per "
+              "frame: mean %.1f, max %zu\n",
+              timed ? total_ms / timed : 0.0, timed ? fit_ms / timed : 0.0,
+              timed ? static_cast<double>(detections) / timed : 0.0, max_detections);
   std::printf("surfaces: max height error %.1f mm\n", 1e3 * max_height_error);
   std::printf("objects in view: %d, never published: %d; points before confirmation enclosed: %.2f %% of %llu\n",
               in_view, never, pts_before ? 100.0 * static_cast<double>(enc_before) / static_cast<double>(pts_before) : 100.0,
