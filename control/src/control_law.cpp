@@ -15,7 +15,6 @@ ControlLaw::ControlLaw(const model::Model& model, const model::TaskSpace& tasks,
       value_(static_cast<std::size_t>(tasks.taskCount())),
       e_(Eigen::VectorXd::Zero(tasks.rows())),
       wdot_cmd_(Eigen::VectorXd::Zero(tasks.rows())),
-      tm_(tasks.rows()),
       tn_(model.nq()) {
   if (!std::isfinite(opt_.alpha) || opt_.alpha < 0.0) {
     throw std::invalid_argument("control law: alpha must be finite and >= 0");
@@ -74,11 +73,12 @@ void ControlLaw::velocityDerivative(const CVecRef& u, VecRef qdot, MatRef df_dq)
 }
 
 void ControlLaw::velocityAdjoint(const CVecRef& u, const CVecRef& lambda, VecRef qdot, VecRef g) {
-  ensureProjector();
+  // From the factor of J Jᵀ alone: J# and N are not formed (O(m nq²) saved per call).
   model::velocityFieldAdjoint(*model_, data_, *tasks_, td_, wdot_cmd_, u, opt_.alpha, lambda, qdot, g);
   if (drift_active_ != 0.0) {
-    tm_.noalias() = td_.Jpinv.transpose() * lambda;
-    g.noalias() -= drift_active_ * (td_.J.transpose() * tm_);
+    // ∂(J# K e)/∂q = −K J# J: its transpose times λ is −K Jᵀ (J#ᵀ λ), J#ᵀ λ left in td_.tm2.
+    tn_.noalias() = td_.J.transpose() * td_.tm2;
+    g.noalias() -= drift_active_ * tn_;
   }
 }
 

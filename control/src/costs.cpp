@@ -263,9 +263,14 @@ bool CostSet::usesVelocity() const noexcept {
   return std::any_of(terms_.begin(), terms_.end(), [](const auto& t) { return t->usesVelocity(); });
 }
 
-double CostSet::value(const CVecRef& q, const CVecRef& qdot, VecRef terms) {
+bool CostSet::selected(Terms which, const CostTerm& t) noexcept {
+  return which == Terms::All || (which == Terms::Velocity) == t.usesVelocity();
+}
+
+double CostSet::valueOf(Terms which, const CVecRef& q, const CVecRef& qdot, VecRef terms) {
   double total = 0.0;
   for (std::size_t i = 0; i < terms_.size(); ++i) {
+    if (!selected(which, *terms_[i])) continue;
     const double v = terms_[i]->weight() * terms_[i]->value(q, qdot);
     terms(static_cast<Eigen::Index>(i)) = v;
     total += v;
@@ -273,32 +278,43 @@ double CostSet::value(const CVecRef& q, const CVecRef& qdot, VecRef terms) {
   return total;
 }
 
-double CostSet::gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot,
-                         VecRef terms) {
+double CostSet::gradientOf(Terms which, const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef* dqdot,
+                           VecRef* terms) {
   double total = 0.0;
   dq.setZero();
-  dqdot.setZero();
+  if (dqdot) dqdot->setZero();
   for (std::size_t i = 0; i < terms_.size(); ++i) {
+    if (!selected(which, *terms_[i])) continue;
     const double c = terms_[i]->weight();
     const double v = c * terms_[i]->gradient(q, qdot, tq_, tqd_);
     dq.noalias() += c * tq_;
-    dqdot.noalias() += c * tqd_;
-    terms(static_cast<Eigen::Index>(i)) = v;
+    if (dqdot) dqdot->noalias() += c * tqd_;
+    if (terms) (*terms)(static_cast<Eigen::Index>(i)) = v;
     total += v;
   }
   return total;
 }
 
+double CostSet::value(const CVecRef& q, const CVecRef& qdot, VecRef terms) { return valueOf(Terms::All, q, qdot, terms); }
+
+double CostSet::gradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot, VecRef terms) {
+  return gradientOf(Terms::All, q, qdot, dq, &dqdot, &terms);
+}
+
 double CostSet::positionGradient(const CVecRef& q, VecRef dq) {
-  double total = 0.0;
-  dq.setZero();
-  for (const auto& t : terms_) {
-    if (t->usesVelocity()) continue;
-    const double c = t->weight();
-    total += c * t->gradient(q, zero_qdot_, tq_, tqd_);
-    dq.noalias() += c * tq_;
-  }
-  return total;
+  return gradientOf(Terms::Position, q, zero_qdot_, dq, nullptr, nullptr);
+}
+
+double CostSet::positionGradient(const CVecRef& q, VecRef dq, VecRef terms) {
+  return gradientOf(Terms::Position, q, zero_qdot_, dq, nullptr, &terms);
+}
+
+double CostSet::velocityValue(const CVecRef& q, const CVecRef& qdot, VecRef terms) {
+  return valueOf(Terms::Velocity, q, qdot, terms);
+}
+
+double CostSet::velocityGradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot, VecRef terms) {
+  return gradientOf(Terms::Velocity, q, qdot, dq, &dqdot, &terms);
 }
 
 void CostSet::positionHessianTimes(const CVecRef& q, const CVecRef& v, VecRef out) {

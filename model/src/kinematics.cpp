@@ -302,15 +302,35 @@ void angularJacobianTransposedProductDerivative(const Model& model, const Data& 
   addTransposedProductDerivative(model, data, link, Vec3::Zero(), Vec3::Zero(), z, out, 1.0);
 }
 
-void comJacobianProductDerivative(const Model& model, const Data& data, const Eigen::Ref<const VecX>& y,
+void comJacobianProductDerivative(const Model& model, Data& data, const Eigen::Ref<const VecX>& y,
                                   Eigen::Ref<MatX> out, bool accumulate) {
   if (!accumulate) out.setZero();
   const double M = model.totalMass();
   if (M <= 0.0) return;
-  for (int l = 1; l < model.nlinks(); ++l) {
-    const double m = model.inertia(l).mass;
-    if (m <= 0.0) continue;
-    addPointProductDerivative(model, data, l, data.link_com[static_cast<std::size_t>(l)], y, out, m / M, 0);
+  // M J_com y = Σ_i y_i g_i with g_i = m_i v_i(c_i), m_i and c_i the mass and CoM of the subtree
+  // joint i moves (link i + 1 and below). Moving joint k rotates that subtree about w_k, so
+  //   M ∂(J_com y)/∂q_k = w_k × H_k + Ω_k × g_k,
+  // H_k = Σ y_i g_i over the joints strictly below k (bottom-up sums), Ω_k = Σ y_i w_i over k and
+  // the joints above it (top-down sums): O(links), where summing the links' point derivatives one
+  // by one was O(links × depth).
+  const int nq = model.nq();
+  Matrix3X& H = data.tmp3;
+  Matrix3X& W = data.tmp3b;
+  H.setZero();
+  for (int j = 0; j < nq; ++j) {
+    const int pj = Model::jointOfLink(model.parent(Model::linkOfJoint(j)));  // -1: the parent is the root
+    W.col(j) = y[j] * angularColumn(model, data, j);
+    if (pj >= 0) W.col(j) += W.col(pj);
+  }
+  for (int j = nq - 1; j >= 0; --j) {
+    const auto l = static_cast<std::size_t>(Model::linkOfJoint(j));
+    const Vec3 g = data.subtree_mass[l] * linearColumn(model, data, j, data.subtree_com[l]);
+    out.col(j) += (angularColumn(model, data, j).cross(Vec3(H.col(j))) + Vec3(W.col(j)).cross(g)) / M;
+    const int pj = Model::jointOfLink(model.parent(static_cast<int>(l)));
+    if (pj >= 0) {
+      H.col(pj) += H.col(j);
+      H.col(pj) += y[j] * g;
+    }
   }
 }
 

@@ -283,6 +283,15 @@ void pseudoinverseTimes(TaskData& td, const Eigen::Ref<const VecX>& w, Eigen::Re
   out.noalias() = td.J.transpose() * td.ym;
 }
 
+void pseudoinverseTransposeTimes(TaskData& td, const Eigen::Ref<const VecX>& v, Eigen::Ref<VecX> out) {
+  if (!td.info.ok) {
+    out.setZero();
+    return;
+  }
+  out.noalias() = td.J * v;
+  td.llt.solveInPlace(out);
+}
+
 void velocityFieldFactored(TaskData& td, const Eigen::Ref<const VecX>& w, const Eigen::Ref<const VecX>& u,
                            double alpha, Eigen::Ref<VecX> out) {
   if (!td.info.ok) {
@@ -316,7 +325,7 @@ void completePseudoinverse(TaskData& td) {
   nullspaceProjector(td);
 }
 
-void taskJacobianProductDerivative(const Model& model, const Data& data, const TaskSpace& tasks,
+void taskJacobianProductDerivative(const Model& model, Data& data, const TaskSpace& tasks,
                                    const Eigen::Ref<const VecX>& y, Eigen::Ref<MatX> out, TaskData& td) {
   for (int i = 0; i < tasks.taskCount(); ++i) {
     const auto r = tasks.range(i);
@@ -403,7 +412,7 @@ void fieldAndMultiplier(TaskData& td, const Eigen::Ref<const VecX>& w_dot, const
 }
 }  // namespace
 
-void velocityFieldDerivative(const Model& model, const Data& data, const TaskSpace& tasks, TaskData& td,
+void velocityFieldDerivative(const Model& model, Data& data, const TaskSpace& tasks, TaskData& td,
                              const Eigen::Ref<const VecX>& w_dot, const Eigen::Ref<const VecX>& u, double alpha,
                              Eigen::Ref<VecX> f, Eigen::Ref<MatX> df_dq) {
   fieldAndMultiplier(td, w_dot, u, alpha, f);
@@ -415,13 +424,15 @@ void velocityFieldDerivative(const Model& model, const Data& data, const TaskSpa
   df_dq.noalias() -= td.Jpinv * td.Dm;
 }
 
-void velocityFieldAdjoint(const Model& model, const Data& data, const TaskSpace& tasks, TaskData& td,
+void velocityFieldAdjoint(const Model& model, Data& data, const TaskSpace& tasks, TaskData& td,
                           const Eigen::Ref<const VecX>& w_dot, const Eigen::Ref<const VecX>& u, double alpha,
                           const Eigen::Ref<const VecX>& lambda, Eigen::Ref<VecX> f, Eigen::Ref<VecX> g) {
   fieldAndMultiplier(td, w_dot, u, alpha, f);
   td.tn = f;
-  td.tn2.noalias() = td.N * lambda;            // mu
-  td.tm2.noalias() = td.Jpinv.transpose() * lambda;  // nu = G^-1 J lambda
+  // From the factor (one solve, O(m nq)), never forming J# or N (O(m nq^2)):
+  pseudoinverseTransposeTimes(td, lambda, td.tm2);  // nu = J#^T lambda = G^-1 J lambda
+  td.tn2 = lambda;                                  // mu = N lambda = lambda - J^T nu
+  td.tn2.noalias() -= td.J.transpose() * td.tm2;
   taskJacobianProductDerivative(model, data, tasks, td.tn2, td.Dm2, td);  // d(J mu)/dq
   taskJacobianProductDerivative(model, data, tasks, td.tn, td.Dm, td);    // d(J f)/dq
   g.noalias() = td.Dm2.transpose() * td.s;

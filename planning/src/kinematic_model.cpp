@@ -141,7 +141,11 @@ void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, c
   for (control::AngularMomentumCost* a : momentum_terms_) a->shareKinematics(&law_.data());
   law_.setTaskReference(wdes_, wdot_);
   if (mode_ == InputMode::LocalFeedback) {
-    law_.localInput(costs_, q, uloc_);
+    // Local control (eq. 4, ControlLaw::localInput): u_loc = −(∂L_pos/∂q)ᵀ. The position terms'
+    // values come with it (d.terms), so calc() and calcAdjoint() evaluate each position term —
+    // the collision distances above all — once per node, not again for the cost.
+    position_cost_ = costs_.positionGradient(q, uloc_, d.terms);
+    uloc_ = -uloc_;
     uraw_ = mask_.cwiseProduct(u);
     uraw_ += uloc_;
   } else {
@@ -158,7 +162,8 @@ void KinematicModel::evaluate(DifferentialData& d, double t, const CVecRef& q, c
 void KinematicModel::calc(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
                           const CVecRef& p) {
   evaluate(d, t, q, u, p);
-  d.cost = costs_.value(q, d.f, d.terms);
+  d.cost = mode_ == InputMode::LocalFeedback ? position_cost_ + costs_.velocityValue(q, d.f, d.terms)
+                                             : costs_.value(q, d.f, d.terms);
 }
 
 void KinematicModel::calcDiff(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
@@ -191,26 +196,29 @@ void KinematicModel::calcDiff(DifferentialData& d, double t, const CVecRef& q, c
 }
 
 void KinematicModel::calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
-                                 const CVecRef& p, const CVecRef& lambda, VecRef lq) {
+                                 const CVecRef& p, const CVecRef& lambda, VecRef lq, VecRef lu, VecRef lp) {
   evaluate(d, t, q, u, p);
-  const int n = nq();
-  law_.inputJacobian(d.Fu);
-  for (int j = 0; j < n; ++j)
-    if (mask_(j) != 1.0) d.Fu.col(j) *= mask_(j);
-  tmpmp_ = dwdot_dp_;
-  tmpmp_.noalias() += law_.options().drift_gain * dw_dp_;
-  d.Fp.noalias() = law_.taskVelocityJacobian() * tmpmp_;
-  d.cost = costs_.gradient(q, d.f, gq_, gqd_, d.terms);
-  d.Lu.noalias() = d.Fu.transpose() * gqd_;
-  d.Lp.noalias() = d.Fp.transpose() * gqd_;
-  // Fqᵀ v with v = ∂L/∂q̇ + λ: Lq + Fqᵀ λ = ∂L/∂q + Fqᵀ (∂L/∂q̇ + λ).
+  if (mode_ == InputMode::LocalFeedback) {
+    // The position terms' gradient is the local input's (evaluate): only the velocity terms here.
+    d.cost = position_cost_ + costs_.velocityGradient(q, d.f, gq_, gqd_, d.terms);
+    gq_ -= uloc_;
+  } else {
+    d.cost = costs_.gradient(q, d.f, gq_, gqd_, d.terms);
+  }
+  // Every product with v = ∂L/∂q̇ + λ, none with a formed Jacobian (J#, N, Fq, Fu, Fp; the law
+  // works from the Cholesky factor of J Jᵀ):
+  //   lq = ∂L/∂q + Fqᵀ v,   lu = Fuᵀ v = m ⊙ α N v,   lp = Fpᵀ v = (∂ẇ_d/∂p + K_w ∂w_d/∂p)ᵀ J#ᵀ v.
   av_ = gqd_;
   av_ += lambda;
+  // N v and J#ᵀ v come with the law's adjoint product (one solve with the factor for all three).
   law_.velocityAdjoint(uraw_, av_, d.f, ag_);
+  anv_ = law_.options().alpha * law_.adjointNullspaceProduct();
+  lu = mask_.cwiseProduct(anv_);
+  tmpmp_ = dwdot_dp_;
+  tmpmp_.noalias() += law_.options().drift_gain * dw_dp_;
+  lp.noalias() = tmpmp_.transpose() * law_.adjointTaskProduct();
   if (mode_ == InputMode::LocalFeedback) {
     // (−α N H)ᵀ v = −H (α N v): N and H are symmetric.
-    law_.nullspace(av_, anv_);
-    anv_ *= law_.options().alpha;
     costs_.positionHessianTimes(q, anv_, hcol_);
     ag_ -= hcol_;
   }

@@ -20,10 +20,14 @@ std::unique_ptr<DifferentialData> DifferentialModel::createData() const {
 }
 
 void DifferentialModel::calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
-                                    const CVecRef& p, const CVecRef& lambda, VecRef lq) {
+                                    const CVecRef& p, const CVecRef& lambda, VecRef lq, VecRef lu, VecRef lp) {
   calcDiff(d, t, q, u, p);
   lq = d.Lq;
   lq.noalias() += d.Fq.transpose() * lambda;
+  lu = d.Lu;
+  lu.noalias() += d.Fu.transpose() * lambda;
+  lp = d.Lp;
+  lp.noalias() += d.Fp.transpose() * lambda;
 }
 
 void ParameterBounds::project(VecRef p) const {

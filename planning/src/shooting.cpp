@@ -38,6 +38,8 @@ Shooting::Shooting(const ShootingProblem& problem) : pb_(problem) {
   lambda_next_.resize(nq_);
   gq_term_.resize(nq_);
   gp_term_.resize(np_);
+  gu_term_.resize(nu_);
+  gp_node_.resize(np_);
   pw_.resize(np_);
   qtmp_.resize(nq_);
   S_.resize(nq_, np_);
@@ -107,17 +109,12 @@ void Shooting::adjointGradient(const Trajectory& traj, Eigen::MatrixXd* gU, Eige
   }
   for (int k = N - 1; k >= 0; --k) {
     DifferentialData& d = *node_[static_cast<std::size_t>(k)];
-    // gq_term_ = L_q,k + F_q,kᵀ λ_{k+1}, without forming F_q where the model can (calcAdjoint).
-    pb_.model->calcAdjoint(d, time(k), traj.q.col(k), traj.u.col(k), traj.p, lambda_next_, gq_term_);
-    // A product inside a sum is evaluated into a heap temporary by Eigen: one term per statement.
-    if (gU) {
-      gU->col(k).noalias() = dt * d.Lu;
-      gU->col(k).noalias() += dt * (d.Fu.transpose() * lambda_next_);
-    }
-    if (gp) {
-      gp->noalias() += dt * d.Lp;
-      gp->noalias() += dt * (d.Fp.transpose() * lambda_next_);
-    }
+    // gq_term_ = L_q,k + F_q,kᵀ λ_{k+1}, gu_term_ = L_u,k + F_u,kᵀ λ_{k+1}, gp_node_ = L_p,k +
+    // F_p,kᵀ λ_{k+1}, without forming the Jacobians where the model can (calcAdjoint).
+    pb_.model->calcAdjoint(d, time(k), traj.q.col(k), traj.u.col(k), traj.p, lambda_next_, gq_term_, gu_term_,
+                           gp_node_);
+    if (gU) gU->col(k).noalias() = dt * gu_term_;
+    if (gp) gp->noalias() += dt * gp_node_;
     lambda_.noalias() = lambda_next_ + dt * gq_term_;
     lambda_next_.swap(lambda_);
   }

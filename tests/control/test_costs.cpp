@@ -152,6 +152,20 @@ TEST(CostSet, SumsWeightedTermsAndSeparatesPositionTerms) {
   EXPECT_NEAR(lpos, total - terms(2), 1e-12);
   EXPECT_TRUE(gpos.isApprox(gq, 1e-12));
   EXPECT_TRUE(gqd.isApprox(2.0 * 0.1 * qd, 1e-12));
+  // The split evaluation (position terms with the local input's gradient, then the velocity terms)
+  // gives what value() and gradient() give, each term evaluated once.
+  Eigen::VectorXd split = Eigen::VectorXd::Constant(4, -1.0), gvel(kN), gvqd(kN), gpos2(kN);
+  const double lpos2 = set.positionGradient(q, gpos2, split);
+  EXPECT_EQ(split(2), -1.0);  // the velocity term's entry is left alone
+  const double lvel = set.velocityValue(q, qd, split);
+  EXPECT_NEAR(lpos2 + lvel, total, 1e-12);
+  EXPECT_TRUE(split.isApprox(terms, 1e-14));
+  EXPECT_TRUE(gpos2.isApprox(gpos, 1e-14));
+  split.setConstant(-1.0);
+  EXPECT_NEAR(set.velocityGradient(q, qd, gvel, gvqd, split), terms(2), 1e-12);
+  EXPECT_EQ(split(0), -1.0);
+  EXPECT_TRUE((gvel + gpos2).isApprox(gq, 1e-12));
+  EXPECT_TRUE(gvqd.isApprox(gqd, 1e-12));
 
   // Hessian of the position terms against FD of positionGradient
   Eigen::VectorXd v = Eigen::VectorXd::Random(kN), hv(kN), g1(kN), g2(kN);
@@ -170,6 +184,9 @@ TEST(CostSet, SumsWeightedTermsAndSeparatesPositionTerms) {
   set.value(q, qd, terms);
   set.gradient(q, qd, gq, gqd, terms);
   set.positionGradient(q, gpos);
+  set.positionGradient(q, gpos, terms);
+  set.velocityValue(q, qd, terms);
+  set.velocityGradient(q, qd, gq, gqd, terms);
   set.positionHessianTimes(q, v, hv);
   EXPECT_EQ(counter.count(), 0u);
 }

@@ -321,3 +321,49 @@ TEST(Overstepd, SigtermWhileWalkingStandsBeforeExiting) {
     EXPECT_GE(walked, planned) << err;
   }
 }
+
+// walking.method: com — every step is optimised by Algorithm 1 inside the step before it, in real
+// time: the optimisation families of /metrics move (steps optimised, iterations, cost before and
+// after, time against the budget), and the walk goes on. Whether an optimised step was improved
+// depends on the machine's load (the iterations that fit the budget): only the figures' presence
+// and their consistency are asserted.
+TEST(Overstepd, WalkingWithTheCombinedMethodOptimisesStepsWithLiveMetrics) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string cfg = walkingConfig(port);
+  cfg.replace(cfg.find("goal: [0.6, 0.0, 0.0]"), std::strlen("goal: [0.6, 0.0, 0.0]"), "goal: [1.2, 0.0, 0.0]");
+  cfg += "  method: com\n";
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", cfg).string()}, dir);
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 180s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    const t::Reply r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200) {
+      m = t::parseExposition(r.body);
+      if (m.value("overstep_walk_optimized_steps_total") >= 1 && m.value("overstep_walk_optimization_iterations_count") >= 1 &&
+          m.value("overstep_walk_optimization_budget_use_ratio_count") >= 1)
+        break;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(m.errors.empty()) << m.errors.front();
+  ASSERT_GE(m.value("overstep_walk_optimized_steps_total"), 1) << d.err();
+  EXPECT_GE(m.value("overstep_walk_optimization_iterations_count"), 1);
+  EXPECT_GE(m.value("overstep_walk_optimization_budget_use_ratio_count"), 1);
+  EXPECT_LE(m.value("overstep_walk_optimized_steps_improved_total"), m.value("overstep_walk_optimized_steps_total"));
+  // The last optimised step: a real budget (the step before it was running), its evaluated cost,
+  // the estimate of the iterations that fit (an attempted step had time for at least one).
+  EXPECT_GT(m.value("overstep_walk_optimization_last_budget_seconds"), 0);
+  EXPECT_GT(m.value("overstep_walk_optimization_last_seconds"), 0);
+  EXPECT_GT(m.value("overstep_walk_optimization_last_cost_before"), 0);
+  EXPECT_TRUE(std::isfinite(m.value("overstep_walk_optimization_last_cost_after")));
+  EXPECT_GE(m.value("overstep_walk_optimization_last_estimated_iterations"), 1);
+  EXPECT_EQ(m.value("overstep_walk_failures_total", {{"stage", "plan"}}), 0) << d.err();
+  EXPECT_EQ(m.value("overstep_control_estop"), 0);
+  EXPECT_EQ(m.value("overstep_control_controller_failures_total"), 0);
+
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value()) << "did not stop with the walking stage running";
+  EXPECT_EQ(*code, 0) << d.err();
+}

@@ -169,6 +169,40 @@ TEST(HumanoidModel, DiscreteAdjointMatchesCentralDifferencesOnLola) {
   }
 }
 
+// The local-feedback model evaluates each position term once per node (its gradient is the local
+// input, its value the cost's share): the rollout's cost and per-term split are the cost set's
+// value at every node's q and q̇, evaluated on its own — with a ball beside the swing foot's path,
+// so obstacle pairs are active in part of the step, and the self-collision pairs.
+TEST(HumanoidModel, LocalFeedbackRolloutCostIsTheCostSetsValueAtEveryNode) {
+  StepSetup s(false, false);
+  model::Obstacle o;
+  o.id = 1;
+  o.parts.push_back(model::Ssv::point(Eigen::Vector3d(0.175, s.req.start.left.position.y() + 0.16, 0.06), 0.06));
+  s.world.setObstacle(o);
+  const HumanoidStepOptimizer opt = s.optimizer("com");
+  auto pb = opt.makeProblem(s.req, s.pat, 0, s.q0, s.costs, InputMode::LocalFeedback);
+  Shooting& sh = *pb.shooting;
+  Trajectory tr = sh.makeTrajectory();
+  const Eigen::MatrixXd U = Eigen::MatrixXd::Zero(sh.nu(), sh.nodes());
+  const double J = sh.rollout(U, pb.trajectory->p0(), tr);
+  ASSERT_TRUE(std::isfinite(J));
+  control::CostSet costs(*pb.costs);
+  Eigen::VectorXd terms(costs.size());
+  const int obstacle = costs.find(std::string(control::kObstacleCollisionCost));
+  ASSERT_GE(obstacle, 0);
+  double sum = 0.0, obstacle_sum = 0.0;
+  for (int k = 0; k < sh.nodes(); ++k) {
+    const double L = costs.value(tr.q.col(k), tr.qdot.col(k), terms);
+    EXPECT_NEAR(tr.running(k), L, 1e-12 * std::max(1.0, std::abs(L))) << "node " << k;
+    EXPECT_LT((tr.terms.col(k) - terms).cwiseAbs().maxCoeff(), 1e-12 * std::max(1.0, terms.cwiseAbs().maxCoeff()))
+        << "node " << k;
+    sum += sh.dt() * L;
+    obstacle_sum += terms(obstacle);
+  }
+  EXPECT_NEAR(J, sum, 1e-12 * std::abs(sum));
+  EXPECT_GT(obstacle_sum, 0.0);  // the ball is within the activation distance somewhere
+}
+
 TEST(HumanoidModel, PredictsTheControllerItsLawComesFrom) {
   // Without RCA and the per-cycle angular-momentum step the model is the controller: same law,
   // same costs, same grid. With lola's RCA and arm compensation on, the difference is measured.

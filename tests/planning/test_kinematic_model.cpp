@@ -139,13 +139,14 @@ TEST_P(KinematicModelModes, CalcAndCalcDiffDoNotAllocate) {
   km.calcDiff(*d, 0.3, q, u, p);
   EXPECT_EQ(c.count(), 0u);
   const Eigen::VectorXd lambda = Eigen::VectorXd::Constant(5, 0.3);
-  Eigen::VectorXd lq(5);
+  Eigen::VectorXd lq(5), lu(5), lp(1);
   overstep::test::AllocationCounter c2;
-  km.calcAdjoint(*d, 0.3, q, u, p, lambda, lq);
+  km.calcAdjoint(*d, 0.3, q, u, p, lambda, lq, lu, lp);
   EXPECT_EQ(c2.count(), 0u);
 }
 
-// The adjoint fast path equals the formed products Lq + Fqᵀ λ (and the same Fu, Fp, Lu, Lp).
+// The adjoint fast path equals the formed products Lq + Fqᵀ λ, Lu + Fuᵀ λ, Lp + Fpᵀ λ (no
+// Jacobian formed: products with the factor of J Jᵀ), and its cost equals calc's and calcDiff's.
 TEST_P(KinematicModelModes, CalcAdjointEqualsTheFormedProducts) {
   Planar P;
   control::ControlLawOptions law;
@@ -157,15 +158,22 @@ TEST_P(KinematicModelModes, CalcAdjointEqualsTheFormedProducts) {
   Eigen::VectorXd p(1);
   p << 55.0;
   const Eigen::VectorXd lambda = Eigen::VectorXd::LinSpaced(5, -1.0, 2.0);
-  Eigen::VectorXd lq(5);
+  Eigen::VectorXd lq(5), lu(5), lp(1);
   km.calcDiff(*a, 0.3, q, u, p);
-  km.calcAdjoint(*b, 0.3, q, u, p, lambda, lq);
+  km.calcAdjoint(*b, 0.3, q, u, p, lambda, lq, lu, lp);
   const Eigen::VectorXd ref = a->Lq + a->Fq.transpose() * lambda;
   EXPECT_LT((lq - ref).norm(), 1e-6 * std::max(1.0, ref.norm()));
-  EXPECT_LT((a->Fu - b->Fu).norm(), 1e-12);
-  EXPECT_LT((a->Fp - b->Fp).norm(), 1e-12);
-  EXPECT_LT((a->Lu - b->Lu).norm(), 1e-12);
-  EXPECT_LT((a->Lp - b->Lp).norm(), 1e-12);
+  const Eigen::VectorXd ref_u = a->Lu + a->Fu.transpose() * lambda;
+  const Eigen::VectorXd ref_p = a->Lp + a->Fp.transpose() * lambda;
+  EXPECT_LT((lu - ref_u).norm(), 1e-12 * std::max(1.0, ref_u.norm()));
+  EXPECT_LT((lp - ref_p).norm(), 1e-12 * std::max(1.0, ref_p.norm()));
+  EXPECT_LT((a->f - b->f).norm(), 1e-12);
+  auto c = km.createData();
+  km.calc(*c, 0.3, q, u, p);
+  EXPECT_NEAR(b->cost, a->cost, 1e-12 * std::max(1.0, std::abs(a->cost)));
+  EXPECT_NEAR(c->cost, a->cost, 1e-12 * std::max(1.0, std::abs(a->cost)));
+  EXPECT_LT((c->terms - a->terms).norm(), 1e-12 * std::max(1.0, a->terms.norm()));
+  EXPECT_LT((b->terms - a->terms).norm(), 1e-12 * std::max(1.0, a->terms.norm()));
 }
 
 INSTANTIATE_TEST_SUITE_P(Modes, KinematicModelModes,

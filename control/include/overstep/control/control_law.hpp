@@ -63,8 +63,12 @@ class ControlLaw {
   void nullspace(const CVecRef& v, VecRef out);
   /// q̇ and ∂q̇/∂q (nq × nq) at fixed u, ẇ_d, w_d (drift term included when K_w > 0).
   void velocityDerivative(const CVecRef& u, VecRef qdot, MatRef df_dq);
-  /// q̇ and g = (∂q̇/∂q)ᵀ λ without forming ∂q̇/∂q.
+  /// q̇ and g = (∂q̇/∂q)ᵀ λ without forming ∂q̇/∂q (nor J# and N: products with the factor).
   void velocityAdjoint(const CVecRef& u, const CVecRef& lambda, VecRef qdot, VecRef g);
+  /// After velocityAdjoint(u, λ, …): its intermediate products N λ (nq) and J#ᵀ λ = G⁻¹ J λ (m),
+  /// i.e. (∂q̇/∂u)ᵀ λ / α and (∂q̇/∂ẇ_cmd)ᵀ λ — from the one solve with the factor it made.
+  const Eigen::VectorXd& adjointNullspaceProduct() const noexcept { return td_.tn2; }
+  const Eigen::VectorXd& adjointTaskProduct() const noexcept { return td_.tm2; }
   /// ∂q̇/∂u = α N.
   void inputJacobian(MatRef df_du) const;
   /// ∂q̇/∂ẇ_cmd = J#  (ẇ_cmd depends on ẇ_d with identity and on w_d with K_w).
@@ -106,7 +110,7 @@ class ControlLaw {
   mutable model::TaskData td_;
   mutable bool projector_ready_ = false;
   model::TaskValue value_;
-  Eigen::VectorXd e_, wdot_cmd_, tm_, tn_;
+  Eigen::VectorXd e_, wdot_cmd_, tn_;
   double drift_active_ = 0.0;  ///< K_w when the reference came with a position, else 0
 };
 

@@ -221,10 +221,25 @@ class CostSet {
   /// Value and gradient (∂L_pos/∂q)ᵀ of the position terms only (usesVelocity() == false):
   /// the local-control gradient.
   double positionGradient(const CVecRef& q, VecRef dq);
+  /// The same, with the position terms' weighted values into their entries of `terms` (the
+  /// velocity terms' entries are left as they are). With velocityValue / velocityGradient at the
+  /// same q it gives what value / gradient give, evaluating each position term once where the
+  /// caller needs both the local-control gradient and the cost (the predictive model).
+  double positionGradient(const CVecRef& q, VecRef dq, VecRef terms);
+  /// Σ c_i L_i of the velocity terms only (usesVelocity() == true), their entries of `terms`.
+  double velocityValue(const CVecRef& q, const CVecRef& qdot, VecRef terms);
+  /// Value and weighted partials of the velocity terms only: dq = Σ c_i (∂L_i/∂q)ᵀ at fixed q̇,
+  /// dqdot = Σ c_i (∂L_i/∂q̇)ᵀ; their entries of `terms`.
+  double velocityGradient(const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef dqdot, VecRef terms);
   /// out = (∂²L_pos/∂q²) · v of the position terms (analytic where the term has it).
   void positionHessianTimes(const CVecRef& q, const CVecRef& v, VecRef out);
 
  private:
+  enum class Terms { All, Position, Velocity };
+  static bool selected(Terms which, const CostTerm& t) noexcept;
+  double valueOf(Terms which, const CVecRef& q, const CVecRef& qdot, VecRef terms);
+  /// dqdot, terms: null to leave out.
+  double gradientOf(Terms which, const CVecRef& q, const CVecRef& qdot, VecRef dq, VecRef* dqdot, VecRef* terms);
   int nq_;
   std::vector<std::unique_ptr<CostTerm>> terms_;
   Eigen::VectorXd zero_qdot_, tq_, tqd_, tmp_;

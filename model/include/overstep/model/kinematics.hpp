@@ -87,7 +87,8 @@ void angularJacobianTransposedProductDerivative(const Model& model, const Data& 
                                                 bool accumulate = false);
 
 /// CoM Jacobian. Needs centerOfMass (or comJacobian) to have run after forwardKinematics.
-void comJacobianProductDerivative(const Model& model, const Data& data,
+/// d(J_com y)/dq in O(links) from the subtree masses and CoMs (uses data.tmp3, data.tmp3b).
+void comJacobianProductDerivative(const Model& model, Data& data,
                                   const Eigen::Ref<const VecX>& y, Eigen::Ref<MatX> out,
                                   bool accumulate = false);
 void comJacobianTransposedProductDerivative(const Model& model, const Data& data, const Vec3& z,

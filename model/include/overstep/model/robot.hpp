@@ -317,8 +317,8 @@ struct Data {
   VecX tau;                                    ///< last rnea result
 
   // --- scratch for derivative products (kinematics.hpp) ---
-  Matrix3X tmp3;   ///< 3 x nq
-  Matrix3X tmp3b;  ///< 3 x nq
+  Matrix3X tmp3;   ///< 3 x nq (comJacobianProductDerivative: subtree sums)
+  Matrix3X tmp3b;  ///< 3 x nq (comJacobianProductDerivative: chain sums)
   MatX tmpNN;      ///< nq x nq
 };
 

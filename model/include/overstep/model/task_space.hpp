@@ -155,6 +155,9 @@ void nullspaceTimes(TaskData& td, const Eigen::Ref<const VecX>& v, Eigen::Ref<Ve
 /// out = J# w = J^T G^-1 w (after factorizeTask or pseudoinverse; 0 when td.info.ok is false).
 void pseudoinverseTimes(TaskData& td, const Eigen::Ref<const VecX>& w, Eigen::Ref<VecX> out);
 
+/// out = J#^T v = G^-1 J v (m) (after factorizeTask or pseudoinverse; 0 when td.info.ok is false).
+void pseudoinverseTransposeTimes(TaskData& td, const Eigen::Ref<const VecX>& v, Eigen::Ref<VecX> out);
+
 /// out = J# w + alpha N u = J^T G^-1 (w - alpha J u) + alpha u, the velocity field from the
 /// factor alone (after factorizeTask or pseudoinverse). out may not alias u.
 void velocityFieldFactored(TaskData& td, const Eigen::Ref<const VecX>& w, const Eigen::Ref<const VecX>& u,
@@ -180,7 +183,7 @@ void completePseudoinverse(TaskData& td);
 
 /// d(J(q) y)/dq (m x nq) for a fixed y in R^nq. Needs forwardKinematics and centerOfMass (e.g.
 /// via taskJacobian / computeTaskKinematics) for this q.
-void taskJacobianProductDerivative(const Model& model, const Data& data, const TaskSpace& tasks,
+void taskJacobianProductDerivative(const Model& model, Data& data, const TaskSpace& tasks,
                                    const Eigen::Ref<const VecX>& y, Eigen::Ref<MatX> out,
                                    TaskData& td);
 /// d(J(q)^T z)/dq (nq x nq) for a fixed z in R^m.
@@ -198,7 +201,7 @@ void velocityField(TaskData& td, const Eigen::Ref<const VecX>& w_dot,
 /// lambda = 0, i.e. away from singularities). Uses
 ///   df/dq = N d(J^T s)/dq - J# d(J y)/dq |_{y = f},  s = G^-1 (w_dot - alpha J u).
 /// Needs computeTaskKinematics (and the CoM, which it computes) for this q.
-void velocityFieldDerivative(const Model& model, const Data& data, const TaskSpace& tasks,
+void velocityFieldDerivative(const Model& model, Data& data, const TaskSpace& tasks,
                              TaskData& td, const Eigen::Ref<const VecX>& w_dot,
                              const Eigen::Ref<const VecX>& u, double alpha, Eigen::Ref<VecX> f,
                              Eigen::Ref<MatX> df_dq);
@@ -206,7 +209,10 @@ void velocityFieldDerivative(const Model& model, const Data& data, const TaskSpa
 /// f and the adjoint product g = (df/dq)^T lambda (nq), i.e. the row vector lambda^T df/dq,
 /// in O(m nq) without forming df/dq:
 ///   lambda^T df/dq = s^T d(J mu)/dq - nu^T d(J f)/dq,  mu = N lambda, nu = G^-1 J lambda.
-void velocityFieldAdjoint(const Model& model, const Data& data, const TaskSpace& tasks,
+/// Needs only the factor (factorizeTask / computeTaskFactorization): mu and nu come from one
+/// solve with it, td.Jpinv and td.N are neither read nor formed. Leaves mu in td.tn2 and nu in
+/// td.tm2 (the caller's products N lambda and J#^T lambda).
+void velocityFieldAdjoint(const Model& model, Data& data, const TaskSpace& tasks,
                           TaskData& td, const Eigen::Ref<const VecX>& w_dot,
                           const Eigen::Ref<const VecX>& u, double alpha,
                           const Eigen::Ref<const VecX>& lambda, Eigen::Ref<VecX> f,

@@ -100,9 +100,11 @@ class KinematicModel final : public DifferentialModel {
                 const CVecRef& p) override;
   /// lq = Lq + Fqᵀ λ = ∂L/∂qᵀ + (∂f/∂q)ᵀ (∂L/∂q̇ + λ) from one adjoint product of the control law
   /// (ControlLaw::velocityAdjoint) and, with local feedback, one Hessian-vector product
-  /// −H α N (∂L/∂q̇ + λ) of the position costs — instead of forming Fq (nq of each).
+  /// −H α N (∂L/∂q̇ + λ) of the position costs — instead of forming Fq (nq of each); lu and lp
+  /// from products with the factor of J Jᵀ (neither N nor J# is formed). With local feedback the
+  /// position terms are evaluated once (their gradient is the local input's).
   void calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p,
-                   const CVecRef& lambda, VecRef lq) override;
+                   const CVecRef& lambda, VecRef lq, VecRef lu, VecRef lp) override;
 
  private:
   void evaluate(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p);
@@ -115,6 +117,7 @@ class KinematicModel final : public DifferentialModel {
   std::vector<control::AngularMomentumCost*> momentum_terms_;       // in costs_
   model::TaskValue wdes_;
   Eigen::VectorXd wdot_, uloc_, uraw_, gq_, gqd_, ej_, hcol_, mask_, av_, ag_, anv_;
+  double position_cost_ = 0.0;  ///< L_pos of the last evaluate() with local feedback
   Eigen::MatrixXd dw_dp_, dwdot_dp_, H_, tmpnn_, tmpmp_;
 };
 

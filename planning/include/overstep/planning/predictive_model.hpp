@@ -64,12 +64,13 @@ class DifferentialModel {
   /// calc plus Fq, Fu, Fp, Lq, Lu, Lp.
   virtual void calcDiff(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u,
                         const CVecRef& p) = 0;
-  /// The discrete adjoint's step without forming ∂f/∂q: calc plus Fu, Fp, Lu, Lp as calcDiff,
-  /// and lq = Lq + Fqᵀ λ (Fq, Lq may be left unset). The default forms them with calcDiff; a
-  /// model overrides it with products (KinematicModel: one adjoint product of the control law and
-  /// one Hessian-vector product of the cost instead of nq of each).
+  /// The discrete adjoint's step without forming the Jacobians: calc plus the products
+  ///   lq = Lq + Fqᵀ λ,   lu = Lu + Fuᵀ λ,   lp = Lp + Fpᵀ λ
+  /// (Fq, Fu, Fp, Lq, Lu, Lp may be left unset). The default forms them with calcDiff; a model
+  /// overrides it with products (KinematicModel: one adjoint product of the control law, products
+  /// with the factor of J Jᵀ and one Hessian-vector product of the cost instead of nq of each).
   virtual void calcAdjoint(DifferentialData& d, double t, const CVecRef& q, const CVecRef& u, const CVecRef& p,
-                           const CVecRef& lambda, VecRef lq);
+                           const CVecRef& lambda, VecRef lq, VecRef lu, VecRef lp);
 
  private:
   int nq_, nu_, np_;

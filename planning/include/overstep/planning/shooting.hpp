@@ -101,7 +101,7 @@ class Shooting {
   ShootingProblem pb_;
   int nq_, nu_, np_;
   std::vector<std::unique_ptr<DifferentialData>> node_;
-  Eigen::VectorXd lambda_, lambda_next_, gq_term_, gp_term_, pw_, qtmp_;
+  Eigen::VectorXd lambda_, lambda_next_, gq_term_, gp_term_, gu_term_, gp_node_, pw_, qtmp_;
   Eigen::MatrixXd S_, S_next_;
   Trajectory fd_traj_;
   ShootingStats stats_;
