@@ -321,6 +321,22 @@ void SurfaceTracker::update(std::vector<SurfaceRegion>& regions, std::int64_t st
       for (const auto& q : R.polygon2d) gap = std::min(gap, convexOutsideDistance(poly, q));
       for (const auto& q : poly) gap = std::min(gap, convexOutsideDistance(R.polygon2d, q));
       if (gap > p_.surface_gap) continue;
+      // With the memory of what left the view, the track's vertices out of this frame's view
+      // take the new region's plane: the region must lie at the track's level there (within
+      // three of their height sigmas, at least 1 cm). A sliver of a surface at the image's edge
+      // fits a plane that is poorly determined, and a neighbouring surface (the next platform, a
+      // tread) lies at another level: either lifted a remembered footprint to a height it does
+      // not have (a 6 cm platform published at 10.5 cm). Such a region is a surface of its own.
+      if (p_.keep_unseen_surfaces && view && reachesBorder(R.polygon, *view, p_.view_border + 1)) {
+        const double tol = std::max(0.01, 3.0 * std::max(R.height_sigma, S.height_sigma));
+        bool level = true;
+        for (const auto& q : S.polygon)
+          if (!view->inView(q.cast<float>(), p_.view_border) && std::fabs(R.heightAt(q.x(), q.y()) - q.z()) > tol) {
+            level = false;
+            break;
+          }
+        if (!level) continue;
+      }
       double overlap = convexIntersectionArea(R.polygon2d, poly);
       // Prefer overlapping, level-matched tracks.
       pairs.emplace_back(dh - 1e-3 * overlap, r, t);

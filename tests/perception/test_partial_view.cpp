@@ -187,5 +187,77 @@ TEST(PartialView, CloudSeesWhatIsInTheImageInRangeAndNotHiddenAndKnowsItsFieldOf
   EXPECT_FALSE(c.inView(Eigen::Vector3f(-2.0f, 0.0f, 0.0f)));
 }
 
+// A level region at height z over x0..x1, |y| < 0.4 (the segmenter's output, made by hand).
+SurfaceRegion levelRegion(double x0, double x1, double z, double sigma = 0.005) {
+  SurfaceRegion r;
+  r.normal = Eigen::Vector3d::UnitZ();
+  r.offset = z;
+  for (const auto& [x, y] : {std::pair{x0, -0.4}, std::pair{x1, -0.4}, std::pair{x1, 0.4}, std::pair{x0, 0.4}}) {
+    r.polygon.emplace_back(x, y, z);
+    r.polygon2d.emplace_back(x, y);
+  }
+  r.centroid = Eigen::Vector3d(0.5 * (x0 + x1), 0.0, z);
+  r.area = 0.8 * (x1 - x0);
+  r.rms = 0.002;
+  r.height_sigma = sigma;
+  return r;
+}
+
+// The memory of a surface's vertices out of view keeps them on the plane of the region it is
+// associated with in the new frame. A region at another level — a sliver at the image's edge
+// whose fitted plane is off, or the next platform beside it — must not lift a remembered
+// footprint to its height (seed 2 of the medium campaign: two 6.1 cm platforms published at
+// 10.5 cm, the next platform's height, after the robot walked past them). It becomes a surface of
+// its own; a region at the track's level (within the noise) still keeps the remembered vertices.
+TEST(PartialView, ARememberedSurfaceKeepsItsLevel) {
+  const RenderedScene rs(sceneYaml(""), false);
+  Pipeline pl([] {
+    PipelineParams p;
+    p.fusion.threaded = false;
+    return p;
+  }());
+  WorldSnapshot snap;
+  ASSERT_EQ(pl.process(rs.frame(0, 0.0, 0.0, kHeadHeight, 0.0, kHeadPitch), snap), FrameStatus::Ok);
+  const OrganizedCloud& view = pl.cloud();
+  ASSERT_FALSE(view.inView(Eigen::Vector3f(0.2f, 0.0f, 0.06f)));  // the near edge is below the image
+  ASSERT_TRUE(view.inView(Eigen::Vector3f(1.2f, 0.0f, 0.06f)));
+
+  auto tracked = [] {
+    TrackingParams p;
+    p.keep_unseen_surfaces = true;
+    SurfaceTracker t(p);
+    for (int i = 0; i < 3; ++i) {  // a 6 cm platform top, x 0.2..1.4, seen whole
+      std::vector<SurfaceRegion> r{levelRegion(0.2, 1.4, 0.06)};
+      t.update(r, i, nullptr);
+    }
+    return t;
+  };
+  auto minX = [](const model::StepSurface& s) {
+    double lo = 1e9;
+    for (const auto& v : s.polygon) lo = std::min(lo, v.x());
+    return lo;
+  };
+  {
+    // The next frame sees the top from x 0.4 on (its near edge out of view) at its level.
+    SurfaceTracker t = tracked();
+    std::vector<SurfaceRegion> r{levelRegion(0.4, 1.4, 0.066)};
+    t.update(r, 10, &view);
+    ASSERT_EQ(t.tracks().size(), 1u);
+    EXPECT_NEAR(minX(t.tracks()[0].surface), 0.2, 1e-9) << "the near edge out of view is kept";
+  }
+  {
+    // The region at the platform's place is 3 cm higher (within surface_offset, beyond its noise).
+    SurfaceTracker t = tracked();
+    std::vector<SurfaceRegion> r{levelRegion(0.4, 1.4, 0.09)};
+    t.update(r, 10, &view);
+    ASSERT_EQ(t.tracks().size(), 2u) << "a surface of its own";
+    for (const auto& tr : t.tracks())
+      for (const auto& v : tr.surface.polygon)
+        if (v.x() < 0.3) {
+          EXPECT_NEAR(v.z(), 0.06, 1e-9) << "the remembered footprint at x " << v.x() << " keeps its level";
+        }
+  }
+}
+
 }  // namespace
 }  // namespace overstep::perception
