@@ -283,9 +283,7 @@ void FootstepPlanner::setWorld(const std::vector<model::StepSurface>& surfaces,
   // polygon's area, or when the whole polygon lies within the cover's box. The first holds on a
   // perceived world, where a platform's top polygon reaches past its cover (vertices kept out of
   // view) or one object's cover is split into tracks each under part of the top; the second on
-  // stairs covered as one obstacle (treads below its top). A perceived cover's top encloses the
-  // noise of the top's points: its height is compared within the tolerance widened by the
-  // surface's height band.
+  // stairs covered as one obstacle (treads below its top).
   support_of_.clear();
   const double support_tol = config_.foothold.height_tolerance;
   std::vector<Vec2> rect(4), clipped, tmp;
@@ -310,7 +308,7 @@ void FootstepPlanner::setWorld(const std::vector<model::StepSurface>& surfaces,
         double under = 0.0;
         for (const auto& [lo, hi] : boxes) {
           const Vec2 pc = 0.5 * (lo.head<2>() + hi.head<2>());
-          if (std::abs(hi.z() - surfaceZ(s, pc.x(), pc.y())) > support_tol + heightBand(s)) continue;
+          if (std::abs(hi.z() - surfaceZ(s, pc.x(), pc.y())) > support_tol) continue;
           rect = {Vec2(lo.x(), lo.y()), Vec2(hi.x(), lo.y()), Vec2(hi.x(), hi.y()), Vec2(lo.x(), hi.y())};
           clipConvex(rect, si.poly, clipped, tmp);
           if (clipped.size() >= 3) under += std::abs(polygonArea(clipped));
@@ -329,10 +327,6 @@ const std::vector<int>& FootstepPlanner::supportOf(std::uint32_t id) const {
   static const std::vector<int> none;
   auto it = support_of_.find(id);
   return it == support_of_.end() ? none : it->second;
-}
-
-double FootstepPlanner::heightBand(std::size_t s) const {
-  return std::max(0.0, config_.foothold.height_sigmas) * std::max(0.0, surfaces_[s].height_sigma);
 }
 
 double FootstepPlanner::surfaceZ(std::size_t s, double x, double y) const {
@@ -401,10 +395,7 @@ FootholdCheck FootstepPlanner::checkFoothold(Foot foot, double x, double y, doub
     if (si.hi.x() < slo.x() || si.lo.x() > shi.x() || si.hi.y() < slo.y() || si.lo.y() > shi.y()) continue;
     double zmax = -kInf;
     for (const auto& v : sole) zmax = std::max(zmax, surfaceZ(s, v.x(), v.y()));
-    // One level when within the tolerance widened by the higher surface's height band: a noisy
-    // patch of the floor far away, a few centimetres off, is not a riser. (Not the band of the
-    // surface the foot stands on: the floor's reaches to the farthest range and holds everywhere.)
-    if (zmax <= best_z + fh.height_tolerance + heightBand(s)) continue;
+    if (zmax <= best_z + fh.height_tolerance) continue;
     // An overlap of at most a strip of the collision margin across the sole is the noise of a
     // perceived polygon's edge; a riser there is the cover's to judge (foot volume check below).
     clipConvex(sole, si.poly, clipped, tmp);

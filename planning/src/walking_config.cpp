@@ -30,7 +30,6 @@ void describe(model::Binder& b, WalkingConfig& c) {
     s.number("min_support_fraction", c.foothold.min_support_fraction).range(0.05, 1.0).describe("Part of the sole area that must lie on one surface.");
     s.number("max_surface_tilt", c.foothold.max_surface_tilt).range(0.0, 1.0).inUnit("rad").describe("Max tilt of a step surface from horizontal.");
     s.number("height_tolerance", c.foothold.height_tolerance).range(0.0, 0.5).inUnit("m").describe("Surfaces closer than this in height count as one level.");
-    s.number("height_sigmas", c.foothold.height_sigmas).range(0.0, 10.0).describe("A perceived surface's height is uncertain by its height_sigma (0 on ground truth): where the level of such a surface is compared (a higher surface over the sole, a cover's top under a surface) the height tolerance grows by this many sigma of that surface; 0 ignores the uncertainty.");
     s.number("collision_lift", c.foothold.collision_lift).range(0.0, 0.2).inUnit("m").describe("Foot volume lifted by this above the sole for collision.");
     s.number("collision_margin", c.foothold.collision_margin).range(0.0, 0.5).inUnit("m").describe("Required clearance of the foot volume to obstacles.");
     s.number("swing_clearance", c.foothold.swing_clearance).range(0.0, 0.5).inUnit("m").describe("Dz_step of a normal step: swing height above footholds.");

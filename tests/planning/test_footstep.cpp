@@ -645,59 +645,6 @@ TEST(Footstep, SurfaceAboveNeedsMoreThanAMarginOfTheSole) {
   }
 }
 
-// Perceived surfaces carry their height uncertainty (issue 19 point 4): a patch of the floor far
-// away, 3 cm above the floor the foot stands on and uncertain by 6 mm, is the same level — a foot
-// across their seam stands on the floor — while the same patch known exactly (ground truth, or
-// foothold.height_sigmas 0) is a riser inside the sole. A 10 cm platform stays a riser however
-// uncertain its top.
-TEST(Footstep, HeightUncertaintyWidensTheLevelOfPerceivedSurfaces) {
-  Foothold f;
-  f.foot = Foot::Left;
-  f.position = Eigen::Vector3d(0.0, 0.0, 0.0);
-  double toe = -1e9;
-  for (const auto& v : solePolygon(lolaConfig().foot, f)) toe = std::max(toe, v.x());
-  auto check = [&](double sigma, double step, double sigmas) {
-    WalkingConfig cfg = lolaConfig();
-    cfg.foothold.height_sigmas = sigmas;
-    FootstepPlanner planner(cfg, lola().foot);
-    model::StepSurface near = rectSurface(1, -0.5, 1.0, -0.6, 0.6, 0.0);
-    model::StepSurface far = rectSurface(2, toe - 0.08, 2.0, -0.6, 0.6, step);  // under 8 cm of the sole
-    near.height_sigma = far.height_sigma = sigma;
-    planner.setWorld({near, far}, {});
-    return planner.checkFoothold(Foot::Left, 0.0, 0.0, 0.0, 0.0);
-  };
-  const double sigmas = lolaConfig().foothold.height_sigmas;
-  ASSERT_GT(sigmas, 0.0);
-  const auto noisy = check(0.006, 0.03, sigmas);
-  EXPECT_EQ(noisy.verdict, FootholdVerdict::Valid) << toString(noisy.verdict);
-  EXPECT_NEAR(noisy.height_sigma, 0.006, 1e-12);
-  EXPECT_NEAR(noisy.foothold.position.z(), 0.0, 1e-9);
-  EXPECT_EQ(check(0.0, 0.03, sigmas).verdict, FootholdVerdict::SurfaceAbove);    // exact
-  EXPECT_EQ(check(0.006, 0.03, 0.0).verdict, FootholdVerdict::SurfaceAbove);     // uncertainty ignored
-  EXPECT_EQ(check(0.006, 0.10, sigmas).verdict, FootholdVerdict::SurfaceAbove);  // a real step
-}
-
-// A perceived platform's cover encloses the noise of the top's points, so its top lies a few σ
-// above the top surface's plane; cut into two tracks, each cover part still carries the top when
-// its height is within the tolerance widened by the top's height band.
-TEST(Footstep, APerceivedCoverReachingAboveItsNoisyTopStillCarriesIt) {
-  const double h = 0.065, above = 0.035, sigma = 0.006;  // 2 cm tolerance + 3 × 6 mm = 3.8 cm
-  for (double s : {sigma, 0.0}) {
-    FootstepPlanner planner(lolaConfig(), lola().foot);
-    model::StepSurface top = rectSurface(2, 0.5, 1.36, -0.5, 0.5, h);
-    top.height_sigma = s;
-    planner.setWorld({rectSurface(1, -0.5, 2.0, -1.0, 1.0, 0), top},
-                     {boxObstacle(7, 0.5, 0.9, -0.5, 0.5, 0.0, h + above), boxObstacle(8, 0.9, 1.3, -0.5, 0.5, 0.0, h + above)});
-    const auto c = planner.checkFoothold(Foot::Left, 1.1, 0.1, 0.0, 0.0);
-    if (s > 0) {
-      EXPECT_EQ(c.verdict, FootholdVerdict::Valid) << toString(c.verdict) << " obstacle " << c.obstacle_id;
-      EXPECT_NEAR(c.foothold.position.z(), h, 1e-9);
-    } else {
-      EXPECT_EQ(c.verdict, FootholdVerdict::Collision) << "an exact top 3.5 cm under the covers' tops is no top of them";
-    }
-  }
-}
-
 // Towards a goal the world does not hold (behind the robot, where its camera has not looked: the
 // return leg of overstepd's course, issue 12 point 9), a best-effort request walks as near to it
 // as the world allows — here it turns round on the floor it knows — instead of refusing the goal;

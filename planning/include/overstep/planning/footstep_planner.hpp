@@ -169,9 +169,7 @@ struct FootholdCheck {
   /// clearance cost, up to planner.clearance_distance (inf: none that near)
   double clearance = 0.0;
   std::int64_t obstacle_id = -1;  ///< closest obstacle, -1 when none
-  /// the supporting surface's height uncertainty [m] (perceived surfaces); foothold.height_sigmas
-  /// of it widen the level comparisons of this check
-  double height_sigma = 0.0;
+  double height_sigma = 0.0;      ///< the supporting surface's height uncertainty [m] (perceived surfaces)
   bool valid() const { return verdict == FootholdVerdict::Valid; }
 };
 
@@ -264,8 +262,6 @@ class FootstepPlanner {
     double tilt = 0.0;
   };
   double surfaceZ(std::size_t s, double x, double y) const;
-  /// The height band of surface s: foothold.height_sigmas × its height_sigma [m].
-  double heightBand(std::size_t s) const;
   const std::vector<int>& supportOf(std::uint32_t obstacle_id) const;
 
   WalkingConfig config_;

@@ -45,11 +45,6 @@ struct FootholdConfig {
   double min_support_fraction = 0.95;  ///< part of the sole area that must lie on one surface
   double max_surface_tilt = 0.26;      ///< max tilt of a step surface from horizontal [rad]
   double height_tolerance = 0.02;      ///< surfaces closer than this in height count as one level [m]
-  /// A perceived surface's height is uncertain by its height_sigma (model::StepSurface; 0 on
-  /// ground truth): where the planner compares the level of such a surface — a higher surface
-  /// over the sole, the top of a cover under a surface — the tolerance grows by this many σ of
-  /// that surface (0: the uncertainty is ignored)
-  double height_sigmas = 3.0;
   double collision_lift = 0.01;        ///< foot volume lifted by this above the sole for collision [m]
   double collision_margin = 0.02;      ///< required clearance of the foot volume to obstacles [m]
   double swing_clearance = 0.04;       ///< dz_step of a normal step: swing height above footholds [m]
