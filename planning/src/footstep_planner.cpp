@@ -148,44 +148,7 @@ std::vector<model::Ssv> defaultFootSsvs(const FootGeometry& g) {
   const double x0 = -g.heel_length + r, x1 = g.toe_length - r;
   const double y0 = -0.5 * g.width + r, y1 = 0.5 * g.width - r;
   const auto rect = model::rectangleSsvs(Vec3(x0, y0, r), Vec3(x1, y0, r), Vec3(x1, y1, r), Vec3(x0, y1, r), r);
-  std::vector<model::Ssv> out(rect.begin(), rect.end());
-  // The rounded box leaves the sole's square edges out: the plate, swept by half its thickness
-  // over the whole rectangle, encloses them.
-  const double t = 0.5 * g.sole_thickness;
-  if (t > 0.0) {
-    const double a = -g.heel_length, b = g.toe_length, w = 0.5 * g.width;
-    const auto plate = model::rectangleSsvs(Vec3(a, -w, t), Vec3(b, -w, t), Vec3(b, w, t), Vec3(a, w, t), t);
-    out.insert(out.end(), plate.begin(), plate.end());
-  }
-  return out;
-}
-
-SoleEnclosure soleEnclosure(const std::vector<model::Ssv>& sole_link, const std::vector<model::Ssv>& toe_links,
-                            const FootGeometry& g) {
-  auto outside = [](const std::vector<model::Ssv>& parts, const Vec3& x) {
-    double d = kInf;
-    for (const model::Ssv& s : parts) d = std::min(d, model::ssvSignedDistance(s, x));
-    return d;
-  };
-  const Vec3 lo(-g.heel_length, -0.5 * g.width, 0.0), hi(g.toe_length, 0.5 * g.width, g.sole_thickness);
-  constexpr double kStep = 0.002;
-  int n[3];
-  for (int k = 0; k < 3; ++k) n[k] = std::max(1, static_cast<int>(std::ceil((hi[k] - lo[k]) / kStep))) + 1;
-  auto at = [&](int k, int i) { return n[k] == 1 ? lo[k] : lo[k] + (hi[k] - lo[k]) * i / (n[k] - 1); };
-  SoleEnclosure worst;
-  worst.outside = -kInf;
-  for (int i = 0; i < n[0]; ++i)
-    for (int j = 0; j < n[1]; ++j)
-      for (int k = 0; k < n[2]; ++k) {
-        const bool surface = i == 0 || i == n[0] - 1 || j == 0 || j == n[1] - 1 || k == 0 || k == n[2] - 1;
-        if (!surface) continue;
-        const Vec3 x(at(0, i), at(1, j), at(2, k));
-        const bool toe = !toe_links.empty() && x.x() > g.toe_joint;
-        double d = outside(toe ? toe_links : sole_link, x);
-        if (!toe_links.empty() && std::abs(x.x() - g.toe_joint) < 1e-9) d = std::min(d, outside(toe_links, x));
-        if (d > worst.outside) worst = {d, x, toe};
-      }
-  return worst;
+  return {rect.begin(), rect.end()};
 }
 
 namespace {
@@ -238,20 +201,6 @@ std::vector<model::Ssv> footSsvsFromCollisionModel(const model::Model& model, co
     if (a == foot) links.push_back(l);
   }
   return partsInSoleFrame(model, cmodel, sole_frame, links, q);
-}
-
-SoleEnclosure soleEnclosure(const model::Model& model, const model::CollisionModel& cmodel, int sole_frame,
-                            const FootGeometry& geometry, const Eigen::VectorXd& q) {
-  if (sole_frame < 0 || sole_frame >= model.nframes()) throw std::runtime_error("soleEnclosure: no such frame");
-  const int foot = model.frame(sole_frame).link;
-  std::vector<int> below;
-  for (int l = 0; l < model.nlinks(); ++l) {
-    int a = model.parent(l);
-    while (a >= 0 && a != foot) a = model.parent(a);
-    if (l != foot && a == foot) below.push_back(l);
-  }
-  return soleEnclosure(partsInSoleFrame(model, cmodel, sole_frame, {foot}, q),
-                       partsInSoleFrame(model, cmodel, sole_frame, below, q), geometry);
 }
 
 std::vector<Vec2> solePolygon(const FootGeometry& g, const Foothold& f) {

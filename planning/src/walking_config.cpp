@@ -13,7 +13,6 @@ void describe(model::Binder& b, WalkingConfig& c) {
     s.number("height", c.foot.height).range(0.0, 1.0).inUnit("m").describe("Height of the foot's collision volume above the sole.");
     s.number("toe_joint", c.foot.toe_joint).range(0.0, 1.0).inUnit("m").describe("Sole centre to the toe joint axis (toe segment in front).");
     s.number("toe_joint_height", c.foot.toe_joint_height).range(0.0, 0.2).inUnit("m").describe("Height of the toe joint axis above the sole.");
-    s.number("sole_thickness", c.foot.sole_thickness).range(0.0, 0.2).inUnit("m").describe("Thickness of the flat, square-edged sole plate (the sole rectangle, split at the toe joint); the foot's collision model must enclose it.");
   });
   b.section("step_limits", "Kinematic limits of one step.", [&](model::Binder& s) {
     s.number("max_forward", c.limits.max_forward).range(0.0, 2.0).inUnit("m").describe("Max step length forward.");

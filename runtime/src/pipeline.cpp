@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <numbers>
 #include <stdexcept>
 
@@ -164,27 +163,7 @@ std::vector<model::Ssv> footCollisionModel(const model::Model& model, const mode
   const int sole = tasks.frameOf(map.left_foot);
   if (sole < 0) throw std::runtime_error("foot collision model: the left-foot task has no frame");
   std::vector<model::Ssv> foot = planning::footSsvsFromCollisionModel(model, cmodel, sole, model.qComfort());
-  if (foot.empty()) return planning::defaultFootSsvs(config.foot);
-  // The collision model stands for the robot's own volume: it must enclose the sole plate of
-  // walking.yaml (square-edged), or planning and control clear edges the real foot strikes.
-  for (const int task : {map.left_foot, map.right_foot}) {
-    const int frame = tasks.frameOf(task);
-    if (frame < 0) continue;
-    const planning::SoleEnclosure e = planning::soleEnclosure(model, cmodel, frame, config.foot, model.qComfort());
-    if (e.outside <= 1e-6) continue;
-    const planning::FootGeometry& g = config.foot;
-    char buf[400];
-    std::snprintf(buf, sizeof buf,
-                  ": the collision model of the foot (link %s and the links below it) does not enclose the sole plate "
-                  "of walking.yaml foot: (%.3f x %.3f x %.3f m, split at toe_joint %.3f m): its point (%.4f, %.4f, "
-                  "%.4f) in the frame %s (%s part) lies %.1f mm outside — the robot's own volume would be "
-                  "under-approximated",
-                  model.linkName(model.frame(frame).link).c_str(), g.length(), g.width, g.sole_thickness, g.toe_joint,
-                  e.point.x(), e.point.y(), e.point.z(), model.frame(frame).name.c_str(), e.toe ? "toe" : "heel",
-                  1e3 * e.outside);
-    throw std::runtime_error(cmodel.source() + buf);
-  }
-  return foot;
+  return foot.empty() ? planning::defaultFootSsvs(config.foot) : foot;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -8,7 +8,6 @@
 #include <iomanip>
 #include <limits>
 #include <memory>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -49,59 +48,15 @@ int requireFrame(const model::Model& m, const std::string& name, const char* key
   return f;
 }
 
-/// The core of a rectangle SSV — two triangle SSVs of one radius sharing a diagonal whose four
-/// corners form a rectangle (model::rectangleSsvs): the box rectangle x [-r, r] along its normal,
-/// which lies inside the SSV (every point of it is within r of the rectangle). Its frame: the
-/// columns of R are the two edges and the normal; `lo`, `hi` the box in that frame about `centre`.
-struct CoreBox {
-  Vec3 centre;
-  Eigen::Matrix3d R;
-  Vec3 lo, hi;
-};
-
-std::optional<CoreBox> rectangleCore(const model::Ssv& a, const model::Ssv& b) {
-  if (std::abs(a.radius - b.radius) > 1e-12) return std::nullopt;
-  constexpr double kTol = 1e-9;
-  int shared_a[2] = {0, 0}, n = 0, only_b = -1;
-  for (int j = 0; j < 3; ++j) {
-    int found = -1;
-    for (int i = 0; i < 3; ++i)
-      if ((a.p[static_cast<std::size_t>(i)] - b.p[static_cast<std::size_t>(j)]).norm() < kTol) found = i;
-    if (found < 0) only_b = j;
-    else if (n < 2) shared_a[n++] = found;
-  }
-  if (n != 2 || only_b < 0) return std::nullopt;
-  const int only_a = 3 - shared_a[0] - shared_a[1];
-  const Vec3 s0 = a.p[static_cast<std::size_t>(shared_a[0])], s1 = a.p[static_cast<std::size_t>(shared_a[1])];
-  const Vec3 u = a.p[static_cast<std::size_t>(only_a)], v = b.p[static_cast<std::size_t>(only_b)];
-  // A parallelogram whose diagonals s0-s1 and u-v bisect each other and are equal: a rectangle.
-  const double diag = (s1 - s0).norm();
-  if (diag < 1e-9 || (s0 + s1 - u - v).norm() > kTol * 10 || std::abs(diag - (u - v).norm()) > kTol * 10) return std::nullopt;
-  const Vec3 e1 = u - s0, e2 = v - s0;
-  if (e1.norm() < 1e-9 || e2.norm() < 1e-9) return std::nullopt;
-  CoreBox c;
-  c.centre = 0.5 * (s0 + s1);
-  c.R.col(0) = e1.normalized();
-  c.R.col(1) = e2.normalized();
-  c.R.col(2) = c.R.col(0).cross(c.R.col(1));
-  c.hi = Vec3(0.5 * e1.norm(), 0.5 * e2.norm(), a.radius);
-  c.lo = -c.hi;
-  return c;
-}
-
-/// Geoms of one link from its collision parts (see the header): point SSVs spheres, line SSVs
-/// capsules (exact), each rectangle of triangle SSVs its core box — inside the SSV, so the
-/// simulated body never reaches beyond the collision model that plans and controls it (the box of
-/// a link's triangles grown by their radius did: its square bottom edges stuck 1.2 cm out of the
-/// rounded sole and a heel struck a step's edge the plan cleared). A triangle that is not half of a
-/// rectangle has no such geom: an error. A box stops at the axis of a revolute child joint that
-/// lies inside it, on the side of the child's parts: a sole box reaching past the toe joint would
-/// put its front edge ahead of and below the axis, so that edge digs into the floor when the heel
-/// lifts, the toe never carries the load in toe-off and the foot rocks on a sharp edge instead of
-/// rolling on the toe.
+/// Geoms of one link from its collision parts (see the header: spheres, capsules, one box for the
+/// triangles). The box stops at the axis of a revolute child joint that lies inside it, on the side of
+/// the child's parts: a sole box reaching past the toe joint would put its front edge ahead of and
+/// below the axis, so that edge digs into the floor when the heel lifts, the toe never carries the
+/// load in toe-off and the foot rocks on a sharp edge instead of rolling on the toe.
 void linkGeoms(const model::Model& m, const model::CollisionModel& cm, int link, const std::vector<int>& children,
                std::ostream& x) {
-  std::vector<int> triangles;
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  bool have_box = false;
   for (int i : cm.partsOfLink(link)) {
     const model::Ssv& s = cm.part(i).local;
     const std::string name = "part" + std::to_string(i);
@@ -116,55 +71,38 @@ void linkGeoms(const model::Model& m, const model::CollisionModel& cm, int link,
           x << "<geom name=\"" << name << "\" type=\"capsule\" size=\"" << s.radius << "\" fromto=\"" << v3(s.p[0]) << ' '
             << v3(s.p[1]) << "\"/>\n";
         break;
-      case model::SsvType::Triangle: triangles.push_back(i); break;
+      case model::SsvType::Triangle:
+        for (const Vec3& p : s.p) {
+          lo = lo.cwiseMin(p - Vec3::Constant(s.radius));
+          hi = hi.cwiseMax(p + Vec3::Constant(s.radius));
+        }
+        have_box = true;
+        break;
     }
   }
-  std::vector<CoreBox> boxes;
-  std::vector<int> box_part;
-  std::vector<bool> used(triangles.size(), false);
-  for (std::size_t i = 0; i < triangles.size(); ++i) {
-    if (used[i]) continue;
-    for (std::size_t j = i + 1; j < triangles.size() && !used[i]; ++j) {
-      if (used[j]) continue;
-      if (auto c = rectangleCore(cm.part(triangles[i]).local, cm.part(triangles[j]).local)) {
-        used[i] = used[j] = true;
-        boxes.push_back(*c);
-        box_part.push_back(triangles[i]);
-      }
+  if (!have_box) return;
+  for (int c : children) {
+    const int j = model::Model::jointOfLink(c);
+    if (m.jointType(j) != model::JointType::Revolute || cm.partsOfLink(c).empty()) continue;
+    const model::Transform& T = m.jointPlacement(j);
+    const Vec3 a = (T.R * m.jointAxis(j)).normalized();
+    if (((T.p - lo).array() <= 0.0).any() || ((hi - T.p).array() <= 0.0).any()) continue;  // axis outside the box
+    Vec3 centre = Vec3::Zero();
+    int n = 0;
+    for (int i : cm.partsOfLink(c)) {
+      const model::Ssv& s = cm.part(i).local;
+      for (int k = 0; k < s.pointCount(); ++k, ++n) centre += T.R * s.p[static_cast<std::size_t>(k)] + T.p;
     }
-    if (!used[i])
-      throw std::invalid_argument("mujoco: " + cm.source() + ": link " + m.linkName(link) + ": the triangle SSV " +
-                                  cm.part(triangles[i]).name +
-                                  " is not half of a rectangle (two triangle SSVs of one radius sharing a diagonal, "
-                                  "their corners a rectangle): the physics has no geom that lies inside it");
+    Vec3 d = centre / std::max(n, 1) - T.p;
+    d -= a * a.dot(d);
+    int k = 0;
+    d.cwiseAbs().maxCoeff(&k);
+    if (std::abs(d[k]) < 1e-6) continue;
+    if (d[k] > 0) hi[k] = T.p[k];
+    else lo[k] = T.p[k];
   }
-  for (std::size_t b = 0; b < boxes.size(); ++b) {
-    CoreBox& box = boxes[b];
-    for (int c : children) {
-      const int j = model::Model::jointOfLink(c);
-      if (m.jointType(j) != model::JointType::Revolute || cm.partsOfLink(c).empty()) continue;
-      const model::Transform& T = m.jointPlacement(j);
-      const Vec3 a = (T.R * m.jointAxis(j)).normalized();
-      const Vec3 pa = box.R.transpose() * (T.p - box.centre);
-      if (((pa - box.lo).array() <= 0.0).any() || ((box.hi - pa).array() <= 0.0).any()) continue;  // axis outside the box
-      Vec3 centre = Vec3::Zero();
-      int n = 0;
-      for (int i : cm.partsOfLink(c)) {
-        const model::Ssv& s = cm.part(i).local;
-        for (int k = 0; k < s.pointCount(); ++k, ++n) centre += T.R * s.p[static_cast<std::size_t>(k)] + T.p;
-      }
-      Vec3 d = centre / std::max(n, 1) - T.p;
-      d -= a * a.dot(d);
-      d = box.R.transpose() * d;
-      int k = 0;
-      d.cwiseAbs().maxCoeff(&k);
-      if (std::abs(d[k]) < 1e-6) continue;
-      if (d[k] > 0) box.hi[k] = pa[k];
-      else box.lo[k] = pa[k];
-    }
-    x << "<geom name=\"box" << box_part[b] << "\" type=\"box\" size=\"" << v3((box.hi - box.lo) / 2) << "\" pos=\""
-      << v3(box.centre + box.R * ((box.hi + box.lo) / 2)) << "\" quat=\"" << quat(box.R) << "\"/>\n";
-  }
+  x << "<geom name=\"box" << link << "\" type=\"box\" size=\"" << v3((hi - lo) / 2) << "\" pos=\"" << v3((hi + lo) / 2)
+    << "\"/>\n";
 }
 
 void inertial(const model::Inertia& in, double scale, const Vec3& com_offset, std::ostream& x) {

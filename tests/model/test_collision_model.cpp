@@ -180,7 +180,7 @@ TEST(CollisionModel, LolaModelCoversTheRobotAndComfortPoseIsFree) {
   Robot r("lola");
   EXPECT_GE(r.cmodel.nparts(), 18);
   EXPECT_GE(r.cmodel.npairs(), 20);
-  EXPECT_LE(r.cmodel.npairs(), 80);  // 49 of them foot-foot: sole plate, foot body and toe of each foot
+  EXPECT_LE(r.cmodel.npairs(), 40);
   std::set<std::string> groups(r.cmodel.pairGroupNames().begin(), r.cmodel.pairGroupNames().end());
   for (const char* g : {"arm-hip", "arm-torso", "leg-leg", "foot-foot"}) EXPECT_TRUE(groups.count(g)) << g;
   // No pair of adjacent links, no pair within one link.

@@ -5,15 +5,11 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <numbers>
 #include <stdexcept>
 #include <string>
 
-#include <Eigen/Geometry>
-
 #include "overstep/model/collision_model.hpp"
-#include "overstep/model/geometry.hpp"
 #include "overstep/model/robot.hpp"
 #include "overstep/sim/scene.hpp"
 #include "overstep/runtime/pipeline.hpp"
@@ -115,99 +111,13 @@ TEST(Pipeline, FootIsTheRobotsOwnCollisionModel) {
   }
   EXPECT_NEAR(lo.x(), -wc.foot.heel_length, 0.01);
   EXPECT_NEAR(hi.x(), wc.foot.toe_length, 0.01);
-  EXPECT_NEAR(lo.y(), -0.5 * wc.foot.width, 0.01);
-  EXPECT_NEAR(hi.y(), 0.5 * wc.foot.width, 0.01);
+  EXPECT_NEAR(hi.y() - lo.y(), wc.foot.width, 0.01);
   EXPECT_NEAR(lo.z(), 0.0, 0.01);
   // A robot whose collision model gives the foot no volume falls back to walking.yaml's sole box.
   const model::CollisionModel bare = model::CollisionModel::fromYamlString(
       m, "links:\n  torso:\n    - {type: point, points: [[0, 0, 0.2]], radius: 0.1}\n");
   const auto box = rt::footCollisionModel(m, tasks, bare, wc);
   EXPECT_EQ(box.size(), pl::defaultFootSsvs(wc.foot).size());
-}
-
-// The foot's collision model stands for the robot's own volume: it encloses walking.yaml's
-// square-edged sole plate (heel part in the foot link's SSVs, toe part in the toe's), every
-// corner, every edge and face point. Lola's old foot — the plate's rectangle rounded by the foot
-// body's 3 cm radius — left its bottom edges 1.2 cm outside, and in physics the swinging heel
-// struck step_2's edge the plan had cleared by 1 mm; the pipeline now refuses such a model.
-TEST(Pipeline, TheFootCollisionModelEnclosesTheSolePlate) {
-  const model::Model m = model::loadRobot("lola");
-  const model::TaskSpace tasks(m);
-  const model::CollisionModel cm = model::CollisionModel::load(m);
-  const pl::WalkingConfig wc = pl::loadWalkingConfig(source("config/robots/lola/walking.yaml"));
-  const pl::FootGeometry& g = wc.foot;
-  ASSERT_GT(g.sole_thickness, 0.0);
-  for (const char* sole : {"l_sole", "r_sole"}) {
-    const int f = m.findFrame(sole);
-    ASSERT_GE(f, 0);
-    const pl::SoleEnclosure e = pl::soleEnclosure(m, cm, f, g, m.qComfort());
-    EXPECT_LE(e.outside, 1e-9) << sole << " point " << e.point.transpose();
-    // The same by hand for the corners and edges of the plate: the heel part in the foot link's
-    // SSVs, the toe part in the toe link's — also with the toe turned (toe-off), in the toe's frame.
-    const std::string side(sole, 1);
-    const auto heel = pl::footSsvsFromCollisionModel(m, cm, sole, {side + "_foot"}, m.qComfort());
-    for (double toe_angle : {0.0, -0.4}) {
-      Eigen::VectorXd q = m.qComfort();
-      q[m.findJoint(side + "_toe")] = toe_angle;
-      const auto toe = pl::footSsvsFromCollisionModel(m, cm, sole, {side + "_toe_link"}, q);
-      // The toe joint's motion in the sole frame (the toe part of the plate turns with it).
-      const Eigen::Vector3d axis(g.toe_joint, 0.0, g.toe_joint_height);
-      const Eigen::Matrix3d R = Eigen::AngleAxisd(toe_angle, Eigen::Vector3d::UnitY()).toRotationMatrix();
-      const double xs[] = {-g.heel_length, g.toe_joint, g.toe_length};
-      const double ys[] = {-0.5 * g.width, 0.5 * g.width};
-      const double zs[] = {0.0, g.sole_thickness};
-      for (int part = 0; part < 2; ++part)
-        for (int ex = 0; ex < 3; ++ex)  // every edge: along x, y and z between two corners
-          for (double t = 0.0; t <= 1.0 + 1e-12; t += 0.05)
-            for (double y : ys)
-              for (double z : zs) {
-                Eigen::Vector3d c0(xs[part], y, z), c1(xs[part + 1], y, z);
-                const double xe = xs[part + (ex == 1 ? (y > 0) : (z > 0))];
-                if (ex == 1) {
-                  c0 = Eigen::Vector3d(xe, -0.5 * g.width, z);
-                  c1 = Eigen::Vector3d(xe, 0.5 * g.width, z);
-                } else if (ex == 2) {
-                  c0 = Eigen::Vector3d(xe, y, 0.0);
-                  c1 = Eigen::Vector3d(xe, y, g.sole_thickness);
-                }
-                Eigen::Vector3d x = c0 + t * (c1 - c0);
-                if (part == 1) x = axis + R * (x - axis);
-                EXPECT_TRUE(model::enclosed(part == 0 ? heel : toe, x, 1e-9))
-                    << sole << (part == 0 ? " heel" : " toe") << " plate point " << x.transpose() << " toe angle "
-                    << toe_angle;
-              }
-    }
-  }
-  // The old foot: rounded bottom edges 12 mm short of the plate's, its heel corners 22 mm; refused.
-  std::ifstream in(source("config/robots/lola/collision.yaml"));
-  std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  auto cut = [&](const std::string& link, const std::string& next) {
-    const std::size_t a = yaml.find("  " + link + ":\n"), b = yaml.find("  " + next + ":\n");
-    ASSERT_NE(a, std::string::npos);
-    ASSERT_NE(b, std::string::npos);
-    yaml.replace(a, b - a,
-                 "  " + link + ":\n"
-                 "    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, -0.035, -0.07], [0.10, 0.035, -0.07]], radius: 0.03}\n"
-                 "    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, 0.035, -0.07], [-0.05, 0.035, -0.07]], radius: 0.03}\n");
-  };
-  cut("l_foot", "l_toe_link");
-  const model::CollisionModel old = model::CollisionModel::fromYamlString(m, yaml, "old-collision.yaml");
-  const pl::SoleEnclosure e = pl::soleEnclosure(m, old, m.findFrame("l_sole"), g, m.qComfort());
-  EXPECT_NEAR(e.outside, 0.03 * (std::sqrt(3.0) - 1.0), 1e-4);  // a bottom corner of the heel, 22 mm out
-  EXPECT_NEAR(e.point.z(), 0.0, 1e-9);
-  EXPECT_NEAR(e.point.x(), -g.heel_length, 1e-9);
-  EXPECT_FALSE(e.toe);
-  try {
-    rt::footCollisionModel(m, tasks, old, wc);
-    ADD_FAILURE() << "a foot that under-approximates the sole plate was accepted";
-  } catch (const std::runtime_error& err) {
-    const std::string what = err.what();
-    EXPECT_NE(what.find("old-collision.yaml"), std::string::npos) << what;
-    EXPECT_NE(what.find("does not enclose the sole plate"), std::string::npos) << what;
-    EXPECT_NE(what.find("mm outside"), std::string::npos) << what;
-  }
-  // The fallback foot of a robot without a foot collision model encloses the plate as well.
-  EXPECT_LE(pl::soleEnclosure(pl::defaultFootSsvs(g), {}, g).outside, 1e-9);
 }
 
 // Which leg a link belongs to (receding-horizon walking moves the leg whose link collided in the

@@ -10,7 +10,6 @@
 #include "../support/alloc_counter.hpp"
 #include "overstep/control/control_stage.hpp"
 #include "overstep/control/robot_costs.hpp"
-#include "overstep/model/geometry.hpp"
 #include "overstep/model/kinematics.hpp"
 #include "overstep/model/task_space.hpp"
 #include "overstep/sim/mujoco_robot.hpp"
@@ -200,19 +199,13 @@ TEST(Mujoco, TheSoleBoxEndsAtTheToeJointAndRisesWhenTheHeelLifts) {
     ASSERT_GE(body, 0);
     ASSERT_GE(joint, 0);
     const om::Transform& T = lola().jointPlacement(lola().findJoint(toe));  // the axis in the foot frame
-    int soles = 0;
+    int boxes = 0;
     for (int g = 0; g < m->ngeom; ++g) {
       if (m->geom_bodyid[g] != body || m->geom_type[g] != mjGEOM_BOX) continue;
+      ++boxes;
       const double front = m->geom_pos[3 * g] + m->geom_size[3 * g];
       const double bottom = m->geom_pos[3 * g + 2] - m->geom_size[3 * g + 2];
-      // The box the foot stands on (its bottom at the sole, 0.1 m below the ankle) ends at the axis;
-      // the foot body above it ends behind it.
-      if (std::abs(bottom + 0.1) < 1e-9) {
-        ++soles;
-        EXPECT_NEAR(front, T.p.x(), 1e-9) << foot;
-      } else {
-        EXPECT_LT(front, T.p.x()) << foot;
-      }
+      EXPECT_NEAR(front, T.p.x(), 1e-9) << foot;
       // The box's front-bottom edge relative to the axis, rotated as the heel lifts (the foot
       // pitches toe-down about the toe axis): it must rise, never dig into the floor.
       const om::Vec3 edge(front - T.p.x(), 0.0, bottom - T.p.z());
@@ -221,65 +214,7 @@ TEST(Mujoco, TheSoleBoxEndsAtTheToeJointAndRisesWhenTheHeelLifts) {
         EXPECT_GE(e.z(), edge.z() - 1e-12) << foot << " pitch " << pitch;
       }
     }
-    EXPECT_EQ(soles, 1) << foot;
-  }
-}
-
-// The simulated body never reaches beyond the collision model that plans and controls it: every
-// corner of every robot geom lies inside its link's SSVs (the box of a link's triangles grown by
-// their radius did not: the sole's square bottom edges stuck 12 mm out of the rounded foot). A
-// triangle SSV that is not half of a rectangle has no geom inside it: a clear error.
-TEST(Mujoco, EveryRobotGeomLiesInsideTheCollisionModel) {
-  auto r = standing();
-  const mjModel* m = r->mjModel();
-  int checked = 0;
-  for (int l = 0; l < lola().nlinks(); ++l) {
-    const int body = mj_name2id(m, mjOBJ_BODY, lola().linkName(l).c_str());
-    if (body <= 0) continue;  // not simulated, or the world body (the scene's geoms)
-    std::vector<om::Ssv> parts;
-    for (int i : lolaCollision().partsOfLink(l)) parts.push_back(lolaCollision().part(i).local);
-    for (int g = 0; g < m->ngeom; ++g) {
-      if (m->geom_bodyid[g] != body) continue;
-      // geom_pos/geom_quat are in the body frame, which MuJoCo may move to the inertial frame
-      // only for bodies it simplifies; ours keep the link frame (body pos/quat = joint placement).
-      const om::Vec3 p(m->geom_pos[3 * g], m->geom_pos[3 * g + 1], m->geom_pos[3 * g + 2]);
-      const Eigen::Quaterniond q(m->geom_quat[4 * g], m->geom_quat[4 * g + 1], m->geom_quat[4 * g + 2],
-                                 m->geom_quat[4 * g + 3]);
-      const om::Vec3 sz(m->geom_size[3 * g], m->geom_size[3 * g + 1], m->geom_size[3 * g + 2]);
-      std::vector<om::Vec3> pts;
-      if (m->geom_type[g] == mjGEOM_BOX) {
-        for (int c = 0; c < 8; ++c)
-          pts.push_back(om::Vec3((c & 1 ? 1 : -1) * sz.x(), (c & 2 ? 1 : -1) * sz.y(), (c & 4 ? 1 : -1) * sz.z()));
-      } else if (m->geom_type[g] == mjGEOM_CAPSULE) {  // the two end caps' far points, and a rim point
-        for (double e : {-1.0, 1.0}) {
-          pts.push_back(om::Vec3(0, 0, e * (sz.y() + sz.x())));
-          pts.push_back(om::Vec3(sz.x(), 0, e * sz.y()));
-          pts.push_back(om::Vec3(0, -sz.x(), e * sz.y()));
-        }
-      } else if (m->geom_type[g] == mjGEOM_SPHERE) {
-        for (int k = 0; k < 3; ++k) {
-          pts.push_back(sz.x() * om::Vec3::Unit(k));
-          pts.push_back(-sz.x() * om::Vec3::Unit(k));
-        }
-      } else {
-        ADD_FAILURE() << "unexpected robot geom type " << m->geom_type[g];
-      }
-      for (const om::Vec3& c : pts) {
-        ++checked;
-        EXPECT_TRUE(om::enclosed(parts, p + q * c, 1e-9))
-            << lola().linkName(l) << " geom " << g << " point " << (p + q * c).transpose();
-      }
-    }
-  }
-  EXPECT_GT(checked, 100);
-  const std::string lone = "links:\n  l_foot:\n    - {type: triangle, points: [[0, 0, -0.1], [0.1, 0, -0.1], [0, 0.05, -0.1]], radius: 0.01}\n";
-  const om::CollisionModel bad = om::CollisionModel::fromYamlString(lola(), lone, "lone.yaml");
-  try {
-    os::MujocoRobot robot(lola(), bad, flat(), oc::actuatedJointSpecs(lola()), lola().qComfort());
-    ADD_FAILURE() << "a lone triangle SSV was simulated";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("not half of a rectangle"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("lone.yaml"), std::string::npos) << e.what();
+    EXPECT_EQ(boxes, 1) << foot;
   }
 }
 

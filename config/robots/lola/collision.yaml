@@ -3,16 +3,10 @@
 # (the frame of the joint that moves the link; see lola.urdf and README.md for the link names).
 #
 # Sizes: thigh and shank 0.44 m, upper arm 0.30 m, forearm + hand 0.28 m, hips at y = ±0.09,
-# shoulders at y = ±0.24, soles 0.10 m below the ankle axis. Each foot stands on walking.yaml's
-# square-edged sole plate (0.26 x 0.13 x 0.01 m, split at the toe joint 0.12 m ahead of the ankle):
-# its heel part is a rectangle swept by half the plate's thickness (two triangle SSVs whose flat
-# bottom is exactly the sole, reaching 5 mm beyond its edges), the rounded foot body above it two
-# more (x = −0.08 … 0.13 incl. radius); the toe the same: its plate and a line SSV across it,
-# reaching x = 0.18. The sole plate's every corner and edge lies inside (the walking pipeline
-# refuses a collision model that does not enclose it: a sole plate rounded by a 3 cm radius let the
-# swinging heel strike a step's edge the plan cleared by 1 mm). Radii are chosen so that the
-# volumes never under-approximate the links' outer shells and so that the comfort pose is
-# collision free (tests check both).
+# shoulders at y = ±0.24, soles 0.10 m below the ankle axis. Each foot is a 0.26 m long sole:
+# the heel plate (two triangle SSVs, x = −0.08 … 0.13 incl. radius) plus the toe segment (a line SSV
+# across the toe, reaching x = 0.18). Radii are chosen so that the volumes never under-approximate
+# the links' outer shells and so that the comfort pose is collision free (tests check both).
 activation_distance: 0.1
 links:
   pelvis:
@@ -36,33 +30,19 @@ links:
   l_shank:
     - {type: line, points: [[0, 0, -0.03], [0, 0, -0.38]], radius: 0.055}
   l_foot:
-    # the sole plate behind the toe joint (its bottom at the sole, z = -0.10)
-    - {type: triangle, points: [[-0.08, -0.065, -0.095], [0.12, -0.065, -0.095], [0.12, 0.065, -0.095]], radius: 0.005}
-    - {type: triangle, points: [[-0.08, -0.065, -0.095], [0.12, 0.065, -0.095], [-0.08, 0.065, -0.095]], radius: 0.005}
-    # the foot body on top of it
-    - {type: triangle, points: [[-0.05, -0.035, -0.06], [0.10, -0.035, -0.06], [0.10, 0.035, -0.06]], radius: 0.03}
-    - {type: triangle, points: [[-0.05, -0.035, -0.06], [0.10, 0.035, -0.06], [-0.05, 0.035, -0.06]], radius: 0.03}
+    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, -0.035, -0.07], [0.10, 0.035, -0.07]], radius: 0.03}
+    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, 0.035, -0.07], [-0.05, 0.035, -0.07]], radius: 0.03}
   l_toe_link:
-    # the toe plate (frame at the toe axis, 0.015 m above the sole) and the toe above it
-    - {type: triangle, points: [[0.0, -0.065, -0.01], [0.06, -0.065, -0.01], [0.06, 0.065, -0.01]], radius: 0.005}
-    - {type: triangle, points: [[0.0, -0.065, -0.01], [0.06, 0.065, -0.01], [0.0, 0.065, -0.01]], radius: 0.005}
-    - {type: line, points: [[0.03, -0.035, 0.025], [0.03, 0.035, 0.025]], radius: 0.03}
+    - {type: line, points: [[0.03, -0.035, 0.015], [0.03, 0.035, 0.015]], radius: 0.03}
   r_thigh:
     - {type: line, points: [[0, 0, -0.05], [0, 0, -0.39]], radius: 0.065}
   r_shank:
     - {type: line, points: [[0, 0, -0.03], [0, 0, -0.38]], radius: 0.055}
   r_foot:
-    # the sole plate behind the toe joint (its bottom at the sole, z = -0.10)
-    - {type: triangle, points: [[-0.08, -0.065, -0.095], [0.12, -0.065, -0.095], [0.12, 0.065, -0.095]], radius: 0.005}
-    - {type: triangle, points: [[-0.08, -0.065, -0.095], [0.12, 0.065, -0.095], [-0.08, 0.065, -0.095]], radius: 0.005}
-    # the foot body on top of it
-    - {type: triangle, points: [[-0.05, -0.035, -0.06], [0.10, -0.035, -0.06], [0.10, 0.035, -0.06]], radius: 0.03}
-    - {type: triangle, points: [[-0.05, -0.035, -0.06], [0.10, 0.035, -0.06], [-0.05, 0.035, -0.06]], radius: 0.03}
+    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, -0.035, -0.07], [0.10, 0.035, -0.07]], radius: 0.03}
+    - {type: triangle, points: [[-0.05, -0.035, -0.07], [0.10, 0.035, -0.07], [-0.05, 0.035, -0.07]], radius: 0.03}
   r_toe_link:
-    # the toe plate (frame at the toe axis, 0.015 m above the sole) and the toe above it
-    - {type: triangle, points: [[0.0, -0.065, -0.01], [0.06, -0.065, -0.01], [0.06, 0.065, -0.01]], radius: 0.005}
-    - {type: triangle, points: [[0.0, -0.065, -0.01], [0.06, 0.065, -0.01], [0.0, 0.065, -0.01]], radius: 0.005}
-    - {type: line, points: [[0.03, -0.035, 0.025], [0.03, 0.035, 0.025]], radius: 0.03}
+    - {type: line, points: [[0.03, -0.035, 0.015], [0.03, 0.035, 0.015]], radius: 0.03}
 # Pairs worth checking (paper Fig. 16: arm–hip and arm–torso; plus leg–leg and foot–foot).
 # Adjacent links (e.g. upper arm–torso through the shoulder, thigh–pelvis through the hip) are
 # skipped by the loader.

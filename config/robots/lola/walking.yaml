@@ -12,7 +12,6 @@ foot:
   height: 0.06           # height of the default foot volume (used only without a collision model) [m]
   toe_joint: 0.12        # sole centre to the toe joint axis [m]
   toe_joint_height: 0.015  # toe joint axis above the sole [m] (lola.urdf)
-  sole_thickness: 0.01   # the flat, square-edged sole plate (the rectangle above, split at the toe joint); collision.yaml's foot must enclose it [m]
 step_limits:
   max_forward: 0.42      # [m] swing-foot target ahead of the stance foot (Lola: 0.3-0.4 m steps)
   max_backward: 0.20     # [m]

@@ -189,29 +189,8 @@ struct SwingCheck {
 };
 
 /// The foot's collision volume as SSVs in the sole frame. default: the sole box of `geometry`
-/// (two triangle-swept spheres whose radius is half the foot height) and the sole plate (two
-/// more spanning the whole sole rectangle, radius half the plate's thickness), which it encloses.
+/// (two triangle-swept spheres whose radius is half the foot height).
 std::vector<model::Ssv> defaultFootSsvs(const FootGeometry& geometry);
-
-/// How far the sole plate of `geometry` ([-heel_length, toe_length] x [±width/2] x
-/// [0, sole_thickness] in the sole frame) reaches outside a foot's SSVs, sampled on its corners,
-/// edges and faces every 2 mm. Its part behind the toe joint must lie in `sole_link` (the parts of
-/// the link carrying the sole frame), the part ahead of it in `toe_links` (the links below it, so
-/// that the toe plate turns with the toe); with `toe_links` empty, all of it in `sole_link`.
-/// The foot's collision model stands for the robot's own volume, which it must never
-/// under-approximate: a square-edged sole plate swept by rounded edges is the heel that strikes a
-/// step's edge the plan cleared.
-struct SoleEnclosure {
-  double outside = 0.0;                              ///< largest distance of a plate point outside [m]; <= 0: enclosed
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< that point, in the sole frame
-  bool toe = false;                                  ///< the point belongs to the plate's toe part
-};
-SoleEnclosure soleEnclosure(const std::vector<model::Ssv>& sole_link, const std::vector<model::Ssv>& toe_links,
-                            const FootGeometry& geometry);
-/// The same for a robot's collision model: the parts of the link of `sole_frame` and of the links
-/// below it at q, in that frame.
-SoleEnclosure soleEnclosure(const model::Model& model, const model::CollisionModel& cmodel, int sole_frame,
-                            const FootGeometry& geometry, const Eigen::VectorXd& q);
 
 /// Lola's foot SSVs from the robot's collision model, in the sole frame: the parts of the links
 /// `links` (e.g. l_foot, l_toe_link) at the configuration q (toe joints as in q), expressed in

@@ -12,9 +12,7 @@ class Binder;
 namespace overstep::planning {
 
 /// The sole of one foot, in the sole frame (origin at the sole centre on the ground, x forward,
-/// z up). The sole is the rectangle [-heel_length, toe_length] x [-width/2, width/2]; the sole
-/// plate the foot stands on is that rectangle times [0, sole_thickness], its part ahead of the
-/// toe joint on the toe. The foot's collision model must enclose the plate (checkSoleEnclosed).
+/// z up). The sole is the rectangle [-heel_length, toe_length] x [-width/2, width/2].
 struct FootGeometry {
   double toe_length = 0.18;    ///< sole centre (ankle projection) to the front edge [m]
   double heel_length = 0.08;   ///< sole centre to the back edge [m]
@@ -22,7 +20,6 @@ struct FootGeometry {
   double height = 0.06;        ///< height of the foot's collision volume above the sole [m]
   double toe_joint = 0.12;     ///< sole centre to the toe joint axis (toe segment in front) [m]
   double toe_joint_height = 0.015;  ///< height of the toe joint axis above the sole [m]
-  double sole_thickness = 0.01;     ///< thickness of the flat, square-edged sole plate [m]
   double length() const { return toe_length + heel_length; }
 };
 

@@ -81,8 +81,6 @@ int clearStandingSoles(World& world, const planning::Stance& stance, const plann
 /// e.g. a toe, at the comfort pose). The sole frame is that of the pattern's left-foot task
 /// (robot.yaml `tasks:`), so any robot with a collision.yaml gets its own foot. Only a robot whose
 /// collision model gives the foot no volume falls back to the sole box of walking.yaml `foot:`.
-/// Throws std::runtime_error (naming collision.yaml, the point and how far out) when either
-/// foot's collision model does not enclose walking.yaml's sole plate (planning::soleEnclosure).
 std::vector<model::Ssv> footCollisionModel(const model::Model& model, const model::TaskSpace& tasks,
                                            const model::CollisionModel& cmodel, const planning::WalkingConfig& config);
 

@@ -7,14 +7,11 @@
 //  * the robot's kinematic tree and URDF inertias (model::Model): the root link on a free joint,
 //    every actuated joint a hinge/slide with its URDF limits (hard stops), rotor inertia
 //    `armature` and viscous `damping` (integrated implicitly by MuJoCo's Euler integrator);
-//  * its collision model (collision.yaml): point SSVs become spheres, line SSVs capsules, and
-//    each rectangle of two triangle SSVs (model::rectangleSsvs) its core box, the rectangle times
-//    [-r, r] along its normal — inside the SSV, so the simulated body never reaches beyond the
-//    collision model that plans and controls it (lola's square-edged sole plates are such cores:
-//    walking.yaml's sole, which collision.yaml must enclose); a triangle that is not half of a
-//    rectangle is an error. A box is cut at the axis of a revolute child joint inside it (a sole
-//    box ends at the toe joint, so the toe carries the load in toe-off instead of the sole's front
-//    edge);
+//  * its collision model (collision.yaml): point SSVs become spheres, line SSVs capsules, and the
+//    triangle SSVs of one link one box, the bounding box of those triangles grown by their
+//    radius (lola's soles, torso plate: the triangles span rectangles, so the box is exact),
+//    cut at the axis of a revolute child joint inside it (the sole box ends at the toe joint, so
+//    the toe carries the load in toe-off instead of the sole's front edge);
 //  * the scene: the floor as a plane at its height (unbounded), boxes/platforms as boxes,
 //    stairs as one box per step, spheres, cylinders, meshes as their convex hull. Objects with a
 //    time window collide only inside it (their contact affinity is switched at run time).
