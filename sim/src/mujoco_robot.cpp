@@ -11,6 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "overstep/control/contact_estimate.hpp"
 #include "overstep/model/kinematics.hpp"
 
 namespace overstep::sim {
@@ -583,13 +584,12 @@ void MujocoRobot::record() noexcept {
       // At the body's CoM, world axes, (rot, lin); MuJoCo's accelerations include −g (an
       // accelerometer's reading: +g at rest), so lin is a − g.
       mj_objectAcceleration(m_, d_, mjOBJ_BODY, b, acc, 0);
-      const Vec3 Fb = m_->body_mass[b] * Vec3(acc[3], acc[4], acc[5]);
       const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Ri(d_->ximat + 9 * b);
       const Vec3 I(m_->body_inertia[3 * b], m_->body_inertia[3 * b + 1], m_->body_inertia[3 * b + 2]);
       const Vec3 alpha(acc[0], acc[1], acc[2]);
       const Vec3 c(d_->xipos[3 * b], d_->xipos[3 * b + 1], d_->xipos[3 * b + 2]);
-      Cw += Fb;
-      Mw += (c - pf).cross(Fb) + Ri * I.cwiseProduct(Ri.transpose() * alpha);
+      control::addBodyLoad(Cw, Mw, pf, m_->body_mass[b], c, Vec3(acc[3], acc[4], acc[5]));
+      Mw += Ri * I.cwiseProduct(Ri.transpose() * alpha);
     }
     s.sensor_force[fi] = Cw.z();
     // CoP of this foot (sensor frame = foot link frame at the ankle; the sole lies ft_height below

@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "overstep/control/contact_estimate.hpp"
 #include "overstep/model/geometry.hpp"
 #include "overstep/model/polygon.hpp"
 
@@ -56,10 +57,11 @@ PhysicsVerdict judgePhysics(const std::vector<PhysicsSample>& S, double total_ma
     return v;
   }
   v.max_landing_error = footholds.empty() ? NAN : 0.0;
-  // The F/T contact state (see PhysicsLimits): `contact` is lost once the force has stayed below the
+  // The F/T contact state (see PhysicsLimits; control::ContactSwitch, the stabiliser's too): `contact` is lost once the force has stayed below the
   // lower threshold since `pending`.
-  std::array<bool, 2> contact{S.front().sensor_force[0] > on, S.front().sensor_force[1] > on};
-  std::array<double, 2> pending{NAN, NAN};
+  const control::ContactSwitchConfig switch_config{on, off, lim.contact_debounce};
+  std::array<control::ContactSwitch, 2> contact{control::ContactSwitch(switch_config), control::ContactSwitch(switch_config)};
+  for (std::size_t i = 0; i < 2; ++i) contact[i].start(S.front().sensor_force[i]);
   std::array<Eigen::Vector2d, 2> anchor{S.front().sole[0].head<2>(), S.front().sole[1].head<2>()};
   std::array<double, 2> anchor_yaw{S.front().sole_yaw[0], S.front().sole_yaw[1]};
   std::vector<double> cop_err;
@@ -92,34 +94,27 @@ PhysicsVerdict judgePhysics(const std::vector<PhysicsSample>& S, double total_ma
       const std::size_t i = static_cast<std::size_t>(f);
       v.max_force_ratio = std::max(v.max_force_ratio, s.normal_force[i] / weight);
       const double F = s.sensor_force[i];
-      const bool crossed = contact[i] ? F < off : F > on;
-      if (!crossed) pending[i] = NAN;
-      else if (std::isnan(pending[i])) pending[i] = s.t;
       // A touch-down counts at once; a lift-off once it has lasted contact_debounce.
-      if (crossed && (!contact[i] || s.t - pending[i] >= lim.contact_debounce - 1e-9)) {
-        contact[i] = !contact[i];
-        pending[i] = NAN;
-        if (contact[i]) {
-          if ((s.sole[i].head<2>() - anchor[i]).norm() < lim.new_foothold_distance &&
-              std::abs(std::remainder(s.sole_yaw[i] - anchor_yaw[i], 2 * M_PI)) < lim.new_foothold_yaw) {
-            // In contact again where it stood (a bounce, or a heel put down again): the same
-            // foothold, whose slip is still measured from where it was first loaded.
-            ++v.recontacts;
-          } else {  // touch-down on a new foothold
-            anchor[i] = s.sole[i].head<2>();
-            anchor_yaw[i] = s.sole_yaw[i];
-            ++v.touchdowns;
-            if (!footholds.empty()) {
-              double best = INFINITY;
-              for (const PlannedFoothold& p : footholds)
-                if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
-              if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
-            }
+      if (contact[i].update(s.t, F) == control::ContactSwitch::Event::TouchDown) {
+        if ((s.sole[i].head<2>() - anchor[i]).norm() < lim.new_foothold_distance &&
+            std::abs(std::remainder(s.sole_yaw[i] - anchor_yaw[i], 2 * M_PI)) < lim.new_foothold_yaw) {
+          // In contact again where it stood (a bounce, or a heel put down again): the same
+          // foothold, whose slip is still measured from where it was first loaded.
+          ++v.recontacts;
+        } else {  // touch-down on a new foothold
+          anchor[i] = s.sole[i].head<2>();
+          anchor_yaw[i] = s.sole_yaw[i];
+          ++v.touchdowns;
+          if (!footholds.empty()) {
+            double best = INFINITY;
+            for (const PlannedFoothold& p : footholds)
+              if (p.foot == f) best = std::min(best, (p.xy - anchor[i]).norm());
+            if (std::isfinite(best)) v.max_landing_error = std::max(v.max_landing_error, best);
           }
         }
       }
       if (s.normal_force[i] > off) footprint(s, i, solver_pts);  // the contact solver's own support
-      if (contact[i]) {
+      if (contact[i].contact()) {
         v.max_slip = std::max(v.max_slip, (s.sole[i].head<2>() - anchor[i]).norm());
         footprint(s, i, pts);
         // The measured CoP of the feet in contact (a foot's sensor CoP weighted by its force).

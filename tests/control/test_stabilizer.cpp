@@ -7,6 +7,7 @@
 
 #include <algorithm>
 
+#include "overstep/control/contact_estimate.hpp"
 #include "overstep/control/stabilizer.hpp"
 #include "overstep/model/binder.hpp"
 #include "overstep/model/kinematics.hpp"
@@ -166,6 +167,27 @@ TEST(Stabilizer, InclinationShiftsTheDesiredCopTheWayTheBodyLeans) {
     s.apply(m, ref, 1e-3);
   }
   EXPECT_GT(s.state().foot_angle[0].y(), 1e-4);
+}
+
+// The contact state the stabiliser and the physics judge share (control/contact_estimate.hpp): a
+// touch-down at once above `on`, a lift-off only after `debounce` below `off`, chatter in between
+// no change; and the ground's force from an ankle sensor: the weight and inertia hanging below it.
+TEST(ContactSwitch, TouchDownAtOnceLiftOffDebouncedAndTheGroundForceBelowTheSensor) {
+  ContactSwitch c({100.0, 50.0, 0.005});
+  c.start(0.0);
+  EXPECT_FALSE(c.contact());
+  EXPECT_EQ(c.update(0.001, 80.0), ContactSwitch::Event::None);  // between the thresholds: no touch-down
+  EXPECT_EQ(c.update(0.002, 120.0), ContactSwitch::Event::TouchDown);
+  EXPECT_EQ(c.update(0.003, 10.0), ContactSwitch::Event::None);  // one cycle lost: chatter
+  EXPECT_EQ(c.update(0.004, 70.0), ContactSwitch::Event::None);  // above `off`: still in contact
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(c.update(0.005 + 0.001 * k, 10.0), ContactSwitch::Event::None) << k;
+  EXPECT_EQ(c.update(0.010, 10.0), ContactSwitch::Event::LiftOff);  // 5 ms below `off`
+  EXPECT_FALSE(c.contact());
+  // A 1.7 kg foot hanging still below the sensor pulls it down by its weight: no ground force.
+  Eigen::Vector3d F(0, 0, -1.7 * 9.81), M = Eigen::Vector3d(0.02, 0, -0.07).cross(F);
+  addBodyLoad(F, M, Eigen::Vector3d::Zero(), 1.7, Eigen::Vector3d(0.02, 0, -0.07), Eigen::Vector3d(0, 0, 9.81));
+  EXPECT_LT(F.norm(), 1e-12);
+  EXPECT_LT(M.norm(), 1e-12);
 }
 
 TEST(Stabilizer, WithoutSensorsTheOffsetsRelax) {
