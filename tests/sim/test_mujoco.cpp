@@ -3,6 +3,7 @@
 // (control/stabilizer.hpp).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include <mujoco/mujoco.h>
@@ -348,16 +349,24 @@ TEST(Mujoco, AServoFollowsAFastTargetWithinItsEffortLimit) {
   EXPECT_EQ(r->samples().back().saturated, 0);
 }
 
+namespace {
+/// The standing robot on servos with integral time `integral_time` (0: PD), configured and active.
+std::unique_ptr<os::MujocoRobot> activeStanding(double integral_time) {
+  os::MujocoParams p;
+  p.integral_time = integral_time;
+  auto r = standing(p);
+  EXPECT_EQ(r->configure(), oc::HardwareStatus::Ok);
+  EXPECT_EQ(r->activate(), oc::HardwareStatus::Ok);
+  return r;
+}
+}  // namespace
+
 // Integral action (MujocoParams::integral_time): a PD servo holding the standing robot sags by
 // τ_load / kp; with the integral the tracking error under the same load vanishes. A negative
 // integral time is a clear error.
 TEST(Mujoco, IntegralActionRemovesTheServosSagUnderLoad) {
   auto hold_error = [](double integral_time) {
-    os::MujocoParams p;
-    p.integral_time = integral_time;
-    auto r = standing(p);
-    EXPECT_EQ(r->configure(), oc::HardwareStatus::Ok);
-    EXPECT_EQ(r->activate(), oc::HardwareStatus::Ok);
+    auto r = activeStanding(integral_time);
     oc::JointState st;
     st.resize(r->numJoints());
     hold(*r, 1500, st);
@@ -374,4 +383,29 @@ TEST(Mujoco, IntegralActionRemovesTheServosSagUnderLoad) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("integral_time must be >= 0"), std::string::npos) << e.what();
   }
+}
+
+// Why the servos' integral action is not on by default at T_i = 0.05 s (last session: "the standing
+// robot turns at 0.067 rad/s"): not a turn — the IMU's pitch rate. Standing still on PI servos
+// with a short integral time, the whole robot rocks heel to toe in a growing limit cycle (the PI's
+// phase lag destabilises the body's pitch mode on its feet; period 0.56-0.67 s, pitch rate peaks
+// 0.25-0.32 rad/s at T_i 0.05-0.1 s, 0.066 and growing at 0.2 s). At T_i = 0.5 s the start-up
+// transient decays and the sag under load is removed (BENCHMARKS.md).
+TEST(Mujoco, IntegralActionOfHalfASecondHoldsTheStandingRobotWithoutRocking) {
+  auto rocking = [](double integral_time, double& late_error) {
+    auto r = activeStanding(integral_time);
+    oc::JointState st;
+    st.resize(r->numJoints());
+    double peak = 0.0;
+    for (int k = 0; k < 5000; ++k) {
+      hold(*r, 1, st);
+      if (k >= 3000) peak = std::max(peak, std::abs(st.imu.angular_velocity.y()));
+    }
+    late_error = r->samples().back().max_tracking_error;
+    return peak;
+  };
+  double pd_error = 0.0, pi_error = 0.0, fast_error = 0.0;
+  const double pd = rocking(0.0, pd_error), pi = rocking(0.5, pi_error), fast = rocking(0.05, fast_error);
+  EXPECT_LT(pi, 0.01) << "rad/s pitch rate 3-5 s, T_i 0.5 s (PD: " << pd << ", T_i 0.05 s: " << fast << ")";
+  EXPECT_LT(pi_error, 0.2 * pd_error) << "rad: the sag under load is removed";
 }
