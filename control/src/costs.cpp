@@ -66,8 +66,8 @@ JointLimitCost::JointLimitCost(const Eigen::VectorXd& lower, const Eigen::Vector
 double JointLimitCost::value(const CVecRef& q, const CVecRef&) {
   double v = 0.0;
   for (Eigen::Index j = 0; j < q.size(); ++j) {
-    v += ActivationPenalty::value(q(j) - lo_(j), margin_(j)) +
-         ActivationPenalty::value(hi_(j) - q(j), margin_(j));
+    v += SmoothActivationPenalty::value(q(j) - lo_(j), margin_(j)) +
+         SmoothActivationPenalty::value(hi_(j) - q(j), margin_(j));
   }
   return v;
 }
@@ -76,8 +76,8 @@ double JointLimitCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, Vec
   double v = 0.0;
   for (Eigen::Index j = 0; j < q.size(); ++j) {
     const double a = q(j) - lo_(j), b = hi_(j) - q(j), m = margin_(j);
-    v += ActivationPenalty::value(a, m) + ActivationPenalty::value(b, m);
-    dq(j) = ActivationPenalty::derivative(a, m) - ActivationPenalty::derivative(b, m);
+    v += SmoothActivationPenalty::value(a, m) + SmoothActivationPenalty::value(b, m);
+    dq(j) = SmoothActivationPenalty::derivative(a, m) - SmoothActivationPenalty::derivative(b, m);
   }
   dqdot.setZero();
   return v;
@@ -86,8 +86,8 @@ double JointLimitCost::gradient(const CVecRef& q, const CVecRef&, VecRef dq, Vec
 void JointLimitCost::hessianTimes(const CVecRef& q, const CVecRef&, const CVecRef& v, VecRef out) {
   for (Eigen::Index j = 0; j < q.size(); ++j) {
     const double m = margin_(j);
-    out(j) = (ActivationPenalty::second(q(j) - lo_(j), m) +
-              ActivationPenalty::second(hi_(j) - q(j), m)) *
+    out(j) = (SmoothActivationPenalty::second(q(j) - lo_(j), m) +
+              SmoothActivationPenalty::second(hi_(j) - q(j), m)) *
              v(j);
   }
 }

@@ -445,14 +445,17 @@ bool FeedbackController::compensateAngularMomentum(double dt) noexcept {
   gang_ = nd_.cwiseProduct(ang_mask_);
   // Never let the momentum compensation push a joint further into its joint-limit zone: the
   // components of the descent direction (−gang) and of the persistent input that do are scaled
-  // by the share of the zone still free — 1 where the joint enters it, 0 at the limit. (Dropped
-  // at the zone's edge, they switched off in one cycle: a shoulder roll entering its zone stepped
-  // its q̇ by 0.3 rad/s mid-step, and the executed multi-body ZMP followed the impulse.)
+  // by 1 − ψ of the joint's margin (ψ the joint-limit cost's SmoothActivationPenalty: 1 where the
+  // joint enters its zone, with zero slope and curvature there, 0 at the limit). (Dropped at the
+  // zone's edge, they switched off in one cycle: a shoulder roll entering its zone stepped its q̇
+  // by 0.3 rad/s mid-step, and the executed multi-body ZMP followed the impulse; scaled by the
+  // free share of the zone, linear in q, the scale's rate still stepped there.)
   if (joint_limit_term_ >= 0) {
     for (int j = 0; j < nq; ++j) {
       if (g_jl_[j] == 0.0) continue;
       const double a = jl_zone_[j];
-      const double free = a > 0.0 ? std::clamp((g_jl_[j] < 0.0 ? q_[j] - lo_[j] : hi_[j] - q_[j]) / a, 0.0, 1.0) : 0.0;
+      const double margin = g_jl_[j] < 0.0 ? q_[j] - lo_[j] : hi_[j] - q_[j];
+      const double free = a > 0.0 ? std::clamp(1.0 - SmoothActivationPenalty::value(margin, a), 0.0, 1.0) : 0.0;
       if (g_jl_[j] * gang_[j] < 0.0) gang_[j] *= free;
       // (decayed quickly but continuously, faster the deeper the joint is in its zone)
       if (g_jl_[j] * u_ang_[j] > 0.0) u_ang_[j] *= std::exp(-50.0 * (1.0 - free) * dt);
@@ -509,14 +512,17 @@ void FeedbackController::integrate(double dt) noexcept {
   diag_.joint_margin = INFINITY;
   diag_.joint_margin_index = -1;
   diag_.max_velocity_ratio = 0.0;
+  diag_.max_velocity_index = -1;
   for (int j = nb; j < nq; ++j) {
     const double mgn = std::min(q_[j] - lo_[j], hi_[j] - q_[j]);
     if (mgn < diag_.joint_margin) {
       diag_.joint_margin = mgn;
       diag_.joint_margin_index = j;
     }
-    if (std::isfinite(vmax_[j]) && vmax_[j] > 0.0)
-      diag_.max_velocity_ratio = std::max(diag_.max_velocity_ratio, std::abs(qdot_[j]) / vmax_[j]);
+    if (std::isfinite(vmax_[j]) && vmax_[j] > 0.0 && std::abs(qdot_[j]) / vmax_[j] > diag_.max_velocity_ratio) {
+      diag_.max_velocity_ratio = std::abs(qdot_[j]) / vmax_[j];
+      diag_.max_velocity_index = j;
+    }
   }
 }
 

@@ -91,6 +91,32 @@ TEST(ActivationPenalty, IsC1AtTheActivationDistanceAndOneAtContact) {
   EXPECT_LT(ActivationPenalty::derivative(-0.01, a), ActivationPenalty::derivative(0.0, a));
 }
 
+TEST(SmoothActivationPenalty, IsC2AtTheZoneEdgeOneAtTheLimitAndMatchesFiniteDifferences) {
+  const double a = 0.16;  // a shoulder roll's zone: 0.1 of its 1.6 rad range
+  using P = SmoothActivationPenalty;
+  // C² at the edge: value, slope and curvature all vanish from both sides.
+  EXPECT_DOUBLE_EQ(P::value(a, a), 0.0);
+  EXPECT_DOUBLE_EQ(P::derivative(a, a), 0.0);
+  EXPECT_DOUBLE_EQ(P::second(a, a), 0.0);
+  EXPECT_NEAR(P::second(a - 1e-9, a), 0.0, 1e-5);
+  EXPECT_DOUBLE_EQ(P::value(a + 1e-3, a), 0.0);
+  EXPECT_DOUBLE_EQ(P::value(0.0, a), 1.0);  // at the limit, as ActivationPenalty
+  EXPECT_GT(P::value(-0.01, a), 1.0);       // keeps growing beyond it
+  EXPECT_LT(P::derivative(-0.01, a), P::derivative(0.0, a));
+  // The quadratic penalty's curvature jumps at the edge: what stepped the joint's acceleration.
+  EXPECT_NEAR(ActivationPenalty::second(a - 1e-9, a), 2.0 / (a * a), 1e-9);
+  // derivative and second derivative against central differences, inside, beyond and around
+  for (const double x : {-0.05, 0.0, 0.02, 0.08, 0.15, 0.159, 0.161, 0.3}) {
+    const double h = 1e-6;
+    EXPECT_NEAR((P::value(x + h, a) - P::value(x - h, a)) / (2 * h), P::derivative(x, a), 1e-6) << x;
+    EXPECT_NEAR((P::derivative(x + h, a) - P::derivative(x - h, a)) / (2 * h), P::second(x, a), 1e-4) << x;
+  }
+  // The curvature is continuous across the edge: one 1 kHz cycle of a joint entering the zone at
+  // 2.45 rad/s changes it by at most 6·2.45e-3/a³ ≈ 3.6 /rad² (the quadratic one: 2/a² ≈ 78 at once).
+  const double step = 2.45e-3;
+  EXPECT_LT(std::abs(P::second(a - step, a) - P::second(a, a)), 6.0 * step / (a * a * a) + 1e-9);
+}
+
 TEST(CostTerms, GradientsAndHessiansMatchFiniteDifferences) {
   std::srand(3);
   JointLimitCost jl(lower(), upper(), 0.2, 2.0);

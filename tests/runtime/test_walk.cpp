@@ -133,8 +133,9 @@ TEST(Walk, LocalControlMakesNoOneCycleVelocityStep) {
   // cycle (the executed multi-body ZMP follows the acceleration). It was 0.31 rad/s mid-step on
   // l_shoulder_roll: the arms' angular-momentum compensation dropped the component of its descent
   // direction that pushed the shoulder into its joint-limit zone in the cycle it entered the zone
-  // (at 2.45 rad/s). Measured after the fix: 0.13 rad/s, all of it the joint-limit penalty's own
-  // curvature switching on at the zone's edge (q̈ −5 → −190 rad/s²: the penalty is C¹, not C²).
+  // (at 2.45 rad/s). Measured after that fix: 0.13 rad/s, the joint-limit penalty's own curvature
+  // switching on at the zone's edge (q̈ −5 → −190 rad/s²: the penalty was C¹); with the C²
+  // penalty (SmoothActivationPenalty, and the compensation's fade by the same ψ) 0.049 rad/s.
   // The heel lift's toe joint accelerates fast (0.14 rad/s more every cycle) but smoothly: that
   // is not a step.
   WalkOptions o = options("flat_floor");
@@ -143,9 +144,9 @@ TEST(Walk, LocalControlMakesNoOneCycleVelocityStep) {
   const WalkReport r = overstep::runtime::runWalk(o);
   ASSERT_TRUE(r.ok) << r.message;
   ASSERT_GE(r.velocity_step_joint, 0);
-  EXPECT_LT(r.max_velocity_step, 0.2)
+  EXPECT_LT(r.max_velocity_step, 0.08)
       << r.joint_names[static_cast<std::size_t>(r.velocity_step_joint)] << " at t = " << r.velocity_step_t << " s";
-  for (const auto& s : r.steps) EXPECT_LT(s.max_velocity_step, 0.2) << "step " << s.index;
+  for (const auto& s : r.steps) EXPECT_LT(s.max_velocity_step, 0.08) << "step " << s.index;
 }
 
 TEST(Walk, ArmsCompensateAngularMomentum) {

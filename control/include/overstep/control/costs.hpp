@@ -82,15 +82,38 @@ class CostTerm {
 // ---------------------------------------------------------------------------------------------
 // The smooth one-sided penalty used by joint limits and collisions.
 /// φ(x; a) = ((a − x)/a)² for x < a, 0 otherwise: C¹ at x = a (value and slope 0), φ(0) = 1, and it
-/// keeps growing quadratically for x < 0 (penetration / limit violation). a > 0.
+/// keeps growing quadratically for x < 0 (penetration / limit violation). a > 0. The collision
+/// costs use it (their gradients also drive the RCA offsets). Its curvature switches on at x = a:
+/// a pair entering its activation distance steps the nullspace input's rate there.
 struct ActivationPenalty {
   static double value(double x, double a) { return x < a ? ((a - x) / a) * ((a - x) / a) : 0.0; }
   static double derivative(double x, double a) { return x < a ? -2.0 * (a - x) / (a * a) : 0.0; }
   static double second(double x, double a) { return x < a ? 2.0 / (a * a) : 0.0; }
 };
 
-/// Joint limits: Σ_j φ(q_j − lo_j; a_j) + φ(hi_j − q_j; a_j), i.e. zero while every joint keeps a
-/// margin a_j = activation · (hi_j − lo_j) to both limits, quadratic beyond. Analytic Hessian.
+/// ψ(x; a) = ((a − x)/a)³ for x < a, 0 otherwise: C² at x = a (value, slope and curvature 0),
+/// ψ(0) = 1, growing cubically for x < 0. a > 0. The joint-limit cost uses it: its gradient is the
+/// local control's nullspace input, and with ActivationPenalty's curvature switching on at the
+/// zone's edge (2/a² in one cycle) a joint entering its zone stepped its acceleration there (a
+/// shoulder roll: q̈ −5 → −190 rad/s² in one 1 kHz cycle, a one-cycle q̇ step of 0.1–0.26 rad/s
+/// the executed multi-body ZMP followed). With ψ the input's rate grows from 0 at the edge.
+struct SmoothActivationPenalty {
+  static double value(double x, double a) {
+    if (!(x < a)) return 0.0;
+    const double s = (a - x) / a;
+    return s * s * s;
+  }
+  static double derivative(double x, double a) {
+    if (!(x < a)) return 0.0;
+    const double s = (a - x) / a;
+    return -3.0 * s * s / a;
+  }
+  static double second(double x, double a) { return x < a ? 6.0 * (a - x) / (a * a * a) : 0.0; }
+};
+
+/// Joint limits: Σ_j ψ(q_j − lo_j; a_j) + ψ(hi_j − q_j; a_j) (SmoothActivationPenalty), i.e. zero
+/// while every joint keeps a margin a_j = activation · (hi_j − lo_j) to both limits, cubic beyond
+/// (C² at the zone's edge). Analytic Hessian.
 class JointLimitCost final : public CostTerm {
  public:
   /// lower/upper in rad (or m), activation in (0, 0.5]: fraction of each joint's range.

@@ -134,6 +134,7 @@ struct ControlDiagnostics {
   double joint_margin = INFINITY;     ///< min distance of an actuated joint to its limit (rad)
   int joint_margin_index = -1;        ///< model joint index of that joint
   double max_velocity_ratio = 0.0;    ///< max |q̇_j| / q̇_max,j over actuated joints
+  int max_velocity_index = -1;        ///< model joint index of that joint
   Eigen::Vector3d x_rca = Eigen::Vector3d::Zero();     ///< RCA offset of the swing foot
   Eigen::Vector3d xdot_rca = Eigen::Vector3d::Zero();  ///< RCA velocity
   double angular_momentum_norm = 0.0; ///< |h| kg m²/s at the commanded q̇
