@@ -106,6 +106,10 @@ nlohmann::json toJson(const WalkReport& r) {
                           {"min_joint_margin", num(v.metrics.min_joint_margin)},
                           {"min_margin_joint", jointName(r, v.metrics.min_margin_joint)},
                           {"max_velocity_ratio", v.metrics.max_velocity_ratio},
+                          {"max_velocity_joint", jointName(r, v.metrics.max_velocity_joint)},
+                          {"margin_com_rate", v.metrics.margin_com_rate},
+                          {"h_cog", v.params.h_cog},
+                          {"t_step", v.params.t_step},
                           {"max_task_error", v.metrics.max_task_error},
                           {"reinit", v.reinit}});
     planned.push_back({{"index", p.index},

@@ -123,7 +123,10 @@ void StepMetrics::add(const control::ControlDiagnostics& d, double dt) {
     min_joint_margin = d.joint_margin;
     min_margin_joint = d.joint_margin_index;
   }
-  max_velocity_ratio = std::max(max_velocity_ratio, d.max_velocity_ratio);
+  if (d.max_velocity_ratio > max_velocity_ratio) {
+    max_velocity_ratio = d.max_velocity_ratio;
+    max_velocity_joint = d.max_velocity_index;
+  }
   min_self_distance = std::min(min_self_distance, d.min_self_distance);
   min_obstacle_distance = std::min(min_obstacle_distance, d.min_obstacle_distance);
   max_task_error = std::max(max_task_error, d.task_error_position);
@@ -299,7 +302,13 @@ std::string KinematicEvaluator::reinitialise(StepParameters& p, const Foothold& 
 // on through the next double support until that foot lifts off: how far it folds there depends on
 // this step's CoM height (the next step starts from it), so its joint margins are judged with this
 // step (the stance ankle of a 12 cm step down reached its dorsiflexion limit in the next step's
-// double support, where no parameter of that step could help any more).
+// double support, where no parameter of that step could help any more). (Tried, issue 12: judging
+// the next step also at the slower step time its velocity re-initialisations reach. On platform
+// the slower next step of the step down's horizon folds that ankle less, not more (5.4 → 9.8 mrad
+// at 1.055 → 1.355 s), and the step that fails is the one replanned after the step down, from its
+// continuation (0.7 s, r_knee 1.68× → slowed to 1.2 s, r_ankle_pitch 17.5 → 4.2 mrad), which this
+// look-ahead never sees; the extra pattern and integration made the step down late under
+// --realtime. Not kept.)
 void KinematicEvaluator::lookAhead(const PatternRequest& request, const WalkingPattern& pattern, int k,
                                    const Eigen::VectorXd& q_end, StepMetrics& m) {
   const auto& timing = pattern.timing();

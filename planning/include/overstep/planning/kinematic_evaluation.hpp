@@ -118,6 +118,7 @@ struct StepMetrics {
   /// when a lower one does (a stretched knee). 0: not measured.
   double margin_com_rate = 0.0;
   double max_velocity_ratio = 0.0;
+  int max_velocity_joint = -1;        ///< model joint index of max_velocity_ratio
   double min_self_distance = INFINITY;
   double min_obstacle_distance = INFINITY;
   /// Where min_obstacle_distance was measured (the kinematic evaluation): the robot link (model

@@ -8,8 +8,8 @@
 //    foot rolls over its toe joint by the step's toe_angle (heel up, toe segment flat, toe joint
 //    task −angle) and pitches back flat during the first toe_off_return of sigma;
 //  - vertical CoM: piecewise 5th-order polynomials from each step's start height to its end
-//    height H_cog above the footholds (the lower one; after a step down, halfway between the two:
-//    the rear leg on the higher surface must not fold up to its ankle limit);
+//    height H_cog above the lower foothold (after a step down the kinematic evaluation raises a
+//    step's H_cog when the rear leg left on the higher surface would fold up to its ankle limit);
 //  - horizontal CoM: LIPM preview control (Kajita et al. 2003) over a horizon of three steps on
 //    the CoP reference (heel-to-toe travel on the stance sole in single support, a linear shift
 //    between the soles in double support), corrected for the legs by the three-mass model
