@@ -377,7 +377,7 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
                                                  const Eigen::VectorXd& q0, const control::CostSet& costs,
                                                  const StepVerifier& verify, EvaluationVerdict& verdict,
                                                  Eigen::VectorXd& q_end, SteadyTime deadline,
-                                                 const std::atomic<bool>* abort) const {
+                                                 const std::atomic<bool>* abort, double generation_estimate) const {
   const auto t_start = Clock::now();
   StepOptimization out;
   out.method = methodName(method_);
@@ -404,6 +404,12 @@ StepOptimization HumanoidStepOptimizer::optimise(PatternRequest& request, Walkin
   // and out at the step's ends (input_ramp) — leaves the input, and q̇, continuous at both
   // boundaries, whatever the step before or after runs and however far the executed start state
   // lies from the predicted one.
+  // ∂w/∂p costs 2·np generations of the pattern: started only when they fit (a step whose budget
+  // the evaluation used up would otherwise overrun it by them before the first check).
+  const double derivatives_seconds =
+      2.0 * static_cast<double>(parametersFor(request.steps[static_cast<std::size_t>(k)]).size()) * generation_estimate;
+  if (deadline != SteadyTime::max() && derivatives_seconds > 0.0 && secondsBetween(Clock::now(), deadline) < derivatives_seconds)
+    return finish("no time for the pattern's derivatives");
   const auto tp = Clock::now();
   Problem fb = makeProblem(request, pattern, k, q0, costs, InputMode::LocalFeedback);
   // One pattern generation (of the 2·np the trajectory made): the candidate needs one more.

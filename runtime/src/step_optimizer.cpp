@@ -21,7 +21,7 @@ planning::ThreadPool* plannerPool(int workers) {
 planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternRequest& request,
                                         planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
                                         planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline,
-                                        const std::atomic<bool>* abort) {
+                                        const std::atomic<bool>* abort, double generation_seconds) {
   planning::StepOptimization out;
   out.method = p.options().optimization.method;
   if (!ev.feasible || ev.verdicts.empty()) {
@@ -34,7 +34,8 @@ planning::StepOptimization optimiseStep(WalkPipeline& p, planning::PatternReques
     opt.setThreadPool(plannerPool(p.options().optimization.threads));
     const planning::StepVerifier verify = [&p](const planning::WalkingPattern& pat, double t0, double t1,
                                                Eigen::VectorXd& q) { return p.evaluateSpan(pat, t0, t1, q); };
-    out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline, abort);
+    out = opt.optimise(request, pattern, 0, q0, p.costs(), verify, ev.verdicts.back(), ev.q_end, deadline, abort,
+                       generation_seconds);
   } catch (const std::exception& e) {
     out.stop = std::string("optimisation failed: ") + e.what();
   }

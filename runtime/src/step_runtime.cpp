@@ -400,7 +400,8 @@ StepRunResult StepRuntime::walk(const Stance& from, const planning::FootstepGoal
             });
           }
           rec.optimization =
-              optimiseStep(*p_, request, pattern, qe, ev, optimisationDeadline(t0, rec.budget, reserve), &abort_);
+              optimiseStep(*p_, request, pattern, qe, ev, optimisationDeadline(t0, rec.budget, reserve), &abort_,
+                           rec.generation_time);
           watch.reset();
           abort_.store(false, std::memory_order_relaxed);
         }

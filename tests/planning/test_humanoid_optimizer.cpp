@@ -349,17 +349,25 @@ TEST(HumanoidStepOptimizer, AbortedAtAnyTimeKeepsTheEvaluatedStep) {
   StepSetup s(false, false);
   const StepTiming st = s.pat.timing()[0];
   const std::atomic<bool> raised{true};
-  for (int variant = 0; variant < 4; ++variant) {
-    // 0: deadline already passed, 1: iteration cap 0, 2: method loc, 3: abort flag raised
+  for (int variant = 0; variant < 5; ++variant) {
+    // 0: deadline already passed, 1: iteration cap 0, 2: method loc, 3: abort flag raised,
+    // 4: the pattern's 2·np generations for ∂w/∂p (at the generation time measured by the caller)
+    //    would end after the deadline: none is started
     const HumanoidStepOptimizer opt = s.optimizer(variant == 2 ? "loc" : "com", variant == 1 ? 0 : 5);
     PatternRequest req = s.req;
     WalkingPattern pat = s.pat;
     Eigen::VectorXd q = s.q0;
     EvaluationVerdict v = s.verifier()(pat, st.t_begin, st.t_end, q);
     Eigen::VectorXd q_end = q;
-    const SteadyTime deadline = variant == 0 ? std::chrono::steady_clock::now() : SteadyTime::max();
-    const StepOptimization r =
-        opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q_end, deadline, variant == 3 ? &raised : nullptr);
+    const SteadyTime deadline = variant == 0   ? std::chrono::steady_clock::now()
+                                : variant == 4 ? std::chrono::steady_clock::now() + std::chrono::seconds(60)
+                                               : SteadyTime::max();
+    const StepOptimization r = opt.optimise(req, pat, 0, s.q0, s.costs, s.verifier(), v, q_end, deadline,
+                                            variant == 3 ? &raised : nullptr, variant == 4 ? 100.0 : 0.0);
+    if (variant == 4) {
+      EXPECT_NE(r.stop.find("no time for the pattern's derivatives"), std::string::npos) << r.stop;
+      EXPECT_LT(r.seconds, 30.0);  // returned at once, not after 4 generations of 100 s
+    }
     EXPECT_FALSE(r.improved) << variant;
     EXPECT_EQ(r.iterations, 0) << variant;
     EXPECT_EQ(r.cost_executed, r.cost_evaluated) << variant;

@@ -212,6 +212,9 @@ class HumanoidStepOptimizer {
   /// with the cost set `costs` (the controller's, referencing the current world) until `deadline`.
   /// On improvement request, pattern (regenerated at p_opt, u_opt attached), verdict and q_end are
   /// replaced; otherwise left as they are.
+  /// `generation_estimate` (optional, 0: unknown): the caller's measured time of one generation of
+  /// this request's pattern; the 2·np generations of ∂w/∂p start only when they end before the
+  /// deadline (else the evaluated step is kept at once, not after the deadline).
   /// `abort` (optional): set by any thread at any moment (the step runtime: its step's time is up,
   /// or it was told to stop), the optimisation stops at its next check (before every iteration
   /// and every rollout batch of the line search) and returns the best accepted iterate — verified
@@ -220,7 +223,7 @@ class HumanoidStepOptimizer {
   StepOptimization optimise(PatternRequest& request, WalkingPattern& pattern, int k, const Eigen::VectorXd& q0,
                             const control::CostSet& costs, const StepVerifier& verify, EvaluationVerdict& verdict,
                             Eigen::VectorXd& q_end, SteadyTime deadline,
-                            const std::atomic<bool>* abort = nullptr) const;
+                            const std::atomic<bool>* abort = nullptr, double generation_estimate = 0.0) const;
   /// The pool the line search and numeric p-gradients run on (null or size 1: sequential). Not
   /// owned; one optimise() at a time may use it.
   void setThreadPool(ThreadPool* pool) noexcept { pool_ = pool; }

@@ -17,11 +17,12 @@ namespace overstep::runtime {
 /// world and configuration until `deadline`, or until `abort` is raised (any thread; the best
 /// accepted iterate is then verified and handed over when better). On improvement request,
 /// pattern, ev.verdicts.back() and ev.q_end are replaced. Never throws for optimisation failures
-/// (the result says why).
+/// (the result says why). `generation_seconds`: this step's measured pattern generation time
+/// (HumanoidStepOptimizer::optimise: ∂w/∂p starts only when its 2·np generations fit).
 planning::StepOptimization optimiseStep(WalkPipeline& pipeline, planning::PatternRequest& request,
                                         planning::WalkingPattern& pattern, const Eigen::VectorXd& q0,
                                         planning::StepEvaluation& ev, std::chrono::steady_clock::time_point deadline,
-                                        const std::atomic<bool>* abort = nullptr);
+                                        const std::atomic<bool>* abort = nullptr, double generation_seconds = 0.0);
 
 /// The optimisation's deadline for a step planned from `start` with `budget` seconds (inf: none,
 /// the iteration cap bounds it): the budget minus `reserve` (the safe stop still to be generated
