@@ -128,7 +128,8 @@ void addWalkingSchema(Schema& s) {
             .describe("On stop (SIGTERM) no new leg starts and the robot finishes the leg it walks\n"
                       "and stands before the control loop stops; at most this long (then no further\n"
                       "step is planned: the robot takes the safe stop after the step it is in, and\n"
-                      "the loop stops once it stands). Keep the unit's TimeoutStopSec= above it."));
+                      "the loop stops once it stands, within 5 x timing.t_step_max more). Keep the\n"
+                      "unit's TimeoutStopSec= above both."));
   s.section("walking.hardware",
             "The robot the 1 kHz loop drives: `sim` (the simulated servo), `udp` (the robot's joint\n"
             "controllers over the joint stream of control/UDP_PROTOCOL.md) or `mujoco` (the robot in a\n"
@@ -419,14 +420,27 @@ class WalkingStage final : public Stage {
     if (monitor_.joinable()) monitor_.join();
     if (control_ && active_) {
       if (walking || !handover_->idle()) {
-        // (an e-stop freezes the pattern's clock: the leg cannot finish, so do not wait for it)
+        // Past walking.stop_timeout the planner hands over no further step: the robot ends the
+        // step it is in and the one already handed over (a re-initialised step takes up to twice
+        // t_step_max), then the safe stop, and stands — the loop keeps running until it does,
+        // never stopping the robot mid-step (measured: 3.9 s after a 0.3 s timeout on the flat
+        // floor). (An e-stop freezes the pattern's clock: the leg cannot finish, so do not wait.)
+        const double grace = 5.0 * pipeline_->walkingConfig().timing.t_step_max;
+        const auto hard_end = end + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(grace));
         while (!handover_->idle() && control_->stats().running && !control_->stats().estop_latched &&
-               std::chrono::steady_clock::now() < end)
+               std::chrono::steady_clock::now() < hard_end)
           std::this_thread::sleep_for(std::chrono::milliseconds(5));
-        if (handover_->idle())
+        if (handover_->idle() && std::chrono::steady_clock::now() < end)
           spdlog::info("walking: stopping: leg finished, the robot stands ({} steps)", handover_->stepsCompleted());
+        else if (handover_->idle())
+          spdlog::info("walking: stopping: the leg did not finish within {:.1f} s; the robot took the safe stop "
+                       "after its step and stands ({} steps)",
+                       stop_timeout_, handover_->stepsCompleted());
         else
-          spdlog::warn("walking: stopping: the leg did not finish within {:.1f} s; stopping mid-leg", stop_timeout_);
+          spdlog::warn("walking: stopping: the robot did not come to a stand within {:.1f} s of walking.stop_timeout; "
+                       "stopping mid-step",
+                       grace);
       } else {
         spdlog::info("walking: stopping: the robot stands");
       }

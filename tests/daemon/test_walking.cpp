@@ -322,6 +322,41 @@ TEST(Overstepd, SigtermWhileWalkingStandsBeforeExiting) {
   }
 }
 
+// SIGTERM with a leg longer than walking.stop_timeout: past the timeout no further step is planned,
+// the robot ends the step it is in with the safe stop and stands, and only then the loop stops —
+// never mid-step.
+TEST(Overstepd, SigtermPastTheStopTimeoutTakesTheSafeStopBeforeTheLoopStops) {
+  t::TempDir dir;
+  const std::uint16_t port = t::freePort();
+  std::string c = walkingConfig(port);
+  const std::string goal = "  goal: [0.6, 0.0, 0.0]\n";
+  ASSERT_NE(c.find(goal), std::string::npos);
+  c.replace(c.find(goal), goal.size(), "  goal: [3.0, 0.0, 0.0]\n  stop_timeout: 0.3\n");
+  t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", c).string()}, dir);
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 120s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    const t::Reply r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200) {
+      m = t::parseExposition(r.body);
+      if (m.value("overstep_walk_walking") == 1 && m.value("overstep_walk_steps_completed_total") >= 1) break;
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_EQ(m.value("overstep_walk_walking"), 1) << d.err();
+  d.signal(SIGTERM);
+  const auto code = d.wait(Millis(30000));
+  ASSERT_TRUE(code.has_value()) << d.err();
+  EXPECT_EQ(*code, 0) << d.err();
+  const std::string err = d.err();
+  EXPECT_EQ(err.find("stopping mid-step"), std::string::npos) << err;
+  // Either the robot stood within the timeout (the leg ended early: a safe stop of the step
+  // runtime, logged) or it took the safe stop after the timeout; both end standing.
+  const bool stood = err.find("the robot took the safe stop after its step and stands") != std::string::npos ||
+                     err.find("walking: stopping: leg finished, the robot stands") != std::string::npos;
+  EXPECT_TRUE(stood) << err;
+}
+
 // walking.method: com — every step is optimised by Algorithm 1 inside the step before it, in real
 // time: the optimisation families of /metrics move (steps optimised, iterations, cost before and
 // after, time against the budget), and the walk goes on. Whether an optimised step was improved
