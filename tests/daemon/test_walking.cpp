@@ -35,6 +35,22 @@ std::string walkingConfig(std::uint16_t port) {
 
 t::Exposition scrape(std::uint16_t port) { return t::parseExposition(t::get(port, "/metrics", Millis(2000)).body); }
 
+/// /metrics once the robot is walking a leg and has completed a step (bounded: 120 s, or the
+/// daemon exits); the last scrape otherwise.
+t::Exposition scrapeOnceWalking(std::uint16_t port, t::Child& d) {
+  t::Exposition m;
+  const auto end = t::SteadyClock::now() + 120s;
+  while (t::SteadyClock::now() < end && d.running()) {
+    const t::Reply r = t::get(port, "/metrics", Millis(1000));
+    if (r.status == 200) {
+      m = t::parseExposition(r.body);
+      if (m.value("overstep_walk_walking") == 1 && m.value("overstep_walk_steps_completed_total") >= 1) break;
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  return m;
+}
+
 }  // namespace
 
 // overstepd walks the course: /readyz names the active walking stage, /metrics shows control
@@ -290,16 +306,7 @@ TEST(Overstepd, SigtermWhileWalkingStandsBeforeExiting) {
   t::TempDir dir;
   const std::uint16_t port = t::freePort();
   t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", walkingConfig(port)).string()}, dir);
-  t::Exposition m;
-  const auto end = t::SteadyClock::now() + 120s;
-  while (t::SteadyClock::now() < end && d.running()) {
-    const t::Reply r = t::get(port, "/metrics", Millis(1000));
-    if (r.status == 200) {
-      m = t::parseExposition(r.body);
-      if (m.value("overstep_walk_walking") == 1 && m.value("overstep_walk_steps_completed_total") >= 1) break;
-    }
-    std::this_thread::sleep_for(20ms);
-  }
+  const t::Exposition m = scrapeOnceWalking(port, d);
   ASSERT_EQ(m.value("overstep_walk_walking"), 1) << d.err();
   const double planned = m.value("overstep_walk_leg_steps");
   d.signal(SIGTERM);
@@ -333,16 +340,7 @@ TEST(Overstepd, SigtermPastTheStopTimeoutTakesTheSafeStopBeforeTheLoopStops) {
   ASSERT_NE(c.find(goal), std::string::npos);
   c.replace(c.find(goal), goal.size(), "  goal: [3.0, 0.0, 0.0]\n  stop_timeout: 0.3\n");
   t::Child d(t::binary("overstepd"), {"--config", dir.write("c.yaml", c).string()}, dir);
-  t::Exposition m;
-  const auto end = t::SteadyClock::now() + 120s;
-  while (t::SteadyClock::now() < end && d.running()) {
-    const t::Reply r = t::get(port, "/metrics", Millis(1000));
-    if (r.status == 200) {
-      m = t::parseExposition(r.body);
-      if (m.value("overstep_walk_walking") == 1 && m.value("overstep_walk_steps_completed_total") >= 1) break;
-    }
-    std::this_thread::sleep_for(20ms);
-  }
+  const t::Exposition m = scrapeOnceWalking(port, d);
   ASSERT_EQ(m.value("overstep_walk_walking"), 1) << d.err();
   d.signal(SIGTERM);
   const auto code = d.wait(Millis(30000));
